@@ -1,0 +1,29 @@
+"""Shared test fixtures: paths, random rigs, and the real assets from ../shared (skipped when absent)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, settings
+
+REPO = Path(__file__).resolve().parent.parent
+FIXTURES = REPO / "fixtures"
+SHARED_ASSETS = REPO.parent / "shared" / "real-assets"
+
+settings.register_profile("default", deadline=None, max_examples=60,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("default")
+
+
+@pytest.fixture
+def shared_assets() -> Path:
+    """``../shared/real-assets``; the test is skipped when the folder is not there."""
+    if not SHARED_ASSETS.is_dir():
+        pytest.skip(f"real third-party assets not found at {SHARED_ASSETS} (the team's shared/ folder)")
+    return SHARED_ASSETS
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261214)
