@@ -27,3 +27,14 @@ def shared_assets() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
+
+
+@pytest.fixture(scope="session")
+def figure():
+    """The procedural humanoid with a 1 s wave clip (26 frames at 25 fps)."""
+    from toolkit.creation import humanoid, wave_motion
+    from toolkit.model import Asset
+
+    body = humanoid()
+    return Asset(skeleton=body.skeleton, meshes=body.meshes, skins=body.skins,
+                 animations=(wave_motion(seconds=1.0),), metadata={"name": "figure"})

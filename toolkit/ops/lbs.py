@@ -5,7 +5,7 @@ import numpy as np
 from scipy import sparse
 
 from ..errors import ValidationError
-from ..model import Animation, Mesh, Skeleton, Skin
+from ..model import Animation, Asset, Mesh, Skeleton, Skin
 from ..transforms import invert_affine
 from .fk import forward_kinematics
 
@@ -103,3 +103,26 @@ def skin_mesh(skeleton: Skeleton, mesh: Mesh, skin: Skin,
     """
     world = forward_kinematics(skeleton, animation)
     return skin_points(mesh.points, skin, skinning_matrices(skeleton, world))
+
+
+def skin_asset(asset: Asset, clip: int | None = 0) -> list[np.ndarray | None]:
+    """Posed points of every skinned mesh of ``asset`` at every frame of one clip.
+
+    Parameters
+    ----------
+    asset : Asset
+    clip : int or None, default: 0
+        Index into ``asset.animations``; ``None`` (or an asset without
+        animation) poses the skeleton at rest.
+
+    Returns
+    -------
+    list of (numpy.ndarray of shape (F, V, 3) or None)
+        One entry per mesh; ``None`` for meshes without a skin.
+    """
+    if asset.skeleton is None:
+        return [None for _ in asset.meshes]
+    animation = asset.animations[clip] if clip is not None and asset.animations else None
+    skinning = skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, animation))
+    return [None if skin is None else skin_points(mesh.points, skin, skinning)
+            for mesh, skin in zip(asset.meshes, asset.skins)]

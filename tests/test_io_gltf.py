@@ -1,0 +1,186 @@
+import base64
+import json
+import struct
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+import pytest
+
+from assets_compare import assert_same_asset
+from gltf_validator import assert_valid
+from toolkit import io
+from toolkit.errors import ReadError
+from toolkit.io import gltf
+from toolkit.model import Asset
+from toolkit.ops.lbs import skin_asset
+
+
+def test_written_files_pass_the_khronos_validator(figure, tmp_path):
+    io.write(figure, tmp_path / "fig.glb")
+    io.write(figure, tmp_path / "fig.gltf")
+    gltf.write(figure, tmp_path / "embedded.gltf", embed=True)
+    gltf.write(figure, tmp_path / "eight.glb", max_influences=8)
+    assert (tmp_path / "fig.bin").is_file() and not (tmp_path / "embedded.bin").exists()
+    assert_valid(tmp_path / "fig.glb", tmp_path / "fig.gltf", tmp_path / "embedded.gltf", tmp_path / "eight.glb")
+
+
+def test_document_follows_engine_rules(figure):
+    doc, blob = gltf.to_document(figure)
+    assert len(doc.skins) == 1
+    skin = doc.skins[0]
+    names = [doc.nodes[j].name for j in skin.joints]
+    assert names == list(figure.skeleton.names)
+    assert skin.skeleton == skin.joints[0] and doc.nodes[skin.skeleton].name == "BODY"
+    mesh_nodes = [i for i, n in enumerate(doc.nodes) if n.mesh is not None]
+    assert all(i in doc.scenes[0].nodes for i in mesh_nodes)
+    assert all(doc.nodes[i].translation is None and doc.nodes[i].matrix is None for i in mesh_nodes)
+    ibm = doc.accessors[skin.inverseBindMatrices]
+    view = doc.bufferViews[ibm.bufferView]
+    assert ibm.type == "MAT4" and ibm.componentType == pygltflib.FLOAT
+    assert view.byteStride is None and view.target is None
+    attrs = doc.meshes[0].primitives[0].attributes
+    joints = doc.accessors[attrs.JOINTS_0]
+    assert joints.componentType == pygltflib.UNSIGNED_BYTE
+    anim = doc.animations[0]
+    assert anim.name == "wave" and all(s.interpolation == "LINEAR" for s in anim.samplers)
+    paths = {(doc.nodes[c.target.node].name, c.target.path) for c in anim.channels}
+    assert ("hip", "rotation") in paths and ("rForeArm", "rotation") in paths
+    times = doc.accessors[anim.samplers[0].input]
+    assert times.min == [0.0] and times.max[0] == pytest.approx(1.0)
+
+
+def test_weights_sorted_and_padded(figure):
+    doc, blob = gltf.to_document(figure)
+    reader = gltf._Reader(doc, Path("x.glb"), blob, gltf.GltfReadOptions())
+    attrs = doc.meshes[0].primitives[0].attributes
+    w = reader.accessor(attrs.WEIGHTS_0)
+    j = reader.accessor(attrs.JOINTS_0)
+    assert np.all(np.diff(w, axis=1) <= 0)  # sorted, largest first
+    assert np.all(j[w == 0] == 0)  # unused slots: joint 0 weight 0
+    assert np.max(np.abs(w.astype(np.float32).astype(np.float64).sum(axis=1) - 1)) < 1e-7
+
+
+def test_roundtrip_gltf_and_glb(figure, tmp_path):
+    for name in ("rt.glb", "rt.gltf"):
+        io.write(figure, tmp_path / name)
+        back = io.read(tmp_path / name)
+        assert_same_asset(figure, back)
+        again = tmp_path / ("again_" + name)
+        io.write(back, again)
+        assert_same_asset(back, io.read(again))
+
+
+def test_source_names_survive_in_extras(figure, tmp_path):
+    from toolkit.model import Skeleton
+
+    s = figure.skeleton
+    renamed = Skeleton(names=s.names, parents=s.parents, rest_local=s.rest_local, bind_world=s.bind_world,
+                       source_names=["src_" + n for n in s.names])
+    asset = Asset(skeleton=renamed, meshes=figure.meshes, skins=figure.skins)
+    io.write(asset, tmp_path / "named.glb")
+    assert io.read(tmp_path / "named.glb").skeleton.source_names[3] == "src_chest"
+
+
+@pytest.mark.parametrize("name", ["RiggedSimple.glb", "RiggedFigure.glb", "SimpleSkin.gltf"])
+def test_real_assets_convert_and_deform_the_same(shared_assets, tmp_path, name):
+    source = io.read(shared_assets / "gltf" / name)
+    out = tmp_path / (Path(name).stem + ".glb")
+    io.write(source, out)
+    assert_valid(out)
+    back = io.read(out)
+    assert back.skeleton.names == source.skeleton.names
+    for a, b in zip(skin_asset(source), skin_asset(back)):
+        assert np.max(np.abs(a - b)) < 1e-5
+
+
+def test_rigged_figure_weights_are_reported_and_normalized(shared_assets):
+    asset = io.read(shared_assets / "gltf" / "RiggedFigure.glb")
+    assert any("do not sum to 1" in line for line in asset.metadata["report"])
+    assert np.allclose(asset.skins[0].weights.sum(axis=1), 1.0)
+    with pytest.raises(ReadError, match=r"RiggedFigure.glb: meshes\[0\]: weights of \d+ vertices do not sum to 1"):
+        io.read(shared_assets / "gltf" / "RiggedFigure.glb", strict=True)
+
+
+def test_unnamed_joints_get_stable_names(shared_assets):
+    a = io.read(shared_assets / "gltf" / "RiggedFigure.glb").skeleton.names
+    b = io.read(shared_assets / "gltf" / "RiggedFigure.glb").skeleton.names
+    assert a == b and all(n for n in a)
+
+
+def _minimal_gltf(uri: str) -> bytes:
+    return json.dumps({"asset": {"version": "2.0"}, "buffers": [{"uri": uri, "byteLength": 4}]}).encode()
+
+
+@pytest.mark.parametrize("uri, message", [
+    ("/etc/passwd", "refusing absolute URI"),
+    ("file:///etc/passwd", "refusing absolute URI"),
+    ("http://example.com/a.bin", "refusing absolute URI"),
+    ("../outside.bin", "leaves the file's folder"),
+    ("sub/../../outside.bin", "leaves the file's folder"),
+])
+def test_uris_outside_the_folder_are_refused(tmp_path, uri, message):
+    (tmp_path / "outside.bin").write_bytes(b"1234")
+    inner = tmp_path / "inner"
+    inner.mkdir()
+    path = inner / "bad.gltf"
+    path.write_bytes(_minimal_gltf(uri))
+    with pytest.raises(ReadError, match=message):
+        io.read(path)
+
+
+def test_data_uri_larger_than_declared_is_refused(tmp_path):
+    payload = base64.b64encode(b"\0" * 4096).decode()
+    path = tmp_path / "big.gltf"
+    path.write_bytes(_minimal_gltf("data:application/octet-stream;base64," + payload))
+    with pytest.raises(ReadError, match=r"buffers\[0\]: data URI holds more than the declared byteLength"):
+        io.read(path)
+
+
+def test_truncated_glb_is_a_read_error(figure, tmp_path):
+    io.write(figure, tmp_path / "ok.glb")
+    data = (tmp_path / "ok.glb").read_bytes()
+    (tmp_path / "cut.glb").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ReadError, match="cut.glb: GLB header says"):
+        io.read(tmp_path / "cut.glb")
+    (tmp_path / "junk.glb").write_bytes(b"glTF" + struct.pack("<II", 2, 28) + b"\0" * 16)
+    with pytest.raises(ReadError, match="junk.glb"):
+        io.read(tmp_path / "junk.glb")
+
+
+def test_accessor_past_its_buffer_view_is_a_read_error(figure, tmp_path):
+    doc, blob = gltf.to_document(figure)
+    doc.accessors[0].count += 10_000
+    doc.buffers[0].uri = "x.bin"
+    (tmp_path / "x.bin").write_bytes(blob)
+    (tmp_path / "x.gltf").write_bytes(gltf._json_bytes(doc))
+    with pytest.raises(ReadError, match=r"x.gltf: accessors\[0\]: reads bytes .* past the end"):
+        io.read(tmp_path / "x.gltf")
+
+
+def test_step_is_sampled_at_the_requested_rate(tmp_path, figure):
+    doc, blob = gltf.to_document(Asset(skeleton=figure.skeleton, meshes=figure.meshes, skins=figure.skins,
+                                       animations=figure.animations))
+    # Rewrite the first sampler as STEP: values hold until the next key.
+    doc.animations[0].samplers[0].interpolation = "STEP"
+    doc.buffers[0].uri = "s.bin"
+    (tmp_path / "s.bin").write_bytes(blob)
+    (tmp_path / "s.gltf").write_bytes(gltf._json_bytes(doc))
+    clip = io.read(tmp_path / "s.gltf", fps=50).animations[0]
+    assert clip.frame_count == 51 and clip.fps == 50
+    target = doc.nodes[doc.animations[0].channels[0].target.node].name
+    j = clip_joint = figure.skeleton.index(target)
+    src = figure.animations[0].rotations[:, clip_joint]
+    got = clip.rotations[1::2, j]  # times 0.02, 0.06, ... fall between keys: STEP holds the earlier key
+    dots = np.abs(np.sum(got * src[:-1], axis=-1))
+    assert np.allclose(dots, 1.0, atol=1e-6)
+
+
+def test_cubicspline_hermite_sampling():
+    keys = np.array([0.0, 1.0])
+    # (in-tangent, value, out-tangent) per key; zero tangents give a smoothstep between values.
+    values = np.array([[0.0], [0.0], [0.0], [0.0], [2.0], [0.0]])
+    out = gltf._sample(np.array([0.0, 0.5, 1.0, 2.0]), keys, values, "CUBICSPLINE", False)
+    assert np.allclose(out[:, 0], [0.0, 1.0, 2.0, 2.0])
+    sloped = np.array([[0.0], [0.0], [2.0], [2.0], [2.0], [0.0]])  # a straight line with matching tangents
+    assert np.allclose(gltf._sample(np.array([0.25]), keys, sloped, "CUBICSPLINE", False), 0.5)

@@ -1,0 +1,52 @@
+"""Atomic file output: write to a temporary file beside the target, then rename."""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Mapping
+
+from ..errors import WriteError
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_files_atomically(files: Mapping[str | os.PathLike[str], bytes]) -> None:
+    """Write several files so that none is left half-written.
+
+    Every file is first written in full to a temporary name in its target
+    folder; only then are they renamed into place, the first-listed last
+    (list the main file first, its sidecars after it).
+
+    Raises
+    ------
+    WriteError
+        Naming the file that could not be written; temporary files are removed.
+    """
+    staged: list[tuple[str, Path]] = []
+    try:
+        for target, data in files.items():
+            target = Path(target)
+            folder = target.parent if str(target.parent) else Path(".")
+            if not folder.is_dir():
+                raise WriteError(f"folder {str(folder)!r} does not exist", path=target)
+            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+            staged.append((tmp, target))
+            with os.fdopen(fd, "wb") as handle:
+                handle.write(data)
+            os.chmod(tmp, 0o666 & ~_umask())
+        for tmp, target in reversed(staged):
+            os.replace(tmp, target)
+        staged.clear()
+    except OSError as exc:
+        raise WriteError(f"cannot write: {exc.strerror or exc}", path=exc.filename or None) from exc
+    finally:
+        for tmp, _ in staged:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass

@@ -1,0 +1,933 @@
+"""glTF 2.0 (``.gltf`` + ``.bin``, ``.glb``) skins and animations, through pygltflib.
+
+Border conversions (see ``docs/conventions.md``): glTF shares our axes,
+units and quaternion order; matrices are stored column-major (``M.T.ravel()``
+of a toolkit matrix), texture V is flipped (``v' = 1 - v``), weights and
+positions go to float32, joint indices to unsigned byte/short.
+
+Writing: one skin over the whole skeleton; the skinned mesh nodes sit at the
+scene root with identity transforms (the skin's ``geomBindTransform`` is baked
+into the points); every primitive of a mesh shares its vertex accessors and
+has its own indices, one primitive per (material, face group) so body-part
+groups survive a round trip (``primitive.extras.group``).
+"""
+from __future__ import annotations
+
+import base64
+import json
+import logging
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pygltflib
+
+from .. import __version__
+from ..errors import ReadError, UsageError
+from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
+from ..ops.weights import compact_influences, float32_unit_rows
+from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
+from . import register_format
+from ._atomic import write_files_atomically
+
+log = logging.getLogger(__name__)
+
+GLB_MAGIC = b"glTF"
+_JSON_CHUNK = 0x4E4F534A
+_BIN_CHUNK = 0x004E4942
+_COMPONENT = {pygltflib.BYTE: np.int8, pygltflib.UNSIGNED_BYTE: np.uint8, pygltflib.SHORT: np.int16,
+              pygltflib.UNSIGNED_SHORT: np.uint16, pygltflib.UNSIGNED_INT: np.uint32,
+              pygltflib.FLOAT: np.float32}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+#: Largest total size of buffers accepted from one file (bytes).
+MAX_BUFFER_BYTES = 2 * 1024 ** 3
+
+
+@dataclass(frozen=True)
+class GltfWriteOptions:
+    """Options of :func:`to_files`.
+
+    Attributes
+    ----------
+    max_influences : int, default: 4
+        4 writes ``JOINTS_0``/``WEIGHTS_0``; 5-8 also ``JOINTS_1``/``WEIGHTS_1``.
+        Vertices with more influences keep their largest ones, renormalized.
+    embed : bool, default: False
+        For ``.gltf``: put the buffer in a data URI instead of a ``.bin`` file.
+    """
+
+    max_influences: int = 4
+    embed: bool = False
+
+
+class _BufferBuilder:
+    """Accumulates binary data, buffer views and accessors."""
+
+    def __init__(self, gltf: pygltflib.GLTF2) -> None:
+        self.gltf = gltf
+        self.chunks: list[bytes] = []
+        self.size = 0
+
+    def view(self, data: bytes, *, target: int | None = None, stride: int | None = None) -> int:
+        pad = (-self.size) % 4
+        if pad:
+            self.chunks.append(b"\x00" * pad)
+            self.size += pad
+        self.gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=self.size,
+                                                          byteLength=len(data), target=target,
+                                                          byteStride=stride))
+        self.chunks.append(data)
+        self.size += len(data)
+        return len(self.gltf.bufferViews) - 1
+
+    def accessor(self, array: np.ndarray, kind: str, *, target: int | None = None,
+                 minmax: bool = False, view: int | None = None, offset: int = 0,
+                 normalized: bool = False) -> int:
+        array = np.ascontiguousarray(array)
+        component = {np.dtype(v): k for k, v in _COMPONENT.items()}[array.dtype]
+        count = array.shape[0]
+        if view is None:
+            view = self.view(array.tobytes(), target=target)
+        acc = pygltflib.Accessor(bufferView=view, byteOffset=offset or None, componentType=component,
+                                 count=count, type=kind, normalized=normalized or None)
+        if minmax:
+            flat = array.reshape(count, -1)
+            cast = float if array.dtype.kind == "f" else int
+            acc.min = [cast(x) for x in flat.min(axis=0)]
+            acc.max = [cast(x) for x in flat.max(axis=0)]
+        self.gltf.accessors.append(acc)
+        return len(self.gltf.accessors) - 1
+
+    def blob(self) -> bytes:
+        pad = (-self.size) % 4
+        return b"".join(self.chunks) + b"\x00" * pad
+
+
+def _column_major(matrices: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.swapaxes(np.asarray(matrices), -1, -2)).astype(np.float32)
+
+
+def _unit_float32(vectors: np.ndarray) -> np.ndarray:
+    v = np.asarray(vectors, dtype=np.float64)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return (v / np.where(n > 0, n, 1.0)).astype(np.float32)
+
+
+def _material(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, material: Material,
+              base_dir: Path | None) -> int:
+    pbr = pygltflib.PbrMetallicRoughness(baseColorFactor=[float(c) for c in material.base_color],
+                                          metallicFactor=float(material.metallic),
+                                          roughnessFactor=float(material.roughness))
+    if material.base_color_texture:
+        image_path = Path(material.base_color_texture)
+        if not image_path.is_absolute() and base_dir is not None:
+            image_path = base_dir / image_path
+        mime = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}.get(
+            image_path.suffix.lower())
+        if mime and image_path.is_file():
+            view = buffers.view(image_path.read_bytes())
+            gltf.images.append(pygltflib.Image(bufferView=view, mimeType=mime, name=image_path.stem))
+            if not gltf.samplers:
+                gltf.samplers.append(pygltflib.Sampler(magFilter=pygltflib.LINEAR,
+                                                       minFilter=pygltflib.LINEAR_MIPMAP_LINEAR))
+            gltf.textures.append(pygltflib.Texture(sampler=0, source=len(gltf.images) - 1))
+            pbr.baseColorTexture = pygltflib.TextureInfo(index=len(gltf.textures) - 1)
+        else:
+            log.warning("material %r: texture %s is missing or not PNG/JPEG; using its base color only",
+                        material.name, image_path)
+    gltf.materials.append(pygltflib.Material(name=material.name, pbrMetallicRoughness=pbr,
+                                             doubleSided=False))
+    return len(gltf.materials) - 1
+
+
+def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin: Skin | None,
+                joint_count: int, options: GltfWriteOptions, material_ids: list[int]) -> int:
+    points = mesh.points
+    normals = mesh.normals
+    if skin is not None and not np.allclose(skin.geom_bind, np.eye(4)):
+        g = skin.geom_bind
+        points = points @ g[:3, :3].T + g[:3, 3]
+        if normals is not None:
+            normals = normals @ np.linalg.inv(g[:3, :3])  # inverse transpose, row vectors
+    target = pygltflib.ARRAY_BUFFER
+    attributes = pygltflib.Attributes()
+    attributes.POSITION = buffers.accessor(points.astype(np.float32), "VEC3", target=target, minmax=True)
+    if normals is not None:
+        attributes.NORMAL = buffers.accessor(_unit_float32(normals), "VEC3", target=target)
+    if mesh.uvs is not None:
+        uv = mesh.uvs.astype(np.float64).copy()
+        uv[:, 1] = 1.0 - uv[:, 1]
+        attributes.TEXCOORD_0 = buffers.accessor(uv.astype(np.float32), "VEC2", target=target)
+    if skin is not None:
+        limit = options.max_influences
+        compact = compact_influences(skin, max_influences=None, normalize=False)
+        if compact.influences > limit:
+            log.info("mesh %r: %d vertices have more than %d influences; keeping the largest",
+                     mesh.name, int(np.sum(np.count_nonzero(compact.weights, axis=1) > limit)), limit)
+        slots = 4 if limit <= 4 else 8
+        compact = compact_influences(skin, max_influences=min(limit, slots), normalize=True)
+        idx = np.zeros((mesh.vertex_count, slots), dtype=np.int64)
+        w = np.zeros((mesh.vertex_count, slots))
+        idx[:, :compact.influences] = compact.joint_indices
+        w[:, :compact.influences] = compact.weights
+        w32 = float32_unit_rows(w)
+        idx_type = np.uint8 if joint_count <= 256 else np.uint16
+        for set_index in range(slots // 4):
+            cols = slice(4 * set_index, 4 * set_index + 4)
+            setattr(attributes, f"JOINTS_{set_index}",
+                    buffers.accessor(idx[:, cols].astype(idx_type), "VEC4", target=target))
+            setattr(attributes, f"WEIGHTS_{set_index}",
+                    buffers.accessor(np.ascontiguousarray(w32[:, cols]), "VEC4", target=target))
+    # One primitive per (material, group) run of faces, all sharing the attributes above.
+    mat = mesh.face_materials if mesh.face_materials is not None else np.zeros(mesh.face_count, np.int32)
+    grp = mesh.face_groups if mesh.face_groups is not None else np.full(mesh.face_count, -1, np.int32)
+    key = mat.astype(np.int64) * (len(mesh.group_names) + 1) + (grp + 1)
+    order = np.argsort(key, kind="stable")
+    keys, starts = np.unique(key[order], return_index=True)
+    ends = np.append(starts[1:], order.size)
+    index_type = np.uint16 if mesh.vertex_count < 65535 else np.uint32
+    all_indices = mesh.faces[order].astype(index_type)
+    view = buffers.view(all_indices.tobytes(), target=pygltflib.ELEMENT_ARRAY_BUFFER)
+    primitives = []
+    item = all_indices.dtype.itemsize * 3
+    for k, start, end in zip(keys, starts, ends):
+        m, g = divmod(int(k), len(mesh.group_names) + 1)
+        indices = buffers.accessor(all_indices[start:end].reshape(-1), "SCALAR",
+                                   view=view, offset=int(start) * item)
+        prim = pygltflib.Primitive(attributes=attributes, indices=indices, mode=pygltflib.TRIANGLES)
+        if mesh.materials:
+            prim.material = material_ids[m]
+        if g > 0:
+            prim.extras = {"group": mesh.group_names[g - 1]}
+        primitives.append(prim)
+    if not primitives:
+        raise UsageError(f"mesh {mesh.name!r} has no faces; glTF needs at least one primitive")
+    gltf.meshes.append(pygltflib.Mesh(name=mesh.name, primitives=primitives))
+    return len(gltf.meshes) - 1
+
+
+def _differs(track: np.ndarray, rest: np.ndarray, tol: float = 1e-9) -> bool:
+    return bool(np.max(np.abs(track - rest[None]), initial=0.0) > tol)
+
+
+def _write_animation(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, clip: Animation,
+                     skeleton: Skeleton, joint_nodes: list[int]) -> None:
+    rest_t, rest_r, rest_s = decompose_trs(skeleton.rest_local)
+    times = buffers.accessor(clip.times.astype(np.float32), "SCALAR", minmax=True)
+    samplers, channels = [], []
+    rotations = make_sign_continuous(clip.rotations, axis=0)
+    for j in range(skeleton.joint_count):
+        tracks = []
+        rot = rotations[:, j]
+        same_sign_rest = np.where(np.sum(rot * rest_r[j], axis=-1, keepdims=True) < 0, -rot, rot)
+        if _differs(same_sign_rest, rest_r[j]):
+            tracks.append(("rotation", _unit_float32(rot), "VEC4"))
+        if _differs(clip.translations[:, j], rest_t[j]):
+            tracks.append(("translation", clip.translations[:, j].astype(np.float32), "VEC3"))
+        if _differs(clip.scales[:, j], rest_s[j]):
+            tracks.append(("scale", clip.scales[:, j].astype(np.float32), "VEC3"))
+        for path, values, kind in tracks:
+            output = buffers.accessor(values, kind)
+            samplers.append(pygltflib.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
+            channels.append(pygltflib.AnimationChannel(
+                sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=joint_nodes[j],
+                                                                                   path=path)))
+    if not channels:  # a clip that holds the rest pose still needs one channel
+        output = buffers.accessor(_unit_float32(rotations[:, 0]), "VEC4")
+        samplers.append(pygltflib.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
+        channels.append(pygltflib.AnimationChannel(
+            sampler=0, target=pygltflib.AnimationChannelTarget(node=joint_nodes[0], path="rotation")))
+    gltf.animations.append(pygltflib.Animation(name=clip.name, samplers=samplers, channels=channels,
+                                               extras={"fps": clip.fps}))
+
+
+def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
+                base_dir: Path | None = None) -> tuple[pygltflib.GLTF2, bytes]:
+    """The glTF JSON document and its binary buffer for ``asset``.
+
+    Parameters
+    ----------
+    asset : Asset
+    options : GltfWriteOptions
+    base_dir : Path, optional
+        Folder against which relative texture paths are resolved.
+
+    Returns
+    -------
+    (pygltflib.GLTF2, bytes)
+        The document (buffer 0 has no URI yet) and the buffer's bytes.
+    """
+    if options.max_influences < 1 or options.max_influences > 8:
+        raise UsageError(f"max_influences must be between 1 and 8, got {options.max_influences}")
+    gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator=f"toolkit {__version__}"))
+    buffers = _BufferBuilder(gltf)
+    scene_nodes: list[int] = []
+    skeleton = asset.skeleton
+    joint_nodes: list[int] = []
+    if skeleton is not None:
+        t, r, s = decompose_trs(skeleton.rest_local)
+        recomposed = compose_trs(t, r, s)
+        if not np.allclose(recomposed, skeleton.rest_local, atol=1e-6):
+            log.warning("skeleton rest transforms have shear; glTF nodes keep only their TRS part")
+        joint_nodes = list(range(skeleton.joint_count))
+        for j, name in enumerate(skeleton.names):
+            node = pygltflib.Node(name=name, translation=[float(x) for x in t[j]],
+                                  rotation=[float(x) for x in r[j]])
+            if not np.allclose(s[j], 1.0):
+                node.scale = [float(x) for x in s[j]]
+            if skeleton.source_names and skeleton.source_names[j] != name:
+                node.extras = {"source_name": skeleton.source_names[j]}
+            gltf.nodes.append(node)
+        for j, p in enumerate(skeleton.parents):
+            if p >= 0:
+                gltf.nodes[p].children.append(j)
+            else:
+                scene_nodes.append(j)
+        skinned = any(skin is not None for skin in asset.skins)
+        if skinned:
+            ibm = buffers.accessor(_column_major(invert_affine(skeleton.bind_world)), "MAT4")
+            gltf.skins.append(pygltflib.Skin(name="skeleton", inverseBindMatrices=ibm,
+                                             skeleton=skeleton.roots()[0], joints=joint_nodes))
+    material_cache: dict[int, int] = {}
+    for mesh, skin in zip(asset.meshes, asset.skins):
+        ids = []
+        for material in mesh.materials:
+            if id(material) not in material_cache:
+                material_cache[id(material)] = _material(gltf, buffers, material, base_dir)
+            ids.append(material_cache[id(material)])
+        mesh_index = _write_mesh(gltf, buffers, mesh, skin,
+                                 skeleton.joint_count if skeleton else 0, options, ids)
+        node = pygltflib.Node(name=mesh.name, mesh=mesh_index)
+        if skin is not None:
+            node.skin = 0
+        gltf.nodes.append(node)
+        scene_nodes.append(len(gltf.nodes) - 1)
+    if skeleton is not None:
+        for clip in asset.animations:
+            _write_animation(gltf, buffers, clip, skeleton, joint_nodes)
+    gltf.scenes.append(pygltflib.Scene(name=str(asset.metadata.get("name", "scene")), nodes=scene_nodes))
+    gltf.scene = 0
+    blob = buffers.blob()
+    gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
+    return gltf, blob
+
+
+def _json_bytes(gltf: pygltflib.GLTF2) -> bytes:
+    doc = json.loads(gltf.to_json())
+    return json.dumps(_prune(doc), separators=(",", ":")).encode("utf-8")
+
+
+def _prune(value: Any) -> Any:
+    """Drop null fields and empty lists/dicts that pygltflib leaves in, which validators flag."""
+    if isinstance(value, dict):
+        out = {k: _prune(v) for k, v in value.items()}
+        return {k: v for k, v in out.items() if v is not None and v != [] and v != {}}
+    if isinstance(value, list):
+        return [_prune(v) for v in value]
+    return value
+
+
+def glb_bytes(json_chunk: bytes, blob: bytes) -> bytes:
+    """A binary glTF container from a JSON chunk and a binary chunk."""
+    json_chunk = json_chunk + b" " * ((-len(json_chunk)) % 4)
+    blob = blob + b"\x00" * ((-len(blob)) % 4)
+    length = 12 + 8 + len(json_chunk) + (8 + len(blob) if blob else 0)
+    out = [GLB_MAGIC, struct.pack("<II", 2, length), struct.pack("<II", len(json_chunk), _JSON_CHUNK),
+           json_chunk]
+    if blob:
+        out += [struct.pack("<II", len(blob), _BIN_CHUNK), blob]
+    return b"".join(out)
+
+
+def to_files(asset: Asset, path: str | Path, options: GltfWriteOptions = GltfWriteOptions()
+             ) -> dict[Path, bytes]:
+    """The files that writing ``asset`` to ``path`` produces, as ``{path: bytes}``, main file first."""
+    path = Path(path)
+    source = asset.metadata.get("source")
+    base_dir = Path(source).parent if isinstance(source, str) and Path(source).exists() else None
+    gltf, blob = to_document(asset, options, base_dir=base_dir)
+    if path.suffix.lower() == ".glb":
+        return {path: glb_bytes(_json_bytes(gltf), blob)}
+    if options.embed:
+        gltf.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
+        return {path: _json_bytes(gltf)}
+    bin_path = path.with_suffix(".bin")
+    gltf.buffers[0].uri = bin_path.name
+    return {path: _json_bytes(gltf), bin_path: blob}
+
+
+def write(asset: Asset, path: str | Path, *, max_influences: int = 4, embed: bool = False,
+          **_: Any) -> None:
+    """Write ``asset`` as ``.glb`` or ``.gltf`` (+ ``.bin``, or embedded), atomically."""
+    files = to_files(asset, path, GltfWriteOptions(max_influences=max_influences, embed=embed))
+    write_files_atomically(files)
+
+
+# --- reading -------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class GltfReadOptions:
+    """Options of :func:`from_bytes`.
+
+    Attributes
+    ----------
+    fps : float, optional
+        Sample rate for animations whose channels do not share one set of key
+        times (and for STEP/CUBICSPLINE channels). Default: the clip's
+        ``extras.fps``, else 25.
+    strict : bool, default: False
+        Weights that do not sum to 1 are an error instead of being normalized.
+    """
+
+    fps: float | None = None
+    strict: bool = False
+
+
+class _Reader:
+    def __init__(self, doc: pygltflib.GLTF2, path: Path, glb_blob: bytes | None,
+                 options: GltfReadOptions) -> None:
+        self.doc = doc
+        self.path = path
+        self.options = options
+        self.buffers = [self._buffer(i, b, glb_blob) for i, b in enumerate(doc.buffers)]
+        self.report: list[str] = []
+
+    def error(self, message: str, where: str) -> ReadError:
+        return ReadError(message, path=self.path, where=where)
+
+    def _buffer(self, i: int, buffer: pygltflib.Buffer, glb_blob: bytes | None) -> bytes:
+        where = f"buffers[{i}]"
+        uri = buffer.uri
+        if uri is None:
+            if glb_blob is None:
+                raise self.error("buffer has no uri and the file has no GLB binary chunk", where)
+            data = glb_blob
+        elif uri.startswith("data:"):
+            head, _, payload = uri.partition(",")
+            if ";base64" not in head:
+                raise self.error("data URI is not base64-encoded", where)
+            if len(payload) * 3 // 4 > (buffer.byteLength or 0) + 3:
+                raise self.error(f"data URI holds more than the declared byteLength "
+                                 f"{buffer.byteLength}", where)
+            try:
+                data = base64.b64decode(payload, validate=True)
+            except ValueError as exc:
+                raise self.error(f"invalid base64 in data URI ({exc})", where) from exc
+        else:
+            data = _external(self.path, uri, where)
+        if buffer.byteLength is None or buffer.byteLength > len(data):
+            raise self.error(f"declared byteLength {buffer.byteLength} but {len(data)} bytes are there",
+                             where)
+        return data
+
+    def accessor(self, index: int) -> np.ndarray:
+        """An accessor's values as float64 (normalized integers scaled to 0..1) or int64."""
+        where = f"accessors[{index}]"
+        try:
+            acc = self.doc.accessors[index]
+        except (IndexError, TypeError):
+            raise self.error("no such accessor", where) from None
+        dtype = np.dtype(_COMPONENT.get(acc.componentType, np.float32)).newbyteorder("<")
+        if acc.componentType not in _COMPONENT:
+            raise self.error(f"unknown componentType {acc.componentType}", where)
+        width = _WIDTH.get(acc.type)
+        if width is None:
+            raise self.error(f"unknown accessor type {acc.type!r}", where)
+        count = acc.count
+        if acc.bufferView is None:
+            values = np.zeros((count, width), dtype=dtype)
+        else:
+            view = self.doc.bufferViews[acc.bufferView]
+            data = self.buffers[view.buffer]
+            start = (view.byteOffset or 0) + (acc.byteOffset or 0)
+            element = dtype.itemsize * width
+            stride = view.byteStride or element
+            end = start + stride * (count - 1) + element if count else start
+            if end > (view.byteOffset or 0) + view.byteLength or end > len(data):
+                raise self.error(f"reads bytes {start}..{end} past the end of bufferView "
+                                 f"{acc.bufferView}", where)
+            raw = np.frombuffer(data, dtype=np.uint8, count=end - start, offset=start)
+            if stride == element:
+                values = raw.view(dtype).reshape(count, width).copy()
+            else:
+                rows = np.lib.stride_tricks.as_strided(raw, shape=(count, element), strides=(stride, 1))
+                values = np.ascontiguousarray(rows).view(dtype).reshape(count, width)
+        if acc.sparse is not None and acc.sparse.count:
+            sp = acc.sparse
+            idx_acc = pygltflib.Accessor(bufferView=sp.indices.bufferView, byteOffset=sp.indices.byteOffset,
+                                         componentType=sp.indices.componentType, count=sp.count, type="SCALAR")
+            val_acc = pygltflib.Accessor(bufferView=sp.values.bufferView, byteOffset=sp.values.byteOffset,
+                                         componentType=acc.componentType, count=sp.count, type=acc.type)
+            self.doc.accessors.extend([idx_acc, val_acc])
+            try:
+                idx = self.accessor(len(self.doc.accessors) - 2)[:, 0].astype(np.int64)
+                vals = self.accessor(len(self.doc.accessors) - 1)
+            finally:
+                del self.doc.accessors[-2:]
+            if idx.size and (idx.min() < 0 or idx.max() >= count):
+                raise self.error("sparse indices out of range", where)
+            values = values.astype(vals.dtype)
+            values[idx] = vals
+            return values
+        if acc.normalized and dtype.kind in "iu":
+            scale = float(np.iinfo(dtype).max)
+            return np.maximum(values.astype(np.float64) / scale, -1.0)
+        return values.astype(np.float64) if dtype.kind == "f" else values.astype(np.int64)
+
+
+def _external(gltf_path: Path, uri: str, where: str) -> bytes:
+    """Bytes of a relative URI next to the glTF file; absolute or escaping URIs are refused."""
+    from urllib.parse import unquote, urlparse
+
+    parsed = urlparse(uri)
+    decoded = unquote(parsed.path)
+    if parsed.scheme or parsed.netloc or decoded.startswith(("/", "\\")) or Path(decoded).is_absolute():
+        raise ReadError(f"refusing absolute URI {uri!r}: only paths relative to the file's folder "
+                        f"are read", path=gltf_path, where=where)
+    folder = gltf_path.resolve().parent
+    target = (folder / decoded).resolve()
+    if folder != target and folder not in target.parents:
+        raise ReadError(f"refusing URI {uri!r}: it leaves the file's folder", path=gltf_path, where=where)
+    if not target.is_file():
+        raise ReadError(f"referenced file {uri!r} does not exist", path=gltf_path, where=where)
+    if target.stat().st_size > MAX_BUFFER_BYTES:
+        raise ReadError(f"referenced file {uri!r} is larger than {MAX_BUFFER_BYTES} bytes",
+                        path=gltf_path, where=where)
+    return target.read_bytes()
+
+
+def _node_local(node: pygltflib.Node) -> np.ndarray:
+    if node.matrix is not None and len(node.matrix) == 16:
+        return np.asarray(node.matrix, dtype=np.float64).reshape(4, 4).T
+    t = node.translation if node.translation is not None else [0.0, 0.0, 0.0]
+    r = node.rotation if node.rotation is not None else [0.0, 0.0, 0.0, 1.0]
+    s = node.scale if node.scale is not None else [1.0, 1.0, 1.0]
+    return compose_trs(np.asarray(t, float), np.asarray(r, float), np.asarray(s, float))
+
+
+def _split_glb(data: bytes, path: Path) -> tuple[bytes, bytes | None]:
+    if len(data) < 20:
+        raise ReadError("file is too short to be a GLB", path=path)
+    magic, version, length = data[:4], *struct.unpack_from("<II", data, 4)
+    if magic != GLB_MAGIC:
+        raise ReadError("not a GLB file (bad magic)", path=path)
+    if version != 2:
+        raise ReadError(f"GLB version {version}; only 2 is supported", path=path)
+    if length > len(data):
+        raise ReadError(f"GLB header says {length} bytes but the file has {len(data)}", path=path)
+    offset, json_chunk, blob = 12, None, None
+    while offset + 8 <= length:
+        chunk_len, chunk_type = struct.unpack_from("<II", data, offset)
+        body = data[offset + 8: offset + 8 + chunk_len]
+        if len(body) != chunk_len:
+            raise ReadError(f"GLB chunk at byte {offset} is truncated", path=path)
+        if chunk_type == _JSON_CHUNK and json_chunk is None:
+            json_chunk = body
+        elif chunk_type == _BIN_CHUNK and blob is None:
+            blob = body
+        offset += 8 + chunk_len + ((-chunk_len) % 4 if chunk_type == _BIN_CHUNK else 0)
+    if json_chunk is None:
+        raise ReadError("GLB has no JSON chunk", path=path)
+    return json_chunk, blob
+
+
+def _parse_json(text: bytes, path: Path) -> pygltflib.GLTF2:
+    try:
+        raw = json.loads(text.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        where = f"line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else None
+        raise ReadError(f"invalid glTF JSON: {exc}", path=path, where=where) from exc
+    if not isinstance(raw, dict) or str(raw.get("asset", {}).get("version", "")).split(".")[0] != "2":
+        raise ReadError("not a glTF 2.0 document (asset.version must be 2.x)", path=path)
+    try:
+        return pygltflib.GLTF2.gltf_from_json(json.dumps(raw))
+    except Exception as exc:  # pygltflib raises assorted errors on malformed documents
+        raise ReadError(f"malformed glTF document: {exc}", path=path) from exc
+
+
+def _unique_names(names: list[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for name in names:
+        if name in seen:
+            seen[name] += 1
+            candidate = f"{name}_{seen[name]}"
+            while candidate in seen:
+                seen[name] += 1
+                candidate = f"{name}_{seen[name]}"
+            name = candidate
+        seen.setdefault(name, 0)
+        out.append(name)
+    return out
+
+
+def _sample(times: np.ndarray, keys: np.ndarray, values: np.ndarray, interpolation: str,
+            is_rotation: bool) -> np.ndarray:
+    """Evaluate one sampler at ``times`` (clamped at both ends)."""
+    from ..transforms import quat_slerp
+
+    n = keys.size
+    if interpolation == "CUBICSPLINE":
+        in_tan, vals, out_tan = values[0::3], values[1::3], values[2::3]
+    else:
+        vals = values
+    if n == 1:
+        return np.repeat(vals[:1], times.size, axis=0)
+    i = np.clip(np.searchsorted(keys, times, side="right") - 1, 0, n - 2)
+    t0, t1 = keys[i], keys[i + 1]
+    dt = t1 - t0
+    u = np.clip((times - t0) / np.where(dt > 0, dt, 1.0), 0.0, 1.0)
+    if interpolation == "STEP":
+        out = np.where((u >= 1.0)[:, None], vals[i + 1], vals[i])
+    elif interpolation == "CUBICSPLINE":
+        u2, u3 = u * u, u * u * u
+        h00, h10 = 2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u
+        h01, h11 = -2 * u3 + 3 * u2, u3 - u2
+        d = dt[:, None]
+        out = (h00[:, None] * vals[i] + h10[:, None] * d * out_tan[i]
+               + h01[:, None] * vals[i + 1] + h11[:, None] * d * in_tan[i + 1])
+    elif is_rotation:
+        out = quat_slerp(vals[i], vals[i + 1], u)
+    else:
+        out = vals[i] + u[:, None] * (vals[i + 1] - vals[i])
+    if is_rotation:
+        out = out / np.linalg.norm(out, axis=1, keepdims=True)
+    return out
+
+
+def from_bytes(data: bytes, path: str | Path = "<memory>.glb",
+               options: GltfReadOptions = GltfReadOptions()) -> Asset:
+    """Read a glTF or GLB from bytes; ``path`` names it in errors and anchors relative URIs."""
+    path = Path(path)
+    if data[:4] == GLB_MAGIC:
+        json_chunk, blob = _split_glb(data, path)
+    else:
+        json_chunk, blob = data, None
+    doc = _parse_json(json_chunk, path)
+    return _build_asset(_Reader(doc, path, blob, options))
+
+
+def _parents_first_order(joint_set: set[int], parent_of: np.ndarray, preferred: list[int]) -> list[int]:
+    """Joint nodes parents first, otherwise in the order the skins list them (then by node index)."""
+    import heapq
+
+    rank = {}
+    for n in preferred:
+        rank.setdefault(n, len(rank))
+    priority = {n: rank.get(n, len(preferred) + n) for n in joint_set}
+    children: dict[int, list[int]] = {}
+    ready = []
+    for n in joint_set:
+        p = int(parent_of[n])
+        if p in joint_set:
+            children.setdefault(p, []).append(n)
+        else:
+            heapq.heappush(ready, (priority[n], n))
+    order = []
+    while ready:
+        _, n = heapq.heappop(ready)
+        order.append(n)
+        for c in children.get(n, []):
+            heapq.heappush(ready, (priority[c], c))
+    return order
+
+
+def _build_asset(rd: _Reader) -> Asset:
+    doc = rd.doc
+    nodes = doc.nodes or []
+    parent_of = np.full(len(nodes), -1)
+    for i, node in enumerate(nodes):
+        for c in node.children or []:
+            if not 0 <= c < len(nodes) or parent_of[c] >= 0 or c == i:
+                raise rd.error(f"child {c} is not a valid node or has two parents", f"nodes[{i}]")
+            parent_of[c] = i
+    local = np.array([_node_local(n) for n in nodes]) if nodes else np.zeros((0, 4, 4))
+    # World transforms in a parents-first traversal from the roots.
+    order: list[int] = []
+    stack = [i for i in range(len(nodes)) if parent_of[i] < 0][::-1]
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(reversed(nodes[i].children or []))
+    if len(order) != len(nodes):
+        raise rd.error("the node hierarchy has a cycle", "nodes")
+    world = np.zeros_like(local)
+    for i in order:
+        world[i] = local[i] if parent_of[i] < 0 else world[parent_of[i]] @ local[i]
+
+    skins = doc.skins or []
+    joint_set: set[int] = set()
+    for k, skin in enumerate(skins):
+        for j in skin.joints or []:
+            if not 0 <= j < len(nodes):
+                raise rd.error(f"joint {j} is not a node", f"skins[{k}]")
+            joint_set.add(j)
+    # Close the set under "lies between two joints" so the hierarchy has no gaps.
+    for j in list(joint_set):
+        chain, p = [], parent_of[j]
+        while p >= 0:
+            chain.append(p)
+            if p in joint_set:
+                joint_set.update(chain)
+                break
+            p = parent_of[p]
+    animated = {ch.target.node for a in (doc.animations or []) for ch in a.channels
+                if ch.target is not None and ch.target.node is not None}
+    if not skins and animated:  # an animated node hierarchy without a skin: keep it as a rig
+        for n in animated:
+            joint_set.add(n)
+            p = parent_of[n]
+            while p >= 0 and nodes[p].mesh is None:
+                joint_set.add(p)
+                p = parent_of[p]
+    joints = _parents_first_order(joint_set, parent_of, [j for skin in skins for j in skin.joints or []])
+    skeleton = None
+    node_to_joint = {n: k for k, n in enumerate(joints)}
+    if joints:
+        names = _unique_names([nodes[n].name or f"joint_{n}" for n in joints])
+        parents = np.array([node_to_joint.get(int(parent_of[n]), -1) for n in joints])
+        rest = np.array([local[n] if parents[k] >= 0 else world[n] for k, n in enumerate(joints)])
+        bind = np.array([world[n] for n in joints])
+        for k, skin in enumerate(skins):
+            if skin.inverseBindMatrices is None:
+                ibm = np.tile(np.eye(4), (len(skin.joints), 1, 1))
+            else:
+                ibm = rd.accessor(skin.inverseBindMatrices).reshape(-1, 4, 4).swapaxes(1, 2)
+                if ibm.shape[0] != len(skin.joints):
+                    raise rd.error(f"{ibm.shape[0]} inverse bind matrices for {len(skin.joints)} joints",
+                                   f"skins[{k}]")
+            bind_k = np.linalg.inv(ibm)
+            for j, m in zip(skin.joints, bind_k):
+                bind[node_to_joint[j]] = m
+        source = [(nodes[n].extras or {}).get("source_name") if isinstance(nodes[n].extras, dict) else None
+                  for n in joints]
+        skeleton = Skeleton(names=names, parents=parents, rest_local=rest, bind_world=bind,
+                            source_names=[s or n for s, n in zip(source, names)])
+
+    meshes, mesh_skins = [], []
+    mesh_nodes = [i for i in order if nodes[i].mesh is not None]
+    for i in mesh_nodes:
+        node = nodes[i]
+        skin_index = node.skin
+        mesh, skin = _read_mesh(rd, node.mesh, skin_index, node_to_joint)
+        if skin is None:  # static mesh: bake its node's world transform
+            m = world[i]
+            pts = mesh.points @ m[:3, :3].T + m[:3, 3]
+            nrm = None if mesh.normals is None else mesh.normals @ np.linalg.inv(m[:3, :3])
+            if nrm is not None:
+                nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-20)
+            mesh = Mesh(name=mesh.name, points=pts, faces=mesh.faces, normals=nrm, uvs=mesh.uvs,
+                        face_groups=mesh.face_groups, group_names=mesh.group_names,
+                        face_materials=mesh.face_materials, materials=mesh.materials)
+        meshes.append(mesh)
+        mesh_skins.append(skin)
+    names = _unique_names([m.name for m in meshes])
+    meshes = [m if m.name == n else Mesh(**{**m.__dict__, "name": n}) for m, n in zip(meshes, names)]
+    animations = []
+    if skeleton is not None:
+        top_parent = {k: (world[parent_of[n]] if parent_of[n] >= 0 else np.eye(4))
+                      for k, n in enumerate(joints) if skeleton.parents[k] < 0}
+        for a_index, anim in enumerate(doc.animations or []):
+            clip = _read_animation(rd, a_index, anim, joints, local, skeleton, top_parent)
+            if clip is not None:
+                animations.append(clip)
+    return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(mesh_skins),
+                 animations=tuple(animations),
+                 metadata={"source": str(rd.path), "source_format": "gltf", "units": "m", "up_axis": "Y",
+                           "generator": doc.asset.generator if doc.asset else None, "report": rd.report})
+
+
+def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
+               node_to_joint: dict[int, int]) -> tuple[Mesh, Skin | None]:
+    doc = rd.doc
+    gmesh = doc.meshes[mesh_index]
+    where = f"meshes[{mesh_index}]"
+    materials: list[Material] = []
+    material_slot: dict[int, int] = {}
+    group_names: list[str] = []
+    pieces = []  # (attribute key, indices, material slot, group)
+    vertex_sets: dict[tuple, dict[str, np.ndarray]] = {}
+    for p_index, prim in enumerate(gmesh.primitives):
+        mode = 4 if prim.mode is None else prim.mode
+        if mode != pygltflib.TRIANGLES:
+            rd.report.append(f"{where}.primitives[{p_index}]: mode {mode} is not triangles; skipped")
+            continue
+        attrs = prim.attributes
+        if attrs.POSITION is None:
+            raise rd.error("primitive has no POSITION", f"{where}.primitives[{p_index}]")
+        key = tuple(sorted((k, v) for k, v in attrs.__dict__.items() if v is not None))
+        if key not in vertex_sets:
+            data = {"points": rd.accessor(attrs.POSITION)}
+            if attrs.NORMAL is not None:
+                data["normals"] = rd.accessor(attrs.NORMAL)
+            if attrs.TEXCOORD_0 is not None:
+                uv = rd.accessor(attrs.TEXCOORD_0).copy()
+                uv[:, 1] = 1.0 - uv[:, 1]
+                data["uvs"] = uv
+            joints_sets, weight_sets = [], []
+            n = 0
+            while getattr(attrs, f"JOINTS_{n}", None) is not None and getattr(attrs, f"WEIGHTS_{n}", None) is not None:
+                joints_sets.append(rd.accessor(getattr(attrs, f"JOINTS_{n}")).astype(np.int64))
+                weight_sets.append(rd.accessor(getattr(attrs, f"WEIGHTS_{n}")))
+                n += 1
+            if joints_sets:
+                data["joints"] = np.hstack(joints_sets)
+                data["weights"] = np.hstack(weight_sets)
+            vertex_sets[key] = data
+        count = vertex_sets[key]["points"].shape[0]
+        if prim.indices is not None:
+            idx = rd.accessor(prim.indices)[:, 0].astype(np.int64)
+        else:
+            idx = np.arange(count)
+        if idx.size % 3:
+            raise rd.error(f"{idx.size} indices is not a multiple of 3", f"{where}.primitives[{p_index}]")
+        if idx.size and (idx.min() < 0 or idx.max() >= count):
+            raise rd.error(f"indices reach vertex {int(idx.max())} of {count}", f"{where}.primitives[{p_index}]")
+        slot = -1
+        if prim.material is not None:
+            if prim.material not in material_slot:
+                material_slot[prim.material] = len(materials)
+                materials.append(_read_material(rd, prim.material))
+            slot = material_slot[prim.material]
+        group = (prim.extras or {}).get("group") if isinstance(prim.extras, dict) else None
+        if group is not None and group not in group_names:
+            group_names.append(group)
+        pieces.append((key, idx.reshape(-1, 3), slot, group))
+    if not pieces:
+        raise rd.error("mesh has no triangle primitives", where)
+    # Vertex sets in first-use order; faces offset into the concatenation.
+    offsets, total, keys = {}, 0, []
+    for key, *_ in pieces:
+        if key not in offsets:
+            offsets[key] = total
+            total += vertex_sets[key]["points"].shape[0]
+            keys.append(key)
+    def gather(name: str, width: int | None) -> np.ndarray | None:
+        arrays = [vertex_sets[k].get(name) for k in keys]
+        if all(a is None for a in arrays):
+            return None
+        return np.concatenate([a if a is not None else np.zeros((vertex_sets[k]["points"].shape[0], width or a.shape[1]))
+                               for a, k in zip(arrays, keys)])
+    points = gather("points", 3)
+    normals = gather("normals", 3)
+    uvs = gather("uvs", 2)
+    faces = np.concatenate([f + offsets[k] for k, f, _, _ in pieces])
+    face_mat = np.concatenate([np.full(len(f), max(s, 0)) for _, f, s, _ in pieces])
+    has_groups = bool(group_names)
+    face_grp = np.concatenate([np.full(len(f), group_names.index(g) if g in group_names else 0)
+                               for _, f, _, g in pieces]) if has_groups else None
+    if normals is not None:
+        lengths = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.where(lengths > 1e-12, normals / np.where(lengths > 1e-12, lengths, 1.0), [0.0, 1.0, 0.0])
+    mesh = Mesh(name=gmesh.name or f"mesh_{mesh_index}", points=points, faces=faces, normals=normals,
+                uvs=uvs, face_groups=face_grp, group_names=tuple(group_names),
+                face_materials=face_mat if materials else None, materials=tuple(materials))
+    if skin_index is None:
+        return mesh, None
+    skin_def = doc.skins[skin_index]
+    joints = [vertex_sets[k].get("joints") for k in keys]
+    weights = [vertex_sets[k].get("weights") for k in keys]
+    if any(j is None for j in joints):
+        raise rd.error("skinned mesh primitive lacks JOINTS_0/WEIGHTS_0", where)
+    width = max(j.shape[1] for j in joints)
+    jj = np.concatenate([np.pad(j, ((0, 0), (0, width - j.shape[1]))) for j in joints])
+    ww = np.concatenate([np.pad(w, ((0, 0), (0, width - w.shape[1]))) for w in weights])
+    skin_joints = np.asarray(skin_def.joints)
+    bad = (jj < 0) | (jj >= skin_joints.size)
+    if np.any(bad & (ww > 0)):
+        v = np.nonzero(np.any(bad & (ww > 0), axis=1))[0]
+        raise rd.error(f"JOINTS index outside the skin's {skin_joints.size} joints at vertices "
+                       f"{v[:5].tolist()} ({v.size} in all)", where)
+    jj = np.where(bad, 0, jj)
+    mapped = np.array([node_to_joint[int(n)] for n in skin_joints])[jj]
+    ww = np.where(ww < 0, 0.0, ww)
+    sums = ww.sum(axis=1)
+    off = np.abs(sums - 1.0) > 2e-3
+    if np.any(off):
+        v = np.nonzero(off)[0]
+        message = (f"weights of {v.size} vertices do not sum to 1 (sums {float(sums.min()):.3g}.."
+                   f"{float(sums.max()):.3g}; first vertices {v[:5].tolist()})")
+        if rd.options.strict:
+            raise ReadError(message, path=rd.path, where=where)
+        rd.report.append(f"{where}: {message}; normalized")
+        log.warning("%s: %s: %s; normalized", rd.path, where, message)
+    skin = compact_influences(Skin(joint_indices=mapped, weights=ww), normalize=True)
+    return mesh, skin
+
+
+def _read_material(rd: _Reader, index: int) -> Material:
+    mat = rd.doc.materials[index]
+    pbr = mat.pbrMetallicRoughness
+    color = tuple(pbr.baseColorFactor) if pbr and pbr.baseColorFactor else (1.0, 1.0, 1.0, 1.0)
+    return Material(name=mat.name or f"material_{index}", base_color=color,
+                    metallic=float(pbr.metallicFactor if pbr and pbr.metallicFactor is not None else 1.0),
+                    roughness=float(pbr.roughnessFactor if pbr and pbr.roughnessFactor is not None else 1.0))
+
+
+def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints: list[int],
+                    local: np.ndarray, skeleton: Skeleton, top_parent: dict[int, np.ndarray]
+                    ) -> Animation | None:
+    where = f"animations[{a_index}]"
+    node_to_joint = {n: k for k, n in enumerate(joints)}
+    channels = []
+    for c_index, ch in enumerate(anim.channels):
+        target = ch.target
+        if target is None or target.node not in node_to_joint or target.path not in ("rotation", "translation", "scale"):
+            continue
+        sampler = anim.samplers[ch.sampler]
+        keys = rd.accessor(sampler.input)[:, 0]
+        values = rd.accessor(sampler.output)
+        interp = sampler.interpolation or "LINEAR"
+        expected = keys.size * (3 if interp == "CUBICSPLINE" else 1)
+        if values.shape[0] != expected:
+            raise rd.error(f"sampler {ch.sampler} has {values.shape[0]} outputs for {keys.size} keys",
+                           where)
+        if np.any(np.diff(keys) <= 0):
+            raise rd.error(f"sampler {ch.sampler} input times do not increase strictly", where)
+        channels.append((node_to_joint[target.node], target.path, keys, values, interp))
+    if not channels:
+        return None
+    extras = anim.extras if isinstance(anim.extras, dict) else {}
+    fps = rd.options.fps or float(extras.get("fps") or 25.0)
+    key_sets = {c[2].tobytes() for c in channels}
+    if rd.options.fps is None and len(key_sets) == 1 and all(c[4] == "LINEAR" for c in channels):
+        times = channels[0][2].astype(np.float64)
+    else:
+        start = min(c[2][0] for c in channels)
+        stop = max(c[2][-1] for c in channels)
+        count = int(np.floor((stop - start) * fps + 1e-6)) + 1
+        times = start + np.arange(count) / fps
+        if stop - times[-1] > 1e-6:
+            times = np.append(times, stop)
+    rest_t, rest_r, rest_s = decompose_trs(np.array([local[n] for n in joints]))
+    frames = times.size
+    tra = np.broadcast_to(rest_t, (frames,) + rest_t.shape).copy()
+    rot = np.broadcast_to(rest_r, (frames,) + rest_r.shape).copy()
+    scl = np.broadcast_to(rest_s, (frames,) + rest_s.shape).copy()
+    for j, path, keys, values, interp in channels:
+        sampled = _sample(times, keys, values, interp, path == "rotation")
+        {"rotation": rot, "translation": tra, "scale": scl}[path][:, j] = sampled
+    for j, parent_world in top_parent.items():
+        if not np.allclose(parent_world, np.eye(4)):
+            m = parent_world[None] @ compose_trs(tra[:, j], rot[:, j], scl[:, j])
+            tra[:, j], rot[:, j], scl[:, j] = decompose_trs(m)
+    return Animation(name=anim.name or f"animation_{a_index}", fps=fps, times=times,
+                     rotations=make_sign_continuous(rot, axis=0), translations=tra, scales=scl)
+
+
+def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **_: Any) -> Asset:
+    """Read a ``.gltf`` or ``.glb`` file into an :class:`Asset`."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_BUFFER_BYTES:
+            raise ReadError(f"file is larger than {MAX_BUFFER_BYTES} bytes", path=path)
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+    return from_bytes(data, path, GltfReadOptions(fps=fps, strict=strict))
+
+
+register_format("gltf", (".gltf", ".glb"), reader=read, writer=write)

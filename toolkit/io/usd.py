@@ -1,0 +1,676 @@
+"""UsdSkel (``.usda``, ``.usdc``, ``.usd``, ``.usdz``) through usd-core.
+
+Border conversions (see ``docs/conventions.md``): Gf matrices are row-vector,
+so a toolkit matrix ``M`` is authored as ``Gf.Matrix4d(M.T)`` and read back
+transposed; Gf quaternions are ``(real, i, j, k)``; time codes are frames at
+``timeCodesPerSecond`` = the clip's fps (``t = code / fps``). Stages that are
+Z-up or not in meters are converted on reading by a similarity transform
+``A = s * R`` (``M -> A M A^-1``, points ``-> A p``).
+
+Writing: ``SkelRoot`` default prim; one ``Skeleton`` with parents-first joint
+paths, world ``bindTransforms`` and local ``restTransforms``; one
+``SkelAnimation`` per stage (the first clip; more clips are written as
+sibling ``SkelAnimation`` prims, not bound) with translations, rotations and
+scales all sampled at the same time codes; each skinned ``Mesh`` with
+``SkelBindingAPI``, vertex-interpolated joint influences (``elementSize`` K)
+and ``geomBindTransform``; body-part face groups as ``GeomSubset`` prims of
+family ``"part"``; ``UsdPreviewSurface`` materials.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import re
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ReadError, WriteError
+from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
+from ..ops.geometry import triangulate_polygons
+from ..ops.weights import compact_influences
+from ..transforms import compose_trs, decompose_trs, make_sign_continuous
+from . import register_format
+
+log = logging.getLogger(__name__)
+
+#: Family name of the GeomSubsets that carry body-part face groups.
+PART_FAMILY = "part"
+
+
+def _pxr():
+    from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt  # noqa: F401
+
+    return Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
+
+
+def _prim_name(name: str, fallback: str) -> str:
+    """A valid USD prim name from any string."""
+    clean = re.sub(r"[^A-Za-z0-9_]", "_", name or "")
+    if not clean or clean[0].isdigit():
+        clean = f"{fallback}_{clean}" if clean else fallback
+    return clean
+
+
+def _matrices(values: np.ndarray):
+    Gf, _, _, _, _, _, Vt = _pxr()
+    return Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(np.swapaxes(values, -1, -2)))
+
+
+def _check(ok: Any, what: str, path: Path) -> None:
+    if not ok:
+        raise WriteError(f"OpenUSD refused to {what}", path=path)
+
+
+def _author_material(stage, path: str, material: Material, texture: str | None, target: Path):
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    mat = UsdShade.Material.Define(stage, path)
+    shader = UsdShade.Shader.Define(stage, path + "/PreviewSurface")
+    _check(shader.CreateIdAttr("UsdPreviewSurface"), "create a UsdPreviewSurface", target)
+    color = material.base_color
+    diffuse = shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f)
+    shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(float(material.metallic))
+    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(float(material.roughness))
+    if color[3] < 1.0:
+        shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(float(color[3]))
+    if texture:
+        reader = UsdShade.Shader.Define(stage, path + "/stReader")
+        reader.CreateIdAttr("UsdPrimvarReader_float2")
+        reader.CreateInput("varname", Sdf.ValueTypeNames.Token).Set("st")
+        tex = UsdShade.Shader.Define(stage, path + "/BaseColorTexture")
+        tex.CreateIdAttr("UsdUVTexture")
+        tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(texture)
+        tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(
+            reader.ConnectableAPI(), "result")
+        tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("sRGB")
+        rgb = tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+        diffuse.ConnectToSource(rgb)
+    else:
+        diffuse.Set(Gf.Vec3f(*(float(c) for c in color[:3])))
+    surface = mat.CreateSurfaceOutput()
+    surface.ConnectToSource(shader.ConnectableAPI(), "surface")
+    return mat
+
+
+def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
+                textures: dict[str, str] | None = None):
+    """An in-memory ``Usd.Stage`` holding ``asset`` (not saved).
+
+    Parameters
+    ----------
+    asset : Asset
+    path : Path
+        Used in error messages only.
+    max_influences : int, optional
+        Cap on influences per vertex (largest kept, renormalized); default: all.
+    textures : dict, optional
+        Material name -> asset path to author for its base-color texture.
+    """
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    stage = Usd.Stage.CreateInMemory()
+    root_name = _prim_name(str(asset.metadata.get("name", "Figure")), "Figure")
+    root_path = f"/{root_name}"
+    skel_root = UsdSkel.Root.Define(stage, root_path)
+    stage.SetDefaultPrim(skel_root.GetPrim())
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    skeleton = asset.skeleton
+    clips = list(asset.animations)
+    fps = clips[0].fps if clips else 24.0
+    stage.SetTimeCodesPerSecond(fps)
+    stage.SetFramesPerSecond(fps)
+    if clips:
+        codes = clips[0].times * fps
+        stage.SetStartTimeCode(float(codes[0]))
+        stage.SetEndTimeCode(float(codes[-1]))
+    skel_path = None
+    if skeleton is not None:
+        skel_path = f"{root_path}/Skel"
+        usd_skel = UsdSkel.Skeleton.Define(stage, skel_path)
+        joint_paths = Vt.TokenArray([_joint_path(p) for p in skeleton.paths()])
+        _check(usd_skel.CreateJointsAttr(joint_paths), "author Skeleton.joints", path)
+        _check(usd_skel.CreateBindTransformsAttr(_matrices(skeleton.bind_world)),
+               "author bindTransforms", path)
+        _check(usd_skel.CreateRestTransformsAttr(_matrices(skeleton.rest_local)),
+               "author restTransforms", path)
+        if skeleton.source_names and list(skeleton.source_names) != list(skeleton.names):
+            usd_skel.GetPrim().SetCustomDataByKey("toolkit:sourceNames", Vt.StringArray(list(skeleton.source_names)))
+        skel_binding = UsdSkel.BindingAPI.Apply(usd_skel.GetPrim())
+        for k, clip in enumerate(clips):
+            anim_path = f"{skel_path}/{_prim_name(clip.name, 'Anim')}"
+            if stage.GetPrimAtPath(anim_path):
+                anim_path += f"_{k}"
+            _author_animation(stage, anim_path, clip, joint_paths, fps, path)
+            if k == 0:
+                _check(skel_binding.CreateAnimationSourceRel().SetTargets([Sdf.Path(anim_path)]),
+                       "bind skel:animationSource", path)
+    material_prims: dict[int, Any] = {}
+    used_names: set[str] = set()
+    for m_index, (mesh, skin) in enumerate(zip(asset.meshes, asset.skins)):
+        name = _prim_name(mesh.name, "Mesh")
+        while name in used_names or name in ("Skel", "Materials"):
+            name += "_"
+        used_names.add(name)
+        mesh_path = f"{root_path}/{name}"
+        usd_mesh = UsdGeom.Mesh.Define(stage, mesh_path)
+        pts = Vt.Vec3fArray.FromNumpy(mesh.points.astype(np.float32))
+        _check(usd_mesh.CreatePointsAttr(pts), "author points", path)
+        _check(usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(
+            np.full(mesh.face_count, 3, dtype=np.int32))), "author faceVertexCounts", path)
+        _check(usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(
+            mesh.faces.reshape(-1).astype(np.int32))), "author faceVertexIndices", path)
+        usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        usd_mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+        usd_mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*mesh.points.min(0).tolist()),
+                                                 Gf.Vec3f(*mesh.points.max(0).tolist())]))
+        if mesh.normals is not None:
+            usd_mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(mesh.normals.astype(np.float32)))
+            usd_mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+        if mesh.uvs is not None:
+            st = UsdGeom.PrimvarsAPI(usd_mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                                            UsdGeom.Tokens.vertex)
+            _check(st.Set(Vt.Vec2fArray.FromNumpy(mesh.uvs.astype(np.float32))), "author primvars:st", path)
+        if mesh.face_groups is not None and mesh.group_names:
+            for g, gname in enumerate(mesh.group_names):
+                faces = np.nonzero(mesh.face_groups == g)[0].astype(np.int32)
+                if faces.size == 0:
+                    continue
+                subset = UsdGeom.Subset.Define(stage, f"{mesh_path}/{_prim_name(gname, 'part')}")
+                subset.CreateElementTypeAttr(UsdGeom.Tokens.face)
+                subset.CreateFamilyNameAttr(PART_FAMILY)
+                subset.CreateIndicesAttr(Vt.IntArray.FromNumpy(faces))
+                subset.GetPrim().SetCustomDataByKey("toolkit:group", gname)
+            UsdGeom.Subset.SetFamilyType(usd_mesh, PART_FAMILY, UsdGeom.Tokens.partition)
+        if mesh.materials:
+            for material in mesh.materials:
+                if id(material) not in material_prims:
+                    mpath = f"{root_path}/Materials/{_prim_name(material.name, 'Material')}"
+                    while stage.GetPrimAtPath(mpath):
+                        mpath += "_"
+                    texture = (textures or {}).get(material.name)
+                    material_prims[id(material)] = _author_material(stage, mpath, material, texture, path)
+            face_mat = mesh.face_materials if mesh.face_materials is not None else np.zeros(mesh.face_count, int)
+            used = np.unique(face_mat)
+            binding = UsdShade.MaterialBindingAPI.Apply(usd_mesh.GetPrim())
+            if used.size == 1:
+                binding.Bind(material_prims[id(mesh.materials[int(used[0])])])
+            else:
+                for mi in used:
+                    material = mesh.materials[int(mi)]
+                    subset = UsdShade.MaterialBindingAPI(usd_mesh).CreateMaterialBindSubset(
+                        _prim_name("mat_" + material.name, "mat"),
+                        Vt.IntArray.FromNumpy(np.nonzero(face_mat == mi)[0].astype(np.int32)))
+                    UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material_prims[id(material)])
+        if skin is not None and skel_path is not None:
+            compact = compact_influences(skin, max_influences=max_influences, normalize=True)
+            k = compact.influences
+            binding = UsdSkel.BindingAPI.Apply(usd_mesh.GetPrim())
+            _check(binding.CreateSkeletonRel().SetTargets([Sdf.Path(skel_path)]), "bind skel:skeleton", path)
+            idx = binding.CreateJointIndicesPrimvar(False, k)
+            wts = binding.CreateJointWeightsPrimvar(False, k)
+            _check(idx.Set(Vt.IntArray.FromNumpy(compact.joint_indices.reshape(-1).astype(np.int32))),
+                   "author jointIndices", path)
+            _check(wts.Set(Vt.FloatArray.FromNumpy(compact.weights.reshape(-1).astype(np.float32))),
+                   "author jointWeights", path)
+            _check(binding.CreateGeomBindTransformAttr(Gf.Matrix4d(*compact.geom_bind.T.reshape(-1).tolist())),
+                   "author geomBindTransform", path)
+    return stage
+
+
+def _joint_path(path: str) -> str:
+    return "/".join(_prim_name(part, "joint") for part in path.split("/"))
+
+
+def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: float, path: Path) -> None:
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    anim = UsdSkel.Animation.Define(stage, anim_path)
+    _check(anim.CreateJointsAttr(joint_paths), "author SkelAnimation.joints", path)
+    t_attr = anim.CreateTranslationsAttr()
+    r_attr = anim.CreateRotationsAttr()
+    s_attr = anim.CreateScalesAttr()
+    rotations = make_sign_continuous(clip.rotations, axis=0)
+    wxyz = np.concatenate([rotations[..., 3:], rotations[..., :3]], axis=-1).astype(np.float32)
+    for f, t in enumerate(clip.times):
+        code = Usd.TimeCode(float(t * fps))
+        _check(t_attr.Set(Vt.Vec3fArray.FromNumpy(clip.translations[f].astype(np.float32)), code),
+               "author translations", path)
+        _check(r_attr.Set(Vt.QuatfArray.FromNumpy(wxyz[f]), code), "author rotations", path)
+        _check(s_attr.Set(Vt.Vec3hArray.FromNumpy(clip.scales[f].astype(np.float16)), code),
+               "author scales", path)
+    anim.GetPrim().SetCustomDataByKey("toolkit:fps", float(clip.fps))
+    anim.GetPrim().SetCustomDataByKey("toolkit:name", clip.name)
+
+
+def write(asset: Asset, path: str | Path, *, max_influences: int | None = None, **_: Any) -> None:
+    """Write ``asset`` as ``.usda``, ``.usdc``, ``.usd`` (crate) or ``.usdz``, atomically."""
+    path = Path(path)
+    textures, files = _collect_textures(asset)
+    stage = build_stage(asset, path, max_influences=max_influences, textures=textures)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise WriteError(f"folder {str(folder)!r} does not exist", path=path)
+    ext = path.suffix.lower()
+    with tempfile.TemporaryDirectory(prefix=".toolkit-usd-", dir=folder) as tmp:
+        tmp_dir = Path(tmp)
+        layer_name = path.stem + (".usdc" if ext in (".usdz", ".usd") else ext)
+        layer_path = tmp_dir / layer_name
+        for src, rel in files.items():
+            (tmp_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, tmp_dir / rel)
+        if not stage.GetRootLayer().Export(str(layer_path)):
+            raise WriteError("OpenUSD could not export the layer", path=path)
+        if ext == ".usdz":
+            from pxr import UsdUtils
+
+            package = tmp_dir / (path.stem + ".usdz")
+            if not UsdUtils.CreateNewUsdzPackage(str(layer_path), str(package)):
+                raise WriteError("OpenUSD could not create the usdz package", path=path)
+            final = package
+        elif ext == ".usd":
+            final = tmp_dir / (path.stem + ".usd")
+            os.replace(layer_path, final)
+        else:
+            final = layer_path
+        staged = folder / f".{path.name}.{os.getpid()}.tmp"
+        shutil.move(str(final), staged)
+        try:
+            os.replace(staged, path)
+        except OSError as exc:
+            staged.unlink(missing_ok=True)
+            raise WriteError(f"cannot write: {exc.strerror}", path=path) from exc
+        if ext not in (".usdz",):
+            for src, rel in files.items():
+                dest = folder / rel
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                if not dest.exists():
+                    shutil.copyfile(src, dest)
+
+
+def _collect_textures(asset: Asset) -> tuple[dict[str, str], dict[Path, str]]:
+    """Material name -> relative texture path, and source file -> relative path to copy."""
+    source = asset.metadata.get("source")
+    base = Path(source).parent if isinstance(source, str) else Path(".")
+    textures, files = {}, {}
+    for mesh in asset.meshes:
+        for material in mesh.materials:
+            if material.base_color_texture:
+                src = Path(material.base_color_texture)
+                src = src if src.is_absolute() else base / src
+                if src.is_file():
+                    rel = f"textures/{src.name}"
+                    textures[material.name] = rel
+                    files[src] = rel
+    return textures, files
+
+
+# --- reading -------------------------------------------------------------------------------
+
+def _to_numpy_matrices(values) -> np.ndarray:
+    return np.swapaxes(np.array(values, dtype=np.float64).reshape(-1, 4, 4), -1, -2)
+
+
+def _conversion(stage) -> np.ndarray:
+    """The similarity ``A`` that takes the stage's space to ours (meters, +Y up)."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    scale = UsdGeom.GetStageMetersPerUnit(stage) or 1.0
+    a = np.eye(4) * scale
+    a[3, 3] = 1.0
+    if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z:
+        rx = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=float)
+        a = rx @ a
+    return a
+
+
+def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **_: Any) -> Asset:
+    """Read the first skeleton of a UsdSkel stage, the meshes bound to it, and its animation.
+
+    Unskinned meshes are read too (their world transform baked in). Polygons
+    are fan-triangulated; face-varying normals and UVs split vertices
+    (``Mesh.source_vertex`` keeps the USD point index).
+    """
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    path = Path(path)
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as exc:  # pxr raises Tf.ErrorException
+        raise ReadError(f"OpenUSD cannot open the file: {str(exc).strip().splitlines()[-1]}", path=path) from exc
+    if stage is None:
+        raise ReadError("OpenUSD cannot open the file", path=path)
+    conv = _conversion(stage)
+    conv_inv = np.linalg.inv(conv)
+    tcps = stage.GetTimeCodesPerSecond() or 24.0
+    cache = UsdSkel.Cache()
+    report: list[str] = []
+    roots = [p for p in stage.Traverse() if p.IsA(UsdSkel.Root)]
+    for r in roots:
+        cache.Populate(UsdSkel.Root(r), Usd.TraverseInstanceProxies())
+    skel_prim = None
+    bindings = []
+    for r in roots:
+        for binding in cache.ComputeSkelBindings(UsdSkel.Root(r), Usd.TraverseInstanceProxies()):
+            if skel_prim is None:
+                skel_prim = binding.GetSkeleton()
+            if binding.GetSkeleton().GetPrim() == skel_prim.GetPrim():
+                bindings.append(binding)
+    if skel_prim is None:
+        skels = [p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)]
+        if skels:
+            skel_prim = UsdSkel.Skeleton(skels[0])
+    skeleton = None
+    animations: list[Animation] = []
+    skel_world = np.eye(4)
+    xcache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    if skel_prim is not None:
+        skel_query = cache.GetSkelQuery(skel_prim)
+        topology = skel_query.GetTopology()
+        ok, why = topology.Validate()
+        if not ok:
+            raise ReadError(f"invalid skeleton topology: {why}", path=path, where=str(skel_prim.GetPath()))
+        order = [str(j) for j in skel_query.GetJointOrder()]
+        parents_usd = np.array(topology.GetParentIndices(), dtype=np.int64)
+        skel_world = _to_numpy_matrices([xcache.GetLocalToWorldTransform(skel_prim.GetPrim())])[0]
+        # Parents-first reorder (UsdSkel allows any order where parents come before children already,
+        # but be safe).
+        perm = _parents_first(parents_usd)
+        inv_perm = np.argsort(perm)
+        parents = np.array([-1 if parents_usd[i] < 0 else inv_perm[parents_usd[i]] for i in perm])
+        names_full = [order[i] for i in perm]
+        short = [n.rsplit("/", 1)[-1] for n in names_full]
+        names = short if len(set(short)) == len(short) else [n.replace("/", "_") for n in names_full]
+        bind_attr = skel_prim.GetBindTransformsAttr().Get()
+        rest_attr = skel_prim.GetRestTransformsAttr().Get()
+        bind = _to_numpy_matrices(bind_attr)[perm] if bind_attr and len(bind_attr) == len(order) else None
+        rest_local = None
+        if rest_attr and len(rest_attr) == len(order):
+            rest_local = _to_numpy_matrices(rest_attr)[perm]
+        elif bind is not None:
+            rest_local = _local_from_world(parents, bind)
+            report.append("skeleton has no restTransforms; rest pose taken from the bind pose")
+        else:
+            raise ReadError("skeleton has neither restTransforms nor bindTransforms", path=path,
+                            where=str(skel_prim.GetPath()))
+        if bind is None:
+            report.append("skeleton has no bindTransforms; bound at the rest pose")
+        # Our joint frames are the stage's conjugated by A (units, up axis): L' = A L A^-1; the roots
+        # also take the skeleton prim's world transform W, and so do the bind transforms.
+        to_world = conv @ skel_world
+        roots_mask = parents < 0
+        rest_local = conv @ rest_local @ conv_inv
+        rest_local[roots_mask] = to_world @ (conv_inv @ rest_local[roots_mask] @ conv) @ conv_inv
+        bind_world = None if bind is None else to_world @ bind @ conv_inv
+        source = skel_prim.GetPrim().GetCustomDataByKey("toolkit:sourceNames")
+        skeleton = Skeleton(names=names, parents=parents, rest_local=rest_local, bind_world=bind_world,
+                            source_names=list(source) if source and len(source) == len(names) else None)
+        anim_query = skel_query.GetAnimQuery()
+        if anim_query:
+            samples = sorted(set(anim_query.GetJointTransformTimeSamples()))
+            anim_prim = anim_query.GetPrim()
+            custom_fps = anim_prim.GetCustomDataByKey("toolkit:fps") if anim_prim else None
+            clip_fps = float(fps or custom_fps or stage.GetFramesPerSecond() or tcps)
+            if samples:
+                locals_ = np.array([_to_numpy_matrices(skel_query.ComputeJointLocalTransforms(Usd.TimeCode(t)))
+                                    for t in samples])[:, perm]
+                locals_ = conv @ locals_ @ conv_inv
+                locals_[:, roots_mask] = to_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
+                tra, rot, scl = decompose_trs(locals_)
+                name = anim_prim.GetCustomDataByKey("toolkit:name") if anim_prim else None
+                animations.append(Animation(name=str(name or (anim_prim.GetName() if anim_prim else "anim")),
+                                            fps=clip_fps, times=np.asarray(samples, float) / tcps,
+                                            rotations=make_sign_continuous(rot, axis=0),
+                                            translations=tra, scales=scl))
+    meshes, skins = [], []
+    bound_paths = set()
+    for binding in bindings:
+        for skinning_query in binding.GetSkinningTargets():
+            prim = skinning_query.GetPrim()
+            if not prim.IsA(UsdGeom.Mesh):
+                report.append(f"{prim.GetPath()}: skinned prim is not a Mesh; skipped")
+                continue
+            mesh, skin = _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv, conv @ skel_world,
+                                            path, strict, report)
+            meshes.append(mesh)
+            skins.append(skin)
+            bound_paths.add(prim.GetPath())
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound_paths:
+            world = conv @ _to_numpy_matrices([xcache.GetLocalToWorldTransform(prim)])[0]
+            mesh = _read_mesh_geometry(prim, world, path)
+            if mesh is not None:
+                meshes.append(mesh)
+                skins.append(None)
+    return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(animations),
+                 metadata={"source": str(path), "source_format": "usd", "units": "m", "up_axis": "Y",
+                           "report": report})
+
+
+def _parents_first(parents: np.ndarray) -> np.ndarray:
+    order, placed = [], set()
+    remaining = list(range(parents.size))
+    while remaining:
+        progressed = False
+        for i in list(remaining):
+            if parents[i] < 0 or parents[i] in placed:
+                order.append(i)
+                placed.add(i)
+                remaining.remove(i)
+                progressed = True
+        if not progressed:
+            raise ReadError("skeleton joints form a cycle")
+    return np.array(order, dtype=np.int64)
+
+
+def _local_from_world(parents: np.ndarray, world: np.ndarray) -> np.ndarray:
+    local = world.copy()
+    for i, p in enumerate(parents):
+        if p >= 0:
+            local[i] = np.linalg.inv(world[p]) @ world[i]
+    return local
+
+
+def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | None:
+    """Points (optionally transformed), triangles, per-vertex normals/UVs, subsets of a UsdGeom.Mesh."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    usd_mesh = UsdGeom.Mesh(prim)
+    where = str(prim.GetPath())
+    points = usd_mesh.GetPointsAttr().Get()
+    counts = usd_mesh.GetFaceVertexCountsAttr().Get()
+    indices = usd_mesh.GetFaceVertexIndicesAttr().Get()
+    if points is None or counts is None or indices is None or len(points) == 0:
+        return None
+    points = np.array(points, dtype=np.float64)
+    indices = np.array(indices, dtype=np.int64)
+    if indices.size and (indices.min() < 0 or indices.max() >= points.shape[0]):
+        raise ReadError("faceVertexIndices reach past the points", path=path, where=where)
+    try:
+        tris, corners, polygon = triangulate_polygons(np.array(counts), indices)
+    except Exception as exc:
+        raise ReadError(str(exc), path=path, where=where) from exc
+    if usd_mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+        tris, corners = tris[:, ::-1], corners[:, ::-1]
+    # Corner attributes: (value per corner) for each of normals, uvs.
+    corner_attrs: dict[str, np.ndarray] = {}
+    vertex_attrs: dict[str, np.ndarray] = {}
+    primvars = UsdGeom.PrimvarsAPI(usd_mesh)
+    normals_pv = primvars.GetPrimvar("normals")
+    if normals_pv and normals_pv.HasAuthoredValue():
+        values, interp = np.array(normals_pv.ComputeFlattened(), dtype=np.float64), normals_pv.GetInterpolation()
+    else:
+        raw = usd_mesh.GetNormalsAttr().Get()
+        values = None if raw is None else np.array(raw, dtype=np.float64)
+        interp = usd_mesh.GetNormalsInterpolation()
+    if values is not None and values.size:
+        _assign(values, interp, "normals", vertex_attrs, corner_attrs, points.shape[0], indices.size, polygon,
+                corners)
+    for name in ("st", "st0", "UVMap", "uv"):
+        pv = primvars.GetPrimvar(name)
+        if pv and pv.HasAuthoredValue():
+            _assign(np.array(pv.ComputeFlattened(), dtype=np.float64), pv.GetInterpolation(), "uvs",
+                    vertex_attrs, corner_attrs, points.shape[0], indices.size, polygon, corners)
+            break
+    source_vertex = None
+    faces = tris
+    if corner_attrs:
+        # Split vertices: one new vertex per distinct (point, attribute values) corner.
+        flat_corners = corners.reshape(-1)
+        keys = [indices[flat_corners][:, None].astype(np.float64)]
+        for name, per_corner in corner_attrs.items():
+            keys.append(per_corner[flat_corners])
+        for name, per_vertex in vertex_attrs.items():
+            keys.append(per_vertex[indices[flat_corners]])
+        key = np.hstack(keys)
+        uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        source_vertex = indices[flat_corners][first]
+        faces = inverse.reshape(-1, 3)
+        new_points = points[source_vertex]
+        attrs_out = {}
+        for name, per_corner in corner_attrs.items():
+            attrs_out[name] = per_corner[flat_corners][first]
+        for name, per_vertex in vertex_attrs.items():
+            attrs_out[name] = per_vertex[source_vertex]
+        points = new_points
+    else:
+        attrs_out = vertex_attrs
+    normals = attrs_out.get("normals")
+    if world is not None:
+        points = points @ world[:3, :3].T + world[:3, 3]
+        if normals is not None:
+            normals = normals @ np.linalg.inv(world[:3, :3])
+    if normals is not None:
+        n = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.where(n > 1e-12, normals / np.where(n > 1e-12, n, 1.0), [0.0, 1.0, 0.0])
+    face_groups, group_names = None, ()
+    subsets = UsdGeom.Subset.GetGeomSubsets(usd_mesh, UsdGeom.Tokens.face, PART_FAMILY)
+    if subsets:
+        face_groups_poly = np.zeros(len(counts), dtype=np.int32)
+        names = []
+        for g, subset in enumerate(subsets):
+            names.append(str(subset.GetPrim().GetCustomDataByKey("toolkit:group") or subset.GetPrim().GetName()))
+            idx = np.array(subset.GetIndicesAttr().Get() or [], dtype=np.int64)
+            face_groups_poly[idx[(idx >= 0) & (idx < len(counts))]] = g
+        face_groups, group_names = face_groups_poly[polygon], tuple(names)
+    materials, face_materials = _read_materials(usd_mesh, len(counts), polygon)
+    return Mesh(name=prim.GetName(), points=points, faces=faces, normals=normals, uvs=attrs_out.get("uvs"),
+                face_groups=face_groups, group_names=group_names, face_materials=face_materials,
+                materials=materials, source_vertex=source_vertex)
+
+
+def _assign(values, interp, name, vertex_attrs, corner_attrs, n_points, n_corners, polygon, corners):
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    if interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying) and values.shape[0] == n_points:
+        vertex_attrs[name] = values
+    elif interp == UsdGeom.Tokens.faceVarying and values.shape[0] == n_corners:
+        corner_attrs[name] = values
+    elif interp == UsdGeom.Tokens.uniform and values.shape[0] >= polygon.max(initial=0) + 1:
+        per_corner = np.empty((n_corners, values.shape[1]))
+        per_corner[corners.reshape(-1)] = np.repeat(values[polygon], 3, axis=0)
+        corner_attrs[name] = per_corner
+    elif interp == UsdGeom.Tokens.constant and values.shape[0] >= 1:
+        vertex_attrs[name] = np.repeat(values[:1], n_points, axis=0)
+
+
+def _read_materials(usd_mesh, polygon_count: int, polygon: np.ndarray):
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    binding_api = UsdShade.MaterialBindingAPI(usd_mesh.GetPrim())
+    materials: list[Material] = []
+    face_mat = np.zeros(polygon_count, dtype=np.int32)
+
+    def convert(material) -> Material:
+        color, metallic, roughness = (0.8, 0.8, 0.8, 1.0), 0.0, 0.7
+        surface = material.ComputeSurfaceSource()[0] if material else None
+        if surface:
+            for inp, target in (("diffuseColor", "color"), ("metallic", "metallic"), ("roughness", "roughness")):
+                i = surface.GetInput(inp)
+                v = i.Get() if i else None
+                if v is None:
+                    continue
+                if target == "color":
+                    color = (float(v[0]), float(v[1]), float(v[2]), 1.0)
+                elif target == "metallic":
+                    metallic = float(v)
+                else:
+                    roughness = float(v)
+        return Material(name=material.GetPrim().GetName(), base_color=color, metallic=metallic, roughness=roughness)
+
+    subsets = UsdShade.MaterialBindingAPI(usd_mesh).GetMaterialBindSubsets()
+    found = {}
+    for subset in subsets:
+        mat = UsdShade.MaterialBindingAPI(subset.GetPrim()).ComputeBoundMaterial()[0]
+        if mat:
+            key = str(mat.GetPath())
+            if key not in found:
+                found[key] = len(materials)
+                materials.append(convert(mat))
+            idx = np.array(subset.GetIndicesAttr().Get() or [], dtype=np.int64)
+            face_mat[idx[(idx >= 0) & (idx < polygon_count)]] = found[key]
+    if not materials:
+        mat = binding_api.ComputeBoundMaterial()[0]
+        if mat:
+            materials.append(convert(mat))
+    if not materials:
+        return (), None
+    return tuple(materials), face_mat[polygon]
+
+
+def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray, to_world: np.ndarray,
+                       path: Path, strict: bool, report: list[str]) -> tuple[Mesh, Skin]:
+    """A bound mesh in our space: points ``A p``, ``geomBindTransform`` ``A W G A^-1``."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    mesh = _read_mesh_geometry(prim, None, path)
+    where = str(prim.GetPath())
+    if mesh is None:
+        raise ReadError("skinned mesh has no points or faces", path=path, where=where)
+    n_points = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+    influences = skinning_query.ComputeJointInfluences(Usd.TimeCode.Default())
+    if not influences:
+        raise ReadError("invalid joint influences (jointIndices/jointWeights)", path=path, where=where)
+    indices, weights = influences
+    k = skinning_query.GetNumInfluencesPerComponent()
+    idx = np.array(indices, dtype=np.int64).reshape(-1, k)
+    w = np.array(weights, dtype=np.float64).reshape(-1, k)
+    if skinning_query.GetInterpolation() == UsdGeom.Tokens.constant:
+        idx = np.repeat(idx[:1], n_points, axis=0)
+        w = np.repeat(w[:1], n_points, axis=0)
+    if idx.shape[0] != n_points:
+        raise ReadError(f"{idx.shape[0]} influence rows for {n_points} points", path=path, where=where)
+    # Map the mesh's joint order (skel:joints) to the skeleton's, then to our parents-first order.
+    mapper = skinning_query.GetJointMapper()
+    skel_order = [str(j) for j in skel_query.GetJointOrder()]
+    if mapper and not mapper.IsIdentity():
+        mesh_order = [str(j) for j in skinning_query.GetJointOrder()]
+        lookup = {n: i for i, n in enumerate(skel_order)}
+        to_skel = np.array([lookup.get(n, -1) for n in mesh_order])
+        if np.any(to_skel[np.unique(idx)] < 0):
+            raise ReadError("skel:joints names joints the skeleton does not have", path=path, where=where)
+        idx = to_skel[idx]
+    if idx.size and (idx.min() < 0 or idx.max() >= len(skel_order)):
+        raise ReadError("jointIndices outside the skeleton's joints", path=path, where=where)
+    inv_perm = np.argsort(perm)
+    idx = inv_perm[idx]
+    sums = w.sum(axis=1)
+    off = np.abs(sums - 1.0) > 1e-5
+    if np.any(off):
+        v = np.nonzero(off)[0]
+        message = (f"weights of {v.size} points do not sum to 1 (sums {float(sums.min()):.3g}.."
+                   f"{float(sums.max()):.3g}; first points {v[:5].tolist()})")
+        if strict:
+            raise ReadError(message, path=path, where=where)
+        report.append(f"{where}: {message}; normalized")
+    if mesh.source_vertex is not None:
+        idx, w = idx[mesh.source_vertex], w[mesh.source_vertex]
+    geom_bind = _to_numpy_matrices([skinning_query.GetGeomBindTransform()])[0]
+    conv_inv = np.linalg.inv(conv)
+    skin = compact_influences(Skin(joint_indices=idx, weights=w, geom_bind=to_world @ geom_bind @ conv_inv),
+                              normalize=True)
+    rotation = conv[:3, :3] / np.linalg.norm(conv[:3, 0])
+    mesh = Mesh(name=mesh.name, points=(mesh.points @ conv[:3, :3].T + conv[:3, 3]),
+                faces=mesh.faces,
+                normals=None if mesh.normals is None else mesh.normals @ rotation.T,
+                uvs=mesh.uvs, face_groups=mesh.face_groups, group_names=mesh.group_names,
+                face_materials=mesh.face_materials, materials=mesh.materials, source_vertex=mesh.source_vertex)
+    return mesh, skin
+
+
+register_format("usd", (".usd", ".usda", ".usdc", ".usdz"), reader=read, writer=write)

@@ -1,0 +1,91 @@
+"""Skin-weight operations: merge repeated joints, limit influences, normalize."""
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+from ..errors import ValidationError
+from ..model import Skin
+
+
+def compact_influences(skin: Skin, max_influences: int | None = None, *,
+                       normalize: bool = True) -> Skin:
+    """Sorted, de-duplicated influences, at most ``max_influences`` per vertex.
+
+    Repeated joints on a vertex are merged (weights added), zero and negative
+    weights dropped, the largest ``max_influences`` kept, sorted by weight
+    (largest first), and unused slots filled with joint 0 weight 0.
+
+    Parameters
+    ----------
+    skin : Skin
+    max_influences : int, optional
+        Slot count K of the result; default: the largest number of non-zero
+        influences any vertex has.
+    normalize : bool, default: True
+        Rescale each row to sum to 1 after dropping influences. A vertex left
+        with no positive weight raises :class:`ValidationError`.
+
+    Returns
+    -------
+    Skin
+        With the same ``geom_bind``.
+    """
+    v = skin.vertex_count
+    rows = np.repeat(np.arange(v), skin.influences)
+    w = sparse.csr_matrix((skin.weights.reshape(-1), (rows, skin.joint_indices.reshape(-1))),
+                          shape=(v, int(skin.joint_indices.max(initial=0)) + 1))
+    w.sum_duplicates()
+    w.data[w.data < 0] = 0.0
+    w.eliminate_zeros()
+    counts = np.diff(w.indptr)
+    width = max(int(counts.max(initial=0)), 1)
+    # Padded (V, width) arrays of each row's non-zeros, then a per-row sort.
+    col = np.arange(w.data.size) - np.repeat(w.indptr[:-1], counts)
+    idx = np.zeros((v, width), dtype=np.int64)
+    val = np.zeros((v, width))
+    row_of = np.repeat(np.arange(v), counts)
+    idx[row_of, col] = w.indices
+    val[row_of, col] = w.data
+    order = np.argsort(-val, axis=1, kind="stable")
+    idx = np.take_along_axis(idx, order, 1)
+    val = np.take_along_axis(val, order, 1)
+    k = width if max_influences is None else int(max_influences)
+    if k < 1:
+        raise ValidationError(f"max_influences must be at least 1, got {k}")
+    if k < width:
+        idx, val = idx[:, :k], val[:, :k]
+    elif k > width:
+        idx = np.hstack([idx, np.zeros((v, k - width), dtype=np.int64)])
+        val = np.hstack([val, np.zeros((v, k - width))])
+    if normalize:
+        sums = val.sum(axis=1, keepdims=True)
+        empty = np.nonzero(sums[:, 0] <= 0)[0]
+        if empty.size:
+            raise ValidationError(f"vertices {empty[:5].tolist()} ({empty.size} in all) have no "
+                                  f"positive weight to normalize")
+        val = val / sums
+    idx[val <= 0] = 0
+    return Skin(joint_indices=idx, weights=val, geom_bind=skin.geom_bind)
+
+
+def float32_unit_rows(weights: np.ndarray) -> np.ndarray:
+    """Float32 weights whose rows sum to 1 as closely as float32 allows.
+
+    The largest weight of each row absorbs the rounding of the others, so a
+    validator summing the stored values in double precision sees
+    ``|sum - 1| <= 2**-24``.
+
+    Parameters
+    ----------
+    weights : array_like, shape (V, K)
+        Rows already summing to 1 in float64, largest weight first.
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    w32 = w.astype(np.float32)
+    biggest = np.argmax(w, axis=1)
+    rows = np.arange(w.shape[0])
+    w32[rows, biggest] = 0
+    rest = w32.astype(np.float64).sum(axis=1)
+    w32[rows, biggest] = (1.0 - rest).astype(np.float32)
+    return w32
