@@ -232,12 +232,14 @@ def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: 
     r_attr = anim.CreateRotationsAttr()
     s_attr = anim.CreateScalesAttr()
     rotations = make_sign_continuous(clip.rotations, axis=0)
-    wxyz = np.concatenate([rotations[..., 3:], rotations[..., :3]], axis=-1).astype(np.float32)
+    # Gf.Quatf's constructor takes (real, i, j, k), but its memory (and so FromNumpy) is (i, j, k, real),
+    # which is our (x, y, z, w).
+    xyzw = rotations.astype(np.float32)
     for f, t in enumerate(clip.times):
         code = Usd.TimeCode(float(t * fps))
         _check(t_attr.Set(Vt.Vec3fArray.FromNumpy(clip.translations[f].astype(np.float32)), code),
                "author translations", path)
-        _check(r_attr.Set(Vt.QuatfArray.FromNumpy(wxyz[f]), code), "author rotations", path)
+        _check(r_attr.Set(Vt.QuatfArray.FromNumpy(xyzw[f]), code), "author rotations", path)
         _check(s_attr.Set(Vt.Vec3hArray.FromNumpy(clip.scales[f].astype(np.float16)), code),
                "author scales", path)
     anim.GetPrim().SetCustomDataByKey("toolkit:fps", float(clip.fps))
@@ -671,6 +673,43 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
                 uvs=mesh.uvs, face_groups=mesh.face_groups, group_names=mesh.group_names,
                 face_materials=mesh.face_materials, materials=mesh.materials, source_vertex=mesh.source_vertex)
     return mesh, skin
+
+
+def bake_points(path: str | Path, time_codes: list[float]) -> dict[str, np.ndarray]:
+    """Skinned points of every bound mesh, computed by OpenUSD's ``UsdSkel.BakeSkinning``.
+
+    The reference deformation for checking our own LBS. Each time code is
+    baked alone (``Gf.Interval(t, t)``; usd-core 26.11 rescales time codes
+    when baking an interval) into the session layer, so the file is untouched.
+
+    Parameters
+    ----------
+    path : path
+        A UsdSkel stage.
+    time_codes : list of float
+
+    Returns
+    -------
+    dict
+        Mesh prim name -> array of shape (len(time_codes), P, 3), in the
+        stage's own units and axes.
+    """
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    out: dict[str, list[np.ndarray]] = {}
+    for t in time_codes:
+        stage = Usd.Stage.Open(str(path))
+        if stage is None:
+            raise ReadError("OpenUSD cannot open the file", path=path)
+        stage.SetEditTarget(stage.GetSessionLayer())
+        for prim in stage.Traverse():
+            if prim.IsA(UsdSkel.Root) and not UsdSkel.BakeSkinning(UsdSkel.Root(prim), Gf.Interval(t, t)):
+                raise ReadError(f"UsdSkel.BakeSkinning failed at time code {t}", path=path,
+                                where=str(prim.GetPath()))
+        for prim in stage.Traverse():
+            if prim.IsA(UsdGeom.Mesh) and prim.HasAPI(UsdSkel.BindingAPI):
+                out.setdefault(prim.GetName(), []).append(
+                    np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get(t), dtype=np.float64))
+    return {k: np.stack(v) for k, v in out.items()}
 
 
 register_format("usd", (".usd", ".usda", ".usdc", ".usdz"), reader=read, writer=write)

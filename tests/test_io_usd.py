@@ -1,0 +1,143 @@
+import numpy as np
+import pytest
+
+from assets_compare import assert_same_asset
+from toolkit import io
+from toolkit.errors import ReadError
+from toolkit.model import Asset, Mesh, Skeleton, Skin
+from toolkit.ops.lbs import skin_asset
+from usd_reference import baked_points, skeleton_topology_ok, validation_errors
+
+
+@pytest.mark.parametrize("ext", [".usda", ".usdc", ".usd", ".usdz"])
+def test_written_stages_pass_openusd_validators(figure, tmp_path, ext):
+    path = tmp_path / ("fig" + ext)
+    io.write(figure, path)
+    assert validation_errors(path) == []
+    assert skeleton_topology_ok(path) == (True, "")
+
+
+def test_stage_layout_and_metadata(figure, tmp_path):
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    path = tmp_path / "fig.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    root = stage.GetDefaultPrim()
+    assert root.IsA(UsdSkel.Root)
+    assert UsdGeom.GetStageUpAxis(stage) == "Y" and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert stage.GetTimeCodesPerSecond() == stage.GetFramesPerSecond() == 25.0
+    assert stage.GetStartTimeCode() == 0 and stage.GetEndTimeCode() == 25
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath(root.GetPath().AppendChild("Skel")))
+    joints = list(skel.GetJointsAttr().Get())
+    assert joints[:3] == ["BODY", "BODY/hip", "BODY/hip/abdomen"] and len(joints) == 56
+    anim_target = UsdSkel.BindingAPI(skel.GetPrim()).GetAnimationSourceRel().GetTargets()[0]
+    anim = UsdSkel.Animation(stage.GetPrimAtPath(anim_target))
+    samples = [a.GetTimeSamples() for a in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(),
+                                            anim.GetScalesAttr())]
+    assert samples[0] == samples[1] == samples[2] and len(samples[0]) == 26
+    mesh = stage.GetPrimAtPath(root.GetPath().AppendChild("body"))
+    binding = UsdSkel.BindingAPI(mesh)
+    assert mesh.HasAPI(UsdSkel.BindingAPI)
+    from toolkit.ops.weights import compact_influences
+    assert binding.GetJointIndicesPrimvar().GetElementSize() == compact_influences(figure.skins[0]).influences
+    assert binding.GetJointIndicesPrimvar().GetInterpolation() == "vertex"
+    assert binding.GetGeomBindTransformAttr().HasAuthoredValue()
+    assert UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st").HasAuthoredValue()
+
+
+@pytest.mark.parametrize("ext", [".usda", ".usdc", ".usdz"])
+def test_roundtrip_usd(figure, tmp_path, ext):
+    path = tmp_path / ("rt" + ext)
+    io.write(figure, path)
+    back = io.read(path)
+    assert_same_asset(figure, back)
+
+
+def test_gltf_usd_gltf_roundtrip(figure, tmp_path):
+    io.write(figure, tmp_path / "a.glb")
+    io.write(io.read(tmp_path / "a.glb"), tmp_path / "b.usdc")
+    io.write(io.read(tmp_path / "b.usdc"), tmp_path / "c.glb")
+    assert_same_asset(figure, io.read(tmp_path / "c.glb"))
+
+
+def test_usd_and_gltf_deform_identically(figure, tmp_path):
+    """UsdSkel.BakeSkinning on our USD == our LBS on our glTF, at every frame."""
+    io.write(figure, tmp_path / "fig.usdc")
+    io.write(figure, tmp_path / "fig.glb")
+    clip = figure.animations[0]
+    codes = (clip.times * clip.fps).tolist()
+    usd_points = baked_points(tmp_path / "fig.usdc", codes)["body"]
+    ours = skin_asset(io.read(tmp_path / "fig.glb"))[0]
+    assert usd_points.shape == ours.shape
+    assert np.max(np.abs(usd_points - ours)) < 1e-5
+
+
+def test_pixar_lbs_golden_through_glb(shared_assets, tmp_path):
+    """Pixar's lbs.usda -> .glb -> our LBS reproduces Pixar's baked points at every frame."""
+    from pxr import Usd, UsdGeom
+
+    source = shared_assets / "usd" / "testUsdSkelBakeSkinning__lbs.usda"
+    io.write(io.read(source), tmp_path / "lbs.glb")
+    asset = io.read(tmp_path / "lbs.glb")
+    baseline = Usd.Stage.Open(str(shared_assets / "usd" / "testUsdSkelBakeSkinning_baseline__lbs.baked.usda"))
+    original = io.read(source)
+    clip = asset.animations[0]
+    posed = skin_asset(asset)
+    tcps = baseline.GetTimeCodesPerSecond()
+    meters = UsdGeom.GetStageMetersPerUnit(baseline)  # unset: USD's fallback, centimeters
+    checked = 0
+    for mesh, points, src_mesh in zip(asset.meshes, posed, original.meshes):
+        expected_attr = UsdGeom.Mesh(baseline.GetPrimAtPath(f"/Root/{mesh.name}")).GetPointsAttr()
+        src = src_mesh.source_vertex if src_mesh.source_vertex is not None else np.arange(mesh.vertex_count)
+        for f, t in enumerate(clip.times):
+            expected = np.array(expected_attr.Get(round(float(t * tcps), 4))) * meters
+            assert np.max(np.abs(points[f] - expected[src])) < 1e-5, (mesh.name, t)
+            checked += 1
+    assert checked == 3 * 30
+
+
+@pytest.mark.parametrize("name", ["testUsdSkelBakeSkinning__lbs.usda", "doxygen__skinnedArm.usda"])
+def test_pixar_files_convert_both_ways(shared_assets, tmp_path, name):
+    from gltf_validator import assert_valid
+
+    asset = io.read(shared_assets / "usd" / name)
+    io.write(asset, tmp_path / "x.usda")
+    io.write(asset, tmp_path / "x.glb")
+    assert validation_errors(tmp_path / "x.usda") == []
+    assert_valid(tmp_path / "x.glb")
+    clip = asset.animations[0]
+    baked = baked_points(tmp_path / "x.usda", (clip.times * clip.fps).tolist())
+    ours = skin_asset(io.read(tmp_path / "x.glb"))
+    for mesh, points in zip(asset.meshes, ours):
+        assert np.max(np.abs(baked[mesh.name] - points)) < 1e-5
+
+
+def test_z_up_centimeter_stage_is_converted(figure, tmp_path):
+    """A Z-up stage in centimeters deforms into the same meters/Y-up positions."""
+    from pxr import Usd, UsdGeom
+
+    path = tmp_path / "zup.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    # Re-express the stage: Y-up meters -> Z-up centimeters, by a root transform and metadata.
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    root = UsdGeom.Xformable(stage.GetDefaultPrim())
+    from pxr import Gf
+    to_zup_cm = Gf.Matrix4d(1, 0, 0, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 0, 0, 1) * Gf.Matrix4d(100.0)
+    to_zup_cm.SetRow(3, Gf.Vec4d(0, 0, 0, 1))
+    root.AddTransformOp().Set(to_zup_cm)
+    stage.GetRootLayer().Save()
+    back = io.read(path)
+    for a, b in zip(skin_asset(figure), skin_asset(back)):
+        assert np.max(np.abs(a - b)) < 1e-5
+
+
+def test_missing_and_broken_usd_files(tmp_path):
+    with pytest.raises(ReadError, match="no such file"):
+        io.read(tmp_path / "none.usda")
+    bad = tmp_path / "bad.usda"
+    bad.write_text("#usda 1.0\ndef Xform \"A\" {\n")
+    with pytest.raises(ReadError, match="bad.usda: OpenUSD cannot open the file"):
+        io.read(bad)

@@ -1,0 +1,51 @@
+"""``toolkit convert``: read any supported asset, write another format."""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from .. import io
+from ..errors import UsageError, ValidationError
+from ..ops.validate import validate_asset
+from .summary import asset_summary
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("convert", help="convert an asset between formats (by file extension)",
+                       description="Convert a rigged asset; formats are chosen by extension.")
+    p.add_argument("input", type=Path, help="input file (.gltf, .glb, .usd, .usda, .usdc, .usdz)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
+    p.add_argument("--fps", type=float, help="resample animations to this rate (frames per second)")
+    p.add_argument("--max-influences", type=int, choices=(4, 8), default=4,
+                   help="influences per vertex written to glTF (default 4)")
+    p.add_argument("--embed", action="store_true", help=".gltf: embed the buffer as a data URI")
+    p.add_argument("--strict", action="store_true",
+                   help="fail on weights that do not sum to 1 instead of normalizing them")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.input.resolve() == args.output.resolve():
+        raise UsageError("input and output are the same file", path=args.output)
+    start = time.perf_counter()
+    asset = io.read(args.input, fps=args.fps, strict=args.strict)
+    if args.strict:
+        report = validate_asset(asset)
+        if not report.ok:
+            raise ValidationError("; ".join(str(f) for f in report.errors), path=args.input)
+    io.write(asset, args.output, max_influences=args.max_influences, embed=args.embed)
+    seconds = time.perf_counter() - start
+    summary = asset_summary(asset)
+    summary.update({"input": str(args.input), "output": str(args.output), "seconds": round(seconds, 4),
+                    "bytes": args.output.stat().st_size})
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        clips = ", ".join(f"{c['name']} ({c['frames']} frames at {c['fps']:g} fps)" for c in summary["animations"])
+        meshes = ", ".join(f"{m['name']} ({m['vertices']} vertices)" for m in summary["meshes"])
+        print(f"wrote {args.output} ({summary['bytes']} bytes) in {seconds:.2f} s: "
+              f"{summary['joints']} joints; meshes: {meshes or 'none'}; clips: {clips or 'none'}")
+    return 0

@@ -1,0 +1,69 @@
+"""``make demo``: the main job on the bundled fixtures, written to ``out/``.
+
+Converts the bundled figure and its motion to glTF and UsdSkel through the
+CLI, then checks that OpenUSD's own skinning of the USD output and the
+toolkit's LBS of the glTF output agree.
+
+Usage: ``python -m toolkit.demo [OUT_DIR]``
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from contextlib import redirect_stdout
+from io import StringIO
+from pathlib import Path
+
+import numpy as np
+
+from . import io
+from .cli import main as cli
+from .ops.lbs import skin_asset
+
+FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
+
+
+def _step(argv: list[str]) -> None:
+    print(f"$ toolkit {' '.join(argv)}")
+    code = cli(argv)
+    if code != 0:
+        raise SystemExit(code)
+
+
+def run(out: Path) -> int:
+    out.mkdir(parents=True, exist_ok=True)
+    figure = FIXTURES / "humanoid-wave.glb"
+    buffer = StringIO()
+    with redirect_stdout(buffer):
+        cli(["skeleton", "--json"])
+    (out / "canonical-skeleton.json").write_text(buffer.getvalue())
+    print(f"wrote {out / 'canonical-skeleton.json'}")
+    _step(["info", str(figure)])
+    outputs = [out / f"humanoid-wave.{ext}" for ext in ("glb", "gltf", "usdc", "usda", "usdz")]
+    for target in outputs:
+        _step(["convert", str(figure), "-o", str(target)])
+    # The same animation through both formats must deform identically.
+    start = time.perf_counter()
+    glb = io.read(out / "humanoid-wave.glb")
+    ours = skin_asset(glb)[0]
+    clip = glb.animations[0]
+    frames = list(range(0, clip.frame_count, 10))
+    from .io.usd import bake_points
+
+    theirs = bake_points(out / "humanoid-wave.usdc", [float(clip.times[f] * clip.fps) for f in frames])["body"]
+    error = float(np.max(np.abs(theirs - ours[frames])))
+    agreement = {"frames_checked": len(frames), "max_abs_difference_m": error,
+                 "seconds": round(time.perf_counter() - start, 3)}
+    (out / "agreement.json").write_text(json.dumps(agreement, indent=2) + "\n")
+    print(f"UsdSkel.BakeSkinning (usdc) vs toolkit LBS (glb): max |difference| {error:.2e} m "
+          f"over {len(frames)} frames")
+    if error > 1e-5:
+        print("demo: the two outputs disagree by more than 1e-5 m", file=sys.stderr)
+        return 1
+    print(f"demo outputs in {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run(Path(sys.argv[1] if len(sys.argv) > 1 else "out")))
