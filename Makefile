@@ -26,5 +26,16 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run.py
 
+# Blender as a real consumer: bpy pins its own numpy, so it gets a venv of its own.
+INTEROP_VENV := .interop-venv
+$(INTEROP_VENV)/.installed:
+	$(PYTHON) -m venv $(INTEROP_VENV)
+	$(INTEROP_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(INTEROP_VENV)/bin/python -m pip install --quiet "bpy==4.5.*"
+	touch $@
+
+interop: $(STAMP) $(INTEROP_VENV)/.installed
+	TOOLKIT_BPY_PYTHON=$(INTEROP_VENV)/bin/python $(PY) -m pytest -q -rA tests/interop
+
 clean:
 	rm -rf out .pytest_cache .hypothesis

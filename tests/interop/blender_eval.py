@@ -1,0 +1,62 @@
+"""Import a .glb or .usd* in Blender (bpy) and write its evaluated skinned mesh at several times.
+
+Runs in the interop venv (bpy pins its own numpy), not in the toolkit's:
+
+    python blender_eval.py INPUT OUTPUT.npz FPS TIME [TIME ...]
+
+OUTPUT.npz holds ``rest`` (N, 3) and ``posed`` (T, N, 3) in the toolkit's
+conventions (meters, +Y up), for every vertex of every mesh object with an
+armature modifier, in object order.
+"""
+import sys
+
+import bpy
+import numpy as np
+
+
+def to_toolkit_axes(points):
+    # Blender is Z-up; both importers turn +Y up into +Z up: (x, y, z)_ours = (x, z, -y)_blender.
+    return np.stack([points[:, 0], points[:, 2], -points[:, 1]], axis=1)
+
+
+def world_coords(obj, mesh):
+    co = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    m = np.array(obj.matrix_world)
+    return co @ m[:3, :3].T + m[:3, 3]
+
+
+def main(argv):
+    source, output, fps = argv[0], argv[1], float(argv[2])
+    times = [float(t) for t in argv[3:]]
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps = int(round(fps))
+    scene.render.fps_base = scene.render.fps / fps
+    if source.lower().endswith((".glb", ".gltf")):
+        result = bpy.ops.import_scene.gltf(filepath=source)
+    else:
+        result = bpy.ops.wm.usd_import(filepath=source)
+    if "FINISHED" not in result:
+        raise SystemExit(f"Blender could not import {source}: {result}")
+    skinned = [o for o in scene.objects if o.type == "MESH" and any(m.type == "ARMATURE" for m in o.modifiers)]
+    if not skinned:
+        raise SystemExit(f"no skinned mesh object in {source}")
+    rest = np.concatenate([world_coords(o, o.data) for o in skinned])
+    posed = []
+    for t in times:
+        scene.frame_set(int(np.floor(t * fps + 1e-6)), subframe=float(t * fps - np.floor(t * fps + 1e-6)))
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        frame_points = []
+        for obj in skinned:
+            evaluated = obj.evaluated_get(depsgraph)
+            mesh = evaluated.to_mesh()
+            frame_points.append(world_coords(evaluated, mesh))
+            evaluated.to_mesh_clear()
+        posed.append(np.concatenate(frame_points))
+    np.savez(output, rest=to_toolkit_axes(rest), posed=np.stack([to_toolkit_axes(p) for p in posed]))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

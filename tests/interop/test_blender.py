@@ -1,0 +1,71 @@
+"""Blender (bpy 4.5, a real consumer) imports our .glb and .usd and deforms them like our LBS.
+
+Needs the interop venv that ``make interop`` creates (``.interop-venv`` with ``bpy==4.5.*``);
+skipped otherwise. Blender pins its own numpy, so it runs as a subprocess.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from toolkit import io
+from toolkit.ops.lbs import skin_asset
+
+REPO = Path(__file__).resolve().parents[2]
+BPY_PYTHON = Path(os.environ.get("TOOLKIT_BPY_PYTHON", REPO / ".interop-venv" / "bin" / "python"))
+SCRIPT = Path(__file__).resolve().parent / "blender_eval.py"
+TOLERANCE = 1e-4  # meters
+
+pytestmark = pytest.mark.skipif(not BPY_PYTHON.is_file(),
+                                reason=f"Blender interop venv not found at {BPY_PYTHON}: run `make interop`")
+
+
+def blender_points(path: Path, fps: float, times: list[float], tmp: Path) -> tuple[np.ndarray, np.ndarray]:
+    out = tmp / (path.name + ".npz")
+    result = subprocess.run([str(BPY_PYTHON), str(SCRIPT), str(path), str(out), str(fps), *map(str, times)],
+                            capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    data = np.load(out)
+    return data["rest"], data["posed"]
+
+
+def compare(asset, path: Path, tmp: Path, frames: list[int]) -> float:
+    clip = asset.animations[0]
+    times = [float(clip.times[f]) for f in frames]
+    rest, posed = blender_points(path, clip.fps, times, tmp)
+    ours_rest = np.concatenate([m.points for m, s in zip(asset.meshes, asset.skins) if s is not None])
+    ours = np.concatenate([p for p in skin_asset(asset) if p is not None], axis=1)[frames]
+    # Blender may split or reorder vertices: match each of its vertices to ours in the rest pose.
+    distance, match = cKDTree(ours_rest).query(rest)
+    assert distance.max() < 1e-5
+    return float(np.max(np.abs(posed - ours[:, match])))
+
+
+@pytest.mark.parametrize("ext", [".glb", ".usdc", ".usda"])
+def test_blender_deforms_the_figure_like_our_lbs(tmp_path, ext):
+    asset = io.read(REPO / "fixtures" / "humanoid-wave.glb")
+    path = tmp_path / ("figure" + ext)
+    io.write(asset, path)
+    error = compare(asset, path, tmp_path, [0, 25, 62, 100, 150, 200])
+    print(f"Blender {ext}: max |difference| {error:.3g} m")
+    assert error < TOLERANCE
+
+
+@pytest.mark.parametrize("name", ["gltf/RiggedSimple.glb", "gltf/SimpleSkin.gltf", "usd/doxygen__skinnedArm.usda"])
+def test_blender_deforms_real_assets_like_our_lbs(tmp_path, name):
+    shared = REPO.parent / "shared" / "real-assets"
+    if not (shared / name).is_file():
+        pytest.skip(f"{shared / name} not found (the team's shared real assets)")
+    asset = io.read(shared / name)
+    for ext in (".glb", ".usdc"):
+        path = tmp_path / ("asset" + ext)
+        io.write(asset, path)
+        frames = sorted({0, asset.animations[0].frame_count // 2, asset.animations[0].frame_count - 1})
+        error = compare(asset, path, tmp_path, frames)
+        print(f"Blender {name} -> {ext}: max |difference| {error:.3g} m")
+        assert error < TOLERANCE
