@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 
 from toolkit import io
 from toolkit.ops.lbs import skin_asset
+from toolkit.transforms import transform_points
 
 REPO = Path(__file__).resolve().parents[2]
 BPY_PYTHON = Path(os.environ.get("TOOLKIT_BPY_PYTHON", REPO / ".interop-venv" / "bin" / "python"))
@@ -38,7 +39,8 @@ def compare(asset, path: Path, tmp: Path, frames: list[int]) -> float:
     clip = asset.animations[0]
     times = [float(clip.times[f]) for f in frames]
     rest, posed = blender_points(path, clip.fps, times, tmp)
-    ours_rest = np.concatenate([m.points for m, s in zip(asset.meshes, asset.skins) if s is not None])
+    ours_rest = np.concatenate([transform_points(s.geom_bind, m.points)
+                                for m, s in zip(asset.meshes, asset.skins) if s is not None])
     ours = np.concatenate([p for p in skin_asset(asset) if p is not None], axis=1)[frames]
     # Blender may split or reorder vertices: match each of its vertices to ours in the rest pose.
     distance, match = cKDTree(ours_rest).query(rest)
@@ -56,7 +58,8 @@ def test_blender_deforms_the_figure_like_our_lbs(tmp_path, ext):
     assert error < TOLERANCE
 
 
-@pytest.mark.parametrize("name", ["gltf/RiggedSimple.glb", "gltf/SimpleSkin.gltf", "usd/doxygen__skinnedArm.usda"])
+@pytest.mark.parametrize("name", ["gltf/RiggedSimple.glb", "gltf/RiggedFigure.glb", "gltf/SimpleSkin.gltf",
+                                  "usd/doxygen__skinnedArm.usda", "usd/testUsdSkelBakeSkinning__lbs.usda"])
 def test_blender_deforms_real_assets_like_our_lbs(tmp_path, name):
     shared = REPO.parent / "shared" / "real-assets"
     if not (shared / name).is_file():
