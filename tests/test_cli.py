@@ -40,3 +40,44 @@ def test_python_m_entry_point():
     result = subprocess.run([sys.executable, "-m", "toolkit", "skeleton", "--json"], capture_output=True,
                             text=True, check=False)
     assert result.returncode == 0 and json.loads(result.stdout)["joint_count"] == 56
+
+
+def test_convert_writes_and_summarizes(tmp_path, capsys):
+    from conftest import FIXTURES
+
+    out = tmp_path / "fig.usdc"
+    assert main(["convert", str(FIXTURES / "humanoid-wave.glb"), "-o", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert out.is_file() and summary["joints"] == 56 and summary["animations"][0]["frames"] == 201
+    assert summary["canonical"]["mapped"] == 56
+
+
+def test_convert_errors_exit_2_and_write_nothing(tmp_path, capsys):
+    from conftest import FIXTURES
+
+    assert main(["convert", str(tmp_path / "missing.glb"), "-o", str(tmp_path / "x.glb")]) == 2
+    assert "missing.glb: no such file" in capsys.readouterr().err
+    assert main(["convert", str(FIXTURES / "humanoid-wave.glb"), "-o", str(tmp_path / "x.fbx")]) == 2
+    assert "unknown format '.fbx'" in capsys.readouterr().err
+    bad = tmp_path / "bad.glb"
+    bad.write_bytes(b"glTF\x02\x00\x00\x00\xff\xff\x00\x00")
+    assert main(["convert", str(bad), "-o", str(tmp_path / "y.usda")]) == 2
+    assert not (tmp_path / "x.glb").exists() and not (tmp_path / "y.usda").exists()
+    assert list(tmp_path.iterdir()) == [bad]  # no temporary files left behind
+
+
+def test_convert_strict_rejects_unnormalized_weights(shared_assets, tmp_path, capsys):
+    out = tmp_path / "rf.glb"
+    assert main(["convert", str(shared_assets / "gltf" / "RiggedFigure.glb"), "-o", str(out), "--strict"]) == 2
+    assert "do not sum to 1" in capsys.readouterr().err and not out.exists()
+    assert main(["convert", str(shared_assets / "gltf" / "RiggedFigure.glb"), "-o", str(out)]) == 0
+
+
+def test_info_json(capsys):
+    from conftest import FIXTURES
+
+    assert main(["info", str(FIXTURES / "humanoid-wave.glb"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["meshes"][0]["groups"] == 55 and info["meshes"][0]["influences"]["max"] <= 4
+    assert main(["info", str(FIXTURES / "humanoid-wave.glb")]) == 0
+    assert "canonical mapping" in capsys.readouterr().out

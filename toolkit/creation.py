@@ -74,7 +74,7 @@ def humanoid(*, rings: int = 16, sides: int = 24, small_rings: int = 8, small_si
     Returns
     -------
     Asset
-        One mesh ``"body"`` (about 11k vertices, 55 face groups named after
+        One mesh ``"body"`` (12,418 vertices, 20,064 triangles, 55 face groups named after
         the canonical joints, UVs in a per-part atlas, one material), its
         skin (at most 3 influences, rows summing to 1) and the canonical
         skeleton. No animation.
@@ -156,8 +156,18 @@ def humanoid(*, rings: int = 16, sides: int = 24, small_rings: int = 8, small_si
 
     pts = np.concatenate(points)
     tri = np.concatenate(faces)
-    idx = np.concatenate(joint_idx)
-    w = np.concatenate(joint_w)
+    groups = np.concatenate(face_groups)
+    # The rings at both ends collapse to a point: drop the zero-area triangles there.
+    keep = np.linalg.norm(np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]]), axis=1) > 1e-12
+    tri, groups = tri[keep], groups[keep]
+    used = np.zeros(pts.shape[0], dtype=bool)
+    used[tri.reshape(-1)] = True
+    renumber = np.cumsum(used) - 1
+    tri = renumber[tri]
+    pts = pts[used]
+    uv_all = np.concatenate(uvs)[used]
+    idx = np.concatenate(joint_idx)[used]
+    w = np.concatenate(joint_w)[used]
     unused = w <= 0
     idx[unused], w[unused] = 0, 0.0
     order = np.argsort(-w, axis=1, kind="stable")
@@ -165,7 +175,7 @@ def humanoid(*, rings: int = 16, sides: int = 24, small_rings: int = 8, small_si
     w = np.take_along_axis(w, order, 1)
     w /= w.sum(axis=1, keepdims=True)
     mesh = Mesh(name="body", points=pts, faces=tri, normals=vertex_normals(pts, tri),
-                uvs=np.concatenate(uvs), face_groups=np.concatenate(face_groups),
+                uvs=uv_all, face_groups=groups,
                 group_names=tuple(skel.names[j] for j in parts),
                 face_materials=np.zeros(tri.shape[0], dtype=np.int32),
                 materials=(Material(name="skin", base_color=(0.8, 0.62, 0.5, 1.0), roughness=0.6),))
