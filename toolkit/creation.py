@@ -42,6 +42,40 @@ def _radii(name: str) -> tuple[float, float, float, float]:
     return _RADII["finger"]
 
 
+def part_radius(name: str) -> float:
+    """Half-width (m) of a canonical body part's cross-section at its joint."""
+    a0, b0, _, _ = _radii(name)
+    return max(a0, b0)
+
+
+def joint_zones(names: tuple[str, ...] = ("neck", "head", "abdomen", "chest", "Shldr", "ForeArm", "Hand",
+                                          "Thigh", "Shin", "Foot")) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Poser-style spherical falloff zones for the main joints of the canonical skeleton.
+
+    Returns joint name -> (inner, outer) 4x4 matrices (meters, column vectors)
+    mapping the unit sphere to each ellipsoid: the inner sphere sits just past
+    the joint inside the child part, the outer one reaches about two part
+    radii back into the parent.
+    """
+    skel = canonical_skeleton()
+    heads = skel.rest_positions()
+    tails = skel.metadata["tails"]
+    zones = {}
+    for i, name in enumerate(skel.names):
+        if not any(name == n or name[1:] == n for n in names):
+            continue
+        axis = (tails[i] - heads[i]) / np.linalg.norm(tails[i] - heads[i])
+        r = part_radius(name)
+        inner = np.eye(4)
+        inner[:3, :3] *= 1.4 * r
+        inner[:3, 3] = heads[i] + 0.5 * r * axis
+        outer = np.eye(4)
+        outer[:3, :3] *= 2.2 * r
+        outer[:3, 3] = heads[i] - 0.3 * r * axis
+        zones[name] = (inner, outer)
+    return zones
+
+
 def _frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors across ``axis``: ``a`` in the body's frontal plane where possible, ``b`` toward +Z."""
     ref = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([0.0, 1.0, 0.0])

@@ -15,7 +15,7 @@ from .summary import asset_summary
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("convert", help="convert an asset between formats (by file extension)",
                        description="Convert a rigged asset; formats are chosen by extension.")
-    p.add_argument("input", type=Path, help="input file (.gltf, .glb, .usd, .usda, .usdc, .usdz)")
+    p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
     p.add_argument("--fps", type=float, help="resample animations to this rate (frames per second)")
     p.add_argument("--max-influences", type=int, choices=(4, 8), default=4,
@@ -24,14 +24,36 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--strict", action="store_true",
                    help="fail on weights that do not sum to 1 instead of normalizing them")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    add_import_options(p)
     p.set_defaults(run=run)
+
+
+def add_import_options(p: argparse.ArgumentParser) -> None:
+    """Options of the Poser importer, shared by ``convert`` and ``info``."""
+    poser = p.add_argument_group("Poser figures (.cr2, .crz)")
+    poser.add_argument("--geometry", type=Path, help="the figure's OBJ, when figureResFile cannot be found")
+    poser.add_argument("--scale", type=float, help="meters per Poser unit (default 2.62128: 1 PNU = 8.6 ft)")
+    poser.add_argument("--canonical-only", action="store_true", help="drop joints beyond the canonical 56")
+    poser.add_argument("--require-canonical", action="store_true",
+                       help="fail when the figure does not map onto the canonical skeleton")
+
+
+def import_options(args: argparse.Namespace) -> dict:
+    """Reader keyword arguments from the parsed command line."""
+    options = {"geometry": args.geometry, "canonical_only": args.canonical_only,
+               "require_canonical": args.require_canonical}
+    if args.scale is not None:
+        options["scale"] = args.scale
+    if getattr(args, "max_influences", None):
+        options["max_influences"] = args.max_influences
+    return options
 
 
 def run(args: argparse.Namespace) -> int:
     if args.input.resolve() == args.output.resolve():
         raise UsageError("input and output are the same file", path=args.output)
     start = time.perf_counter()
-    asset = io.read(args.input, fps=args.fps, strict=args.strict)
+    asset = io.read(args.input, fps=args.fps, strict=args.strict, **import_options(args))
     if args.strict:
         report = validate_asset(asset)
         if not report.ok:

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from .. import io
+from .convert import add_import_options, import_options
 from .summary import asset_summary
 
 
@@ -15,11 +16,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "influence statistics, animation clips and import warnings.")
     p.add_argument("input", type=Path)
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_import_options(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    asset = io.read(args.input)
+    asset = io.read(args.input, **import_options(args))
     summary = {"input": str(args.input), **asset_summary(asset)}
     if args.json:
         print(json.dumps(summary, indent=2))

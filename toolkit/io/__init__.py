@@ -21,7 +21,7 @@ from ..errors import ReadError, UsageError, WriteError
 from ..model import Asset
 
 #: Modules that register the built-in formats.
-BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd")
+BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd", "toolkit.io.obj", "toolkit.io.poser")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,222 @@
+import gzip
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import FIXTURES
+from toolkit import io
+from toolkit.cli import main
+from toolkit.errors import ReadError
+from toolkit.io.obj import parse_obj
+from toolkit.io.poser import parse_figure, resolve_geometry, sphere_zone
+from toolkit.io.poser_grammar import parse
+from toolkit.model import Asset
+from toolkit.ops.fk import animation_from_euler
+from toolkit.ops.lbs import skin_asset
+from toolkit.ops.validate import validate_asset
+
+FIGURE = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
+LEFT_ARM_BELOW_ELBOW = {"lForeArm", "lHand"} | {f"l{f}{k}" for f in ("Thumb", "Index", "Mid", "Ring", "Pinky")
+                                               for k in (1, 2, 3)}
+
+
+def moved_groups_when_bending(asset: Asset, joint: str, degrees: float = 90.0) -> dict[str, int]:
+    skel, mesh = asset.skeleton, asset.meshes[0]
+    angles = np.zeros((1, skel.joint_count, 3))
+    angles[0, skel.index(joint), 1] = np.radians(degrees)
+    clip = animation_from_euler(skel, np.zeros(1), angles, fps=25)
+    posed = skin_asset(Asset(skeleton=skel, meshes=asset.meshes, skins=asset.skins, animations=(clip,)))[0][0]
+    moved = np.linalg.norm(posed - mesh.points, axis=1) > 1e-7
+    # A vertex counts for every group it belongs to.
+    vertex = mesh.faces.reshape(-1)
+    group = np.repeat(mesh.face_groups, 3)
+    hits = {}
+    for g, name in enumerate(mesh.group_names):
+        vs = np.unique(vertex[group == g])
+        if moved[vs].any():
+            hits[name] = int(moved[vs].sum())
+    return hits
+
+
+def test_parser_handles_crlf_continuations_and_unknown_blocks():
+    tree = parse("{\r\nversion\r\n\t{\r\n\tnumber 4.01\r\n\t}\r\nmystery { deep { x 1 } }\r\n"
+                 "figure\r\n\t{\r\n\taddChild a:1\r\n\t\tb:1\r\n\t}\r\n}\r\n")
+    assert tree.first("version").first("number").args == ["4.01"]
+    assert tree.first("figure").first("addChild").args == ["a:1", "b:1"]
+    assert tree.first("mystery").children[0].key == "deep"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("{\n actor a:1\n {\n name a\n }\n}\n}\n", r"line 7: unbalanced '}'"),
+    ("{\n actor a:1\n {\n name a\n", r"line 2: the file ends inside the block 'actor a:1' opened at line 2"),
+])
+def test_unbalanced_and_truncated_files(text, message):
+    with pytest.raises(ReadError, match=message):
+        parse(text, "x.cr2")
+
+
+def test_fixture_figure_imports_onto_all_56_canonical_joints():
+    asset = io.read(FIGURE)
+    skel, mesh, skin = asset.skeleton, asset.meshes[0], asset.skins[0]
+    assert skel.joint_count == 56 and skel.names[0] == "BODY"
+    assert len(mesh.group_names) == 55 and not asset.metadata["report"]
+    obj = parse_obj(FIGURE.parents[3] / "Geometries" / "toolkit" / "humanoid.obj")
+    assert np.max(np.abs(mesh.points - obj.positions[mesh.source_vertex] * 2.62128)) < 1e-6
+    assert np.max(np.abs(skin.weights.sum(axis=1) - 1)) < 1e-6 and skin.influences <= 4
+    assert validate_asset(asset, max_influences=4).ok
+    # Poser's per-part rotation orders came through (hip: rotateY, rotateZ, rotateX -> R = Rx Rz Ry).
+    orders = dict(zip(skel.names, skel.metadata["rotation_orders"]))
+    assert orders["hip"] == "XZY" and orders["lForeArm"] == "YZX" and orders["lShldr"] == "ZYX"
+
+
+def test_fixture_bend_moves_only_the_left_arm_below_the_elbow():
+    hits = moved_groups_when_bending(io.read(FIGURE), "lForeArm")
+    assert set(hits) - {"lShldr"} == LEFT_ARM_BELOW_ELBOW
+    assert "lShldr" in hits  # the elbow blend zone of the upper arm
+
+
+def test_phf_imports(shared_assets):
+    import time
+
+    cr2 = shared_assets / "poser" / "PHF-LoRes.cr2"
+    start = time.perf_counter()
+    asset = io.read(cr2)
+    seconds = time.perf_counter() - start
+    assert seconds < 5.0
+    skel, mesh, skin = asset.skeleton, asset.meshes[0], asset.skins[0]
+    assert len(mesh.group_names) == 53
+    assert skel.joint_count == 60 and skel.names[:56] == tuple(io.read(FIGURE).skeleton.names)
+    assert set(skel.names[56:]) == {"lBreast1", "lBreast2", "rBreast1", "rBreast2"}
+    report = " ".join(asset.metadata["report"])
+    assert "synthesized 2 canonical joints the figure lacks: lButtock, rButtock" in report
+    assert dict(zip(skel.names, skel.source_names))["leftEye"] == "lEye"
+    obj = parse_obj(shared_assets / "poser" / "PHFemaleLowRes.obj")
+    assert mesh.vertex_count >= 15981
+    assert np.max(np.abs(mesh.points - obj.positions[mesh.source_vertex] * 2.62128)) < 1e-6
+    assert np.max(np.abs(skin.weights.sum(axis=1) - 1)) < 1e-6
+    # Synthesized buttocks sit at their thighs' origins with zero length.
+    pos = dict(zip(skel.names, skel.rest_positions()))
+    assert np.allclose(pos["lButtock"], pos["lThigh"])
+
+
+def test_phf_bend_moves_only_the_left_arm_below_the_elbow(shared_assets):
+    hits = moved_groups_when_bending(io.read(shared_assets / "poser" / "PHF-LoRes.cr2"), "lForeArm")
+    assert set(hits) - {"lShldr"} == LEFT_ARM_BELOW_ELBOW
+    assert 0 < hits.get("lShldr", 0) < 204  # part of the upper arm: its elbow blend zone
+
+
+def test_mapping_cubes_is_a_generic_two_bone_rig(shared_assets):
+    asset = io.read(shared_assets / "poser" / "MappingCubes.cr2")
+    assert asset.skeleton.names == ("c0", "c1") and asset.skeleton.parents.tolist() == [-1, 0]
+    assert any("generic rig" in line for line in asset.metadata["report"])
+    with pytest.raises(ReadError, match="not a human figure"):
+        io.read(shared_assets / "poser" / "MappingCubes.cr2", require_canonical=True)
+
+
+def test_crz_is_gzip_and_bombs_are_refused(tmp_path, monkeypatch):
+    crz = tmp_path / "Runtime" / "Libraries" / "humanoid.crz"
+    crz.parent.mkdir(parents=True)
+    crz.write_bytes(gzip.compress(FIGURE.read_bytes()))
+    asset = io.read(crz, geometry=FIGURE.parents[3] / "Geometries" / "toolkit" / "humanoid.obj")
+    assert asset.skeleton.joint_count == 56
+    bomb = tmp_path / "bomb.crz"
+    bomb.write_bytes(gzip.compress(b"{" + b" " * (64 * 1024 * 1024) + b"}"))
+    import toolkit.io.poser_grammar as grammar
+    monkeypatch.setattr(grammar, "MAX_DECOMPRESSED_BYTES", 8 * 1024 * 1024)
+    with pytest.raises(ReadError, match="bomb.crz: decompresses to more than"):
+        grammar.read_text(bomb, max_bytes=grammar.MAX_DECOMPRESSED_BYTES)
+
+
+def test_geometry_resolution_lists_every_path_tried(tmp_path):
+    cr2 = tmp_path / "a" / "fig.cr2"
+    cr2.parent.mkdir()
+    with pytest.raises(ReadError, match=r"geometry ':Runtime:Geometries:x:y.obj' not found; tried: .*y.obj"):
+        resolve_geometry(cr2, ":Runtime:Geometries:x:y.obj")
+    runtime_obj = tmp_path / "Runtime" / "Geometries" / "x" / "y.obj"
+    runtime_obj.parent.mkdir(parents=True)
+    runtime_obj.write_text("v 0 0 0\n")
+    assert resolve_geometry(cr2, ":Runtime:Geometries:x:y.obj") == runtime_obj
+
+
+def _broken(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
+    text = FIGURE.read_bytes().decode("latin-1")
+    assert old in text
+    path = tmp_path / "Runtime" / "Libraries" / "broken.cr2"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(text.replace(old, new, count).encode("latin-1"))
+    return path
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("parent lForeArm:1", "parent nowhere:1", r"actor 'lHand'.*parent 'nowhere' is not an actor"),
+    ("origin 0.175487", "origin abc", r"line \d+: actor 'lForeArm' origin needs 3 numbers"),
+    ("addChild hip:1\r\n\t\tBODY:1", "addChild hip:1\r\n\t\tlToe:1", r"cycle: .*hip"),
+])
+def test_bad_figures_name_the_actor_or_line(tmp_path, old, new, message):
+    path = _broken(tmp_path, old, new)
+    with pytest.raises(ReadError, match=message):
+        io.read(path, geometry=FIGURE.parents[3] / "Geometries" / "toolkit" / "humanoid.obj")
+
+
+def test_bad_figure_through_the_cli_exits_2_and_writes_nothing(tmp_path, capsys):
+    truncated = tmp_path / "cut.cr2"
+    truncated.write_bytes(FIGURE.read_bytes()[:50_000])
+    out = tmp_path / "out.glb"
+    assert main(["convert", str(truncated), "-o", str(out)]) == 2
+    assert "cut.cr2: line" in capsys.readouterr().err and not out.exists()
+    missing = _broken(tmp_path, "humanoid.obj", "nothere.obj", count=2)
+    assert main(["convert", str(missing), "-o", str(out)]) == 2
+    assert "tried:" in capsys.readouterr().err and not out.exists()
+
+
+def test_sphere_zone_falloff():
+    inner = np.eye(4)
+    outer = np.diag([2.0, 2.0, 2.0, 1.0])
+    z = sphere_zone(np.array([[0, 0, 0], [0.9, 0, 0], [1.5, 0, 0], [2.5, 0, 0]], float), inner, outer)
+    assert z[0] == 1 and z[1] == 1 and 0 < z[2] < 1 and z[3] == 0
+
+
+def test_fixture_figure_converts_to_valid_gltf_and_usd(tmp_path):
+    from gltf_validator import assert_valid
+    from usd_reference import validation_errors
+
+    asset = io.read(FIGURE)
+    io.write(asset, tmp_path / "h.glb")
+    io.write(asset, tmp_path / "h.usda")
+    assert_valid(tmp_path / "h.glb")
+    assert validation_errors(tmp_path / "h.usda") == []
+
+
+def test_plain_grouped_obj_is_auto_rigged():
+    asset = io.read(FIGURE.parents[3] / "Geometries" / "toolkit" / "humanoid.obj")
+    assert asset.skeleton is not None and asset.skeleton.joint_count == 56
+    assert np.allclose(asset.skins[0].weights.sum(axis=1), 1.0)
+    pos = dict(zip(asset.skeleton.names, asset.skeleton.rest_positions()))
+    assert pos["lHand"][0] > pos["lForeArm"][0] > pos["lShldr"][0] > 0   # left arm along +X
+    assert pos["head"][1] > pos["neck"][1] > pos["chest"][1] > pos["hip"][1]
+    assert any("lForeArm" in line for line in asset.metadata["report"])
+
+
+def test_figure_parse_reads_channels(shared_assets):
+    fig = parse_figure(shared_assets / "poser" / "PHF-LoRes.cr2")
+    lshldr = fig.actors["lShldr"]
+    assert lshldr.parent == "lCollar" and lshldr.rotation_order == "ZYX"  # rotateX, rotateY, rotateZ
+    assert fig.actors["lForeArm"].rotation_order == "YZX"                 # rotateX, rotateZ, rotateY
+    assert fig.actors["hip"].rotation_order == "XZY"                      # rotateY, rotateZ, rotateX
+    assert lshldr.inner is not None and lshldr.limits["rotateX"] == (-60.0, 60.0)
+    assert fig.geometry == ":Runtime:Geometries:ProjectHuman:PHFemaleLowRes.obj"
+
+
+def test_phf_converts_to_valid_gltf_and_usd(shared_assets, tmp_path):
+    from gltf_validator import assert_valid
+    from usd_reference import validation_errors
+
+    asset = io.read(shared_assets / "poser" / "PHF-LoRes.cr2", max_influences=8)
+    io.write(asset, tmp_path / "phf.glb", max_influences=8)
+    io.write(asset, tmp_path / "phf.usdc")
+    assert_valid(tmp_path / "phf.glb")
+    assert validation_errors(tmp_path / "phf.usdc") == []
+    back = io.read(tmp_path / "phf.glb")
+    assert back.skeleton.names == asset.skeleton.names
+    assert back.skeleton.source_names[asset.skeleton.index("leftEye")] == "lEye"

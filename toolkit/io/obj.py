@@ -1,0 +1,238 @@
+"""Wavefront OBJ (``.obj`` + ``.mtl``): grouped polygon meshes, the geometry of Poser figures.
+
+Border conversions: positions are multiplied by ``scale`` (1 for plain OBJ
+files, 1 PNU = 2.62128 m for Poser geometry); polygons are fan-triangulated;
+a vertex used with several texture coordinates is split (``Mesh.source_vertex``
+keeps its OBJ index, 0-based); ``g`` groups become face groups, ``usemtl``
+names materials (colors and ``map_Kd`` from ``mtllib`` files when present).
+
+A plain ``.obj`` whose groups are canonical body parts is auto-rigged by
+:func:`toolkit.io.poser.auto_rig` when read through the registry.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ReadError
+from ..model import Asset, Material, Mesh
+from ..ops.geometry import triangulate_polygons, vertex_normals
+from . import register_format
+
+log = logging.getLogger(__name__)
+
+#: Largest OBJ file accepted, bytes.
+MAX_OBJ_BYTES = 1024 ** 3
+
+
+@dataclass
+class ObjData:
+    """The raw content of an OBJ file, 0-based indices, in file units."""
+
+    path: Path
+    positions: np.ndarray            # (P, 3)
+    texcoords: np.ndarray            # (T, 2)
+    counts: np.ndarray               # (N,) corners per polygon
+    corner_v: np.ndarray             # (sum counts,) position index per corner
+    corner_vt: np.ndarray            # (sum counts,) texcoord index per corner, -1 if none
+    polygon_group: np.ndarray        # (N,) index into group_names
+    polygon_material: np.ndarray     # (N,) index into material_names
+    group_names: list[str] = field(default_factory=list)
+    material_names: list[str] = field(default_factory=list)
+    mtllibs: list[str] = field(default_factory=list)
+
+
+def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
+    """Parse an OBJ file (or its ``text``); errors name the file and line."""
+    path = Path(path)
+    if text is None:
+        try:
+            if path.stat().st_size > MAX_OBJ_BYTES:
+                raise ReadError(f"file is larger than {MAX_OBJ_BYTES} bytes", path=path)
+            text = path.read_text(encoding="utf-8", errors="replace")
+        except OSError as exc:
+            raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+    positions: list[list[str]] = []
+    texcoords: list[list[str]] = []
+    counts: list[int] = []
+    corner_v: list[int] = []
+    corner_vt: list[int] = []
+    poly_group: list[int] = []
+    poly_mat: list[int] = []
+    groups: dict[str, int] = {}
+    materials: dict[str, int] = {}
+    mtllibs: list[str] = []
+    group, material = -1, -1
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line or line[0] == "#":
+            continue
+        parts = line.split()
+        if not parts:
+            continue
+        key = parts[0]
+        if key == "v":
+            if len(parts) < 4:
+                raise ReadError("a vertex needs 3 coordinates", path=path, where=f"line {number}")
+            positions.append(parts[1:4])
+        elif key == "vt":
+            texcoords.append((parts[1:3] + ["0"])[:2])
+        elif key == "f":
+            if len(parts) < 4:
+                raise ReadError("a face needs at least 3 corners", path=path, where=f"line {number}")
+            try:
+                for corner in parts[1:]:
+                    fields = corner.split("/")
+                    v = int(fields[0])
+                    corner_v.append(v - 1 if v > 0 else len(positions) + v)
+                    if len(fields) > 1 and fields[1]:
+                        t = int(fields[1])
+                        corner_vt.append(t - 1 if t > 0 else len(texcoords) + t)
+                    else:
+                        corner_vt.append(-1)
+            except ValueError:
+                raise ReadError(f"malformed face corner in {line.strip()!r}", path=path,
+                                where=f"line {number}") from None
+            counts.append(len(parts) - 1)
+            if group < 0:
+                group = groups.setdefault("default", len(groups))
+            poly_group.append(group)
+            poly_mat.append(material)
+        elif key == "g":
+            name = parts[1] if len(parts) > 1 else "default"
+            group = groups.setdefault(name, len(groups))
+        elif key == "usemtl":
+            name = parts[1] if len(parts) > 1 else "default"
+            material = materials.setdefault(name, len(materials))
+        elif key == "mtllib":
+            mtllibs.extend(parts[1:])
+    try:
+        pos = np.array(positions, dtype=np.float64).reshape(-1, 3)
+        uv = np.array(texcoords, dtype=np.float64).reshape(-1, 2)
+    except ValueError as exc:
+        raise ReadError(f"non-numeric vertex data ({exc})", path=path) from None
+    cv = np.array(corner_v, dtype=np.int64)
+    ct = np.array(corner_vt, dtype=np.int64)
+    if cv.size and (cv.min() < 0 or cv.max() >= len(pos)):
+        bad = int(np.nonzero((cv < 0) | (cv >= len(pos)))[0][0])
+        raise ReadError(f"face corner {bad} refers to vertex {int(cv[bad]) + 1}, but there are only "
+                        f"{len(pos)} vertices", path=path)
+    if ct.size and ct.max() >= len(uv):
+        raise ReadError(f"a face refers to texture vertex {int(ct.max()) + 1}, but there are only "
+                        f"{len(uv)}", path=path)
+    mat = np.array(poly_mat, dtype=np.int64)
+    if np.any(mat < 0):
+        materials.setdefault("default", len(materials))
+        mat[mat < 0] = materials["default"]
+    return ObjData(path=path, positions=pos, texcoords=uv, counts=np.array(counts, dtype=np.int64),
+                   corner_v=cv, corner_vt=ct, polygon_group=np.array(poly_group, dtype=np.int64),
+                   polygon_material=mat, group_names=list(groups), material_names=list(materials),
+                   mtllibs=mtllibs)
+
+
+def _read_mtl(obj_path: Path, libraries: list[str]) -> dict[str, Material]:
+    """Materials defined in the ``mtllib`` files beside the OBJ (missing files are skipped)."""
+    found: dict[str, Material] = {}
+    for lib in libraries:
+        mtl = (obj_path.parent / lib)
+        if not mtl.is_file():
+            log.info("%s: material library %s not found; using default colors", obj_path, lib)
+            continue
+        name, props = None, {}
+
+        def flush() -> None:
+            if name is not None:
+                kd = props.get("Kd", (0.8, 0.8, 0.8))
+                alpha = props.get("d", 1.0)
+                texture = props.get("map_Kd")
+                found[name] = Material(name=name, base_color=(*kd, alpha),
+                                       base_color_texture=str((mtl.parent / texture)) if texture else None)
+
+        for line in mtl.read_text(encoding="utf-8", errors="replace").splitlines():
+            parts = line.split()
+            if not parts or parts[0].startswith("#"):
+                continue
+            if parts[0] == "newmtl":
+                flush()
+                name, props = (parts[1] if len(parts) > 1 else "default"), {}
+            elif parts[0] == "Kd" and len(parts) >= 4:
+                props["Kd"] = tuple(float(x) for x in parts[1:4])
+            elif parts[0] == "d" and len(parts) >= 2:
+                props["d"] = float(parts[1])
+            elif parts[0] == "map_Kd" and len(parts) >= 2:
+                props["map_Kd"] = parts[-1]
+        flush()
+    return found
+
+
+def to_mesh(data: ObjData, *, scale: float = 1.0, name: str | None = None) -> Mesh:
+    """A triangle :class:`Mesh` in meters from parsed OBJ data.
+
+    Normals are computed on the welded polygon mesh (so UV seams do not show)
+    and carried to the split vertices.
+    """
+    tris, corners, polygon = triangulate_polygons(data.counts, data.corner_v)
+    points = data.positions * scale
+    normals_welded = vertex_normals(points, tris)
+    corner_vt = data.corner_vt
+    if data.texcoords.size and np.all(corner_vt >= 0):
+        # One vertex per distinct (position, texcoord) pair, in first-use order.
+        flat = corners.reshape(-1)
+        pairs = data.corner_v[flat] * (len(data.texcoords) + 1) + corner_vt[flat]
+        unique, first, inverse = np.unique(pairs, return_index=True, return_inverse=True)
+        order = np.argsort(first)
+        rank = np.empty_like(order)
+        rank[order] = np.arange(order.size)
+        faces = rank[inverse].reshape(-1, 3)
+        chosen = first[order]
+        source = data.corner_v[flat][chosen]
+        uvs = data.texcoords[corner_vt[flat][chosen]]
+    else:
+        used = np.unique(tris)
+        source = used
+        remap = np.full(len(points), -1)
+        remap[used] = np.arange(used.size)
+        faces = remap[tris]
+        uvs = None
+    library = _read_mtl(data.path, data.mtllibs)
+    materials = tuple(library.get(n, Material(name=n)) for n in data.material_names)
+    return Mesh(name=name or data.path.stem, points=points[source], faces=faces,
+                normals=normals_welded[source], uvs=uvs, face_groups=data.polygon_group[polygon],
+                group_names=tuple(data.group_names), face_materials=data.polygon_material[polygon],
+                materials=materials, source_vertex=source)
+
+
+def read(path: str | Path, *, scale: float = 1.0, max_influences: int = 4, **_: Any) -> Asset:
+    """Read an OBJ (meters unless ``scale``): auto-rigged when its groups are canonical body parts."""
+    from .poser import auto_rig
+
+    path = Path(path)
+    mesh = to_mesh(parse_obj(path), scale=scale)
+    return auto_rig(mesh, source=path, max_influences=max_influences)
+
+
+def write_obj(mesh: Mesh, path: str | Path, *, scale: float = 1.0) -> bytes:
+    """OBJ text (as bytes) for ``mesh``: ``g`` per face group, positions divided by ``scale``."""
+    lines = ["# written by toolkit"]
+    pts = mesh.points / scale
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in pts]
+    has_uv = mesh.uvs is not None
+    if has_uv:
+        lines += [f"vt {u:.6f} {v:.6f}" for u, v in mesh.uvs]
+    groups = mesh.face_groups if mesh.face_groups is not None else np.zeros(mesh.face_count, int)
+    names = mesh.group_names or ("default",)
+    order = np.argsort(groups, kind="stable")
+    current = -1
+    for f in order:
+        if groups[f] != current:
+            current = groups[f]
+            lines.append(f"g {names[current]}")
+        a, b, c = mesh.faces[f] + 1
+        lines.append(f"f {a}/{a} {b}/{b} {c}/{c}" if has_uv else f"f {a} {b} {c}")
+    return ("\n".join(lines) + "\n").encode()
+
+
+register_format("obj", (".obj",), reader=read)

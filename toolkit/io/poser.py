@@ -1,0 +1,706 @@
+"""Poser figures (``.cr2``, gzipped ``.crz``) onto the canonical skeleton, with LBS weights.
+
+What is read (see ``docs/poser.md``):
+
+- the ``figureResFile`` OBJ (a colon path resolved against the folder holding
+  ``Runtime``, walking up from the CR2; then the CR2's own folder; then
+  ``geometry=``), the first pass of ``actor`` blocks (actor -> OBJ group), the
+  second pass (``parent``, ``origin``, ``endPoint``, ``orientation``, channels),
+  and the ``figure`` block (``root``, ``addChild``, ``weld``);
+- per actor, the rotation order (the order of its ``rotateX/Y/Z`` channels is
+  the order they are applied, twist first), channel limits, and the joint
+  zones: ``sphereMatsRaw`` inner/outer ellipsoids on its own ``joint*``/``twist*``
+  channels, and Poser 9+ ``weightMap`` blocks.
+
+Units: 1 PNU = 8.6 ft = 2.62128 m (``scale=``). Rest pose: the figure's own,
+joint axes aligned with the world (Poser ``orientation`` is kept in
+``skeleton.metadata["orientations"]``).
+
+LBS weights (Poser's joint system is not LBS), per joint between an actor and
+its parent:
+
+- a vertex starts on the bone of its face group; a vertex shared by several
+  groups averages their weights;
+- with sphere zones, parent-group vertices take the child's weight ``z``: 1
+  inside the inner ellipsoid, 0 outside the outer, smoothstep between;
+- with a weight map, the map's weights replace ``z`` for the vertices it lists;
+- otherwise the weight falls off along the child's bone across the joint
+  plane: ``w_child = smoothstep((s + h) / 2h)`` at signed distance ``s`` past the
+  joint, ``h`` = a quarter of the shorter bone (at most 4 cm), limited
+  sideways to 1.5 times the child part's radius near the joint.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..canonical import CANONICAL_JOINT_NAMES, canonical_joints, match_joint_names
+from ..conventions import POSER_UNIT_METERS
+from ..errors import ReadError
+from ..model import Asset, Mesh, Skeleton, Skin
+from ..ops.weights import compact_influences
+from . import register_format
+from .obj import parse_obj, to_mesh
+from .poser_grammar import Node, numbers, parse, read_text
+
+log = logging.getLogger(__name__)
+
+#: Minimum number of canonical joints matched for a figure to count as a human.
+MIN_CANONICAL_MATCHES = 20
+_NOT_BONES = ("CenterOfMass", "GoalCenterOfMass")
+
+
+@dataclass
+class Actor:
+    """One Poser actor (body part or bone), in Poser units."""
+
+    name: str
+    line: int
+    group: str | None = None
+    parent: str | None = None
+    origin: np.ndarray | None = None
+    end_point: np.ndarray | None = None
+    orientation: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rotation_order: str = "ZYX"           # our convention: matrix product left to right
+    limits: dict[str, tuple[float, float]] = field(default_factory=dict)
+    pose: dict[str, float] = field(default_factory=dict)  # rotateX/Y/Z values at frame 0, degrees
+    inner: np.ndarray | None = None      # 4x4 column-vector ellipsoid matrix (unit sphere -> zone)
+    outer: np.ndarray | None = None
+    weight_maps: dict[str, dict[int, float]] = field(default_factory=dict)
+    zone_maps: list[str] = field(default_factory=list)  # weight maps its own joint channels use
+
+
+@dataclass
+class PoserFigure:
+    """What a CR2 holds, before mapping onto the canonical skeleton."""
+
+    path: Path
+    version: str
+    geometry: str | None
+    actors: dict[str, Actor]
+    root: str | None
+    welds: list[tuple[str, str]]
+    skipped: list[str]
+
+
+def _bare(name: str) -> str:
+    return name.split(":", 1)[0]
+
+
+def _sphere_matrix(values: list[float]) -> np.ndarray:
+    # sphereMatsRaw rows are row-vector matrices (translation in the last row).
+    return np.asarray(values, dtype=np.float64).reshape(4, 4).T
+
+
+def _channel_value(channel: Node) -> float | None:
+    keys = channel.first("keys")
+    if keys is not None:
+        for k in keys.all("k"):
+            if len(k.args) >= 2 and k.args[0] in ("0", "0.0"):
+                try:
+                    return float(k.args[1])
+                except ValueError:
+                    return None
+    init = channel.first("initValue")
+    return float(init.args[0]) if init is not None and init.args else None
+
+
+def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
+    """Parse a CR2/CRZ into a :class:`PoserFigure` (no geometry read yet)."""
+    path = Path(path)
+    tree = parse(read_text(path) if text is None else text, path)
+    version = ""
+    v = tree.first("version")
+    if v is not None and v.first("number") is not None:
+        version = " ".join(v.first("number").args)
+    res = tree.first("figureResFile")
+    geometry = " ".join(res.args) if res is not None and res.args else None
+    actors: dict[str, Actor] = {}
+    skipped: list[str] = []
+    declared: list[tuple[str, str | None, int]] = []
+    for node in tree:
+        if node.key in ("controlProp", "prop", "hairProp", "light", "camera"):
+            skipped.append(f"{node.key} {_bare(node.args[0]) if node.args else ''}".strip())
+            continue
+        if node.key != "actor" or not node.args or node.children is None:
+            continue
+        name = _bare(node.args[0])
+        actor = actors.setdefault(name, Actor(name=name, line=node.line))
+        handler = node.first("geomHandlerGeom")
+        if handler is not None and len(handler.args) >= 2:
+            actor.group = handler.args[1]
+        parent = node.first("parent")
+        if parent is not None and parent.args:
+            actor.parent = None if parent.args[0] == "UNIVERSE" else _bare(parent.args[0])
+            declared.append((actor.name, actor.parent, parent.line))
+        for key, attr in (("origin", "origin"), ("endPoint", "end_point"), ("orientation", "orientation")):
+            found = node.first(key)
+            if found is not None:
+                setattr(actor, attr, np.array(numbers(found, 3, path, f"actor {name!r} {key}")))
+        for wmap in node.all("weightMap"):
+            entries = {}
+            for row in wmap.all("v"):
+                if len(row.args) >= 2:
+                    entries[int(row.args[0])] = float(row.args[1])
+            if wmap.args:
+                actor.weight_maps[wmap.args[0]] = entries
+        channels = node.first("channels")
+        if channels is None:
+            continue
+        order = []
+        for channel in channels:
+            kind = channel.key
+            if kind in ("rotateX", "rotateY", "rotateZ"):
+                order.append(kind[-1])
+                lo, hi = channel.first("min"), channel.first("max")
+                if lo is not None and hi is not None and lo.args and hi.args:
+                    try:
+                        actor.limits[kind] = (float(lo.args[0]), float(hi.args[0]))
+                    except ValueError:
+                        pass
+                value = _channel_value(channel)
+                if value:
+                    actor.pose[kind] = value
+            elif kind.startswith(("joint", "twist")) and channel.args and "_" not in channel.args[0]:
+                # The actor's own joint with its parent (parent-side entries are named CHILD_jointx).
+                spheres = channel.first("sphereMatsRaw")
+                if spheres is None:
+                    zones = channel.first("zones")
+                    spherezone = zones.first("spherezone") if zones is not None else None
+                    spheres = spherezone.first("sphereMatsRaw") if spherezone is not None else None
+                if spheres is not None and actor.inner is None and kind.startswith("joint"):
+                    values = numbers(spheres, 32, path, f"actor {name!r} sphereMatsRaw")
+                    actor.inner, actor.outer = _sphere_matrix(values[:16]), _sphere_matrix(values[16:])
+                zones = channel.first("zones")
+                if zones is not None:
+                    for wz in zones.all("weightmapzone"):
+                        mapname = wz.first("mapname")
+                        if mapname is not None and mapname.args:
+                            actor.zone_maps.append(mapname.args[0])
+        if len(order) == 3:
+            # Channels are applied in file order (twist first): R = R_last @ ... @ R_first.
+            actor.rotation_order = "".join(reversed(order))
+    for name, parent, line in declared:
+        if parent is not None and parent not in actors and parent not in _NOT_BONES:
+            raise ReadError(f"parent {parent!r} is not an actor of this figure", path=path,
+                            where=f"line {line}: actor {name!r}")
+    figure = tree.first("figure")
+    root = None
+    welds: list[tuple[str, str]] = []
+    if figure is not None:
+        r = figure.first("root")
+        root = _bare(r.args[0]) if r is not None and r.args else None
+        for add in figure.all("addChild"):
+            if len(add.args) < 2:
+                raise ReadError("addChild needs a child and a parent", path=path, where=f"line {add.line}")
+            child, parent = _bare(add.args[0]), _bare(add.args[1])
+            if child in _NOT_BONES or parent in _NOT_BONES:
+                continue
+            if child not in actors:
+                raise ReadError(f"addChild names {child!r}, which is not an actor of this figure", path=path,
+                                where=f"line {add.line}")
+            actors[child].parent = parent
+        for weld in figure.all("weld"):
+            if len(weld.args) >= 2:
+                welds.append((_bare(weld.args[0]), _bare(weld.args[1])))
+    for actor in actors.values():
+        if actor.parent is not None and actor.parent not in actors:
+            raise ReadError(f"parent {actor.parent!r} is not an actor of this figure", path=path,
+                            where=f"actor {actor.name!r} (line {actor.line})")
+    # Cycles.
+    for actor in actors.values():
+        seen, current = [actor.name], actor.parent
+        while current is not None:
+            if current in seen:
+                chain = " -> ".join(seen[seen.index(current):] + [current])
+                raise ReadError(f"the hierarchy has a cycle: {chain}", path=path,
+                                where=f"actor {actor.name!r}")
+            seen.append(current)
+            current = actors[current].parent
+    return PoserFigure(path=path, version=version, geometry=geometry, actors=actors, root=root,
+                       welds=welds, skipped=skipped)
+
+
+def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = None) -> Path:
+    """Where the figure's OBJ is: Runtime-relative, beside the CR2, or ``explicit``; errors list every try."""
+    tried: list[Path] = []
+    if res:
+        parts = [p for p in res.replace("\\", ":").replace("/", ":").split(":") if p]
+        if parts and parts[0] == "Runtime":
+            for folder in [cr2.resolve().parent, *cr2.resolve().parents]:
+                candidate = folder.joinpath(*parts)
+                tried.append(candidate)
+                if candidate.is_file():
+                    return candidate
+        elif parts:
+            candidate = cr2.parent.joinpath(*parts)
+            tried.append(candidate)
+            if candidate.is_file():
+                return candidate
+        if parts:
+            candidate = cr2.parent / parts[-1]
+            tried.append(candidate)
+            if candidate.is_file():
+                return candidate
+    if explicit is not None:
+        tried.append(Path(explicit))
+        if Path(explicit).is_file():
+            return Path(explicit)
+    listed = "; ".join(str(t) for t in dict.fromkeys(tried)) or "(the CR2 names no figureResFile)"
+    raise ReadError(f"geometry {res!r} not found; tried: {listed}. Pass geometry=PATH (--geometry)", path=cr2)
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def sphere_zone(points: np.ndarray, inner: np.ndarray, outer: np.ndarray) -> np.ndarray:
+    """1 inside the inner ellipsoid, 0 outside the outer, smoothstep between (shape (N,))."""
+    def radius(m: np.ndarray) -> np.ndarray:
+        local = (points - m[:3, 3]) @ np.linalg.inv(m[:3, :3]).T
+        return np.linalg.norm(local, axis=1)
+
+    a = radius(inner) - 1.0   # > 0 outside the inner ellipsoid
+    b = 1.0 - radius(outer)   # > 0 inside the outer ellipsoid
+    t = np.where(a <= 0, 1.0, np.where(b <= 0, 0.0, b / np.maximum(a + b, 1e-12)))
+    return _smoothstep(t)
+
+
+@dataclass
+class RigJoint:
+    """A joint of the rig being built: world head/tail in meters, the group it owns, its zones."""
+
+    name: str
+    parent: int
+    head: np.ndarray
+    tail: np.ndarray
+    group: str | None = None
+    inner: np.ndarray | None = None
+    outer: np.ndarray | None = None
+    weight_map: dict[int, float] | None = None   # group-local vertex index -> child weight
+
+
+def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.25,
+                       max_blend: float = 0.04) -> np.ndarray:
+    """Dense (V, J) LBS weights of ``mesh`` on ``joints`` (rows sum to 1); see the module docstring."""
+    vcount, jcount = mesh.vertex_count, len(joints)
+    group_joint = {j.group: i for i, j in enumerate(joints) if j.group}
+    lengths = np.array([np.linalg.norm(j.tail - j.head) for j in joints])
+    children = [[k for k, c in enumerate(joints) if c.parent == i] for i in range(jcount)]
+    # (vertex, group) memberships from the faces.
+    if mesh.face_groups is None:
+        raise ReadError(f"mesh {mesh.name!r} has no face groups to derive weights from")
+    vert = mesh.faces.reshape(-1)
+    grp = np.repeat(mesh.face_groups, 3)
+    pairs = np.unique(np.stack([vert, grp], axis=1), axis=0)
+    weights = np.zeros((vcount, jcount))
+    members = np.zeros(vcount)
+    group_local = {}
+    for g_index, g_name in enumerate(mesh.group_names):
+        if g_name not in group_joint:
+            continue
+        j = group_joint[g_name]
+        vs = pairs[pairs[:, 1] == g_index, 0]
+        if vs.size == 0:
+            continue
+        pts = mesh.points[vs]
+        w = np.zeros((vs.size, jcount))
+        taken = np.zeros(vs.size)
+        # Children's zones reaching into this part.
+        for c in children[j]:
+            child = joints[c]
+            if child.weight_map is not None and mesh.source_vertex is not None:
+                local = group_local.setdefault(g_index, {int(v): k for k, v in enumerate(
+                    np.unique(mesh.source_vertex[vs]))})
+                z = np.array([child.weight_map.get(local.get(int(s), -1), 0.0) for s in mesh.source_vertex[vs]])
+            elif child.inner is not None:
+                z = sphere_zone(pts, child.inner, child.outer)
+            else:
+                if lengths[c] <= 0 or not child.group:
+                    continue
+                axis = (child.tail - child.head) / lengths[c]
+                h = min(blend * min(lengths[c], lengths[j] if lengths[j] > 0 else lengths[c]), max_blend)
+                s = (pts - child.head) @ axis
+                radial = np.linalg.norm((pts - child.head) - np.outer(s, axis), axis=1)
+                limit = 1.5 * _part_radius(mesh, child, axis, h, pairs, group_joint)
+                z = np.where(radial <= limit, _smoothstep((s + h) / (2 * h)), 0.0)
+            w[:, c] += z
+            taken += z
+        over = taken > 1
+        if np.any(over):
+            w[over] /= taken[over, None]
+            taken[over] = 1.0
+        w[:, j] += 1.0 - taken
+        # Blend toward the parent across this part's own joint, when no sphere zone or map says otherwise.
+        me = joints[j]
+        p = me.parent
+        if p >= 0 and me.inner is None and me.weight_map is None and lengths[j] > 0 and joints[p].group:
+            axis = (me.tail - me.head) / lengths[j]
+            h = min(blend * min(lengths[j], lengths[p] if lengths[p] > 0 else lengths[j]), max_blend)
+            s = (pts - me.head) @ axis
+            to_parent = (1.0 - _smoothstep((s + h) / (2 * h))) * w[:, j]
+            w[:, j] -= to_parent
+            w[:, p] += to_parent
+        weights[vs] += w
+        members[vs] += 1
+    orphans = members == 0
+    if np.any(orphans):
+        raise ReadError(f"{int(orphans.sum())} vertices (first {np.nonzero(orphans)[0][:5].tolist()}) belong to no "
+                        f"group that maps to a bone", where=f"mesh {mesh.name!r}")
+    return weights / members[:, None]
+
+
+def _part_radius(mesh: Mesh, joint: RigJoint, axis: np.ndarray, h: float, pairs: np.ndarray,
+                 group_joint: dict[str, int]) -> float:
+    """Typical distance of a part's vertices from its bone axis near its joint (meters)."""
+    g_index = mesh.group_names.index(joint.group)
+    vs = pairs[pairs[:, 1] == g_index, 0]
+    rel = mesh.points[vs] - joint.head
+    s = rel @ axis
+    near = (s >= -h) & (s <= 2 * h)
+    sample = rel[near] if np.any(near) else rel
+    s = sample @ axis
+    radial = np.linalg.norm(sample - np.outer(s, axis), axis=1)
+    return float(np.percentile(radial, 90)) if radial.size else 0.05
+
+
+def build_asset(figure: PoserFigure, mesh: Mesh, *, scale: float, max_influences: int = 4,
+                canonical_only: bool = False, require_canonical: bool = False) -> Asset:
+    """Map a parsed figure and its OBJ mesh (already in meters) onto a skeleton with LBS weights."""
+    path = figure.path
+    report: list[str] = []
+    actors = {n: a for n, a in figure.actors.items() if n not in _NOT_BONES}
+    groups = set(mesh.group_names)
+    for actor in actors.values():
+        if actor.origin is None:
+            if actor.name == "BODY":
+                actor.origin = np.zeros(3)
+            else:
+                raise ReadError("actor has no origin (joint pivot)", path=path,
+                                where=f"actor {actor.name!r} (line {actor.line})")
+    bones = [n for n in actors if n == "BODY" or actors[n].group in groups or any(
+        a.parent == n for a in actors.values()) or actors[n].parent is not None]
+    match = match_joint_names([n for n in bones if n != "BODY"] + (["BODY"] if "BODY" in bones else []))
+    human = len(match.mapping) >= MIN_CANONICAL_MATCHES
+    if not human and require_canonical:
+        raise ReadError(f"not a human figure: only {len(match.mapping)} actors map onto the canonical skeleton "
+                        f"(at least {MIN_CANONICAL_MATCHES} needed)", path=path)
+    # Order: canonical joints in canonical order (synthesizing the missing), then extras parents-first.
+    rig: list[RigJoint] = []
+    index: dict[str, int] = {}
+    source_names: list[str] = []
+
+    def actor_tail(actor: Actor) -> np.ndarray:
+        end = actor.end_point if actor.end_point is not None else actor.origin
+        return end * scale
+
+    if human:
+        to_canonical = dict(match.mapping)
+        from_canonical = {c: s for s, c in to_canonical.items()}
+        canonical_parent = {j.name: j.parent for j in canonical_joints()}
+        synthesized = []
+        for name in CANONICAL_JOINT_NAMES:
+            parent_name = canonical_parent[name]
+            parent = index[parent_name] if parent_name is not None else -1
+            if name in from_canonical:
+                actor = actors[from_canonical[name]]
+                rig.append(RigJoint(name=name, parent=parent, head=actor.origin * scale, tail=actor_tail(actor),
+                                    group=actor.group if actor.group in groups else None,
+                                    inner=None if actor.inner is None else _scaled(actor.inner, scale),
+                                    outer=None if actor.outer is None else _scaled(actor.outer, scale)))
+                source_names.append(actor.name)
+            else:
+                head = _synthesized_head(name, from_canonical, actors, scale, rig, index)
+                rig.append(RigJoint(name=name, parent=parent, head=head, tail=head.copy()))
+                source_names.append(name)
+                synthesized.append(name)
+            index[name] = len(rig) - 1
+        extras = [n for n in bones if n not in to_canonical and n in actors]
+        if synthesized:
+            report.append(f"synthesized {len(synthesized)} canonical joints the figure lacks: {', '.join(synthesized)}")
+    else:
+        report.append(f"not a human figure ({len(match.mapping)} actors match canonical names): imported as a "
+                      f"generic rig")
+        to_canonical = {}
+        extras = [n for n in bones if not (n == "BODY" and not actors[n].group)]
+    if extras and canonical_only and human:
+        report.append(f"dropped {len(extras)} non-canonical joints: {', '.join(extras)}")
+        extras = []
+    pending = list(extras)
+    while pending:
+        progressed = False
+        for name in list(pending):
+            actor = actors[name]
+            parent_key = to_canonical.get(actor.parent, actor.parent)
+            if actor.parent is None or parent_key in index or (not human and actor.parent not in extras):
+                parent = index.get(parent_key, -1)
+                rig.append(RigJoint(name=name, parent=parent, head=actor.origin * scale, tail=actor_tail(actor),
+                                    group=actor.group if actor.group in groups else None,
+                                    inner=None if actor.inner is None else _scaled(actor.inner, scale),
+                                    outer=None if actor.outer is None else _scaled(actor.outer, scale)))
+                source_names.append(name)
+                index[name] = len(rig) - 1
+                pending.remove(name)
+                progressed = True
+        if not progressed:
+            raise ReadError(f"cannot place joints {pending} under their parents", path=path)
+    if human and extras:
+        report.append(f"{len(extras)} extra (non-canonical) joints kept: {', '.join(extras)}")
+    # Weight maps named by a joint's own zones, on the parent's group vertices.
+    for joint, src in zip(rig, source_names):
+        actor = actors.get(src)
+        if actor is None or not actor.zone_maps or joint.parent < 0:
+            continue
+        parent_actor = actors.get(source_names[joint.parent])
+        for name in actor.zone_maps:
+            for owner in (parent_actor, actor):
+                if owner is not None and name in owner.weight_maps:
+                    joint.weight_map = owner.weight_maps[name]
+                    break
+    unmapped_groups = [g for g in mesh.group_names if g not in {j.group for j in rig}]
+    if unmapped_groups:
+        raise ReadError(f"OBJ groups {unmapped_groups[:5]} belong to no actor of the figure", path=path)
+    dense = synthesize_weights(mesh, rig)
+    rows = np.repeat(np.arange(mesh.vertex_count), len(rig))
+    cols = np.tile(np.arange(len(rig)), mesh.vertex_count)
+    keep = dense.reshape(-1) > 1e-9
+    raw = Skin(joint_indices=np.zeros((mesh.vertex_count, 1), int), weights=np.ones((mesh.vertex_count, 1)))
+    per_vertex = np.bincount(rows[keep], minlength=mesh.vertex_count)
+    width = int(per_vertex.max())
+    idx = np.zeros((mesh.vertex_count, width), dtype=np.int64)
+    val = np.zeros((mesh.vertex_count, width))
+    slot = np.arange(keep.sum()) - np.repeat(np.cumsum(per_vertex) - per_vertex, per_vertex)
+    idx[rows[keep], slot] = cols[keep]
+    val[rows[keep], slot] = dense.reshape(-1)[keep]
+    raw = Skin(joint_indices=idx, weights=val)
+    skin = compact_influences(raw, max_influences=max_influences, normalize=True)
+    if width > max_influences:
+        report.append(f"{int(np.sum(per_vertex > max_influences))} vertices had more than {max_influences} "
+                      f"influences; kept the largest")
+    local = np.tile(np.eye(4), (len(rig), 1, 1))
+    for i, j in enumerate(rig):
+        local[i, :3, 3] = j.head - (rig[j.parent].head if j.parent >= 0 else 0.0)
+    skeleton = Skeleton(names=[j.name for j in rig], parents=[j.parent for j in rig], rest_local=local,
+                        source_names=source_names,
+                        metadata={"tails": np.array([j.tail for j in rig]),
+                                  "rotation_orders": [actors[s].rotation_order if s in actors else "ZYX"
+                                                      for s in source_names],
+                                  "orientations": [actors[s].orientation.tolist() if s in actors else [0, 0, 0]
+                                                   for s in source_names],
+                                  "canonical": human, "canonical_count": 56 if human else 0})
+    posed = sorted(n for n, a in actors.items() if a.pose)
+    if posed:
+        report.append(f"{len(posed)} actors carry a pose in their keys (first: {posed[0]}); the rest pose is the "
+                      f"geometry's, the pose is not applied")
+    if figure.skipped:
+        report.append(f"skipped non-bone items: {', '.join(dict.fromkeys(figure.skipped))}")
+    return Asset(skeleton=skeleton, meshes=(mesh,), skins=(skin,),
+                 metadata={"source": str(path), "source_format": "poser", "units": "m", "up_axis": "Y",
+                           "poser_version": figure.version, "scale": scale, "report": report,
+                           "name": path.stem})
+
+
+def _scaled(matrix: np.ndarray, scale: float) -> np.ndarray:
+    out = matrix.copy()
+    out[:3, :] *= scale
+    return out
+
+
+def _synthesized_head(name: str, from_canonical: dict[str, str], actors: dict[str, Actor], scale: float,
+                      rig: list[RigJoint], index: dict[str, int]) -> np.ndarray:
+    """Where a missing canonical joint goes: at its first present child, else at its parent's tail."""
+    children = [j.name for j in canonical_joints() if j.parent == name]
+    for child in children:
+        if child in from_canonical:
+            return actors[from_canonical[child]].origin * scale
+    parent = next(j.parent for j in canonical_joints() if j.name == name)
+    if parent is not None and parent in index:
+        return rig[index[parent]].tail.copy()
+    return np.zeros(3)
+
+
+def read(path: str | Path, *, geometry: str | Path | None = None, scale: float = POSER_UNIT_METERS,
+         max_influences: int = 4, canonical_only: bool = False, require_canonical: bool = False,
+         **_: Any) -> Asset:
+    """Read a ``.cr2`` or ``.crz`` figure and its OBJ into an :class:`Asset` (meters, +Y up)."""
+    path = Path(path)
+    figure = parse_figure(path)
+    obj_path = resolve_geometry(path, figure.geometry, geometry)
+    mesh = to_mesh(parse_obj(obj_path), scale=scale, name="body")
+    return build_asset(figure, mesh, scale=scale, max_influences=max_influences, canonical_only=canonical_only,
+                       require_canonical=require_canonical)
+
+
+def auto_rig(mesh: Mesh, *, source: Path, max_influences: int = 4) -> Asset:
+    """Rig a grouped mesh with no CR2: canonical joints at the boundaries between adjacent groups.
+
+    A joint's center is the centroid of the vertices its group shares with its
+    parent's group (the boundary loop), else the group's nearest point to the
+    parent; a mesh whose groups are not body parts comes back unskinned.
+    """
+    match = match_joint_names(mesh.group_names)
+    report: list[str] = []
+    if len(match.mapping) < MIN_CANONICAL_MATCHES:
+        report.append(f"groups are not body parts ({len(match.mapping)} match canonical names): read as a static mesh")
+        return Asset(meshes=(mesh,), metadata={"source": str(source), "source_format": "obj", "report": report})
+    from_canonical = {c: s for s, c in match.mapping.items()}
+    canonical_parent = {j.name: j.parent for j in canonical_joints()}
+    welded = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.vertex_count)
+    group_vertices = {}
+    for g_index, g_name in enumerate(mesh.group_names):
+        vs = np.unique(mesh.faces[mesh.face_groups == g_index].reshape(-1))
+        group_vertices[g_name] = vs
+    centroid = {g: mesh.points[v].mean(axis=0) for g, v in group_vertices.items() if v.size}
+    rig: list[RigJoint] = []
+    index: dict[str, int] = {}
+    for name in CANONICAL_JOINT_NAMES:
+        parent_name = canonical_parent[name]
+        parent = index[parent_name] if parent_name is not None else -1
+        group = from_canonical.get(name)
+        parent_group = from_canonical.get(parent_name) if parent_name else None
+        head = None
+        if group is not None and parent_group is not None:
+            shared = np.intersect1d(welded[group_vertices[group]], welded[group_vertices[parent_group]])
+            if shared.size:
+                lookup = {int(s): int(v) for v, s in zip(range(mesh.vertex_count), welded)}
+                head = mesh.points[[lookup[int(s)] for s in shared]].mean(axis=0)
+                report.append(f"{name}: boundary with {parent_group} ({shared.size} vertices)")
+            else:
+                pts = mesh.points[group_vertices[group]]
+                head = pts[np.argmin(np.linalg.norm(pts - centroid[parent_group], axis=1))]
+                report.append(f"{name}: no shared boundary with {parent_group}; nearest point to its centroid")
+        elif group is not None:
+            head = mesh.points[group_vertices[group]].min(axis=0) * [0, 1, 0] + centroid[group] * [1, 0, 1]
+            report.append(f"{name}: root part; placed at its lowest point")
+        if head is None:
+            head = rig[parent].head.copy() if parent >= 0 else np.zeros(3)
+            report.append(f"{name}: synthesized at its parent")
+        rig.append(RigJoint(name=name, parent=parent, head=np.asarray(head, float), tail=np.asarray(head, float),
+                            group=group))
+        index[name] = len(rig) - 1
+    # Tails: the first child's head, or through the group's far end.
+    for i, joint in enumerate(rig):
+        kids = [k for k, c in enumerate(rig) if c.parent == i and np.linalg.norm(c.head - joint.head) > 1e-9]
+        if kids:
+            joint.tail = rig[kids[0]].head.copy()
+        elif joint.group is not None:
+            pts = mesh.points[group_vertices[joint.group]]
+            joint.tail = pts[np.argmax(np.linalg.norm(pts - joint.head, axis=1))]
+    dense = synthesize_weights(mesh, rig)
+    order = np.argsort(-dense, axis=1)[:, :max_influences]
+    skin = compact_influences(Skin(joint_indices=order, weights=np.take_along_axis(dense, order, 1)),
+                              max_influences=max_influences)
+    local = np.tile(np.eye(4), (len(rig), 1, 1))
+    for i, j in enumerate(rig):
+        local[i, :3, 3] = j.head - (rig[j.parent].head if j.parent >= 0 else 0.0)
+    skeleton = Skeleton(names=[j.name for j in rig], parents=[j.parent for j in rig], rest_local=local,
+                        metadata={"tails": np.array([j.tail for j in rig]), "canonical": True})
+    return Asset(skeleton=skeleton, meshes=(mesh,), skins=(skin,),
+                 metadata={"source": str(source), "source_format": "obj", "units": "m", "up_axis": "Y",
+                           "report": report})
+
+
+# --- writing (the bundled fixture figure) ----------------------------------------------
+
+#: Poser's rotate-channel order (application order, twist axis first) by body part, as in PHF.
+POSER_CHANNEL_ORDERS = (
+    (("Collar", "Shldr", "Hand", "Thumb", "Index", "Mid", "Ring", "Pinky"), "XYZ"),
+    (("ForeArm",), "XZY"),
+    (("Toe",), "ZYX"),
+)
+
+
+def poser_channel_order(name: str) -> str:
+    """The rotate-channel order a Poser figure uses for a canonical part (``"YZX"`` for the spine and legs)."""
+    for parts, order in POSER_CHANNEL_ORDERS:
+        if any(p in name for p in parts):
+            return order
+    return "YZX"
+
+
+def _channel(kind: str, name: str, body: list[str], indent: str) -> list[str]:
+    out = [f"{indent}{kind} {name}", f"{indent}\t{{", f"{indent}\tname {name}", f"{indent}\tinitValue 0",
+           f"{indent}\thidden 0", f"{indent}\tforceLimits 0", f"{indent}\tmin -100000", f"{indent}\tmax 100000",
+           f"{indent}\ttrackingScale 1", f"{indent}\tkeys", f"{indent}\t\t{{", f"{indent}\t\tstatic 0",
+           f"{indent}\t\tk 0 0", f"{indent}\t\t}}"]
+    out += [f"{indent}\t{line}" for line in body]
+    out.append(f"{indent}\t}}")
+    return out
+
+
+def cr2_text(asset: Asset, geometry: str, *, scale: float = POSER_UNIT_METERS,
+             zones: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> str:
+    """A Poser 4-style CR2 for a skinned asset whose mesh groups are named after its joints.
+
+    Parameters
+    ----------
+    asset : Asset
+        Skeleton rooted at ``BODY``; positions in meters.
+    geometry : str
+        ``figureResFile`` value, e.g. ``":Runtime:Geometries:toolkit:humanoid.obj"``.
+    scale : float
+        Meters per Poser unit.
+    zones : dict, optional
+        Joint name -> (inner, outer) 4x4 ellipsoid matrices in meters (column vectors),
+        written as ``sphereMatsRaw`` on the joint's own bend channels.
+    """
+    skel = asset.skeleton
+    mesh = asset.meshes[0]
+    heads = skel.rest_positions() / scale
+    tails = np.asarray(skel.metadata.get("tails", skel.rest_positions())) / scale
+    groups = set(mesh.group_names)
+    t = "\t"
+    lines = ["{", "", "version", f"{t}{{", f"{t}number 4.01", f"{t}}}", f"figureResFile {geometry}"]
+    for name in skel.names:
+        lines += [f"actor {name}:1", f"{t}{{"]
+        if name in groups:
+            lines += [f"{t}storageOffset 0 0 0", f"{t}geomHandlerGeom 13 {name}"]
+        lines.append(f"{t}}}")
+    lines.append(f"figureResFile {geometry}")
+    for i, name in enumerate(skel.names):
+        p = skel.parents[i]
+        parent = "UNIVERSE" if p < 0 else f"{skel.names[p]}:1"
+        lines += [f"actor {name}:1", f"{t}{{", f"{t}name {name}", f"{t}on", f"{t}bend 1", f"{t}parent {parent}",
+                  f"{t}channels", f"{t}{t}{{"]
+        if name != "BODY":
+            order = poser_channel_order(name)
+            twist, *bends = order
+            for axis in reversed(order):  # own joint triplet: reverse order of the rotate channels
+                kind = ("twist" if axis == twist else "joint") + axis
+                body = [f"otherActor {skel.names[p]}:1" if p >= 0 else "otherActor NULL",
+                        "center " + " ".join(f"{x:.6g}" for x in heads[i])]
+                if zones and name in zones and axis != twist:
+                    inner, outer = zones[name]
+                    body.append("sphereMatsRaw")
+                    for m in (inner, outer):
+                        rows = m.T.copy()
+                        rows[3, :3] /= scale
+                        rows[:3, :3] /= scale
+                        body += [" ".join(f"{x:.6g}" for x in row) for row in rows]
+                        body.append("")
+                lines += _channel(kind, kind.lower(), body, f"{t}{t}")
+            for axis in order:
+                lines += _channel(f"rotate{axis}", f"{axis.lower()}rot", [], f"{t}{t}")
+        for axis in "XYZ":
+            lines += _channel(f"translate{axis}", f"{axis.lower()}tran", [], f"{t}{t}")
+        lines += [f"{t}{t}}}", f"{t}endPoint " + " ".join(f"{x:.6g}" for x in tails[i]),
+                  f"{t}origin " + " ".join(f"{x:.6g}" for x in heads[i]), f"{t}orientation 0 0 0", f"{t}}}"]
+    lines += ["figure", f"{t}{{", f"{t}name {asset.metadata.get('name', 'figure')}", f"{t}root BODY:1"]
+    for i, name in enumerate(skel.names):
+        p = skel.parents[i]
+        if p >= 0:
+            lines += [f"{t}addChild {name}:1", f"{t}{t}{skel.names[p]}:1"]
+    for i, name in enumerate(skel.names):
+        p = skel.parents[i]
+        if p >= 0 and name in groups and skel.names[p] in groups:
+            lines += [f"{t}weld {name}:1", f"{t}{t}{skel.names[p]}:1"]
+    lines += [f"{t}}}", "}", ""]
+    return "\r\n".join(lines)
+
+
+register_format("poser", (".cr2", ".crz"), reader=read)

@@ -1,0 +1,159 @@
+"""The brace-delimited grammar shared by Poser files (CR2, CRZ, PZ2, ...).
+
+A file is one ``{ ... }`` block of statements; a statement is a keyword and
+its arguments, optionally followed by a block of its own. Arguments may run
+over several lines: a line that starts with a number or with a ``NAME:N``
+reference continues the previous statement (``addChild lHand:2`` / ``lForeArm:2``,
+the 32 numbers of ``sphereMatsRaw``). CRLF or LF, any whitespace.
+"""
+from __future__ import annotations
+
+import gzip
+import re
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+from ..errors import ReadError
+
+#: Largest decompressed size accepted from a gzip-compressed Poser file (``.crz``, ``.pzz``).
+MAX_DECOMPRESSED_BYTES = 256 * 1024 * 1024
+_TOKEN = re.compile(r"[{}]|[^\s{}]+")
+_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+@dataclass
+class Node:
+    """One statement: ``key args... [{ children }]``; ``line`` is where it starts (1-based)."""
+
+    key: str
+    args: list[str]
+    line: int
+    children: list["Node"] | None = None
+    _index: dict[str, list["Node"]] | None = field(default=None, repr=False)
+
+    def _lookup(self) -> dict[str, list["Node"]]:
+        if self._index is None:
+            index: dict[str, list[Node]] = {}
+            for child in self.children or []:
+                index.setdefault(child.key, []).append(child)
+            self._index = index
+        return self._index
+
+    def first(self, key: str) -> "Node | None":
+        """The first child statement called ``key``."""
+        found = self._lookup().get(key)
+        return found[0] if found else None
+
+    def all(self, key: str) -> list["Node"]:
+        """Every child statement called ``key``, in file order."""
+        return list(self._lookup().get(key, []))
+
+    def __iter__(self) -> Iterator["Node"]:
+        return iter(self.children or [])
+
+
+def _is_continuation(token: str) -> bool:
+    return bool(_NUMBER.match(token)) or (":" in token and not token.startswith(":"))
+
+
+def parse(text: str, path: str | Path = "<text>") -> Node:
+    """Parse Poser text into a tree; the returned node holds the file's top-level statements.
+
+    Raises
+    ------
+    ReadError
+        For unbalanced braces, naming the line of the stray ``}`` or of the
+        block a truncated file leaves open.
+    """
+    root = Node(key="", args=[], line=0, children=[])
+    stack = [root]
+    for number, line in enumerate(text.splitlines(), start=1):
+        words: list[str] = []
+
+        def flush() -> None:
+            if not words:
+                return
+            block = stack[-1].children
+            if block and _is_continuation(words[0]) and block[-1].children is None:
+                block[-1].args.extend(words)
+            else:
+                block.append(Node(key=words[0], args=words[1:], line=number))
+            words.clear()
+
+        for token in _TOKEN.findall(line):
+            if token == "{":
+                flush()
+                block = stack[-1].children
+                if block and block[-1].children is None:
+                    owner = block[-1]
+                else:
+                    owner = Node(key="", args=[], line=number)
+                    block.append(owner)
+                owner.children = []
+                stack.append(owner)
+            elif token == "}":
+                flush()
+                if len(stack) == 1:
+                    raise ReadError("unbalanced '}': no block is open here", path=path, where=f"line {number}")
+                stack.pop()
+            else:
+                words.append(token)
+        flush()
+    if len(stack) > 1:
+        opened = stack[-1]
+        what = "'" + " ".join([opened.key, *opened.args]) + "'" if opened.key else "'{'"
+        raise ReadError(f"the file ends inside the block {what} opened at line {opened.line} "
+                        f"(truncated file or unbalanced braces)", path=path, where=f"line {opened.line}")
+    top = root.children
+    if len(top) == 1 and top[0].key == "" and top[0].children is not None:
+        return top[0]
+    return root
+
+
+def read_text(path: str | Path, *, max_bytes: int = MAX_DECOMPRESSED_BYTES) -> str:
+    """The text of a Poser file, gunzipped when it is compressed (by magic number, not extension).
+
+    Raises
+    ------
+    ReadError
+        When the file cannot be read, or decompresses past ``max_bytes`` (a gzip bomb).
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(2)
+            handle.seek(0)
+            if head == b"\x1f\x8b":
+                data = bytearray()
+                try:
+                    with gzip.GzipFile(fileobj=handle) as stream:
+                        while chunk := stream.read(1 << 20):
+                            data.extend(chunk)
+                            if len(data) > max_bytes:
+                                raise ReadError(f"decompresses to more than {max_bytes} bytes; refusing "
+                                                f"(gzip bomb?)", path=path)
+                except (OSError, EOFError, zlib.error) as exc:
+                    raise ReadError(f"corrupt gzip data: {exc}", path=path) from exc
+                raw = bytes(data)
+            else:
+                raw = handle.read(max_bytes + 1)
+                if len(raw) > max_bytes:
+                    raise ReadError(f"file is larger than {max_bytes} bytes", path=path)
+    except OSError as exc:
+        raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+    return raw.decode("latin-1")
+
+
+def numbers(node: Node, count: int, path: str | Path, what: str | None = None) -> list[float]:
+    """The first ``count`` arguments of ``node`` as floats, or a ReadError naming the line."""
+    try:
+        values = [float(a) for a in node.args[:count]]
+    except ValueError:
+        raise ReadError(f"{what or node.key} needs {count} numbers, got {' '.join(node.args[:count])!r}",
+                        path=path, where=f"line {node.line}") from None
+    if len(values) < count:
+        raise ReadError(f"{what or node.key} needs {count} numbers, got {len(values)}", path=path,
+                        where=f"line {node.line}")
+    return values
