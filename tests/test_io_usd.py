@@ -66,7 +66,9 @@ def test_usd_and_gltf_deform_identically(figure, tmp_path):
     io.write(figure, tmp_path / "fig.usdc")
     io.write(figure, tmp_path / "fig.glb")
     clip = figure.animations[0]
-    codes = (clip.times * clip.fps).tolist()
+    from toolkit.io.usd import time_codes
+
+    codes = time_codes(clip.times, clip.fps).tolist()
     usd_points = baked_points(tmp_path / "fig.usdc", codes)["body"]
     ours = skin_asset(io.read(tmp_path / "fig.glb"))[0]
     assert usd_points.shape == ours.shape
@@ -107,7 +109,9 @@ def test_pixar_files_convert_both_ways(shared_assets, tmp_path, name):
     assert validation_errors(tmp_path / "x.usda") == []
     assert_valid(tmp_path / "x.glb")
     clip = asset.animations[0]
-    baked = baked_points(tmp_path / "x.usda", (clip.times * clip.fps).tolist())
+    from toolkit.io.usd import time_codes
+
+    baked = baked_points(tmp_path / "x.usda", time_codes(clip.times, clip.fps).tolist())
     ours = skin_asset(io.read(tmp_path / "x.glb"))
     for mesh, points in zip(asset.meshes, ours):
         assert np.max(np.abs(baked[mesh.name] - points)) < 1e-5
@@ -141,3 +145,17 @@ def test_missing_and_broken_usd_files(tmp_path):
     bad.write_text("#usda 1.0\ndef Xform \"A\" {\n")
     with pytest.raises(ReadError, match="bad.usda: OpenUSD cannot open the file"):
         io.read(bad)
+
+
+def test_time_codes_snap_to_whole_frames(figure, tmp_path):
+    from pxr import Usd, UsdSkel
+    from toolkit.io.usd import time_codes
+
+    assert 4.4 * 25 != 110 and time_codes(np.array([4.4]), 25.0)[0] == 110.0
+    assert time_codes(np.array([0.0417]), 24.0)[0] == 0.0417 * 24  # not near a whole frame: kept
+    path = tmp_path / "codes.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    anim = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Animation))
+    codes = UsdSkel.Animation(anim).GetRotationsAttr().GetTimeSamples()
+    assert codes == [float(c) for c in range(26)]

@@ -12,6 +12,7 @@ import numpy as np
 from .canonical import canonical_skeleton
 from .conventions import DEFAULT_FPS
 from .model import Animation, Asset, Material, Mesh, Skin
+from .model.tracks import EulerTracks
 from .ops.fk import animation_from_euler
 from .ops.geometry import vertex_normals
 
@@ -218,42 +219,123 @@ def humanoid(*, rings: int = 16, sides: int = 24, small_rings: int = 8, small_si
                  metadata={"source": "toolkit.creation.humanoid", "units": "m", "up_axis": "Y"})
 
 
-def wave_motion(*, seconds: float = 8.0, fps: float = DEFAULT_FPS, name: str = "wave") -> Animation:
-    """The paper's demo clip, re-made procedurally: wave with the right hand while swaying.
+def _keyed(channels: dict[str, np.ndarray], times: np.ndarray, fps: float, name: str) -> EulerTracks:
+    columns = tuple(channels)
+    values = np.stack([np.round(channels[c], 4) for c in columns], axis=1) + 0.0  # no "-0"
+    return EulerTracks(times=times, columns=columns, values=values, fps=fps, order="ZYX",
+                       metadata={"name": name})
 
-    Both arms come down from the T-pose, the right arm rises and waves from
-    the elbow, the head nods, the pelvis sways about Z and X (so the feet
-    would drift without translation compensation). ``seconds`` at ``fps``
-    frames per second, Euler order ZYX.
 
-    Returns
-    -------
-    Animation
-        On the canonical skeleton, frames at ``t = j / fps``.
+def _key_times(seconds: float, key_step: float) -> np.ndarray:
+    return np.round(np.arange(0.0, seconds + 1e-9, key_step), 6)
+
+
+def wave_tracks(*, seconds: float = 8.0, fps: float = DEFAULT_FPS, key_step: float = 0.2) -> EulerTracks:
+    """"Wave and smile", hand-keyed: the right arm rises and waves from the elbow.
+
+    Keys every ``key_step`` seconds (degrees, order ZYX); the pelvis sways
+    about Z and X, so the feet drift without compensation.
     """
-    skel = canonical_skeleton()
-    frames = int(round(seconds * fps)) + 1
-    t = np.arange(frames) / fps
-    angles = np.zeros((frames, skel.joint_count, 3))
+    t = _key_times(seconds, key_step)
     ramp = _smoothstep(t / 1.0)
-
-    def set_angle(joint: str, axis: int, degrees: np.ndarray) -> None:
-        angles[:, skel.index(joint), axis] = np.radians(degrees)
-
-    set_angle("lShldr", 2, -70 * ramp)                           # left arm down
-    set_angle("rShldr", 2, 40 * ramp + 20 * _smoothstep(t - 1))  # right arm up
-    set_angle("rShldr", 1, -30 * ramp)                            # and forward
-    set_angle("rForeArm", 1, -(60 + 35 * np.sin(2 * np.pi * 1.5 * t)) * ramp)  # wave
-    set_angle("rHand", 2, 15 * np.sin(2 * np.pi * 1.5 * t + 0.6) * ramp)
-    set_angle("lForeArm", 1, 20 * ramp)
-    set_angle("head", 0, 8 * np.sin(2 * np.pi * 0.5 * t) * ramp)
-    set_angle("neck", 1, 10 * np.sin(2 * np.pi * 0.25 * t) * ramp)
-    set_angle("chest", 1, 6 * np.sin(2 * np.pi * 0.25 * t) * ramp)
-    set_angle("hip", 2, 4 * np.sin(2 * np.pi * 0.5 * t) * ramp)
-    set_angle("hip", 0, 3 * np.sin(2 * np.pi * 0.25 * t) * ramp)
+    wave = np.sin(2 * np.pi * 1.0 * t)
+    ch: dict[str, np.ndarray] = {
+        "hip.rx": 3 * np.sin(2 * np.pi * 0.25 * t) * ramp,
+        "hip.rz": 4 * np.sin(2 * np.pi * 0.5 * t) * ramp,
+        "chest.ry": 6 * np.sin(2 * np.pi * 0.25 * t) * ramp,
+        "neck.ry": 10 * np.sin(2 * np.pi * 0.25 * t) * ramp,
+        "head.rx": 8 * np.sin(2 * np.pi * 0.5 * t) * ramp,
+        "lShldr.rz": -70 * ramp,
+        "lForeArm.ry": -20 * ramp,
+        "rShldr.ry": 25 * ramp,
+        "rShldr.rz": -(60 * ramp + 15 * _smoothstep(t - 1)),
+        "rForeArm.rz": -(45 + 30 * wave) * ramp,
+        "rHand.rz": -10 * wave * ramp,
+    }
     for side, sign in (("l", 1), ("r", -1)):
-        set_angle(f"{side}Thigh", 2, -sign * 4 * np.sin(2 * np.pi * 0.5 * t) * ramp)
+        ch[f"{side}Thigh.rz"] = -sign * 4 * np.sin(2 * np.pi * 0.5 * t) * ramp
         for finger in ("Index", "Mid", "Ring", "Pinky"):
             for k in (1, 2, 3):
-                set_angle(f"{side}{finger}{k}", 2, -sign * 25 * ramp * (k / 3 + 0.3))
-    return animation_from_euler(skel, t, angles, fps=fps, name=name)
+                curl = 25 * (k / 3 + 0.3) * (ramp if side == "l" else ramp * 0.3)
+                ch[f"{side}{finger}{k}.rz"] = -sign * curl
+    return _keyed(ch, t, fps, "wave")
+
+
+def _reach(skeleton, shoulder: str, target: np.ndarray, forearm_twist: float = 0.0) -> np.ndarray:
+    """Shoulder (ry, rz) and elbow (ry, rz) angles in degrees that put the hand at ``target`` (least squares)."""
+    from scipy.optimize import least_squares
+
+    side = shoulder[0]
+    joints = [skeleton.index(f"{side}Shldr"), skeleton.index(f"{side}ForeArm")]
+    hand = skeleton.index(f"{side}Hand")
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        angles = np.zeros((1, skeleton.joint_count, 3))
+        angles[0, joints[0], 1:] = np.radians(x[:2])
+        angles[0, joints[1], 1:] = np.radians(x[2:])
+        clip = animation_from_euler(skeleton, np.zeros(1), angles, fps=DEFAULT_FPS)
+        from .ops.fk import forward_kinematics
+
+        world = forward_kinematics(skeleton, clip)[0]
+        # Reach with the hand's far end (the middle knuckle), and prefer small angles.
+        tip = world[skeleton.index(f"{side}Mid1"), :3, 3]
+        return np.concatenate([(tip - target) * 100.0, x * 1e-3])
+
+    sign = 1.0 if side == "l" else -1.0
+    start = np.array([-40.0 * sign, -60.0 * sign, -90.0 * sign, -20.0 * sign])
+    return least_squares(residual, start).x
+
+
+def rub_eyes_tracks(*, seconds: float = 8.0, fps: float = DEFAULT_FPS, key_step: float = 0.2) -> EulerTracks:
+    """"Rub eyes and cry", hand-keyed: both hands come up to the eyes and rub; the chest sobs."""
+    skel = canonical_skeleton()
+    t = _key_times(seconds, key_step)
+    ramp = _smoothstep((t - 0.2) / 1.3)
+    eyes = {side: skel.rest_positions()[skel.index(name)] for side, name in (("l", "leftEye"), ("r", "rightEye"))}
+    ch: dict[str, np.ndarray] = {}
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        solved = []
+        for k, time in enumerate(t):
+            rub = 0.012 * np.array([np.sin(2 * np.pi * 2.0 * time + (0 if side == "l" else np.pi)), 0.5 * np.cos(
+                2 * np.pi * 2.0 * time), 0.0])
+            target = eyes[side] + np.array([sign * 0.02, -0.01, 0.09]) + rub
+            solved.append(_reach(skel, f"{side}Shldr", target))
+        solved = np.array(solved)
+        rest_down = np.array([0.0, -75.0 * sign, 0.0, 0.0])
+        blend = rest_down[None] + ramp[:, None] * (solved - rest_down[None])
+        ch[f"{side}Shldr.ry"], ch[f"{side}Shldr.rz"] = blend[:, 0], blend[:, 1]
+        ch[f"{side}ForeArm.ry"], ch[f"{side}ForeArm.rz"] = blend[:, 2], blend[:, 3]
+        for finger in ("Index", "Mid", "Ring", "Pinky"):
+            ch[f"{side}{finger}1.rz"] = -sign * 20 * ramp
+    sob = np.sin(2 * np.pi * 1.2 * t) * ramp
+    ch.update({"head.rx": 14 * ramp + 2 * sob, "neck.rx": 8 * ramp, "chest.rx": 4 * ramp + 2.5 * sob,
+               "abdomen.rx": 3 * ramp, "hip.rx": 2 * sob})
+    return _keyed(ch, t, fps, "rub_eyes")
+
+
+def walk_in_place_tracks(*, seconds: float = 8.0, fps: float = DEFAULT_FPS, key_step: float = 0.1,
+                         cadence: float = 0.9) -> EulerTracks:
+    """A walk in place, hand-keyed: knees lift in turn, arms swing, the pelvis rolls (foot-lock test)."""
+    t = _key_times(seconds, key_step)
+    ramp = _smoothstep(t / 0.8)
+    phase = 2 * np.pi * cadence * t
+    ch: dict[str, np.ndarray] = {}
+    for side, sign, shift in (("l", 1.0, 0.0), ("r", -1.0, np.pi)):
+        lift = np.maximum(0.0, np.sin(phase + shift)) * ramp
+        ch[f"{side}Thigh.rx"] = -40 * lift
+        ch[f"{side}Shin.rx"] = 70 * lift
+        ch[f"{side}Foot.rx"] = -20 * lift
+        ch[f"{side}Shldr.rz"] = -sign * 75 * ramp
+        ch[f"{side}Shldr.ry"] = sign * 18 * np.sin(phase + shift + np.pi) * ramp
+        ch[f"{side}ForeArm.ry"] = -sign * 25 * ramp
+    ch["hip.rz"] = 5 * np.sin(phase) * ramp
+    ch["hip.ry"] = 6 * np.sin(phase) * ramp
+    ch["chest.ry"] = -5 * np.sin(phase) * ramp
+    return _keyed(ch, t, fps, "walk_in_place")
+
+
+def wave_motion(*, seconds: float = 8.0, fps: float = DEFAULT_FPS, name: str = "wave") -> Animation:
+    """The wave clip of :func:`wave_tracks` baked on the canonical skeleton at ``fps`` (8 s: 201 frames)."""
+    from .ops.bake import bake_tracks
+
+    return bake_tracks(canonical_skeleton(), wave_tracks(seconds=seconds, fps=fps), fps=fps, name=name)

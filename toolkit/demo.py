@@ -1,8 +1,9 @@
 """``make demo``: the main job on the bundled fixtures, written to ``out/``.
 
-Converts the bundled figure and its motion to glTF and UsdSkel through the
-CLI, then checks that OpenUSD's own skinning of the USD output and the
-toolkit's LBS of the glTF output agree.
+Imports the bundled Poser figure (``fixtures/poser``), bakes each bundled
+motion (``fixtures/motions``) onto it at 25 fps with foot-lock compensation,
+writes glTF and UsdSkel through the CLI, then checks that OpenUSD's own
+skinning of the USD output and the toolkit's LBS of the glTF output agree.
 
 Usage: ``python -m toolkit.demo [OUT_DIR]``
 """
@@ -33,30 +34,44 @@ def _step(argv: list[str]) -> None:
 
 def run(out: Path) -> int:
     out.mkdir(parents=True, exist_ok=True)
-    figure = FIXTURES / "humanoid-wave.glb"
+    figure = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
     buffer = StringIO()
     with redirect_stdout(buffer):
         cli(["skeleton", "--json"])
     (out / "canonical-skeleton.json").write_text(buffer.getvalue())
     print(f"wrote {out / 'canonical-skeleton.json'}")
     _step(["info", str(figure)])
-    outputs = [out / f"humanoid-wave.{ext}" for ext in ("glb", "gltf", "usdc", "usda", "usdz")]
-    for target in outputs:
-        _step(["convert", str(figure), "-o", str(target)])
+    # The bundled Poser figure with each bundled motion, baked at 25 fps with foot-lock, to glTF and USD.
+    for motion in ("wave", "rub-eyes", "walk-in-place"):
+        for ext in ("glb", "usdc"):
+            target = out / f"{motion}.{ext}"
+            buffer = StringIO()
+            with redirect_stdout(buffer):
+                code = cli(["convert", str(figure), "--motion", str(FIXTURES / "motions" / f"{motion}.csv"),
+                            "--fps", "25", "-o", str(target), "--json"])
+            if code != 0:
+                return code
+            summary = json.loads(buffer.getvalue())
+            drift = summary["drift"]
+            print(f"$ toolkit convert {figure.name} --motion {motion}.csv --fps 25 -o {target}: "
+                  f"{summary['animations'][0]['frames']} frames, {summary['bytes']} bytes; foot skate "
+                  f"{drift['before']['foot_skate_m']:.3f} m -> {drift['after']['foot_skate_m']:.3f} m (foot-lock)")
+    for ext in ("gltf", "usda", "usdz"):
+        _step(["convert", str(out / "wave.glb"), "-o", str(out / f"wave.{ext}")])
     # The same animation through both formats must deform identically.
     start = time.perf_counter()
-    glb = io.read(out / "humanoid-wave.glb")
+    glb = io.read(out / "wave.glb")
     ours = skin_asset(glb)[0]
     clip = glb.animations[0]
     frames = list(range(0, clip.frame_count, 10))
-    from .io.usd import bake_points
+    from .io.usd import bake_points, time_codes
 
-    theirs = bake_points(out / "humanoid-wave.usdc", [float(clip.times[f] * clip.fps) for f in frames])["body"]
+    theirs = bake_points(out / "wave.usdc", time_codes(clip.times[frames], clip.fps).tolist())["body"]
     error = float(np.max(np.abs(theirs - ours[frames])))
     agreement = {"frames_checked": len(frames), "max_abs_difference_m": error,
                  "seconds": round(time.perf_counter() - start, 3)}
     (out / "agreement.json").write_text(json.dumps(agreement, indent=2) + "\n")
-    print(f"UsdSkel.BakeSkinning (usdc) vs toolkit LBS (glb): max |difference| {error:.2e} m "
+    print(f"UsdSkel.BakeSkinning (wave.usdc) vs toolkit LBS (wave.glb): max |difference| {error:.2e} m "
           f"over {len(frames)} frames")
     if error > 1e-5:
         print("demo: the two outputs disagree by more than 1e-5 m", file=sys.stderr)

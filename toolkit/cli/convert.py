@@ -6,8 +6,15 @@ import json
 import time
 from pathlib import Path
 
+from dataclasses import replace
+
 from .. import io
+from ..conventions import MAX_VIDEO_FPS, MIN_VIDEO_FPS
 from ..errors import UsageError, ValidationError
+from ..io.tracks import read_tracks
+from ..model import Asset
+from ..ops.bake import bake_tracks
+from ..ops.compensate import compensate
 from ..ops.validate import validate_asset
 from .summary import asset_summary
 
@@ -17,7 +24,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        description="Convert a rigged asset; formats are chosen by extension.")
     p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
-    p.add_argument("--fps", type=float, help="resample animations to this rate (frames per second)")
+    p.add_argument("--motion", type=Path, metavar="TRACKS",
+                   help="joint-angle tracks (.csv or .json) to bake onto the figure as its animation")
+    p.add_argument("--fps", type=float,
+                   help="output frame rate; with --motion 24 to 30 (default: the tracks' own, else 25)")
+    p.add_argument("--compensation", choices=("none", "paper", "foot-lock"),
+                   help="pelvis translation compensation for --motion (default foot-lock)")
     p.add_argument("--max-influences", type=int, choices=(4, 8), default=4,
                    help="influences per vertex written to glTF (default 4)")
     p.add_argument("--embed", action="store_true", help=".gltf: embed the buffer as a data URI")
@@ -49,11 +61,31 @@ def import_options(args: argparse.Namespace) -> dict:
     return options
 
 
+def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str) -> tuple[Asset, dict]:
+    """Bake a track file onto ``asset``'s skeleton and compensate the pelvis; returns the drift report."""
+    if asset.skeleton is None:
+        raise UsageError("the input has no skeleton to put a motion on", path=motion)
+    tracks = read_tracks(motion)
+    rate = fps or tracks.fps
+    if not MIN_VIDEO_FPS <= rate <= MAX_VIDEO_FPS:
+        raise UsageError(f"--fps {rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}, the paper's playback range")
+    clip = bake_tracks(asset.skeleton, tracks, fps=rate, name=motion.stem)
+    clip, before, after = compensate(asset.skeleton, clip, compensation)
+    drift = {"compensation": compensation, "before": before.as_dict(), "after": after.as_dict()}
+    return replace(asset, animations=(clip,)), drift
+
+
 def run(args: argparse.Namespace) -> int:
     if args.input.resolve() == args.output.resolve():
         raise UsageError("input and output are the same file", path=args.output)
     start = time.perf_counter()
-    asset = io.read(args.input, fps=args.fps, strict=args.strict, **import_options(args))
+    asset = io.read(args.input, fps=None if args.motion else args.fps, strict=args.strict,
+                    **import_options(args))
+    drift = None
+    if args.motion is not None:
+        asset, drift = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock")
+    elif args.compensation is not None:
+        raise UsageError("--compensation needs --motion")
     if args.strict:
         report = validate_asset(asset)
         if not report.ok:
@@ -63,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
     summary = asset_summary(asset)
     summary.update({"input": str(args.input), "output": str(args.output), "seconds": round(seconds, 4),
                     "bytes": args.output.stat().st_size})
+    if drift is not None:
+        summary["drift"] = drift
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

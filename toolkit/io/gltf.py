@@ -894,6 +894,10 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
     key_sets = {c[2].tobytes() for c in channels}
     if rd.options.fps is None and len(key_sets) == 1 and all(c[4] == "LINEAR" for c in channels):
         times = channels[0][2].astype(np.float64)
+        # Float32 key times written on a frame grid come back exactly on it.
+        frames = np.round(times * fps)
+        if np.all(np.abs(times * fps - frames) < 1e-4):
+            times = frames / fps
     else:
         start = min(c[2][0] for c in channels)
         stop = max(c[2][-1] for c in channels)

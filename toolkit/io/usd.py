@@ -123,7 +123,7 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
     stage.SetTimeCodesPerSecond(fps)
     stage.SetFramesPerSecond(fps)
     if clips:
-        codes = clips[0].times * fps
+        codes = time_codes(clips[0].times, fps)
         stage.SetStartTimeCode(float(codes[0]))
         stage.SetEndTimeCode(float(codes[-1]))
     skel_path = None
@@ -220,6 +220,18 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
     return stage
 
 
+def time_codes(times: np.ndarray, fps: float) -> np.ndarray:
+    """USD time codes of sample times: ``t * fps``, snapped to whole frames within 1e-4 frame.
+
+    ``4.4 * 25`` is ``110.00000000000001`` in floating point, and float32 times
+    read from glTF are further off; a sample authored there is missed by tools
+    asking for frame 110.
+    """
+    codes = np.asarray(times, dtype=np.float64) * fps
+    whole = np.round(codes)
+    return np.where(np.abs(codes - whole) < 1e-4, whole, codes)
+
+
 def _joint_path(path: str) -> str:
     return "/".join(_prim_name(part, "joint") for part in path.split("/"))
 
@@ -235,8 +247,8 @@ def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: 
     # Gf.Quatf's constructor takes (real, i, j, k), but its memory (and so FromNumpy) is (i, j, k, real),
     # which is our (x, y, z, w).
     xyzw = rotations.astype(np.float32)
-    for f, t in enumerate(clip.times):
-        code = Usd.TimeCode(float(t * fps))
+    for f, value in enumerate(time_codes(clip.times, fps)):
+        code = Usd.TimeCode(float(value))
         _check(t_attr.Set(Vt.Vec3fArray.FromNumpy(clip.translations[f].astype(np.float32)), code),
                "author translations", path)
         _check(r_attr.Set(Vt.QuatfArray.FromNumpy(xyzw[f]), code), "author rotations", path)
@@ -678,8 +690,9 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
 def bake_points(path: str | Path, time_codes: list[float]) -> dict[str, np.ndarray]:
     """Skinned points of every bound mesh, computed by OpenUSD's ``UsdSkel.BakeSkinning``.
 
-    The reference deformation for checking our own LBS. Each time code is
-    baked alone (``Gf.Interval(t, t)``; usd-core 26.11 rescales time codes
+    The reference deformation for checking our own LBS. Pass authored sample
+    time codes (:func:`time_codes` of the clip's times): BakeSkinning writes
+    nothing for an interval that holds no sample. Each time code is baked alone (``Gf.Interval(t, t)``; usd-core 26.11 rescales time codes
     when baking an interval) into the session layer, so the file is untouched.
 
     Parameters

@@ -1,0 +1,58 @@
+import json
+
+import numpy as np
+import pygltflib
+
+from conftest import FIXTURES
+from gltf_validator import assert_valid
+from toolkit import io
+from toolkit.cli import main
+from toolkit.ops.lbs import skin_asset
+from usd_reference import baked_points, validation_errors
+
+FIGURE = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
+WAVE = FIXTURES / "motions" / "wave.csv"
+
+
+def test_figure_with_motion_to_gltf_and_usd_deforms_identically(tmp_path, capsys):
+    glb, usda = tmp_path / "wave.glb", tmp_path / "wave.usda"
+    assert main(["convert", str(FIGURE), "--motion", str(WAVE), "--fps", "25", "-o", str(glb), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["animations"][0]["frames"] == 201 and summary["animations"][0]["duration"] == 8.0
+    assert summary["drift"]["compensation"] == "foot-lock"
+    assert summary["drift"]["after"]["foot_skate_m"] <= summary["drift"]["before"]["foot_skate_m"]
+    assert_valid(glb)
+    doc = pygltflib.GLTF2.load(str(glb))
+    anim = doc.animations[0]
+    assert {doc.accessors[s.input].count for s in anim.samplers} == {201}
+    assert doc.accessors[anim.samplers[0].input].max[0] == 8.0
+    assert main(["convert", str(FIGURE), "--motion", str(WAVE), "-o", str(usda)]) == 0
+    assert validation_errors(usda) == []
+    clip = io.read(glb).animations[0]
+    codes = [float(c) for c in np.arange(0, 201, 20)]
+    usd_points = baked_points(usda, codes)["body"]
+    ours = skin_asset(io.read(glb))[0][[int(c) for c in codes]]
+    assert np.max(np.abs(usd_points - ours)) < 1e-5
+    assert clip.fps == 25
+
+
+def test_motion_options_are_checked(tmp_path, capsys):
+    out = tmp_path / "x.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(WAVE), "--fps", "60", "-o", str(out)]) == 2
+    assert "outside 24..30" in capsys.readouterr().err
+    assert main(["convert", str(FIGURE), "--compensation", "paper", "-o", str(out)]) == 2
+    assert "--compensation needs --motion" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,lForarm.rz\n0,1\n")
+    assert main(["convert", str(FIGURE), "--motion", str(bad), "-o", str(out)]) == 2
+    assert "did you mean 'lForeArm'" in capsys.readouterr().err and not out.exists()
+
+
+def test_every_bundled_motion_on_the_phf_figure(shared_assets, tmp_path, capsys):
+    for name in ("wave", "rub-eyes", "walk-in-place"):
+        out = tmp_path / f"{name}.glb"
+        assert main(["convert", str(shared_assets / "poser" / "PHF-LoRes.cr2"), "--motion",
+                     str(FIXTURES / "motions" / f"{name}.json"), "-o", str(out), "--json"]) == 0
+        drift = json.loads(capsys.readouterr().out)["drift"]
+        assert drift["after"]["foot_skate_m"] < 1e-6
+    assert_valid(*(tmp_path / f"{n}.glb" for n in ("wave", "rub-eyes", "walk-in-place")))

@@ -1,0 +1,203 @@
+"""Pelvis translation compensation (the paper's eq. 9-10) and foot-lock, with a drift report.
+
+The figure's motion is rooted at the pelvis (``hip``); when the pelvis
+rotates, the legs swing around it and the feet slide ("drift"). Three
+methods (see ``docs/motion.md``):
+
+- ``none``: the clip as it is;
+- ``paper``: per frame, translate the pelvis by ``(I - R) (0, -L, 0)``, where R
+  is the pelvis rotation relative to its rest and L the rest height of the
+  pelvis joint above the ankles: the point at distance L straight below the
+  pelvis stays where it was. For a pure rotation θ about X this is exactly
+  eq. 9 (ΔZ = L sin θ, ΔY = -2 L sin²(θ/2)); about Z, eq. 10 (ΔX = -L sin θ,
+  same ΔY). Combined rotations compose through the full matrix R, not by
+  adding the per-axis formulas.
+- ``foot-lock`` (the default with a motion): the lower foot supports the
+  body (switching only when the other foot is lower by more than a
+  hysteresis); the root is translated horizontally so the supporting ankle
+  stays where it was; when support changes, the new foot is anchored where it
+  is, so the offset carries over without a jump. Vertically the root moves
+  only as much as needed to keep the supporting foot at ground height while
+  it is in contact and both feet above the ground.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..canonical import PELVIS_JOINT
+from ..errors import UsageError, ValidationError
+from ..model import Animation, Skeleton
+from ..transforms import decompose_trs, quat_to_matrix
+from .fk import forward_kinematics
+
+METHODS = ("none", "paper", "foot-lock")
+FEET = ("lFoot", "rFoot")
+#: A foot is in contact when its ankle is less than this above its rest height (m).
+CONTACT_HEIGHT = 0.05
+#: Speed above which a foot in contact is skating (m/s).
+SKATE_SPEED = 0.5
+#: Support switches to the other foot only when it is lower by more than this (m).
+SUPPORT_HYSTERESIS = 0.01
+
+
+@dataclass(frozen=True)
+class DriftReport:
+    """How much a clip's feet drift.
+
+    Attributes
+    ----------
+    foot_skate_m : float
+        Total horizontal slide of the supporting ankle over frames in contact, meters.
+    skating_ratio : float
+        Share of contact frames whose supporting ankle moves faster than 0.5 m/s.
+    penetration_m : float
+        Deepest an ankle goes below its rest (ground) height, meters.
+    root_path_m : float
+        Path length of the pelvis joint, meters.
+    contact_frames : int
+    frames : int
+    """
+
+    foot_skate_m: float
+    skating_ratio: float
+    penetration_m: float
+    root_path_m: float
+    contact_frames: int
+    frames: int
+
+    def as_dict(self) -> dict:
+        return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
+
+
+def _indices(skeleton: Skeleton) -> tuple[int, list[int]]:
+    missing = [n for n in (PELVIS_JOINT,) + FEET if n not in skeleton.names]
+    if missing:
+        raise ValidationError(f"compensation needs the canonical joints {', '.join(missing)}")
+    return skeleton.index(PELVIS_JOINT), [skeleton.index(f) for f in FEET]
+
+
+def leg_length(skeleton: Skeleton) -> float:
+    """Rest height of the pelvis joint above the ankles (mean of both), meters: the paper's L."""
+    pelvis, feet = _indices(skeleton)
+    pos = skeleton.rest_positions()
+    return float(pos[pelvis, 1] - pos[feet, 1].mean())
+
+
+def _support(heights: np.ndarray) -> np.ndarray:
+    """Index (0 left, 1 right) of the supporting foot per frame, lower foot with hysteresis."""
+    support = np.empty(heights.shape[0], dtype=np.int64)
+    current = int(np.argmin(heights[0]))
+    for f, h in enumerate(heights):
+        other = 1 - current
+        if h[other] < h[current] - SUPPORT_HYSTERESIS:
+            current = other
+        support[f] = current
+    return support
+
+
+def drift_report(skeleton: Skeleton, animation: Animation) -> DriftReport:
+    """Foot skate, skating ratio, ground penetration and root path of a clip."""
+    pelvis, feet = _indices(skeleton)
+    world = forward_kinematics(skeleton, animation)
+    ankles = world[:, feet][..., :3, 3]
+    rest = skeleton.rest_positions()[feet, 1]
+    heights = ankles[..., 1] - rest
+    support = _support(heights)
+    frames = np.arange(animation.frame_count)
+    support_pos = ankles[frames, support]
+    contact = heights[frames, support] < CONTACT_HEIGHT
+    step = np.linalg.norm(np.diff(support_pos[:, [0, 2]], axis=0), axis=1)
+    steady = contact[1:] & contact[:-1] & (support[1:] == support[:-1])
+    dt = np.diff(animation.times)
+    skate = float(step[steady].sum())
+    speed = step / np.where(dt > 0, dt, 1.0)
+    skating = int(np.sum(steady & (speed > SKATE_SPEED)))
+    root = world[:, pelvis, :3, 3]
+    return DriftReport(foot_skate_m=skate, skating_ratio=skating / max(int(contact.sum()), 1),
+                       penetration_m=float(max(0.0, -heights.min())),
+                       root_path_m=float(np.linalg.norm(np.diff(root, axis=0), axis=1).sum()),
+                       contact_frames=int(contact.sum()), frames=animation.frame_count)
+
+
+def _with_pelvis_offsets(skeleton: Skeleton, animation: Animation, offsets: np.ndarray) -> Animation:
+    """The clip with offsets (F, 3), in the pelvis's parent frame, added to the pelvis translation."""
+    pelvis, _ = _indices(skeleton)
+    translations = animation.translations.copy()
+    translations[:, pelvis] += offsets
+    return Animation(name=animation.name, fps=animation.fps, times=animation.times, rotations=animation.rotations,
+                     translations=translations, scales=animation.scales, metadata=dict(animation.metadata))
+
+
+def _world_to_pelvis_parent(skeleton: Skeleton, animation: Animation, offsets: np.ndarray) -> np.ndarray:
+    pelvis, _ = _indices(skeleton)
+    parent = skeleton.parents[pelvis]
+    if parent < 0:
+        return offsets
+    parent_rot = forward_kinematics(skeleton, animation)[:, parent, :3, :3]
+    return np.einsum("fji,fj->fi", parent_rot, offsets)  # R^T d
+
+
+def paper_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
+    """Per-frame pelvis offsets ``(I - R) (0, -L, 0)`` in the pelvis's parent frame, shape (F, 3)."""
+    pelvis, _ = _indices(skeleton)
+    length = leg_length(skeleton)
+    _, rest_r, _ = decompose_trs(skeleton.rest_local[pelvis])
+    relative = quat_to_matrix(animation.rotations[:, pelvis]) @ quat_to_matrix(rest_r).T
+    below = np.array([0.0, -length, 0.0])
+    return below - relative @ below
+
+
+def foot_lock_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
+    """Per-frame world offsets of the root that keep the supporting ankle in place, shape (F, 3)."""
+    _, feet = _indices(skeleton)
+    ankles = forward_kinematics(skeleton, animation)[:, feet][..., :3, 3]
+    rest = skeleton.rest_positions()[feet, 1]
+    heights = ankles[..., 1] - rest
+    support = _support(heights)
+    offsets = np.zeros((animation.frame_count, 3))
+    anchor = ankles[0, support[0], [0, 2]].copy()
+    horizontal = np.zeros(2)
+    for f in range(animation.frame_count):
+        s = support[f]
+        if f > 0 and s != support[f - 1]:
+            anchor = ankles[f, s, [0, 2]] + horizontal  # anchor the new foot where it is now: no jump
+        horizontal = anchor - ankles[f, s, [0, 2]]
+        lowest = heights[f].min()
+        if heights[f, s] < CONTACT_HEIGHT:
+            vertical = -heights[f, s]
+        else:
+            vertical = 0.0
+        vertical = max(vertical, -lowest)  # never push a foot below the ground
+        offsets[f] = (horizontal[0], vertical, horizontal[1])
+    return offsets
+
+
+def compensate(skeleton: Skeleton, animation: Animation, method: str = "foot-lock"
+               ) -> tuple[Animation, DriftReport, DriftReport]:
+    """Apply a pelvis translation compensation.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        Needs the canonical ``hip``, ``lFoot`` and ``rFoot`` joints.
+    animation : Animation
+    method : {"none", "paper", "foot-lock"}, default: ``"foot-lock"``
+
+    Returns
+    -------
+    (Animation, DriftReport, DriftReport)
+        The compensated clip, and the drift before and after.
+    """
+    if method not in METHODS:
+        raise UsageError(f"unknown compensation {method!r}; choose one of {', '.join(METHODS)}")
+    before = drift_report(skeleton, animation)
+    if method == "none":
+        return animation, before, before
+    if method == "paper":
+        offsets = paper_offsets(skeleton, animation)
+    else:
+        offsets = _world_to_pelvis_parent(skeleton, animation, foot_lock_offsets(skeleton, animation))
+    result = _with_pelvis_offsets(skeleton, animation, offsets)
+    return result, before, drift_report(skeleton, result)
