@@ -56,3 +56,14 @@ def test_every_bundled_motion_on_the_phf_figure(shared_assets, tmp_path, capsys)
         drift = json.loads(capsys.readouterr().out)["drift"]
         assert drift["after"]["foot_skate_m"] < 1e-6
     assert_valid(*(tmp_path / f"{n}.glb" for n in ("wave", "rub-eyes", "walk-in-place")))
+
+
+def test_bvh_motion_is_retargeted_onto_the_figure(shared_assets, tmp_path, capsys):
+    out = tmp_path / "walk.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(shared_assets / "bvh" / "walk.bvh"), "-o", str(out),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["drift"]["retarget"]["matched"] == 29
+    assert summary["animations"][0]["fps"] == 25 and summary["animations"][0]["frames"] == 72
+    assert summary["drift"]["after"]["foot_skate_m"] <= 0.2 * summary["drift"]["before"]["foot_skate_m"]
+    assert_valid(out)

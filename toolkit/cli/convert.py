@@ -9,12 +9,14 @@ from pathlib import Path
 from dataclasses import replace
 
 from .. import io
-from ..conventions import MAX_VIDEO_FPS, MIN_VIDEO_FPS
+from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
 from ..errors import UsageError, ValidationError
 from ..io.tracks import read_tracks
 from ..model import Asset
 from ..ops.bake import bake_tracks
 from ..ops.compensate import compensate
+from ..ops.resample import resample
+from ..ops.retarget import retarget
 from ..ops.validate import validate_asset
 from .summary import asset_summary
 
@@ -25,7 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
     p.add_argument("--motion", type=Path, metavar="TRACKS",
-                   help="joint-angle tracks (.csv or .json) to bake onto the figure as its animation")
+                   help="joint-angle tracks (.csv, .json) or a BVH (retargeted by bone directions) to bake "
+                        "onto the figure as its animation")
     p.add_argument("--fps", type=float,
                    help="output frame rate; with --motion 24 to 30 (default: the tracks' own, else 25)")
     p.add_argument("--compensation", choices=("none", "paper", "foot-lock"),
@@ -62,17 +65,31 @@ def import_options(args: argparse.Namespace) -> dict:
 
 
 def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str) -> tuple[Asset, dict]:
-    """Bake a track file onto ``asset``'s skeleton and compensate the pelvis; returns the drift report."""
+    """Put a motion (track file or BVH) on ``asset``'s skeleton, compensate the pelvis; returns a report."""
     if asset.skeleton is None:
         raise UsageError("the input has no skeleton to put a motion on", path=motion)
-    tracks = read_tracks(motion)
-    rate = fps or tracks.fps
+    report: dict = {}
+    if motion.suffix.lower() == ".bvh":
+        source = io.read(motion)
+        rate = fps or DEFAULT_FPS
+        _check_rate(rate)
+        clip, retargeted = retarget(source.skeleton, source.animations[0], asset.skeleton)
+        clip = resample(clip, rate)
+        clip = replace(clip, name=motion.stem)
+        report["retarget"] = retargeted.as_dict()
+    else:
+        tracks = read_tracks(motion)
+        rate = fps or tracks.fps
+        _check_rate(rate)
+        clip = bake_tracks(asset.skeleton, tracks, fps=rate, name=motion.stem)
+    clip, before, after = compensate(asset.skeleton, clip, compensation)
+    report.update({"compensation": compensation, "before": before.as_dict(), "after": after.as_dict()})
+    return replace(asset, animations=(clip,)), report
+
+
+def _check_rate(rate: float) -> None:
     if not MIN_VIDEO_FPS <= rate <= MAX_VIDEO_FPS:
         raise UsageError(f"--fps {rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}, the paper's playback range")
-    clip = bake_tracks(asset.skeleton, tracks, fps=rate, name=motion.stem)
-    clip, before, after = compensate(asset.skeleton, clip, compensation)
-    drift = {"compensation": compensation, "before": before.as_dict(), "after": after.as_dict()}
-    return replace(asset, animations=(clip,)), drift
 
 
 def run(args: argparse.Namespace) -> int:

@@ -21,7 +21,8 @@ from ..errors import ReadError, UsageError, WriteError
 from ..model import Asset
 
 #: Modules that register the built-in formats.
-BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd", "toolkit.io.obj", "toolkit.io.poser")
+BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd", "toolkit.io.obj", "toolkit.io.poser",
+                          "toolkit.io.bvh")
 
 
 @dataclass(frozen=True)

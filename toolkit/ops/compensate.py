@@ -17,8 +17,10 @@ methods (see ``docs/motion.md``):
   hysteresis); the root is translated horizontally so the supporting ankle
   stays where it was; when support changes, the new foot is anchored where it
   is, so the offset carries over without a jump. Vertically the root moves
-  only as much as needed to keep the supporting foot at ground height while
-  it is in contact and both feet above the ground.
+  only as much as needed to hold the lower foot at ground height while it is
+  in contact (fading out smoothly between 3 and 7 cm above the ground, so a
+  foot lifting off never makes the body jump) and to keep both feet above
+  the ground.
 """
 from __future__ import annotations
 
@@ -149,6 +151,12 @@ def paper_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
     return below - relative @ below
 
 
+def _contact_weight(height: float) -> float:
+    """1 for a foot on the ground, 0 above 7 cm, smoothstep between 3 and 7 cm."""
+    x = min(max((height - 0.03) / 0.04, 0.0), 1.0)
+    return 1.0 - x * x * (3.0 - 2.0 * x)
+
+
 def foot_lock_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
     """Per-frame world offsets of the root that keep the supporting ankle in place, shape (F, 3)."""
     _, feet = _indices(skeleton)
@@ -164,12 +172,10 @@ def foot_lock_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
         if f > 0 and s != support[f - 1]:
             anchor = ankles[f, s, [0, 2]] + horizontal  # anchor the new foot where it is now: no jump
         horizontal = anchor - ankles[f, s, [0, 2]]
+        # Vertically: hold the lower foot on the ground while it is in contact, fading out between 3 and
+        # 7 cm so lifting off never jumps; and never leave a foot below the ground.
         lowest = heights[f].min()
-        if heights[f, s] < CONTACT_HEIGHT:
-            vertical = -heights[f, s]
-        else:
-            vertical = 0.0
-        vertical = max(vertical, -lowest)  # never push a foot below the ground
+        vertical = -lowest * _contact_weight(lowest)
         offsets[f] = (horizontal[0], vertical, horizontal[1])
     return offsets
 

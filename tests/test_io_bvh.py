@@ -1,0 +1,90 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from toolkit import io
+from toolkit.canonical import match_joint_names
+from toolkit.conventions import EULER_ORDERS
+from toolkit.errors import ReadError
+from toolkit.io.bvh import BvhData, BvhJoint, bvh_text, from_asset, parse_bvh, to_asset
+from toolkit.transforms import euler_to_matrix, quat_to_matrix
+
+
+def three_joint_bvh(orders, motion):
+    joints = [BvhJoint("root", -1, np.zeros(3), ["Xposition", "Yposition", "Zposition"]
+                       + [f"{a}rotation" for a in orders[0]]),
+              BvhJoint("mid", 0, np.array([0, 10.0, 0]), [f"{a}rotation" for a in orders[1]]),
+              BvhJoint("tip", 1, np.array([0, 0, 5.0]), [f"{a}rotation" for a in orders[2]],
+                       end_site=np.array([0, 0, 2.0]))]
+    return BvhData(joints=joints, frame_time=1 / 30, motion=motion)
+
+
+@given(orders=st.lists(st.sampled_from(EULER_ORDERS), min_size=3, max_size=3),
+       motion=arrays(np.float64, (4, 12), elements=st.floats(-179, 179)))
+def test_write_read_round_trip_all_orders(orders, motion):
+    data = three_joint_bvh(orders, motion)
+    back = parse_bvh("x.bvh", bvh_text(data))
+    assert np.max(np.abs(back.motion - data.motion)) < 1e-6
+    assert [j.channels for j in back.joints] == [j.channels for j in data.joints]
+    assert [back.rotation_order(i) for i in range(3)] == orders
+
+
+@given(orders=st.lists(st.sampled_from(EULER_ORDERS), min_size=3, max_size=3),
+       angles=arrays(np.float64, (4, 9), elements=st.floats(-80, 80)))
+def test_channel_order_is_the_product_order_and_survives_asset_round_trip(orders, angles):
+    motion = np.hstack([np.zeros((4, 3)), angles])
+    data = three_joint_bvh(orders, motion)
+    asset = to_asset(data)
+    clip = asset.animations[0]
+    for j, order in enumerate(orders):
+        col = angles[:, 3 * j:3 * j + 3]  # in channel order
+        xyz = np.zeros_like(col)
+        for k, axis in enumerate(order):
+            xyz[:, "XYZ".index(axis)] = col[:, k]
+        assert np.allclose(quat_to_matrix(clip.rotations[:, j]), euler_to_matrix(np.radians(xyz), order), atol=1e-9)
+    again = to_asset(parse_bvh("y.bvh", bvh_text(from_asset(asset))))
+    assert np.allclose(quat_to_matrix(again.animations[0].rotations), quat_to_matrix(clip.rotations), atol=1e-9)
+
+
+def test_real_files_parse_and_map(shared_assets):
+    walk = io.read(shared_assets / "bvh" / "walk.bvh")
+    assert walk.skeleton.joint_count == 31 and walk.animations[0].frame_count == 344
+    assert walk.animations[0].fps == pytest.approx(120, rel=1e-4)
+    qav = io.read(shared_assets / "bvh" / "qavimator_TPose.bvh")
+    assert len(match_joint_names(qav.skeleton.names).mapping) >= 18
+    orders = dict(zip(qav.skeleton.names, qav.skeleton.metadata["rotation_orders"]))
+    assert orders["hip"] == "XZY" and orders["lCollar"] == "YZX" and orders["lShldr"] == "ZYX" and orders["lFoot"] == "XYZ"
+    mixamo = match_joint_names(io.read(shared_assets / "bvh" / "bvhpython_test_freebvh.bvh").skeleton.names)
+    assert mixamo.scheme == "mixamo"
+    for name in ("hip", "abdomen", "chest", "neck", "head", "lShldr", "rForeArm", "lHand", "lThigh", "rShin",
+                 "lFoot", "rToe", "lThumb1", "rIndex3", "lMid2", "rRing1", "lPinky3"):
+        assert name in mixamo.mapping.values(), name
+
+
+@pytest.mark.parametrize("name", ["walk.bvh", "qavimator_TPose.bvh", "bvhpython_test_freebvh.bvh"])
+def test_real_files_round_trip(shared_assets, name, tmp_path):
+    source = shared_assets / "bvh" / name
+    data = parse_bvh(source)
+    assert np.array_equal(parse_bvh("x", bvh_text(data)).motion, data.motion)
+    asset = io.read(source)
+    io.write(asset, tmp_path / "out.bvh")
+    back = io.read(tmp_path / "out.bvh")
+    assert np.allclose(quat_to_matrix(back.animations[0].rotations), quat_to_matrix(asset.animations[0].rotations),
+                       atol=1e-9)
+    assert np.allclose(back.animations[0].translations, asset.animations[0].translations, atol=1e-6)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("ROOT a\n{\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0\n", "must start with HIERARCHY"),
+    ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Wrotation\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0\n",
+     r"line 5: unknown channel 'Wrotation'"),
+    ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 x\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n\n", r"line 4: expected 3 numbers"),
+    ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n0\n",
+     r"'Frames: 2' but only 1 motion rows"),
+    ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n", "no MOTION section"),
+])
+def test_bad_bvh_files(text, message):
+    with pytest.raises(ReadError, match=message):
+        parse_bvh("bad.bvh", text)

@@ -1,0 +1,304 @@
+"""BioVision Hierarchy (``.bvh``) motion: reader and writer.
+
+Border conversions: a joint's ``CHANNELS`` order is its rotation order as
+written, ``Zrotation Xrotation Yrotation`` meaning ``R = Rz @ Rx @ Ry`` (our
+order string ``"ZXY"``); angles are degrees in the file, radians inside;
+positions are multiplied by ``scale`` (BVH files carry no unit: CMU files are
+in inches/scaled units, others in centimeters; default 1, so retargeting
+scales the root motion by leg length). Position channels give the joint's
+local translation directly (as Blender's importer reads them). ``End Site``
+offsets become the bone tails of their joints.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ReadError, UsageError
+from ..model import Animation, Asset, Skeleton
+from ..transforms import decompose_trs, euler_to_quat, matrix_to_euler, quat_to_matrix
+from . import register_format
+from ._atomic import write_files_atomically
+
+_POSITIONS = ("Xposition", "Yposition", "Zposition")
+_ROTATIONS = ("Xrotation", "Yrotation", "Zrotation")
+
+
+@dataclass
+class BvhJoint:
+    name: str
+    parent: int
+    offset: np.ndarray
+    channels: list[str]
+    end_site: np.ndarray | None = None
+
+
+@dataclass
+class BvhData:
+    """A BVH file as it is: joints (parents first), channels, and the motion table (file units, degrees)."""
+
+    joints: list[BvhJoint]
+    frame_time: float
+    motion: np.ndarray  # (frames, total channels)
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def rotation_order(self, joint: int) -> str:
+        rot = [c[0] for c in self.joints[joint].channels if c in _ROTATIONS]
+        return "".join(rot) if len(rot) == 3 else "ZYX"
+
+
+def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
+    """Parse BVH text; errors name the file and line."""
+    path = Path(path)
+    if text is None:
+        try:
+            text = path.read_text(encoding="utf-8", errors="replace")
+        except OSError as exc:
+            raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+    tokens: list[tuple[str, int]] = []
+    lines = text.splitlines()
+    motion_line = None
+    for number, line in enumerate(lines, start=1):
+        if line.strip().upper() == "MOTION":
+            motion_line = number
+            break
+        tokens.extend((t, number) for t in line.replace("{", " { ").replace("}", " } ").split())
+    if not tokens or tokens[0][0].upper() != "HIERARCHY":
+        raise ReadError("not a BVH file: it must start with HIERARCHY", path=path, where="line 1")
+    if motion_line is None:
+        raise ReadError("no MOTION section", path=path)
+    joints: list[BvhJoint] = []
+    stack: list[int] = []
+    pos = 1
+
+    def expect_numbers(count: int) -> np.ndarray:
+        nonlocal pos
+        try:
+            values = np.array([float(tokens[pos + k][0]) for k in range(count)])
+        except (ValueError, IndexError):
+            where = tokens[min(pos, len(tokens) - 1)][1]
+            raise ReadError(f"expected {count} numbers", path=path, where=f"line {where}") from None
+        pos += count
+        return values
+
+    pending_end = False
+    while pos < len(tokens):
+        word, line = tokens[pos]
+        key = word.upper()
+        pos += 1
+        if key in ("ROOT", "JOINT"):
+            if pos >= len(tokens):
+                raise ReadError(f"{word} without a name", path=path, where=f"line {line}")
+            name = tokens[pos][0]
+            pos += 1
+            parent = stack[-1] if stack else -1
+            if key == "JOINT" and parent < 0:
+                raise ReadError(f"JOINT {name!r} outside a ROOT", path=path, where=f"line {line}")
+            joints.append(BvhJoint(name=name, parent=parent, offset=np.zeros(3), channels=[]))
+            stack.append(len(joints) - 1)
+        elif key == "END":
+            if pos < len(tokens) and tokens[pos][0].upper() == "SITE":
+                pos += 1
+            pending_end = True
+            stack.append(-2)
+        elif key == "{":
+            continue
+        elif key == "}":
+            if not stack:
+                raise ReadError("unbalanced '}'", path=path, where=f"line {line}")
+            stack.pop()
+        elif key == "OFFSET":
+            values = expect_numbers(3)
+            if stack and stack[-1] == -2 and pending_end:
+                owner = next(s for s in reversed(stack) if s >= 0)
+                joints[owner].end_site = values
+                pending_end = False
+            elif stack and stack[-1] >= 0:
+                joints[stack[-1]].offset = values
+        elif key == "CHANNELS":
+            count = int(expect_numbers(1)[0])
+            names = [tokens[pos + k][0] for k in range(count)]
+            bad = [n for n in names if n not in _POSITIONS + _ROTATIONS]
+            if bad:
+                raise ReadError(f"unknown channel {bad[0]!r}", path=path, where=f"line {line}")
+            pos += count
+            if not stack or stack[-1] < 0:
+                raise ReadError("CHANNELS outside a joint", path=path, where=f"line {line}")
+            joints[stack[-1]].channels = names
+        else:
+            raise ReadError(f"unexpected {word!r} in HIERARCHY", path=path, where=f"line {line}")
+    if stack:
+        raise ReadError("the HIERARCHY ends inside a joint (unbalanced braces)", path=path)
+    if not joints:
+        raise ReadError("no joints in HIERARCHY", path=path)
+    # MOTION: Frames, Frame Time, then rows.
+    header = {}
+    row_start = None
+    for number in range(motion_line, min(motion_line + 4, len(lines))):
+        line = lines[number].strip()
+        low = line.lower()
+        if low.startswith("frames:"):
+            header["frames"] = (line.split(":", 1)[1].strip(), number + 1)
+        elif low.startswith("frame time:"):
+            header["time"] = (line.split(":", 1)[1].strip(), number + 1)
+            row_start = number + 1
+            break
+    if "frames" not in header or "time" not in header:
+        raise ReadError("MOTION needs 'Frames:' and 'Frame Time:' lines", path=path, where=f"line {motion_line}")
+    try:
+        frames = int(header["frames"][0])
+        frame_time = float(header["time"][0])
+    except ValueError:
+        raise ReadError("bad 'Frames:' or 'Frame Time:' value", path=path, where=f"line {header['frames'][1]}") from None
+    if frame_time <= 0:
+        raise ReadError(f"Frame Time must be positive, got {frame_time}", path=path, where=f"line {header['time'][1]}")
+    width = sum(len(j.channels) for j in joints)
+    rows = [line for line in lines[row_start:] if line.strip()]
+    if len(rows) < frames:
+        raise ReadError(f"'Frames: {frames}' but only {len(rows)} motion rows", path=path)
+    try:
+        motion = np.array([row.split() for row in rows[:frames]], dtype=np.float64)
+    except ValueError:
+        for k, row in enumerate(rows[:frames]):
+            if len(row.split()) != width:
+                raise ReadError(f"{len(row.split())} values for {width} channels", path=path,
+                                where=f"line {row_start + k + 1}") from None
+        raise ReadError("non-numeric motion data", path=path) from None
+    if motion.ndim != 2 or motion.shape[1] != width:
+        raise ReadError(f"motion rows must have {width} values", path=path)
+    if not np.all(np.isfinite(motion)):
+        raise ReadError("motion data contains NaN or Inf", path=path)
+    return BvhData(joints=joints, frame_time=frame_time, motion=motion.reshape(frames, width))
+
+
+def bvh_text(data: BvhData, *, precision: int = 9) -> str:
+    """BVH text for ``data`` (tabs, one motion row per frame)."""
+    out = ["HIERARCHY"]
+    children = {i: [k for k, j in enumerate(data.joints) if j.parent == i] for i in range(len(data.joints))}
+
+    def fmt(values: np.ndarray) -> str:
+        return " ".join(f"{v:.{precision}f}" for v in values)
+
+    def emit(i: int, depth: int) -> None:
+        joint = data.joints[i]
+        pad = "\t" * depth
+        out.append(f"{pad}{'ROOT' if joint.parent < 0 else 'JOINT'} {joint.name}")
+        out.append(f"{pad}{{")
+        out.append(f"{pad}\tOFFSET {fmt(joint.offset)}")
+        out.append(f"{pad}\tCHANNELS {len(joint.channels)} {' '.join(joint.channels)}")
+        for k in children[i]:
+            emit(k, depth + 1)
+        if not children[i]:
+            end = joint.end_site if joint.end_site is not None else np.zeros(3)
+            out.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET {fmt(end)}", f"{pad}\t}}"])
+        out.append(f"{pad}}}")
+
+    for root in [i for i, j in enumerate(data.joints) if j.parent < 0]:
+        emit(root, 0)
+    out += ["MOTION", f"Frames: {data.motion.shape[0]}", f"Frame Time: {data.frame_time:.9g}"]
+    out += [fmt(row) for row in data.motion]
+    return "\n".join(out) + "\n"
+
+
+def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
+    """A skeleton (rest = OFFSETs, identity orientations) and its animation from parsed BVH."""
+    count = len(data.joints)
+    names = [j.name for j in data.joints]
+    if len(set(names)) != count:
+        dup = next(n for n in names if names.count(n) > 1)
+        raise ReadError(f"joint name {dup!r} appears twice")
+    rest = np.tile(np.eye(4), (count, 1, 1))
+    rest[:, :3, 3] = np.array([j.offset for j in data.joints]) * scale
+    frames = data.motion.shape[0]
+    rotations = np.zeros((frames, count, 4))
+    rotations[..., 3] = 1.0
+    translations = np.broadcast_to(rest[:, :3, 3], (frames, count, 3)).copy()
+    column = 0
+    orders = []
+    for i, joint in enumerate(data.joints):
+        block = data.motion[:, column:column + len(joint.channels)]
+        column += len(joint.channels)
+        angles = np.zeros((frames, 3))
+        for k, channel in enumerate(joint.channels):
+            if channel in _ROTATIONS:
+                angles[:, _ROTATIONS.index(channel)] = np.radians(block[:, k])
+            else:
+                translations[:, i, _POSITIONS.index(channel)] = block[:, k] * scale
+        order = data.rotation_order(i)
+        orders.append(order)
+        rotations[:, i] = euler_to_quat(angles, order)
+    tails = []
+    for i, joint in enumerate(data.joints):
+        kids = [k for k, j in enumerate(data.joints) if j.parent == i]
+        if joint.end_site is not None:
+            local_tail = joint.end_site * scale
+        elif kids:
+            local_tail = data.joints[kids[0]].offset * scale
+        else:
+            local_tail = np.zeros(3)
+        tails.append(local_tail)
+    skeleton = Skeleton(names=names, parents=[j.parent for j in data.joints], rest_local=rest,
+                        metadata={"rotation_orders": orders, "tail_offsets": np.array(tails)})
+    world = skeleton.rest_world()
+    skeleton.metadata["tails"] = world[:, :3, 3] + np.array(tails)
+    times = np.arange(frames) * data.frame_time
+    fps = 1.0 / data.frame_time
+    clip = Animation(name=name, fps=fps, times=times, rotations=rotations, translations=translations)
+    return Asset(skeleton=skeleton, animations=(clip,),
+                 metadata={"source_format": "bvh", "units": "file units" if scale == 1.0 else "m", "up_axis": "Y",
+                           "report": []})
+
+
+def from_asset(asset: Asset, *, orders: list[str] | str | None = None, scale: float = 1.0) -> BvhData:
+    """BVH data for an asset's skeleton and first clip (positions divided by ``scale``).
+
+    Every joint gets three rotation channels in its order (``orders``, else the
+    skeleton's ``rotation_orders``, else ZYX); joints whose translation moves
+    also get position channels. Rest rotations go into the channels (BVH has
+    none), so the motion is the same.
+    """
+    skel = asset.skeleton
+    if skel is None:
+        raise UsageError("BVH needs a skeleton")
+    clip = asset.animations[0] if asset.animations else Animation.rest(skel)
+    count = skel.joint_count
+    if isinstance(orders, str):
+        orders = [orders] * count
+    orders = list(orders or skel.metadata.get("rotation_orders") or ["ZYX"] * count)
+    rest_t, _, _ = decompose_trs(skel.rest_local)
+    moving = np.max(np.abs(clip.translations - rest_t[None]), axis=0).max(axis=1) > 1e-9
+    joints, columns = [], []
+    tail_offsets = skel.metadata.get("tail_offsets")
+    for i in range(count):
+        channels = []
+        if moving[i] or skel.parents[i] < 0:
+            channels += list(_POSITIONS)
+            columns.append(clip.translations[:, i] / scale)
+        channels += [f"{axis}rotation" for axis in orders[i]]
+        angles = np.degrees(matrix_to_euler(quat_to_matrix(clip.rotations[:, i]), orders[i]))
+        columns.append(angles[:, ["XYZ".index(a) for a in orders[i]]])
+        end = None if tail_offsets is None else np.asarray(tail_offsets[i]) / scale
+        joints.append(BvhJoint(name=skel.names[i], parent=int(skel.parents[i]), offset=rest_t[i] / scale,
+                               channels=channels, end_site=end))
+    dt = float(np.median(np.diff(clip.times))) if clip.frame_count > 1 else 1.0 / clip.fps
+    return BvhData(joints=joints, frame_time=dt, motion=np.hstack(columns))
+
+
+def read(path: str | Path, *, scale: float = 1.0, **_: Any) -> Asset:
+    """Read a ``.bvh`` file into a skeleton-only :class:`Asset` with one clip."""
+    path = Path(path)
+    asset = to_asset(parse_bvh(path), scale=scale, name=path.stem)
+    asset.metadata["source"] = str(path)
+    return asset
+
+
+def write(asset: Asset, path: str | Path, *, scale: float = 1.0, orders: list[str] | str | None = None,
+          **_: Any) -> None:
+    """Write an asset's skeleton and first clip as BVH, atomically."""
+    write_files_atomically({Path(path): bvh_text(from_asset(asset, orders=orders, scale=scale)).encode()})
+
+
+register_format("bvh", (".bvh",), reader=read, writer=write)

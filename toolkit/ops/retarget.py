@@ -1,0 +1,173 @@
+"""Retarget a clip from one skeleton onto another (usually the canonical one) by bone directions.
+
+1. Names: the source joints are mapped through the alias tables
+   (:func:`toolkit.canonical.match_joint_names`).
+2. Rest-pose correction: for each mapped joint, ``C`` is the smallest rotation
+   taking the target's rest bone direction (joint to its mapped child) onto
+   the source's. The target joint's world rotation at frame f is
+   ``ΔW(f) @ C``, where ``ΔW(f) = W_src(f) @ W_src_rest^-1`` is the source
+   joint's world rotation relative to its rest: so bone *directions* carry
+   over (an A-pose source drives a T-pose target correctly), and twist about
+   the bone comes along with ``ΔW``.
+3. Target joints with no source keep their rest rotation relative to their
+   parent ("synthesized"); local rotations follow from the world ones.
+4. Root translation: the source pelvis's displacement from its rest, scaled
+   by the ratio of leg lengths (pelvis height above the ankles), added to the
+   target pelvis.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..canonical import PELVIS_JOINT, match_joint_names
+from ..errors import ValidationError
+from ..model import Animation, Skeleton
+from ..transforms import decompose_trs, matrix_to_quat, make_sign_continuous, quat_to_matrix
+from .fk import forward_kinematics
+
+
+@dataclass(frozen=True)
+class RetargetReport:
+    """Which joints matched. ``mapping`` is source name -> target name."""
+
+    scheme: str
+    mapping: dict[str, str]
+    unmatched_source: tuple[str, ...]
+    synthesized: tuple[str, ...]
+    translation_scale: float
+
+    def as_dict(self) -> dict:
+        return {"scheme": self.scheme, "matched": len(self.mapping), "mapping": dict(self.mapping),
+                "unmatched_source": list(self.unmatched_source), "synthesized": list(self.synthesized),
+                "translation_scale": round(self.translation_scale, 6)}
+
+
+def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation matrix taking unit direction ``a`` onto ``b``."""
+    a = a / np.linalg.norm(a)
+    b = b / np.linalg.norm(b)
+    v = np.cross(a, b)
+    c = float(np.dot(a, b))
+    if c < -1 + 1e-9:  # opposite: turn half a turn about any perpendicular axis
+        axis = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(axis) < 1e-6:
+            axis = np.cross(a, [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return 2 * np.outer(axis, axis) - np.eye(3)
+    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + vx + vx @ vx / (1 + c)
+
+
+def _leg_length(skeleton: Skeleton, names: dict[str, int]) -> float | None:
+    pos = skeleton.rest_positions()
+    feet = [names[f] for f in ("lFoot", "rFoot") if f in names]
+    if PELVIS_JOINT not in names or not feet:
+        return None
+    length = float(pos[names[PELVIS_JOINT], 1] - pos[feet, 1].mean())
+    return length if length > 1e-9 else None
+
+
+def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
+             mapping: dict[str, str] | None = None) -> tuple[Animation, RetargetReport]:
+    """``clip`` (on ``source``) as a clip on ``target``, at the same times.
+
+    Parameters
+    ----------
+    source : Skeleton
+    clip : Animation
+        On ``source``'s joints.
+    target : Skeleton
+        Usually canonical (or a figure mapped onto it).
+    mapping : dict, optional
+        Source name -> target name; default: through the alias tables.
+
+    Returns
+    -------
+    (Animation, RetargetReport)
+    """
+    if mapping is None:
+        match = match_joint_names(source.names)
+        scheme = match.scheme
+        mapping = {s: t for s, t in match.mapping.items() if t in target.names}
+    else:
+        scheme = "explicit"
+    if not mapping:
+        raise ValidationError("no source joint maps onto the target skeleton")
+    src_index = {n: i for i, n in enumerate(source.names)}
+    tgt_index = {n: i for i, n in enumerate(target.names)}
+    to_source = {t: src_index[s] for s, t in mapping.items()}
+    frames = clip.frame_count
+    src_rest_world = source.rest_world()
+    src_world = forward_kinematics(source, clip)
+    tgt_rest_world = target.rest_world()
+    tgt_rest_pos = tgt_rest_world[:, :3, 3]
+    src_rest_pos = src_rest_world[:, :3, 3]
+    # World rotations of the target, joint by joint, parents first.
+    world_rot = np.empty((frames, target.joint_count, 3, 3))
+    _, rest_r, _ = decompose_trs(target.rest_local)
+    rest_local_rot = quat_to_matrix(rest_r)
+    synthesized = []
+    for j, name in enumerate(target.names):
+        p = target.parents[j]
+        if name in to_source:
+            s = to_source[name]
+            delta = src_world[:, s, :3, :3] @ np.swapaxes(src_rest_world[s, :3, :3], -1, -2)
+            correction = np.eye(3)
+            child = next((k for k in target.children(j) if target.names[k] in to_source
+                          and np.linalg.norm(tgt_rest_pos[k] - tgt_rest_pos[j]) > 1e-9
+                          and np.linalg.norm(src_rest_pos[to_source[target.names[k]]] - src_rest_pos[s]) > 1e-9),
+                         None)
+            if child is not None:
+                d_tgt = tgt_rest_pos[child] - tgt_rest_pos[j]
+                d_src = src_rest_pos[to_source[target.names[child]]] - src_rest_pos[s]
+                correction = _align(d_tgt, d_src)
+            world_rot[:, j] = delta @ correction @ tgt_rest_world[j, :3, :3]
+        else:
+            synthesized.append(name)
+            parent_rot = world_rot[:, p] if p >= 0 else np.eye(3)[None]
+            world_rot[:, j] = parent_rot @ rest_local_rot[j]
+    local_rot = world_rot.copy()
+    for j in range(target.joint_count):
+        p = target.parents[j]
+        if p >= 0:
+            local_rot[:, j] = np.swapaxes(world_rot[:, p], -1, -2) @ world_rot[:, j]
+    rotations = make_sign_continuous(matrix_to_quat(local_rot), axis=0)
+    rest_t, _, rest_s = decompose_trs(target.rest_local)
+    translations = np.broadcast_to(rest_t, (frames, target.joint_count, 3)).copy()
+    scale = 1.0
+    src_names = {t: s for s, t in mapping.items()}
+    if PELVIS_JOINT in to_source:
+        s = to_source[PELVIS_JOINT]
+        src_feet = [to_source[f] for f in ("lFoot", "rFoot") if f in to_source]
+        src_legs = _leg_length(source, {t: src_index[src_names[t]] for t in src_names})
+        tgt_legs = _leg_length(target, tgt_index)
+        if src_legs and tgt_legs:
+            scale = tgt_legs / src_legs
+        pelvis = tgt_index[PELVIS_JOINT]
+        root = src_world[:, s, :3, 3]
+        position = np.empty((frames, 3))
+        standing = bool(src_legs) and abs(float(np.median(root[:, 1])) - src_rest_pos[s, 1]) < 0.25 * src_legs
+        if standing or not (src_feet and src_legs and tgt_legs):
+            # The source's rest pose stands where the clip does: displacements from it carry over.
+            position[:] = tgt_rest_pos[pelvis] + scale * (root - src_rest_pos[s])
+        else:
+            # A rest pose away from the motion (BVH roots at the origin): the path from where the clip
+            # starts, and the height above the source's ground, a low percentile of the lower ankle
+            # (robust to a stray first frame), both scaled by leg length.
+            floor = float(np.percentile(src_world[:, src_feet, 1, 3].min(axis=1), 10))
+            tgt_ankle = tgt_rest_pos[[tgt_index[f] for f in ("lFoot", "rFoot") if f in tgt_index], 1].mean()
+            position[:, [0, 2]] = tgt_rest_pos[pelvis, [0, 2]] + scale * (root[:, [0, 2]] - root[0, [0, 2]])
+            position[:, 1] = tgt_ankle + scale * (root[:, 1] - floor)
+        parent = target.parents[pelvis]
+        if parent >= 0:  # world position into the pelvis parent's frame (the parent is not animated)
+            parent_world = tgt_rest_world[parent]
+            position = (position - parent_world[:3, 3]) @ parent_world[:3, :3]
+        translations[:, pelvis] = position
+    animation = Animation(name=clip.name, fps=clip.fps, times=clip.times, rotations=rotations,
+                          translations=translations, scales=np.broadcast_to(rest_s, (frames, target.joint_count, 3)),
+                          metadata={"retargeted_from": clip.name})
+    unmatched = tuple(n for n in source.names if n not in mapping)
+    return animation, RetargetReport(scheme=scheme, mapping=dict(mapping), unmatched_source=unmatched,
+                                     synthesized=tuple(synthesized), translation_scale=scale)
