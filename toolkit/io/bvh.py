@@ -244,8 +244,10 @@ def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
                         metadata={"rotation_orders": orders, "tail_offsets": np.array(tails)})
     world = skeleton.rest_world()
     skeleton.metadata["tails"] = world[:, :3, 3] + np.array(tails)
-    times = np.arange(frames) * data.frame_time
     fps = 1.0 / data.frame_time
+    if abs(fps - round(fps)) < 0.01 * fps / 100:  # "Frame Time: .0333333" means 30 fps
+        fps = float(round(fps))
+    times = np.arange(frames) / fps
     clip = Animation(name=name, fps=fps, times=times, rotations=rotations, translations=translations)
     return Asset(skeleton=skeleton, animations=(clip,),
                  metadata={"source_format": "bvh", "units": "file units" if scale == 1.0 else "m", "up_axis": "Y",
