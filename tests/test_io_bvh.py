@@ -56,8 +56,12 @@ def test_real_files_parse_and_map(shared_assets):
     assert len(match_joint_names(qav.skeleton.names).mapping) >= 18
     orders = dict(zip(qav.skeleton.names, qav.skeleton.metadata["rotation_orders"]))
     assert orders["hip"] == "XZY" and orders["lCollar"] == "YZX" and orders["lShldr"] == "ZYX" and orders["lFoot"] == "XYZ"
-    mixamo = match_joint_names(io.read(shared_assets / "bvh" / "bvhpython_test_freebvh.bvh").skeleton.names)
+    raw = [j.name for j in parse_bvh(shared_assets / "bvh" / "bvhpython_test_freebvh.bvh").joints]
+    mixamo = match_joint_names(raw)
     assert mixamo.scheme == "mixamo"
+    read = io.read(shared_assets / "bvh" / "bvhpython_test_freebvh.bvh")  # renamed to canonical on reading
+    assert "lThumb1" in read.skeleton.names and read.skeleton.source_names[0] == "mixamorig:Hips"
+    assert any("mapped onto the canonical skeleton (mixamo)" in line for line in read.metadata["report"])
     for name in ("hip", "abdomen", "chest", "neck", "head", "lShldr", "rForeArm", "lHand", "lThigh", "rShin",
                  "lFoot", "rToe", "lThumb1", "rIndex3", "lMid2", "rRing1", "lPinky3"):
         assert name in mixamo.mapping.values(), name

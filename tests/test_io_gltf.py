@@ -184,3 +184,63 @@ def test_cubicspline_hermite_sampling():
     assert np.allclose(out[:, 0], [0.0, 1.0, 2.0, 2.0])
     sloped = np.array([[0.0], [0.0], [2.0], [2.0], [2.0], [0.0]])  # a straight line with matching tangents
     assert np.allclose(gltf._sample(np.array([0.25]), keys, sloped, "CUBICSPLINE", False), 0.5)
+
+
+def test_mixamo_named_rig_is_mapped_to_canonical_names_on_reading(figure, tmp_path):
+    from toolkit.canonical import alias_schemes
+    from toolkit.model import Skeleton
+
+    table = next(s for s in alias_schemes() if s.scheme == "mixamo").aliases
+    first = {}
+    for alias, canonical in table.items():
+        first.setdefault(canonical, alias)
+    s = figure.skeleton
+    names = [("mixamorig:" + first[n]) if n in first else n for n in s.names]
+    mixamo = Skeleton(names=names, parents=s.parents, rest_local=s.rest_local, bind_world=s.bind_world)
+    io.write(Asset(skeleton=mixamo, meshes=figure.meshes, skins=figure.skins, animations=figure.animations),
+             tmp_path / "mixamo.glb")
+    back = io.read(tmp_path / "mixamo.glb")
+    assert back.skeleton.names == s.names
+    assert back.skeleton.source_names[s.index("lThumb1")] == "mixamorig:LeftHandThumb1"
+    assert any("(mixamo)" in line for line in back.metadata["report"])
+
+
+def test_textures_are_embedded(figure, tmp_path):
+    import cv2
+    from dataclasses import replace
+
+    from gltf_validator import assert_valid
+    from toolkit.model import Material
+
+    image = tmp_path / "skin.png"
+    assert cv2.imwrite(str(image), np.full((8, 8, 3), (60, 120, 200), np.uint8))
+    mesh = replace(figure.meshes[0], materials=(Material(name="skin", base_color_texture=str(image)),))
+    asset = Asset(skeleton=figure.skeleton, meshes=(mesh,), skins=figure.skins)
+    io.write(asset, tmp_path / "tex.glb")
+    io.write(asset, tmp_path / "tex.gltf")
+    assert_valid(tmp_path / "tex.glb", tmp_path / "tex.gltf")
+    doc = pygltflib.GLTF2.load(str(tmp_path / "tex.glb"))
+    assert doc.images[0].mimeType == "image/png" and doc.images[0].bufferView is not None
+    assert doc.materials[0].pbrMetallicRoughness.baseColorTexture.index == 0
+    io.write(asset, tmp_path / "tex.usdz")
+    import zipfile
+    assert any(n.endswith("skin.png") for n in zipfile.ZipFile(tmp_path / "tex.usdz").namelist())
+    io.write(asset, tmp_path / "tex.usda")
+    assert (tmp_path / "textures" / "skin.png").is_file()
+    from usd_reference import validation_errors
+    assert validation_errors(tmp_path / "tex.usdz") == [] and validation_errors(tmp_path / "tex.usda") == []
+
+
+@pytest.mark.parametrize("name", ["RiggedSimple.glb", "RiggedFigure.glb", "SimpleSkin.gltf"])
+def test_real_gltf_assets_to_usd_deform_the_same(shared_assets, tmp_path, name):
+    from toolkit.io.usd import bake_points, time_codes
+    from usd_reference import validation_errors
+
+    source = io.read(shared_assets / "gltf" / name)
+    out = tmp_path / "x.usda"
+    io.write(source, out)
+    assert validation_errors(out) == []
+    clip = source.animations[0]
+    baked = bake_points(out, time_codes(clip.times, clip.fps).tolist())
+    for mesh, points in zip(source.meshes, skin_asset(source)):
+        assert np.max(np.abs(baked[mesh.name] - points)) < 1e-5

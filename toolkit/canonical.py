@@ -252,6 +252,31 @@ def match_joint_names(names: Iterable[str]) -> NameMatch:
                      missing=tuple(n for n in CANONICAL_JOINT_NAMES if n not in mapped))
 
 
+#: Minimum number of joints that must map onto canonical names for a rig to count as a human.
+MIN_CANONICAL_MATCHES = 20
+
+
+def canonicalize_names(skeleton: Skeleton) -> tuple[Skeleton, str | None]:
+    """Rename a human rig's joints to canonical names (keeping the old ones as ``source_names``).
+
+    Returns the skeleton unchanged, and ``None``, when fewer than
+    :data:`MIN_CANONICAL_MATCHES` joints map or nothing would change;
+    otherwise the renamed skeleton and a one-line report.
+    """
+    match = match_joint_names(skeleton.names)
+    if len(match.mapping) < MIN_CANONICAL_MATCHES:
+        return skeleton, None
+    names = [match.mapping.get(n, n) for n in skeleton.names]
+    if names == list(skeleton.names) or len(set(names)) != len(names):
+        return skeleton, None
+    source = list(skeleton.source_names) if skeleton.source_names else list(skeleton.names)
+    renamed = Skeleton(names=names, parents=skeleton.parents, rest_local=skeleton.rest_local,
+                       bind_world=skeleton.bind_world, source_names=source, metadata=dict(skeleton.metadata))
+    changed = sum(a != b for a, b in zip(names, skeleton.names))
+    return renamed, (f"joint names mapped onto the canonical skeleton ({match.scheme}): {len(match.mapping)} "
+                     f"matched, {changed} renamed, {len(match.unmatched)} kept as extra joints")
+
+
 def suggest_joint_names(name: str, choices: Sequence[str] = CANONICAL_JOINT_NAMES,
                         count: int = 3) -> list[str]:
     """The valid names closest to a misspelled one, for error messages."""

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ReadError, UsageError
-from ..model import Animation, Asset, Skeleton
+from ..canonical import canonicalize_names
+from ..model import Animation, Asset, Skeleton, local_to_world
 from ..transforms import decompose_trs, euler_to_quat, matrix_to_euler, quat_to_matrix
 from . import register_format
 from ._atomic import write_files_atomically
@@ -240,10 +241,12 @@ def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
         else:
             local_tail = np.zeros(3)
         tails.append(local_tail)
-    skeleton = Skeleton(names=names, parents=[j.parent for j in data.joints], rest_local=rest,
-                        metadata={"rotation_orders": orders, "tail_offsets": np.array(tails)})
-    world = skeleton.rest_world()
-    skeleton.metadata["tails"] = world[:, :3, 3] + np.array(tails)
+    parents = [j.parent for j in data.joints]
+    world = local_to_world(np.array(parents), rest)
+    skeleton = Skeleton(names=names, parents=parents, rest_local=rest,
+                        metadata={"rotation_orders": orders, "tail_offsets": np.array(tails),
+                                  "tails": world[:, :3, 3] + np.array(tails)})
+    skeleton, mapped = canonicalize_names(skeleton)
     fps = 1.0 / data.frame_time
     if abs(fps - round(fps)) < 0.01 * fps / 100:  # "Frame Time: .0333333" means 30 fps
         fps = float(round(fps))
@@ -251,7 +254,7 @@ def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
     clip = Animation(name=name, fps=fps, times=times, rotations=rotations, translations=translations)
     return Asset(skeleton=skeleton, animations=(clip,),
                  metadata={"source_format": "bvh", "units": "file units" if scale == 1.0 else "m", "up_axis": "Y",
-                           "report": []})
+                           "report": [mapped] if mapped else []})
 
 
 def from_asset(asset: Asset, *, orders: list[str] | str | None = None, scale: float = 1.0) -> BvhData:

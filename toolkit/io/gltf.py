@@ -25,6 +25,7 @@ import numpy as np
 import pygltflib
 
 from .. import __version__
+from ..canonical import canonicalize_names
 from ..errors import ReadError, UsageError
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
 from ..ops.weights import compact_influences, float32_unit_rows
@@ -705,6 +706,9 @@ def _build_asset(rd: _Reader) -> Asset:
                   for n in joints]
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest, bind_world=bind,
                             source_names=[s or n for s, n in zip(source, names)])
+        skeleton, mapped = canonicalize_names(skeleton)
+        if mapped:
+            rd.report.append(mapped)
 
     meshes, mesh_skins = [], []
     mesh_nodes = [i for i in order if nodes[i].mesh is not None]

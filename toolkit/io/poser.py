@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ..canonical import CANONICAL_JOINT_NAMES, canonical_joints, match_joint_names
+from ..canonical import CANONICAL_JOINT_NAMES, MIN_CANONICAL_MATCHES, canonical_joints, match_joint_names
 from ..conventions import POSER_UNIT_METERS
 from ..errors import ReadError
 from ..model import Asset, Mesh, Skeleton, Skin
@@ -49,8 +49,6 @@ from .poser_grammar import Node, numbers, parse, read_text
 
 log = logging.getLogger(__name__)
 
-#: Minimum number of canonical joints matched for a figure to count as a human.
-MIN_CANONICAL_MATCHES = 20
 _NOT_BONES = ("CenterOfMass", "GoalCenterOfMass")
 
 

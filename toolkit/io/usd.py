@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ..canonical import canonicalize_names
 from ..errors import ReadError, WriteError
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons
@@ -418,6 +419,9 @@ def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **
         source = skel_prim.GetPrim().GetCustomDataByKey("toolkit:sourceNames")
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest_local, bind_world=bind_world,
                             source_names=list(source) if source and len(source) == len(names) else None)
+        skeleton, mapped = canonicalize_names(skeleton)
+        if mapped:
+            report.append(mapped)
         anim_query = skel_query.GetAnimQuery()
         if anim_query:
             samples = sorted(set(anim_query.GetJointTransformTimeSamples()))
