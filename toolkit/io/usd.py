@@ -80,7 +80,7 @@ def _author_material(stage, path: str, material: Material, texture: str | None, 
     if texture:
         reader = UsdShade.Shader.Define(stage, path + "/stReader")
         reader.CreateIdAttr("UsdPrimvarReader_float2")
-        reader.CreateInput("varname", Sdf.ValueTypeNames.Token).Set("st")
+        reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
         tex = UsdShade.Shader.Define(stage, path + "/BaseColorTexture")
         tex.CreateIdAttr("UsdUVTexture")
         tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(texture)
