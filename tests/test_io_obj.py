@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+
+from toolkit import io
+from toolkit.errors import ReadError
+from toolkit.io.obj import parse_obj, to_mesh, write_obj
+
+CUBE = """mtllib cube.mtl
+v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+v 0 0 1
+v 1 0 1
+v 1 1 1
+v 0 1 1
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+g front
+usemtl red
+f 5/1 6/2 7/3 8/4
+g back
+usemtl textured
+f 1/1 4/4 3/3 2/2
+f 1/1 2/2 6/2 5/1
+"""
+MTL = "newmtl red\nKd 1 0 0\nnewmtl textured\nKd 1 1 1\nmap_Kd tex.png\n"
+
+
+def test_groups_materials_uv_splits_and_mtl(tmp_path):
+    import cv2
+
+    (tmp_path / "cube.obj").write_text(CUBE)
+    (tmp_path / "cube.mtl").write_text(MTL)
+    assert cv2.imwrite(str(tmp_path / "tex.png"), np.zeros((4, 4, 3), np.uint8))
+    mesh = to_mesh(parse_obj(tmp_path / "cube.obj"), scale=2.0)
+    assert mesh.group_names == ("front", "back") and mesh.face_count == 6
+    assert [m.name for m in mesh.materials] == ["red", "textured"]
+    assert mesh.materials[0].base_color[:3] == (1.0, 0.0, 0.0)
+    assert mesh.materials[1].base_color_texture.endswith("tex.png")
+    # Vertex 1 (index 0) is used with two texcoords: it is split, and source_vertex says where it came from.
+    assert np.allclose(mesh.points, parse_obj(tmp_path / "cube.obj").positions[mesh.source_vertex] * 2.0)
+    assert mesh.vertex_count > 8 - 1
+    asset = io.read(tmp_path / "cube.obj")  # not a body: a static mesh
+    assert asset.skeleton is None and any("static mesh" in line for line in asset.metadata["report"])
+    io.write(asset, tmp_path / "cube.glb")
+    from gltf_validator import assert_valid
+    assert_valid(tmp_path / "cube.glb")
+
+
+@pytest.mark.parametrize("text, message", [
+    ("v 0 0\n", r"line 1: a vertex needs 3 coordinates"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", r"line 4: malformed face corner"),
+    ("v 0 0 0\nf 1 2 3\n", r"refers to vertex 2, but there are only 1"),
+])
+def test_bad_obj(tmp_path, text, message):
+    path = tmp_path / "bad.obj"
+    path.write_text(text)
+    with pytest.raises(ReadError, match=message):
+        parse_obj(path)
+
+
+def test_write_obj_round_trip(figure, tmp_path):
+    mesh = figure.meshes[0]
+    path = tmp_path / "body.obj"
+    path.write_bytes(write_obj(mesh, path))
+    back = to_mesh(parse_obj(path))
+    assert back.vertex_count == mesh.vertex_count and back.group_names == mesh.group_names
+    assert np.allclose(back.points, mesh.points[back.source_vertex], atol=1e-6)
