@@ -27,7 +27,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
     p.add_argument("--motion", type=Path, metavar="TRACKS",
-                   help="joint-angle tracks (.csv, .json) or a BVH (retargeted by bone directions) to bake "
+                   help="joint-angle tracks (.csv, .json), a Poser pose (.pz2) or a BVH (retargeted by bone directions) to bake "
                         "onto the figure as its animation")
     p.add_argument("--fps", type=float,
                    help="output frame rate; with --motion 24 to 30 (default: the tracks' own, else 25)")

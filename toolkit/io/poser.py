@@ -603,6 +603,78 @@ def auto_rig(mesh: Mesh, *, source: Path, max_influences: int = 4) -> Asset:
                            "report": report})
 
 
+# --- pose files ---------------------------------------------------------------------------
+
+#: Poser's default animation frame rate.
+POSER_FPS = 30.0
+
+
+def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_UNIT_METERS,
+              text: str | None = None) -> "EulerTracks":
+    """A PZ2 pose file (or gzipped ``.p2z``) as Euler tracks on canonical joint names.
+
+    Each actor's ``rotateX/Y/Z`` channels become ``rx ry rz`` in its own rotation
+    order (the channel order, applied twist first), ``translateX/Y/Z`` of the hip
+    and BODY become ``tx ty tz`` in meters; keys ``k FRAME VALUE`` are at
+    ``FRAME / fps`` seconds (a single key is a pose). Channels with different key
+    frames are sampled linearly at the union of all key frames. Actors that are
+    not movable canonical joints are skipped and reported.
+    """
+    from ..canonical import MOVABLE_JOINT_NAMES, TRANSLATABLE_JOINT_NAMES
+    from ..model.tracks import EulerTracks
+
+    path = Path(path)
+    tree = parse(read_text(path) if text is None else text, path)
+    actors = [n for n in tree.all("actor") if n.args and n.children is not None and n.first("channels")]
+    match = match_joint_names([_bare(a.args[0]) for a in actors])
+    channels: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    orders: dict[str, str] = {}
+    skipped: list[str] = []
+    for actor in actors:
+        source = _bare(actor.args[0])
+        joint = match.mapping.get(source)
+        order = []
+        for channel in actor.first("channels"):
+            kind = channel.key
+            if kind not in ("rotateX", "rotateY", "rotateZ", "translateX", "translateY", "translateZ"):
+                continue
+            axis = kind[-1]
+            if kind.startswith("rotate"):
+                order.append(axis)
+            column_channel = ("r" if kind.startswith("rotate") else "t") + axis.lower()
+            allowed = MOVABLE_JOINT_NAMES if column_channel[0] == "r" else TRANSLATABLE_JOINT_NAMES
+            if joint is None or joint not in allowed:
+                skipped.append(f"{source}.{kind}")
+                continue
+            keys = channel.first("keys")
+            frames, values = [], []
+            for k in (keys.all("k") if keys is not None else []):
+                if len(k.args) >= 2:
+                    try:
+                        frames.append(float(k.args[0]))
+                        values.append(float(k.args[1]))
+                    except ValueError:
+                        raise ReadError(f"key {' '.join(k.args)!r} is not 'k FRAME VALUE'", path=path,
+                                        where=f"line {k.line}") from None
+            if not frames:
+                init = channel.first("initValue")
+                frames, values = [0.0], [float(init.args[0]) if init is not None and init.args else 0.0]
+            factor = scale if column_channel[0] == "t" else 1.0
+            order_idx = np.argsort(frames, kind="stable")
+            channels[f"{joint}.{column_channel}"] = (np.asarray(frames)[order_idx],
+                                                     np.asarray(values)[order_idx] * factor)
+        if joint is not None and len(order) == 3:
+            orders[joint] = "".join(reversed(order))
+    if not channels:
+        raise ReadError("no rotate/translate channels of canonical joints in the pose file", path=path)
+    frames = np.unique(np.concatenate([f for f, _ in channels.values()]))
+    columns = tuple(channels)
+    values = np.stack([np.interp(frames, f, v) for f, v in channels.values()], axis=1)
+    return EulerTracks(times=frames / fps, columns=columns, values=values, fps=fps, order="ZYX",
+                       joint_orders={j: o for j, o in orders.items() if any(c.startswith(j + ".r") for c in columns)},
+                       metadata={"source": str(path), "skipped": skipped})
+
+
 # --- writing (the bundled fixture figure) ----------------------------------------------
 
 #: Poser's rotate-channel order (application order, twist axis first) by body part, as in PHF.

@@ -38,6 +38,7 @@ from ._atomic import write_files_atomically
 ANGLE_UNITS = {"deg": 1.0, "degrees": 1.0, "rad": 180.0 / math.pi, "radians": 180.0 / math.pi}
 LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 TRACK_EXTENSIONS = (".csv", ".json")
+POSE_EXTENSIONS = (".pz2", ".p2z")
 
 
 def check_columns(columns: tuple[str, ...], path: Path, where: str = "header") -> None:
@@ -219,12 +220,17 @@ def json_text(tracks: EulerTracks) -> str:
 
 
 def read_tracks(path: str | Path) -> EulerTracks:
-    """Read a ``.csv`` or ``.json`` track file."""
+    """Read a ``.csv`` or ``.json`` track file, or a Poser ``.pz2``/``.p2z`` pose."""
     path = Path(path)
-    if path.suffix.lower() not in TRACK_EXTENSIONS:
-        raise ReadError(f"unknown track format {path.suffix!r}; expected {', '.join(TRACK_EXTENSIONS)}", path=path)
+    if path.suffix.lower() not in TRACK_EXTENSIONS + POSE_EXTENSIONS:
+        raise ReadError(f"unknown track format {path.suffix!r}; expected "
+                        f"{', '.join(TRACK_EXTENSIONS + POSE_EXTENSIONS)}", path=path)
     if not path.is_file():
         raise ReadError("no such file", path=path)
+    if path.suffix.lower() in POSE_EXTENSIONS:
+        from .poser import read_pose
+
+        return read_pose(path)
     return read_json(path) if path.suffix.lower() == ".json" else read_csv(path)
 
 
