@@ -220,3 +220,140 @@ def test_phf_converts_to_valid_gltf_and_usd(shared_assets, tmp_path):
     back = io.read(tmp_path / "phf.glb")
     assert back.skeleton.names == asset.skeleton.names
     assert back.skeleton.source_names[asset.skeleton.index("leftEye")] == "lEye"
+
+
+WEIGHT_MAP_CR2 = """{
+version
+	{
+	number 11
+	}
+figureResFile :Runtime:Geometries:cubes.obj
+actor BODY:1
+	{
+	}
+actor c0:1
+	{
+	storageOffset 0 0 0
+	geomHandlerGeom 13 c0
+	}
+actor c1:1
+	{
+	storageOffset 0 0 0
+	geomHandlerGeom 13 c1
+	}
+actor BODY:1
+	{
+	name BODY
+	parent UNIVERSE
+	origin 0 0 0
+	}
+actor c0:1
+	{
+	name c0
+	parent BODY:1
+	weightMap c1_map
+		{
+		numbVerts 2
+		v 1 0.75
+		v 3 0.25
+		}
+	channels
+		{
+		rotateX xrot
+			{
+			}
+		}
+	endPoint 1 0 0
+	origin 0 0 0
+	orientation 0 0 0
+	}
+actor c1:1
+	{
+	name c1
+	parent c0:1
+	channels
+		{
+		jointZ jointz
+			{
+			otherActor c0:1
+			zones
+				{
+				weightmapzone
+					{
+					active 1
+					mapname c1_map
+					}
+				}
+			}
+		rotateX xrot
+			{
+			}
+		}
+	endPoint 2 0 0
+	origin 1 0 0
+	orientation 0 0 0
+	}
+figure
+	{
+	root BODY:1
+	addChild c0:1
+		BODY:1
+	addChild c1:1
+		c0:1
+	}
+}
+"""
+
+
+def test_weight_maps_named_by_joint_zones_weight_the_parent_part(tmp_path):
+    obj = tmp_path / "cubes.obj"
+    obj.write_text("v 0 0 0\nv 0.9 0 0\nv 0 0.1 0\nv 0.9 0.1 0\nv 1.1 0 0\nv 2 0 0\nv 1.1 0.1 0\n"
+                   "g c0\nf 1 2 4 3\ng c1\nf 5 6 7\n")
+    cr2 = tmp_path / "cubes.cr2"
+    cr2.write_text(WEIGHT_MAP_CR2)
+    asset = io.read(cr2, scale=1.0)
+    skel, mesh, skin = asset.skeleton, asset.meshes[0], asset.skins[0]
+    dense = skin.dense(skel.joint_count)
+    c0, c1 = skel.index("c0"), skel.index("c1")
+    by_source = {int(s): dense[v] for v, s in enumerate(mesh.source_vertex)}
+    # c0's vertices (OBJ 0-3, group-local 0-3): the map gives c1 0.75 on local vertex 1 and 0.25 on 3.
+    assert np.isclose(by_source[1][c1], 0.75) and np.isclose(by_source[3][c1], 0.25)
+    assert np.isclose(by_source[0][c0], 1.0) and np.isclose(by_source[6][c1], 1.0)
+
+
+def test_rest_t_pose_turns_an_a_pose_figure_back(tmp_path):
+    from toolkit.canonical import canonical_skeleton
+    from toolkit.ops.repose import repose_to_t_pose
+
+    t_pose = io.read(FIGURE)
+    # Make an A-pose figure: arms down 40 degrees, bound there.
+    skel = t_pose.skeleton
+    angles = np.zeros((1, skel.joint_count, 3))
+    angles[0, skel.index("lShldr"), 2] = np.radians(-40)
+    angles[0, skel.index("rShldr"), 2] = np.radians(40)
+    clip = animation_from_euler(skel, np.zeros(1), angles, fps=25)
+    from toolkit.ops.fk import forward_kinematics
+    world = forward_kinematics(skel, clip)[0]
+    posed_points = skin_asset(Asset(skeleton=skel, meshes=t_pose.meshes, skins=t_pose.skins, animations=(clip,)))[0][0]
+    local = np.tile(np.eye(4), (skel.joint_count, 1, 1))
+    pos = world[:, :3, 3]
+    for i, p in enumerate(skel.parents):
+        local[i, :3, 3] = pos[i] - (pos[p] if p >= 0 else 0)
+    from dataclasses import replace
+    from toolkit.model import Skeleton
+    a_pose = Asset(skeleton=Skeleton(names=skel.names, parents=skel.parents, rest_local=local),
+                   meshes=(replace(t_pose.meshes[0], points=posed_points),), skins=t_pose.skins)
+    back, report = repose_to_t_pose(a_pose)
+    assert any("lShldr by 40.0 degrees" in line for line in report)
+    canon = canonical_skeleton().rest_positions()
+    got = back.skeleton.rest_positions()
+    for name in ("lForeArm", "rHand", "lMid3"):
+        direction = got[skel.index(name)] - got[skel.index(name[0] + "Shldr")]
+        expected = canon[skel.index(name)] - canon[skel.index(name[0] + "Shldr")]
+        # (the fixture CR2 stores positions to 6 significant digits)
+        assert np.allclose(direction / np.linalg.norm(direction), expected / np.linalg.norm(expected), atol=1e-5)
+    rigid = t_pose.skins[0].weights[:, 0] > 1 - 1e-12
+    assert np.max(np.abs(back.meshes[0].points[rigid] - t_pose.meshes[0].points[rigid])) < 1e-5
+    # The option on the reader: the fixture is already a T-pose, so nothing turns.
+    same = io.read(FIGURE, rest="t-pose")
+    assert np.allclose(same.meshes[0].points, t_pose.meshes[0].points, atol=1e-5)

@@ -51,12 +51,14 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
     poser.add_argument("--canonical-only", action="store_true", help="drop joints beyond the canonical 56")
     poser.add_argument("--require-canonical", action="store_true",
                        help="fail when the figure does not map onto the canonical skeleton")
+    poser.add_argument("--rest", choices=("figure", "t-pose"), default="figure",
+                       help="rest pose: the figure's own (default), or re-posed onto the canonical T-pose")
 
 
 def import_options(args: argparse.Namespace) -> dict:
     """Reader keyword arguments from the parsed command line."""
     options = {"geometry": args.geometry, "canonical_only": args.canonical_only,
-               "require_canonical": args.require_canonical}
+               "require_canonical": args.require_canonical, "rest": args.rest}
     if args.scale is not None:
         options["scale"] = args.scale
     if getattr(args, "max_influences", None):

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..canonical import CANONICAL_JOINT_NAMES, MIN_CANONICAL_MATCHES, canonical_joints, match_joint_names
 from ..conventions import POSER_UNIT_METERS
-from ..errors import ReadError
+from ..errors import ReadError, UsageError
 from ..model import Asset, Mesh, Skeleton, Skin
 from ..ops.weights import compact_influences
 from . import register_format
@@ -524,14 +524,27 @@ def _synthesized_head(name: str, from_canonical: dict[str, str], actors: dict[st
 
 def read(path: str | Path, *, geometry: str | Path | None = None, scale: float = POSER_UNIT_METERS,
          max_influences: int = 4, canonical_only: bool = False, require_canonical: bool = False,
-         **_: Any) -> Asset:
-    """Read a ``.cr2`` or ``.crz`` figure and its OBJ into an :class:`Asset` (meters, +Y up)."""
+         rest: str = "figure", **_: Any) -> Asset:
+    """Read a ``.cr2`` or ``.crz`` figure and its OBJ into an :class:`Asset` (meters, +Y up).
+
+    ``rest="t-pose"`` re-poses the arms onto the canonical T-pose
+    (:func:`toolkit.ops.repose.repose_to_t_pose`); the default keeps the figure's own.
+    """
     path = Path(path)
+    if rest not in ("figure", "t-pose"):
+        raise UsageError(f"rest must be 'figure' or 't-pose', got {rest!r}")
     figure = parse_figure(path)
     obj_path = resolve_geometry(path, figure.geometry, geometry)
     mesh = to_mesh(parse_obj(obj_path), scale=scale, name="body")
-    return build_asset(figure, mesh, scale=scale, max_influences=max_influences, canonical_only=canonical_only,
-                       require_canonical=require_canonical)
+    asset = build_asset(figure, mesh, scale=scale, max_influences=max_influences, canonical_only=canonical_only,
+                        require_canonical=require_canonical)
+    if rest == "t-pose":
+        if not asset.skeleton.metadata.get("canonical"):
+            raise UsageError("--rest t-pose needs a human figure that maps onto the canonical skeleton", path=path)
+        from ..ops.repose import repose_to_t_pose
+
+        asset, _ = repose_to_t_pose(asset)
+    return asset
 
 
 def auto_rig(mesh: Mesh, *, source: Path, max_influences: int = 4) -> Asset:
