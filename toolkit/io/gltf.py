@@ -28,7 +28,7 @@ from .. import __version__
 from ..canonical import canonicalize_names
 from ..errors import ReadError, UsageError
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
-from ..ops.weights import compact_influences, float32_unit_rows
+from ..ops.weights import compact_influences, float32_unit_rows, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
 from . import register_format
 from ._atomic import write_files_atomically
@@ -847,12 +847,8 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     jj = np.where(bad, 0, jj)
     mapped = np.array([node_to_joint[int(n)] for n in skin_joints])[jj]
     ww = np.where(ww < 0, 0.0, ww)
-    sums = ww.sum(axis=1)
-    off = np.abs(sums - 1.0) > 2e-3
-    if np.any(off):
-        v = np.nonzero(off)[0]
-        message = (f"weights of {v.size} vertices do not sum to 1 (sums {float(sums.min()):.3g}.."
-                   f"{float(sums.max()):.3g}; first vertices {v[:5].tolist()})")
+    message = weight_sum_problem(ww, 2e-3)
+    if message:
         if rd.options.strict:
             raise ReadError(message, path=rd.path, where=where)
         rd.report.append(f"{where}: {message}; normalized")

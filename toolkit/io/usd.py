@@ -32,7 +32,7 @@ from ..canonical import canonicalize_names
 from ..errors import ReadError, WriteError
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons
-from ..ops.weights import compact_influences
+from ..ops.weights import compact_influences, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, make_sign_continuous
 from . import register_format
 
@@ -667,12 +667,8 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
         raise ReadError("jointIndices outside the skeleton's joints", path=path, where=where)
     inv_perm = np.argsort(perm)
     idx = inv_perm[idx]
-    sums = w.sum(axis=1)
-    off = np.abs(sums - 1.0) > 1e-5
-    if np.any(off):
-        v = np.nonzero(off)[0]
-        message = (f"weights of {v.size} points do not sum to 1 (sums {float(sums.min()):.3g}.."
-                   f"{float(sums.max()):.3g}; first points {v[:5].tolist()})")
+    message = weight_sum_problem(w, 1e-5, "points")
+    if message:
         if strict:
             raise ReadError(message, path=path, where=where)
         report.append(f"{where}: {message}; normalized")

@@ -89,3 +89,13 @@ def float32_unit_rows(weights: np.ndarray) -> np.ndarray:
     rest = w32.astype(np.float64).sum(axis=1)
     w32[rows, biggest] = (1.0 - rest).astype(np.float32)
     return w32
+
+
+def weight_sum_problem(weights: np.ndarray, tolerance: float, noun: str = "vertices") -> str | None:
+    """A one-line description of the rows whose weights do not sum to 1 within ``tolerance``, or None."""
+    sums = np.asarray(weights, dtype=np.float64).sum(axis=1)
+    off = np.nonzero(np.abs(sums - 1.0) > tolerance)[0]
+    if off.size == 0:
+        return None
+    return (f"weights of {off.size} {noun} do not sum to 1 (sums {float(sums.min()):.3g}.."
+            f"{float(sums.max()):.3g}; first {noun} {off[:5].tolist()})")
