@@ -11,6 +11,16 @@ REPO = Path(__file__).resolve().parent.parent
 FIXTURES = REPO / "fixtures"
 SHARED_ASSETS = REPO.parent / "shared" / "real-assets"
 
+def pytest_configure(config):
+    """Render off screen everywhere, with a fixed theme (pyvista's habit)."""
+    try:
+        import pyvista
+    except ImportError:  # pragma: no cover
+        return
+    pyvista.OFF_SCREEN = True
+    pyvista.set_plot_theme("document")
+
+
 settings.register_profile("default", deadline=None, max_examples=60,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("default")

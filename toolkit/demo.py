@@ -2,8 +2,9 @@
 
 Imports the bundled Poser figure (``fixtures/poser``), bakes each bundled
 motion (``fixtures/motions``) onto it at 25 fps with foot-lock compensation,
-writes glTF and UsdSkel through the CLI, then checks that OpenUSD's own
-skinning of the USD output and the toolkit's LBS of the glTF output agree.
+writes glTF and UsdSkel through the CLI, checks that OpenUSD's own skinning of
+the USD output and the toolkit's LBS of the glTF output agree, and renders a
+contact sheet of the wave and a weight heat map with the inspector.
 
 Usage: ``python -m toolkit.demo [OUT_DIR]``
 """
@@ -76,6 +77,14 @@ def run(out: Path) -> int:
     if error > 1e-5:
         print("demo: the two outputs disagree by more than 1e-5 m", file=sys.stderr)
         return 1
+    # Pictures: a contact sheet of the wave (front and side, 6 frames) and a weight heat map.
+    from .inspector import Inspector
+
+    wave_asset = io.read(out / "wave.glb")
+    sheet = Inspector(wave_asset).contact_sheet(out / "wave-contact-sheet.png", times=np.linspace(0, 8, 6),
+                                                tile=(240, 280))
+    heat = Inspector(io.read(figure)).screenshot(out / "weights-rShldr.png", color="weights", joint="rShldr")
+    print(f"wrote {sheet} and {heat}")
     print(f"demo outputs in {out}/")
     return 0
 

@@ -16,7 +16,7 @@ from .. import __version__
 from ..errors import ToolkitError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("convert", "info", "skeleton")
+SUBCOMMANDS = ("convert", "info", "inspect", "skeleton")
 
 EXIT_OK = 0
 EXIT_FINDINGS = 1

@@ -87,7 +87,7 @@ def leg_length(skeleton: Skeleton) -> float:
     return float(pos[pelvis, 1] - pos[feet, 1].mean())
 
 
-def _support(heights: np.ndarray) -> np.ndarray:
+def support_foot(heights: np.ndarray) -> np.ndarray:
     """Index (0 left, 1 right) of the supporting foot per frame, lower foot with hysteresis."""
     support = np.empty(heights.shape[0], dtype=np.int64)
     current = int(np.argmin(heights[0]))
@@ -106,7 +106,7 @@ def drift_report(skeleton: Skeleton, animation: Animation) -> DriftReport:
     ankles = world[:, feet][..., :3, 3]
     rest = skeleton.rest_positions()[feet, 1]
     heights = ankles[..., 1] - rest
-    support = _support(heights)
+    support = support_foot(heights)
     frames = np.arange(animation.frame_count)
     support_pos = ankles[frames, support]
     contact = heights[frames, support] < CONTACT_HEIGHT
@@ -163,7 +163,7 @@ def foot_lock_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
     ankles = forward_kinematics(skeleton, animation)[:, feet][..., :3, 3]
     rest = skeleton.rest_positions()[feet, 1]
     heights = ankles[..., 1] - rest
-    support = _support(heights)
+    support = support_foot(heights)
     offsets = np.zeros((animation.frame_count, 3))
     anchor = ankles[0, support[0], [0, 2]].copy()
     horizontal = np.zeros(2)

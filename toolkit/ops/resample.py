@@ -1,6 +1,8 @@
 """Resampling: keys at any times to frames at ``j / v``; rotations by slerp, translations linearly."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..errors import UsageError
@@ -59,14 +61,20 @@ def sample_linear(key_times: np.ndarray, values: np.ndarray, times: np.ndarray) 
     return values[i] + u * (values[i + 1] - values[i])
 
 
+def sample_animation(animation: Animation, times: np.ndarray) -> Animation:
+    """The clip evaluated at arbitrary ``times`` (seconds; held outside its span), slerp for rotations."""
+    times = np.atleast_1d(np.asarray(times, dtype=np.float64))
+    return Animation(name=animation.name, fps=animation.fps, times=times,
+                     rotations=sample_quaternions(animation.times, animation.rotations, times),
+                     translations=sample_linear(animation.times, animation.translations, times),
+                     scales=sample_linear(animation.times, animation.scales, times),
+                     metadata=dict(animation.metadata))
+
+
 def resample(animation: Animation, fps: float) -> Animation:
     """The clip sampled at ``fps`` over its own time span (slerp for rotations).
 
     Result: a clip whose times are ``j / fps`` from ``round(fps t0)`` to ``round(fps t1)``.
     """
     times = frame_times(float(animation.times[0]), float(animation.times[-1]), fps)
-    return Animation(name=animation.name, fps=fps, times=times,
-                     rotations=sample_quaternions(animation.times, animation.rotations, times),
-                     translations=sample_linear(animation.times, animation.translations, times),
-                     scales=sample_linear(animation.times, animation.scales, times),
-                     metadata=dict(animation.metadata))
+    return replace(sample_animation(animation, times), fps=fps)
