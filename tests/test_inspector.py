@@ -128,3 +128,20 @@ def test_cli_inspect_writes_files_and_checks_options(tmp_path, capsys):
     assert "needs --joint" in capsys.readouterr().err
     assert main(["inspect", glb, "--window-size", "big", "--screenshot", str(tmp_path / "y.png")]) == 2
     assert main(["inspect", glb, "--frames", "500:600", "--contact-sheet", str(tmp_path / "z.png")]) == 2
+
+
+def test_interactive_slider_and_joint_picker_callbacks(wave):
+    import toolkit
+
+    ins = Inspector(toolkit.read(FIXTURES / "humanoid-wave.glb"))
+    plotter, set_time, pick = ins.interactive(off_screen=True, window_size=(200, 220))
+    try:
+        set_time(2.0)
+        assert np.allclose(plotter.actors["mesh0"].mapper.dataset.points, ins.points(2.0), atol=1e-6)
+        hand = ins.joint_world(2.0)[wave.skeleton.index("rHand"), :3, 3]
+        assert pick(hand + 0.001) == "rHand"
+        weights = plotter.actors["mesh0"].mapper.dataset.point_data["weights"]
+        assert np.allclose(weights, wave.skins[0].dense(wave.skeleton.joint_count)[:, wave.skeleton.index("rHand")])
+        assert len(plotter.widgets.slider_widgets) == 1
+    finally:
+        plotter.close()

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -245,6 +245,45 @@ class Inspector:
         direction = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
         p.camera_position = [tuple(center + direction * size * 2.1), tuple(center), up]
         p.camera.view_angle = 30.0
+
+    def interactive(self, time: float | None = None, *, window_size: tuple[int, int] = (900, 900),
+                    off_screen: bool = False, **options) -> "tuple[pyvista.Plotter, Callable, Callable]":
+        """A plotter with a time slider and a joint picker (click near a joint to show its weights).
+
+        Returns the plotter and its two callbacks, ``set_time(seconds)`` and
+        ``pick(point)``, which scripts and tests can call directly.
+        """
+        options.pop("color", None)
+        joint = options.pop("joint", None) or (self.asset.skeleton.names[0] if self.asset.skeleton else None)
+        state = {"time": time or 0.0, "joint": joint}
+        color = "weights" if self.asset.skeleton is not None and any(self.asset.skins) else None
+        p = self.plot(time, color=color, joint=joint, window_size=window_size, off_screen=off_screen, **options)
+        mesh_actor = p.actors["mesh0"]
+
+        def set_time(seconds: float) -> None:
+            state["time"] = float(seconds)
+            mesh_actor.mapper.dataset.points = self.points(state["time"])
+            p.render()
+
+        def pick(point: Sequence[float]) -> str | None:
+            world = self.joint_world(state["time"])
+            if world is None:
+                return None
+            nearest = int(np.argmin(np.linalg.norm(world[:, :3, 3] - np.asarray(point)[None], axis=1)))
+            state["joint"] = self.asset.skeleton.names[nearest]
+            poly = mesh_actor.mapper.dataset
+            poly.point_data["weights"] = self.polydata(color="weights", joint=state["joint"]).point_data["weights"]
+            p.add_text(f"weights of {state['joint']}", position="upper_left", font_size=10, name="picked")
+            p.render()
+            return state["joint"]
+
+        if self.clip is not None:
+            p.add_slider_widget(set_time, [float(self.clip.times[0]), float(self.clip.times[-1])],
+                                value=state["time"], title="time (s)", pointa=(0.1, 0.08), pointb=(0.9, 0.08))
+        if color is not None:
+            p.enable_point_picking(callback=pick, show_message="click near a joint to see its weights",
+                                   use_picker=False, show_point=False)
+        return p, set_time, pick
 
     def screenshot(self, path: str | Path, time: float | None = None, **options) -> Path:
         """Render off screen to a PNG; ``options`` as for :meth:`plot`. Returns the path."""

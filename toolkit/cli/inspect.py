@@ -84,5 +84,6 @@ def run(args: argparse.Namespace) -> int:
         for path in wrote:
             print(f"wrote {path}")
         return 0
-    ins.plot(time, camera=args.camera, window_size=size, off_screen=False, **options).show()
+    plotter, _, _ = ins.interactive(time, camera=args.camera, window_size=size, **options)
+    plotter.show()
     return 0
