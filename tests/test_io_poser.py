@@ -122,10 +122,9 @@ def test_crz_is_gzip_and_bombs_are_refused(tmp_path, monkeypatch):
     assert asset.skeleton.joint_count == 56
     bomb = tmp_path / "bomb.crz"
     bomb.write_bytes(gzip.compress(b"{" + b" " * (64 * 1024 * 1024) + b"}"))
-    import toolkit.io.poser_grammar as grammar
-    monkeypatch.setattr(grammar, "MAX_DECOMPRESSED_BYTES", 8 * 1024 * 1024)
-    with pytest.raises(ReadError, match="bomb.crz: decompresses to more than"):
-        grammar.read_text(bomb, max_bytes=grammar.MAX_DECOMPRESSED_BYTES)
+    monkeypatch.setenv("TOOLKIT_MAX_DECOMPRESSED_BYTES", str(8 * 1024 * 1024))
+    with pytest.raises(ReadError, match="bomb.crz: decompresses to more than 8388608 bytes"):
+        io.read(bomb)
 
 
 def test_geometry_resolution_lists_every_path_tried(tmp_path):

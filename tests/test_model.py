@@ -74,3 +74,18 @@ def test_asset_checks_skin_against_mesh_and_skeleton():
         Asset(skeleton=s, meshes=(mesh,), skins=(Skin(np.full((3, 1), 5), np.ones((3, 1))),))
     asset = Asset(skeleton=s, meshes=(mesh,))
     assert asset.skins == (None,)
+
+
+def test_resource_limits_are_enforced_and_overridable(monkeypatch):
+    monkeypatch.setenv("TOOLKIT_MAX_VERTICES", "2")
+    with pytest.raises(ValidationError, match="3 vertices is more than the limit of 2.*TOOLKIT_MAX_VERTICES"):
+        Mesh(name="m", points=np.zeros((3, 3)), faces=[[0, 1, 2]])
+    monkeypatch.setenv("TOOLKIT_MAX_JOINTS", "2")
+    with pytest.raises(ValidationError, match="TOOLKIT_MAX_JOINTS"):
+        chain(3)
+    monkeypatch.setenv("TOOLKIT_MAX_FRAMES", "1")
+    with pytest.raises(ValidationError, match="TOOLKIT_MAX_FRAMES"):
+        Animation(name="a", fps=25, times=[0, 1], rotations=np.tile([0, 0, 0, 1.0], (2, 1, 1)),
+                  translations=np.zeros((2, 1, 3)))
+    monkeypatch.delenv("TOOLKIT_MAX_VERTICES")
+    Mesh(name="m", points=np.zeros((3, 3)), faces=[[0, 1, 2]])

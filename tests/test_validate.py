@@ -23,7 +23,7 @@ def test_each_problem_has_its_code_indices_and_count():
     assert found["SKIN_WEIGHT_NOT_FINITE"].indices == (2,)
     assert found["SKIN_WEIGHT_NEGATIVE"].indices == (3,)
     assert found["SKIN_NO_INFLUENCE"].indices == (4,)
-    assert found["SKIN_DUPLICATE_JOINT"].indices == (5,) and found["SKIN_DUPLICATE_JOINT"].severity == "warning"
+    assert found["SKIN_DUPLICATE_JOINT"].indices == (5,) and found["SKIN_DUPLICATE_JOINT"].severity == "error"
     assert found["SKIN_JOINT_OUT_OF_RANGE"].indices == (6,)
     assert found["SKIN_UNUSED_JOINT"].indices == (3,)
     assert "mesh 'm'" in str(found["SKIN_WEIGHT_SUM"]) and "error: SKIN_WEIGHT_SUM" in str(found["SKIN_WEIGHT_SUM"])

@@ -16,7 +16,7 @@ from .. import __version__
 from ..errors import ToolkitError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("convert", "info", "inspect", "skeleton")
+SUBCOMMANDS = ("convert", "info", "inspect", "skeleton", "validate")
 
 EXIT_OK = 0
 EXIT_FINDINGS = 1
@@ -84,3 +84,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"toolkit {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug, not bad input: one line, the traceback only with --verbose
+        if args.verbose:
+            raise
+        print(f"toolkit {args.command}: internal error: {type(exc).__name__}: {exc} (run with -v for the "
+              f"traceback)", file=sys.stderr)
+        return EXIT_USAGE

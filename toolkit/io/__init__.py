@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import importlib
 import os
+import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import ReadError, UsageError, WriteError
+from ..errors import ReadError, ToolkitError, UsageError, WriteError
 from ..model import Asset
 
 #: Modules that register the built-in formats.
@@ -91,7 +93,14 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
     fmt = format_for(path)
     if not path.is_file():
         raise ReadError("no such file", path=path)
-    return fmt.reader(path, **options)
+    try:
+        return fmt.reader(path, **options)
+    except ToolkitError:
+        raise
+    except (ValueError, IndexError, KeyError, TypeError, AttributeError, OverflowError, UnicodeError,
+            struct.error, zlib.error, RecursionError, MemoryError) as exc:
+        # The last line of defence against malformed input a reader did not anticipate.
+        raise ReadError(f"malformed {fmt.name} file ({type(exc).__name__}: {exc})", path=path) from exc
 
 
 def write(asset: Asset, path: str | os.PathLike[str], **options: Any) -> None:

@@ -28,6 +28,7 @@ from .. import __version__
 from ..canonical import canonicalize_names
 from ..errors import ReadError, UsageError
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
+from ..ops.validate import Finding
 from ..ops.weights import compact_influences, float32_unit_rows, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
 from . import register_format
@@ -380,10 +381,15 @@ class GltfReadOptions:
         ``extras.fps``, else 25.
     strict : bool, default: False
         Weights that do not sum to 1 are an error instead of being normalized.
+    raw : bool, default: False
+        For validation: keep weights as stored (not normalized, merged or
+        sorted) and record what is wrong as findings in
+        ``asset.metadata["findings"]`` instead of repairing or refusing it.
     """
 
     fps: float | None = None
     strict: bool = False
+    raw: bool = False
 
 
 class _Reader:
@@ -394,6 +400,11 @@ class _Reader:
         self.options = options
         self.buffers = [self._buffer(i, b, glb_blob) for i, b in enumerate(doc.buffers)]
         self.report: list[str] = []
+        self.findings: list[Finding] = []
+
+    def find(self, code: str, severity: str, message: str, where: str, indices=(), count: int = 0) -> None:
+        self.findings.append(Finding(code=code, severity=severity, message=message, location=where,
+                                     indices=tuple(int(i) for i in list(indices)[:5]), count=count or len(indices)))
 
     def error(self, message: str, where: str) -> ReadError:
         return ReadError(message, path=self.path, where=where)
@@ -712,6 +723,8 @@ def _build_asset(rd: _Reader) -> Asset:
 
     meshes, mesh_skins = [], []
     mesh_nodes = [i for i in order if nodes[i].mesh is not None]
+    if rd.options.raw:
+        _check_skinned_nodes(rd, nodes, parent_of, local, world, joints)
     for i in mesh_nodes:
         node = nodes[i]
         skin_index = node.skin
@@ -740,7 +753,40 @@ def _build_asset(rd: _Reader) -> Asset:
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(mesh_skins),
                  animations=tuple(animations),
                  metadata={"source": str(rd.path), "source_format": "gltf", "units": "m", "up_axis": "Y",
-                           "generator": doc.asset.generator if doc.asset else None, "report": rd.report})
+                           "generator": doc.asset.generator if doc.asset else None, "report": rd.report,
+                           "findings": rd.findings})
+
+
+def _check_skinned_nodes(rd: _Reader, nodes: list, parent_of: np.ndarray, local: np.ndarray, world: np.ndarray,
+                         joints: list[int]) -> None:
+    """glTF specifics of skinned mesh nodes and inverse bind matrices, as findings."""
+    for i, node in enumerate(nodes):
+        if node.mesh is None or node.skin is None:
+            continue
+        where = f"nodes[{i}]"
+        if parent_of[i] >= 0:
+            rd.find("GLTF_SKINNED_MESH_NOT_ROOT", "warning", "skinned mesh node is not at the scene root (its "
+                    "parents' transforms are ignored by skinning)", where)
+        if not np.allclose(local[i], np.eye(4), atol=1e-9):
+            rd.find("GLTF_SKINNED_MESH_TRANSFORM", "warning", "skinned mesh node has a transform of its own "
+                    "(skinning ignores it)", where)
+    for k, skin in enumerate(rd.doc.skins or []):
+        if skin.inverseBindMatrices is None:
+            continue
+        ibm = rd.accessor(skin.inverseBindMatrices).reshape(-1, 4, 4).swapaxes(1, 2)
+        if ibm.shape[0] != len(skin.joints):
+            continue
+        if not np.allclose(ibm[:, 3], [0, 0, 0, 1], atol=1e-6):
+            rows = np.nonzero(~np.all(np.isclose(ibm[:, 3], [0, 0, 0, 1], atol=1e-6), axis=1))[0]
+            rd.find("GLTF_IBM_NOT_AFFINE", "error", "inverse bind matrix is not affine (last row not 0 0 0 1)",
+                    f"skins[{k}]", rows, rows.size)
+            continue
+        product = world[list(skin.joints)] @ ibm
+        off = np.nonzero(~np.all(np.isclose(product, np.eye(4), atol=1e-4), axis=(1, 2)))[0]
+        if off.size:
+            rd.find("GLTF_IBM_REST_MISMATCH", "info", "inverse bind matrices do not undo the joints' rest "
+                    "transforms: the default pose is not the bind pose (joint indices listed)", f"skins[{k}]",
+                    off, off.size)
 
 
 def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
@@ -840,12 +886,17 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     ww = np.concatenate([np.pad(w, ((0, 0), (0, width - w.shape[1]))) for w in weights])
     skin_joints = np.asarray(skin_def.joints)
     bad = (jj < 0) | (jj >= skin_joints.size)
-    if np.any(bad & (ww > 0)):
-        v = np.nonzero(np.any(bad & (ww > 0), axis=1))[0]
-        raise rd.error(f"JOINTS index outside the skin's {skin_joints.size} joints at vertices "
-                       f"{v[:5].tolist()} ({v.size} in all)", where)
+    if np.any(bad & (ww != 0)):
+        v = np.nonzero(np.any(bad & (ww != 0), axis=1))[0]
+        message = f"JOINTS index outside the skin's {skin_joints.size} joints"
+        if not rd.options.raw:
+            raise rd.error(f"{message} at vertices {v[:5].tolist()} ({v.size} in all)", where)
+        rd.find("SKIN_JOINT_OUT_OF_RANGE", "error", message, where, v, v.size)
+        ww = np.where(bad, 0.0, ww)
     jj = np.where(bad, 0, jj)
     mapped = np.array([node_to_joint[int(n)] for n in skin_joints])[jj]
+    if rd.options.raw:
+        return mesh, Skin(joint_indices=mapped, weights=ww)
     ww = np.where(ww < 0, 0.0, ww)
     message = weight_sum_problem(ww, 2e-3)
     if message:
@@ -884,8 +935,22 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
         if values.shape[0] != expected:
             raise rd.error(f"sampler {ch.sampler} has {values.shape[0]} outputs for {keys.size} keys",
                            where)
-        if np.any(np.diff(keys) <= 0):
-            raise rd.error(f"sampler {ch.sampler} input times do not increase strictly", where)
+        problem = None
+        if not (np.all(np.isfinite(keys)) and np.all(np.isfinite(values))):
+            problem = ("ANIM_NOT_FINITE", f"sampler {ch.sampler} holds NaN or infinite values")
+        elif np.any(np.diff(keys) <= 0):
+            problem = ("ANIM_TIMES_NOT_INCREASING", f"sampler {ch.sampler} input times do not increase strictly")
+        if problem is not None:
+            if not rd.options.raw:
+                raise rd.error(problem[1], where)
+            rd.find(problem[0], "error", problem[1], where)
+            return None
+        if rd.options.raw and target.path == "rotation":
+            norms = np.linalg.norm(values, axis=1)
+            off = np.nonzero(np.abs(norms - 1.0) > 2e-3)[0]
+            if off.size:
+                rd.find("ANIM_QUAT_NOT_UNIT", "error", f"sampler {ch.sampler}: rotation quaternions are not unit "
+                        f"length (norms {norms.min():.4g}..{norms.max():.4g}; keys listed)", where, off, off.size)
         channels.append((node_to_joint[target.node], target.path, keys, values, interp))
     if not channels:
         return None
@@ -921,8 +986,9 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
                      rotations=make_sign_continuous(rot, axis=0), translations=tra, scales=scl)
 
 
-def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **_: Any) -> Asset:
-    """Read a ``.gltf`` or ``.glb`` file into an :class:`Asset`."""
+def read(path: str | Path, *, fps: float | None = None, strict: bool = False, raw: bool = False,
+         **_: Any) -> Asset:
+    """Read a ``.gltf`` or ``.glb`` file into an :class:`Asset` (``raw``: see :class:`GltfReadOptions`)."""
     path = Path(path)
     try:
         size = path.stat().st_size
@@ -931,7 +997,7 @@ def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **
         data = path.read_bytes()
     except OSError as exc:
         raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
-    return from_bytes(data, path, GltfReadOptions(fps=fps, strict=strict))
+    return from_bytes(data, path, GltfReadOptions(fps=fps, strict=strict, raw=raw))
 
 
 register_format("gltf", (".gltf", ".glb"), reader=read, writer=write)

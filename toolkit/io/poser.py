@@ -573,7 +573,11 @@ def auto_rig(mesh: Mesh, *, source: Path, max_influences: int = 4) -> Asset:
         parent_name = canonical_parent[name]
         parent = index[parent_name] if parent_name is not None else -1
         group = from_canonical.get(name)
-        parent_group = from_canonical.get(parent_name) if parent_name else None
+        # The nearest ancestor that has a part (PHF-style meshes have no buttocks between hip and thighs).
+        ancestor = parent_name
+        while ancestor is not None and ancestor not in from_canonical:
+            ancestor = canonical_parent[ancestor]
+        parent_group = from_canonical.get(ancestor) if ancestor else None
         head = None
         if group is not None and parent_group is not None:
             shared = np.intersect1d(welded[group_vertices[group]], welded[group_vertices[parent_group]])
@@ -582,12 +586,17 @@ def auto_rig(mesh: Mesh, *, source: Path, max_influences: int = 4) -> Asset:
                 head = mesh.points[[lookup[int(s)] for s in shared]].mean(axis=0)
                 report.append(f"{name}: boundary with {parent_group} ({shared.size} vertices)")
             else:
+                # Separate parts: the centre of the part's end nearest its parent (the closest 5 % of its vertices).
                 pts = mesh.points[group_vertices[group]]
-                head = pts[np.argmin(np.linalg.norm(pts - centroid[parent_group], axis=1))]
-                report.append(f"{name}: no shared boundary with {parent_group}; nearest point to its centroid")
+                distance = np.linalg.norm(pts - centroid[parent_group], axis=1)
+                near = distance <= np.percentile(distance, 5)
+                head = (pts[near].min(axis=0) + pts[near].max(axis=0)) / 2
+                report.append(f"{name}: no shared boundary with {parent_group}; centre of its end nearest to it")
         elif group is not None:
-            head = mesh.points[group_vertices[group]].min(axis=0) * [0, 1, 0] + centroid[group] * [1, 0, 1]
-            report.append(f"{name}: root part; placed at its lowest point")
+            pts = mesh.points[group_vertices[group]]
+            middle = (pts.min(axis=0) + pts.max(axis=0)) / 2
+            head = np.array([middle[0], pts[:, 1].min(), middle[2]])
+            report.append(f"{name}: root part; placed at the bottom centre of its bounds")
         if head is None:
             head = rig[parent].head.copy() if parent >= 0 else np.zeros(3)
             report.append(f"{name}: synthesized at its parent")

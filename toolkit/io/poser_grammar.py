@@ -17,8 +17,6 @@ from typing import Iterator
 
 from ..errors import ReadError
 
-#: Largest decompressed size accepted from a gzip-compressed Poser file (``.crz``, ``.pzz``).
-MAX_DECOMPRESSED_BYTES = 256 * 1024 * 1024
 _TOKEN = re.compile(r"[{}]|[^\s{}]+")
 _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
@@ -112,7 +110,7 @@ def parse(text: str, path: str | Path = "<text>") -> Node:
     return root
 
 
-def read_text(path: str | Path, *, max_bytes: int = MAX_DECOMPRESSED_BYTES) -> str:
+def read_text(path: str | Path, *, max_bytes: int | None = None) -> str:
     """The text of a Poser file, gunzipped when it is compressed (by magic number, not extension).
 
     Raises
@@ -121,6 +119,10 @@ def read_text(path: str | Path, *, max_bytes: int = MAX_DECOMPRESSED_BYTES) -> s
         When the file cannot be read, or decompresses past ``max_bytes`` (a gzip bomb).
     """
     path = Path(path)
+    if max_bytes is None:
+        from ..limits import limit
+
+        max_bytes = limit("decompressed_bytes")
     try:
         with open(path, "rb") as handle:
             head = handle.read(2)

@@ -41,6 +41,18 @@ TRACK_EXTENSIONS = (".csv", ".json")
 POSE_EXTENSIONS = (".pz2", ".p2z")
 
 
+def _read_utf8(path: Path) -> str:
+    """The file as UTF-8 text (a BOM is allowed); a clear error for anything else."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ReadError(f"not UTF-8 text (byte {exc.start}: {data[exc.start:exc.start + 1]!r})", path=path) from None
+
+
 def check_columns(columns: tuple[str, ...], path: Path, where: str = "header") -> None:
     """Every column names a canonical joint that has that channel; errors suggest the nearest names."""
     for column in columns:
@@ -86,10 +98,7 @@ def read_csv(path: str | Path, text: str | None = None) -> EulerTracks:
     """Read a CSV track file."""
     path = Path(path)
     if text is None:
-        try:
-            text = path.read_text(encoding="utf-8-sig")
-        except OSError as exc:
-            raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+        text = _read_utf8(path)
     lines = text.splitlines()
     settings: dict[str, str] = {}
     header_line = None
@@ -177,9 +186,7 @@ def read_json(path: str | Path, text: str | None = None) -> EulerTracks:
     """Read a JSON track file (``schemas/tracks.schema.json``)."""
     path = Path(path)
     try:
-        doc = json.loads(path.read_text(encoding="utf-8") if text is None else text)
-    except OSError as exc:
-        raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+        doc = json.loads(_read_utf8(path) if text is None else text)
     except json.JSONDecodeError as exc:
         raise ReadError(f"invalid JSON: {exc.msg}", path=path, where=f"line {exc.lineno}") from exc
     if not isinstance(doc, dict) or doc.get("format") != "toolkit-tracks":

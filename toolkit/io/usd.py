@@ -32,6 +32,7 @@ from ..canonical import canonicalize_names
 from ..errors import ReadError, WriteError
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons
+from ..ops.validate import Finding
 from ..ops.weights import compact_influences, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, make_sign_continuous
 from . import register_format
@@ -339,8 +340,23 @@ def _conversion(stage) -> np.ndarray:
     return a
 
 
-def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **_: Any) -> Asset:
+def read(path: str | Path, *, fps: float | None = None, strict: bool = False, raw: bool = False,
+         **_: Any) -> Asset:
+    """Read a UsdSkel stage (see :func:`_read`); OpenUSD's own errors become :class:`ReadError`."""
+    from pxr import Tf
+
+    try:
+        return _read(path, fps=fps, strict=strict, raw=raw)
+    except Tf.ErrorException as exc:
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        raise ReadError(f"OpenUSD: {lines[-1] if lines else 'error'}", path=path) from exc
+
+
+def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> Asset:
     """Read the first skeleton of a UsdSkel stage, the meshes bound to it, and its animation.
+
+    ``raw=True`` (for validation) keeps the weights as authored and records
+    UsdSkel-specific problems as findings in ``asset.metadata["findings"]``.
 
     Unskinned meshes are read too (their world transform baked in). Polygons
     are fan-triangulated; face-varying normals and UVs split vertices
@@ -356,6 +372,7 @@ def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **
         raise ReadError("OpenUSD cannot open the file", path=path)
     conv = _conversion(stage)
     conv_inv = np.linalg.inv(conv)
+    findings = _stage_findings(stage) if raw else []
     tcps = stage.GetTimeCodesPerSecond() or 24.0
     cache = UsdSkel.Cache()
     report: list[str] = []
@@ -447,8 +464,14 @@ def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **
             if not prim.IsA(UsdGeom.Mesh):
                 report.append(f"{prim.GetPath()}: skinned prim is not a Mesh; skipped")
                 continue
-            mesh, skin = _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv, conv @ skel_world,
-                                            path, strict, report)
+            try:
+                mesh, skin = _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv, conv @ skel_world,
+                                                path, strict, report, raw=raw)
+            except ReadError as exc:
+                if not raw:
+                    raise
+                findings.append(Finding("USD_INFLUENCES_INVALID", "error", exc.message, str(prim.GetPath())))
+                continue
             meshes.append(mesh)
             skins.append(skin)
             bound_paths.add(prim.GetPath())
@@ -461,7 +484,70 @@ def read(path: str | Path, *, fps: float | None = None, strict: bool = False, **
                 skins.append(None)
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(animations),
                  metadata={"source": str(path), "source_format": "usd", "units": "m", "up_axis": "Y",
-                           "report": report})
+                           "report": report, "findings": findings})
+
+
+def _length(value: Any) -> int:
+    """Length of an array attribute value; 0 when unset, -1 when it is not an array (wrong type)."""
+    if value is None:
+        return 0
+    try:
+        return len(value)
+    except TypeError:
+        return -1
+
+
+def _stage_findings(stage) -> list[Finding]:
+    """UsdSkel specifics as findings: binding API, primvar element sizes, animation samples, frame rate."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    out: list[Finding] = []
+    for prim in stage.Traverse():
+        where = str(prim.GetPath())
+        if prim.IsA(UsdGeom.Mesh):
+            idx_attr = prim.GetAttribute("primvars:skel:jointIndices")
+            w_attr = prim.GetAttribute("primvars:skel:jointWeights")
+            if not (idx_attr and idx_attr.HasAuthoredValue()) and not (w_attr and w_attr.HasAuthoredValue()):
+                continue
+            if not prim.HasAPI(UsdSkel.BindingAPI):
+                out.append(Finding("USD_BINDING_API_MISSING", "error", "mesh has skel primvars but SkelBindingAPI "
+                                   "is not applied", where))
+            idx_pv, w_pv = UsdGeom.Primvar(idx_attr), UsdGeom.Primvar(w_attr)
+            if not (idx_attr and w_attr and idx_attr.HasAuthoredValue() and w_attr.HasAuthoredValue()):
+                out.append(Finding("USD_INFLUENCES_INCOMPLETE", "error", "jointIndices and jointWeights must both "
+                                   "be authored", where))
+                continue
+            k_idx, k_w = idx_pv.GetElementSize(), w_pv.GetElementSize()
+            n_idx, n_w = _length(idx_attr.Get()), _length(w_attr.Get())
+            points = _length(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+            if n_idx < 0 or n_w < 0:
+                out.append(Finding("USD_INFLUENCES_TYPE", "error", "jointIndices must be int[] and jointWeights "
+                                   "float[]", where))
+                continue
+            interp = idx_pv.GetInterpolation()
+            expected = k_idx * (1 if interp == UsdGeom.Tokens.constant else points)
+            if k_idx != k_w or n_idx != n_w or n_idx != expected:
+                out.append(Finding("USD_ELEMENT_SIZE", "error", f"jointIndices ({n_idx} values, elementSize {k_idx}) "
+                                   f"and jointWeights ({n_w}, elementSize {k_w}) do not match {points} points "
+                                   f"({interp})", where))
+        elif prim.IsA(UsdSkel.Animation):
+            anim = UsdSkel.Animation(prim)
+            attrs = {"translations": anim.GetTranslationsAttr(), "rotations": anim.GetRotationsAttr(),
+                     "scales": anim.GetScalesAttr()}
+            missing = [n for n, a in attrs.items() if not a.HasAuthoredValue()]
+            if missing:
+                out.append(Finding("USD_ANIM_INCOMPLETE", "warning", f"SkelAnimation lacks {', '.join(missing)}", where))
+            # Attributes that only hold a default value are constant; the time-sampled ones must agree.
+            samples = {n: tuple(a.GetTimeSamples()) for n, a in attrs.items() if a.GetNumTimeSamples()}
+            if len(set(samples.values())) > 1:
+                counts = ", ".join(f"{n} {len(v)}" for n, v in samples.items())
+                out.append(Finding("USD_ANIM_SAMPLES_DIFFER", "error", f"translations, rotations and scales are not "
+                                   f"sampled at the same time codes ({counts})", where))
+    tcps, fps = stage.GetTimeCodesPerSecond(), stage.GetFramesPerSecond()
+    if stage.GetRootLayer().HasTimeCodesPerSecond() or stage.GetRootLayer().HasFramesPerSecond():
+        if abs(tcps - fps) > 1e-9:
+            out.append(Finding("USD_TIMECODES_FPS", "warning", f"timeCodesPerSecond {tcps:g} differs from "
+                               f"framesPerSecond {fps:g}", "stage"))
+    return out
 
 
 def _parents_first(parents: np.ndarray) -> np.ndarray:
@@ -633,7 +719,7 @@ def _read_materials(usd_mesh, polygon_count: int, polygon: np.ndarray):
 
 
 def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray, to_world: np.ndarray,
-                       path: Path, strict: bool, report: list[str]) -> tuple[Mesh, Skin]:
+                       path: Path, strict: bool, report: list[str], raw: bool = False) -> tuple[Mesh, Skin]:
     """A bound mesh in our space: points ``A p``, ``geomBindTransform`` ``A W G A^-1``."""
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     mesh = _read_mesh_geometry(prim, None, path)
@@ -667,7 +753,7 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
         raise ReadError("jointIndices outside the skeleton's joints", path=path, where=where)
     inv_perm = np.argsort(perm)
     idx = inv_perm[idx]
-    message = weight_sum_problem(w, 1e-5, "points")
+    message = None if raw else weight_sum_problem(w, 1e-5, "points")
     if message:
         if strict:
             raise ReadError(message, path=path, where=where)
@@ -676,8 +762,9 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
         idx, w = idx[mesh.source_vertex], w[mesh.source_vertex]
     geom_bind = _to_numpy_matrices([skinning_query.GetGeomBindTransform()])[0]
     conv_inv = np.linalg.inv(conv)
-    skin = compact_influences(Skin(joint_indices=idx, weights=w, geom_bind=to_world @ geom_bind @ conv_inv),
-                              normalize=True)
+    skin = Skin(joint_indices=idx, weights=w, geom_bind=to_world @ geom_bind @ conv_inv)
+    if not raw:
+        skin = compact_influences(skin, normalize=True)
     rotation = conv[:3, :3] / np.linalg.norm(conv[:3, 0])
     mesh = Mesh(name=mesh.name, points=(mesh.points @ conv[:3, :3].T + conv[:3, 3]),
                 faces=mesh.faces,

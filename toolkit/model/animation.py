@@ -8,6 +8,7 @@ import numpy as np
 
 from ..conventions import DEFAULT_FPS
 from ..errors import ValidationError
+from ..limits import limit
 from ._arrays import frozen_array
 
 
@@ -52,6 +53,9 @@ class Animation:
         times = np.asarray(self.times, dtype=np.float64).reshape(-1)
         if times.size == 0:
             raise ValidationError("an animation needs at least one sample", where=where)
+        if times.size > limit("frames"):
+            raise ValidationError(f"{times.size} frames is more than the limit of {limit('frames')} "
+                                  f"(set TOOLKIT_MAX_FRAMES to raise it)", where=where)
         if not np.all(np.isfinite(times)):
             raise ValidationError("times contain NaN or Inf", where=where)
         steps = np.diff(times)

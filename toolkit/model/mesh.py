@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ValidationError
+from ..limits import limit
 from ._arrays import frozen_array
 
 
@@ -83,6 +84,9 @@ class Mesh:
             raise ValidationError(f"points contain NaN or Inf at vertices {bad[:5].tolist()} "
                                   f"({bad.size} in all)", where=where)
         vcount = points.shape[0]
+        if vcount > limit("vertices"):
+            raise ValidationError(f"{vcount} vertices is more than the limit of {limit('vertices')} "
+                                  f"(set TOOLKIT_MAX_VERTICES to raise it)", where=where)
         faces = np.asarray(self.faces)
         if faces.size == 0:
             faces = faces.reshape(0, 3).astype(np.int64)

@@ -7,6 +7,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import ValidationError
+from ..limits import limit
 from ._arrays import frozen_array
 
 
@@ -91,6 +92,9 @@ class Skeleton:
         count = len(names)
         if count == 0:
             raise ValidationError("a skeleton needs at least one joint")
+        if count > limit("joints"):
+            raise ValidationError(f"{count} joints is more than the limit of {limit('joints')} "
+                                  f"(set TOOLKIT_MAX_JOINTS to raise it)")
         seen: dict[str, int] = {}
         for i, name in enumerate(names):
             if not name:

@@ -1,6 +1,6 @@
 """Validation of skins (and, through them, assets): findings with stable codes.
 
-A first version: skin-weight checks. Each :class:`Finding` has a stable
+Skin weights, spatial sanity, skeleton and animation checks. Each :class:`Finding` has a stable
 ``code``, a ``severity`` (``"error"``, ``"warning"``, ``"info"``), the mesh, the
 first few vertex or joint indices and how many there are in all.
 """
@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model import Asset, Skin
+from ..model import Animation, Asset, Mesh, Skeleton, Skin
 
 #: Default tolerance on |sum of weights - 1| (float64 data).
 DEFAULT_WEIGHT_TOLERANCE = 1e-5
@@ -127,8 +127,10 @@ def validate_skin(skin: Skin, joint_count: int, *, max_influences: int | None = 
         _finding("SKIN_NO_INFLUENCE", "error", "vertex has no non-zero influence", location, counts == 0),
         _finding("SKIN_JOINT_OUT_OF_RANGE", "error",
                  f"joint index outside 0..{joint_count - 1}", location, np.any(out_of_range & nonzero, axis=1)),
-        _finding("SKIN_DUPLICATE_JOINT", "warning", "the same joint appears twice on one vertex",
+        _finding("SKIN_DUPLICATE_JOINT", "error", "the same joint appears twice on one vertex",
                  location, duplicate),
+        _finding("SKIN_ZERO_WEIGHT_JOINT", "info", "an unused influence slot names a joint other than 0 "
+                 "(glTF and UsdSkel expect joint 0 with weight 0)", location, np.any((wf == 0) & (idx != 0), axis=1)),
     ]
     if max_influences is not None:
         checks.append(_finding("SKIN_TOO_MANY_INFLUENCES", "warning",
@@ -139,13 +141,155 @@ def validate_skin(skin: Skin, joint_count: int, *, max_influences: int | None = 
     return [c for c in checks if c is not None]
 
 
-def validate_asset(asset: Asset, *, max_influences: int | None = None,
-                   tolerance: float = DEFAULT_WEIGHT_TOLERANCE) -> Report:
-    """Check every skin of ``asset``; unused joints are reported over all meshes together."""
+#: A vertex weighted to a joint farther than this many bone lengths (plus the floor) from its bone is suspect.
+FAR_BONE_LENGTHS = 3.0
+#: Floor of that distance, meters.
+FAR_FLOOR = 0.15
+#: Weights below this are ignored by the spatial checks.
+SPATIAL_MIN_WEIGHT = 0.05
+#: Largest difference between a vertex's weights and its mirror vertex's (sides swapped) before it is flagged.
+ASYMMETRY_TOLERANCE = 0.1
+#: Foot skate above this many meters in a clip is worth a warning.
+FOOT_SKATE_WARNING = 0.05
+
+
+def _segment_distance(points: np.ndarray, heads: np.ndarray, tails: np.ndarray) -> np.ndarray:
+    axis = tails - heads
+    length2 = np.maximum(np.sum(axis * axis, axis=-1), 1e-18)
+    t = np.clip(np.sum((points - heads) * axis, axis=-1) / length2, 0.0, 1.0)
+    return np.linalg.norm(points - (heads + t[..., None] * axis), axis=-1)
+
+
+def bone_segments(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Bind-pose bone segments (heads, tails), shape (J, 3) each: joint to its (first) child or stored tail."""
+    heads = skeleton.bind_world[:, :3, 3]
+    tails = heads.copy()
+    stored = skeleton.metadata.get("tails")
+    for j in range(skeleton.joint_count):
+        kids = skeleton.children(j)
+        if kids:
+            tails[j] = heads[kids[0]]
+        elif stored is not None and len(stored) == skeleton.joint_count:
+            tails[j] = np.asarray(stored)[j]
+    return heads, tails
+
+
+def validate_spatial(skeleton: Skeleton, mesh: Mesh, skin: Skin, *, location: str = "") -> list[Finding]:
+    """Vertices weighted to joints far from them, and left/right asymmetry on a symmetric figure."""
+    from ..canonical import mirror_name
+
     findings: list[Finding] = []
-    if asset.skeleton is None:
-        return Report(())
-    joint_count = asset.skeleton.joint_count
+    idx = np.clip(skin.joint_indices, 0, skeleton.joint_count - 1)
+    w = np.nan_to_num(skin.weights)
+    bound = mesh.points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
+    heads, tails = bone_segments(skeleton)
+    lengths = np.linalg.norm(tails - heads, axis=1)
+    # A leaf with no known tail: its bone is as long as its parent's, in an unknown direction.
+    for j in range(skeleton.joint_count):
+        p = skeleton.parents[j]
+        if lengths[j] < 1e-9 and p >= 0:
+            lengths[j] = lengths[p]
+    distance = _segment_distance(bound[:, None, :], heads[idx], tails[idx])
+    # Joints with no measurable bone (zero length all the way up) are not judged.
+    limit = np.where(lengths[idx] > 1e-9, FAR_BONE_LENGTHS * lengths[idx] + FAR_FLOOR, np.inf)
+    far = np.any((w > SPATIAL_MIN_WEIGHT) & (distance > limit), axis=1)
+    f = _finding("SKIN_FAR_JOINT", "warning",
+                 f"vertex weighted (> {SPATIAL_MIN_WEIGHT}) to a joint more than {FAR_BONE_LENGTHS:g} bone lengths "
+                 f"+ {FAR_FLOOR:g} m from its bone", location, far)
+    if f is not None:
+        worst = np.argmax(np.where((w > SPATIAL_MIN_WEIGHT) & (distance > limit), distance - limit, -np.inf), axis=1)
+        v = int(np.nonzero(far)[0][0])
+        joint = skeleton.names[int(idx[v, worst[v]])]
+        findings.append(Finding(code=f.code, severity=f.severity, message=f.message + f" (first: vertex {v} on "
+                                f"{joint!r}, {distance[v, worst[v]]:.2f} m away)", location=location,
+                                indices=f.indices, count=f.count))
+    # Asymmetry: only meaningful when the mesh mirrors onto itself and the skeleton has l/r joints.
+    names = list(skeleton.names)
+    mirror = np.array([names.index(mirror_name(n)) if mirror_name(n) in names else i for i, n in enumerate(names)])
+    if np.any(mirror != np.arange(len(names))):
+        from scipy.spatial import cKDTree
+
+        flipped = bound * [-1.0, 1.0, 1.0]
+        dist, partner = cKDTree(bound).query(flipped)
+        matched = dist < 1e-4
+        if matched.mean() > 0.9:
+            dense = skin.dense(skeleton.joint_count)
+            swapped = dense[partner][:, np.argsort(mirror)]
+            diff = np.abs(dense - swapped[:, :]).max(axis=1)
+            f = _finding("SKIN_ASYMMETRIC", "warning",
+                         f"weights differ from the mirror vertex's (sides swapped) by more than {ASYMMETRY_TOLERANCE:g}",
+                         location, matched & (diff > ASYMMETRY_TOLERANCE))
+            if f is not None:
+                findings.append(f)
+    return findings
+
+
+def validate_skeleton(skeleton: Skeleton) -> list[Finding]:
+    """One root, bone lengths, bind matrices, canonical coverage."""
+    from ..canonical import MIN_CANONICAL_MATCHES, match_joint_names
+
+    findings: list[Finding] = []
+    roots = skeleton.roots()
+    if len(roots) != 1:
+        findings.append(Finding("SKEL_ROOTS", "warning", f"{len(roots)} root joints; one was expected "
+                                f"({', '.join(skeleton.names[r] for r in roots[:5])})", "skeleton",
+                                tuple(roots[:SHOWN_INDICES]), len(roots)))
+    heads, tails = bone_segments(skeleton)
+    lengths = np.linalg.norm(tails - heads, axis=1)
+    leaves = np.array([not skeleton.children(j) for j in range(skeleton.joint_count)])
+    zero = (lengths < 1e-9) & ~leaves
+    f = _finding("SKEL_ZERO_LENGTH_BONE", "info", "bone of zero length (joint on top of its child)", "skeleton", zero)
+    if f is not None:
+        findings.append(Finding(f.code, f.severity, f.message + ": " + ", ".join(
+            skeleton.names[i] for i in f.indices), f.location, f.indices, f.count))
+    det = np.linalg.det(skeleton.bind_world[:, :3, :3])
+    f = _finding("SKEL_BIND_NOT_INVERTIBLE", "error", "bind matrix is not invertible", "skeleton",
+                 np.abs(det) < 1e-12)
+    if f is not None:
+        findings.append(f)
+    match = match_joint_names(skeleton.names)
+    if len(match.mapping) >= MIN_CANONICAL_MATCHES:
+        findings.append(Finding("SKEL_CANONICAL_COVERAGE", "info",
+                                f"{len(match.mapping)} of 56 canonical joints mapped ({match.scheme}); missing: "
+                                f"{', '.join(match.missing[:8]) or 'none'}; extra: {', '.join(match.unmatched[:8]) or 'none'}",
+                                "skeleton", (), len(match.missing)))
+    return findings
+
+
+def validate_animation(skeleton: Skeleton, clip: Animation, *, video_fps: bool = False) -> list[Finding]:
+    """Sign continuity, frame rate, foot skate of one clip (its times and unit quaternions the model enforces)."""
+    from ..canonical import PELVIS_JOINT
+    from .compensate import FEET, drift_report
+
+    where = f"animation {clip.name!r}"
+    findings: list[Finding] = []
+    dots = np.sum(clip.rotations[1:] * clip.rotations[:-1], axis=-1)
+    flips = np.any(dots < 0, axis=1)
+    f = _finding("ANIM_QUAT_SIGN_FLIP", "warning", "a joint's quaternion changes sign between samples (linear "
+                 "interpolation would take the long way round)", where, np.concatenate([[False], flips]))
+    if f is not None:
+        findings.append(f)
+    if video_fps and not 24 <= clip.fps <= 30:
+        findings.append(Finding("ANIM_FPS_RANGE", "warning", f"{clip.fps:g} fps is outside 24..30 for a "
+                                f"video-derived clip", where))
+    if all(n in skeleton.names for n in (PELVIS_JOINT,) + FEET) and clip.frame_count > 1:
+        drift = drift_report(skeleton, clip)
+        if drift.foot_skate_m > FOOT_SKATE_WARNING:
+            findings.append(Finding("ANIM_FOOT_SKATE", "warning", f"the supporting foot slides {drift.foot_skate_m:.3f} m "
+                                    f"while in contact (more than {FOOT_SKATE_WARNING:g} m); try --compensation "
+                                    f"foot-lock", where))
+    return findings
+
+
+def validate_asset(asset: Asset, *, max_influences: int | None = None,
+                   tolerance: float = DEFAULT_WEIGHT_TOLERANCE, spatial: bool = True) -> Report:
+    """Every check on ``asset``: skins, spatial sanity, skeleton, animations, and the reader's own findings."""
+    findings: list[Finding] = list(asset.metadata.get("findings", []))
+    skel = asset.skeleton
+    if skel is None:
+        return Report(tuple(findings))
+    findings += validate_skeleton(skel)
+    joint_count = skel.joint_count
     used = np.zeros(joint_count, dtype=bool)
     for mesh, skin in zip(asset.meshes, asset.skins):
         if skin is None:
@@ -155,12 +299,17 @@ def validate_asset(asset: Asset, *, max_influences: int | None = None,
                                location=location):
             if f.code != "SKIN_UNUSED_JOINT":
                 findings.append(f)
-        valid = (skin.weights != 0) & (skin.joint_indices >= 0) & (skin.joint_indices < joint_count)
+        if spatial:
+            findings += validate_spatial(skel, mesh, skin, location=location)
+        valid = (np.nan_to_num(skin.weights) != 0) & (skin.joint_indices >= 0) & (skin.joint_indices < joint_count)
         used[skin.joint_indices[valid]] = True
     if any(s is not None for s in asset.skins):
         unused = _finding("SKIN_UNUSED_JOINT", "info", "joints influence no vertex: "
-                          + ", ".join(n for n, u in zip(asset.skeleton.names, used) if not u)[:200],
+                          + ", ".join(n for n, u in zip(skel.names, used) if not u)[:200],
                           "skeleton", ~used)
         if unused is not None:
             findings.append(unused)
+    video = bool(asset.metadata.get("video_capture"))
+    for clip in asset.animations:
+        findings += validate_animation(skel, clip, video_fps=video)
     return Report(tuple(findings))
