@@ -87,3 +87,21 @@ def test_fuzz_reader(ext, tmp_path):
         _fuzz(tmp_path, f"mutated.{ext}", reader, data)
 
     run()
+
+
+@pytest.mark.parametrize("ext", ["json", "gltf"])
+def test_deeply_nested_json_is_a_read_error(tmp_path, ext):
+    path = tmp_path / f"deep.{ext}"
+    path.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ToolkitError):
+        (read_tracks if ext == "json" else io.read)(path)
+
+
+def test_cli_never_prints_a_traceback_for_malformed_input(tmp_path, capsys):
+    from toolkit.cli import main
+
+    bad = tmp_path / "bad.glb"
+    bad.write_bytes(b"glTF\x02\x00\x00\x00" + b"\xff" * 40)
+    assert main(["convert", str(bad), "-o", str(tmp_path / "out.usda")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1 and not (tmp_path / "out.usda").exists()

@@ -189,6 +189,8 @@ def read_json(path: str | Path, text: str | None = None) -> EulerTracks:
         doc = json.loads(_read_utf8(path) if text is None else text)
     except json.JSONDecodeError as exc:
         raise ReadError(f"invalid JSON: {exc.msg}", path=path, where=f"line {exc.lineno}") from exc
+    except RecursionError:
+        raise ReadError("JSON nested too deeply", path=path) from None
     if not isinstance(doc, dict) or doc.get("format") != "toolkit-tracks":
         raise ReadError("not a toolkit track file (\"format\": \"toolkit-tracks\" missing)", path=path)
     for key in ("times", "channels", "values"):
