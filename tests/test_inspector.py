@@ -110,7 +110,8 @@ def test_contact_sheet_and_movies(wave, tmp_path):
     gif = Inspector(wave).movie(tmp_path / "m.gif", times=[0, 1, 2], window_size=(96, 108))
     mp4 = Inspector(wave).movie(tmp_path / "m.mp4", times=[0, 1, 2], window_size=(96, 108), turntable=True)
     from PIL import Image
-    assert Image.open(gif).n_frames == 3
+    with Image.open(gif) as image:
+        assert image.n_frames == 3
     capture = cv2.VideoCapture(str(mp4))
     assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 3
 

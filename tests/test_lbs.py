@@ -83,17 +83,21 @@ def test_geom_bind_is_applied_before_skinning(rng):
     assert np.allclose(skin_points(p, skin, m), transform_points(m[1] @ geom, p))
 
 
-def test_chunked_frames_equal_single_frames(rng, monkeypatch):
-    import toolkit.ops.lbs as lbs
+def test_chunked_vertices_equal_single_frames_and_the_reference(rng):
+    from toolkit.ops.lbs import skin_points_reference
+
     skel = random_skeleton(rng, 5)
     skin = random_skin(rng, 40, 5, 3)
+    skin = Skin(joint_indices=np.hstack([skin.joint_indices, skin.joint_indices[:, :1]]),  # a repeated joint adds up
+                weights=np.hstack([skin.weights * 0.75, skin.weights[:, :1] * 0.25]))
     pts = rng.normal(size=(40, 3))
     m = skinning_matrices(skel, np.stack([forward_kinematics(skel)[0]] * 4) @ compose_trs(
         rng.normal(size=(4, 1, 3)), random_quats(rng, (4, 1))))
     whole = skin_points(pts, skin, m)
-    monkeypatch.setattr(lbs, "_CHUNK_BYTES", 40 * 12 * 8)  # one frame per chunk
-    assert np.allclose(lbs.skin_points(pts, skin, m), whole)
+    assert np.allclose(skin_points(pts, skin, m, chunk_vertices=7), whole, atol=1e-12)
+    assert np.allclose(whole, skin_points_reference(pts, skin, m), atol=1e-12)
     assert np.allclose(whole[2], skin_points(pts, skin, m[2]))
+    assert np.allclose(skin_points(pts, skin, m, dtype=np.float32), whole, atol=1e-5)
 
 
 # --- OpenUSD's own LBS as the reference --------------------------------------------------

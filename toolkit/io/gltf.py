@@ -489,6 +489,17 @@ class _Reader:
         return values.astype(np.float64) if dtype.kind == "f" else values.astype(np.int64)
 
 
+def _int_accessor(rd: "_Reader", index: int, what: str) -> np.ndarray:
+    """An accessor that must hold unsigned integers (indices, JOINTS_n), as int64."""
+    try:
+        component = rd.doc.accessors[index].componentType
+    except (IndexError, TypeError):
+        raise rd.error("no such accessor", f"accessors[{index}]") from None
+    if component not in (pygltflib.UNSIGNED_BYTE, pygltflib.UNSIGNED_SHORT, pygltflib.UNSIGNED_INT):
+        raise rd.error(f"{what} must be unsigned integers, not componentType {component}", f"accessors[{index}]")
+    return rd.accessor(index).astype(np.int64)
+
+
 def _external(gltf_path: Path, uri: str, where: str) -> bytes:
     """Bytes of a relative URI next to the glTF file; absolute or escaping URIs are refused."""
     from urllib.parse import unquote, urlparse
@@ -819,7 +830,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
             joints_sets, weight_sets = [], []
             n = 0
             while getattr(attrs, f"JOINTS_{n}", None) is not None and getattr(attrs, f"WEIGHTS_{n}", None) is not None:
-                joints_sets.append(rd.accessor(getattr(attrs, f"JOINTS_{n}")).astype(np.int64))
+                joints_sets.append(_int_accessor(rd, getattr(attrs, f"JOINTS_{n}"), f"JOINTS_{n}"))
                 weight_sets.append(rd.accessor(getattr(attrs, f"WEIGHTS_{n}")))
                 n += 1
             if joints_sets:
@@ -828,7 +839,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
             vertex_sets[key] = data
         count = vertex_sets[key]["points"].shape[0]
         if prim.indices is not None:
-            idx = rd.accessor(prim.indices)[:, 0].astype(np.int64)
+            idx = _int_accessor(rd, prim.indices, "indices")[:, 0]
         else:
             idx = np.arange(count)
         if idx.size % 3:

@@ -2,16 +2,11 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
 
 from ..errors import ValidationError
 from ..model import Animation, Asset, Mesh, Skeleton, Skin
 from ..transforms import invert_affine
 from .fk import forward_kinematics
-
-#: Upper bound on the temporary blended-matrix block, bytes.
-_CHUNK_BYTES = 128 * 1024 * 1024
-
 
 def skinning_matrices(skeleton: Skeleton, world: np.ndarray) -> np.ndarray:
     """``world @ inverse(bind_world)`` per joint: the paper's ``M_{i,k} M_{i,0}^-1``.
@@ -29,8 +24,10 @@ def skinning_matrices(skeleton: Skeleton, world: np.ndarray) -> np.ndarray:
     return np.asarray(world, dtype=np.float64) @ invert_affine(skeleton.bind_world)
 
 
-def weight_matrix(skin: Skin, joint_count: int) -> sparse.csr_matrix:
+def weight_matrix(skin: Skin, joint_count: int) -> "sparse.csr_matrix":
     """The skin's weights as a sparse (V, J) matrix; a joint repeated on a vertex adds up."""
+    from scipy import sparse
+
     rows = np.repeat(np.arange(skin.vertex_count), skin.influences)
     w = sparse.csr_matrix((skin.weights.reshape(-1), (rows, skin.joint_indices.reshape(-1))),
                           shape=(skin.vertex_count, joint_count))
@@ -38,13 +35,20 @@ def weight_matrix(skin: Skin, joint_count: int) -> sparse.csr_matrix:
     return w
 
 
-def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray) -> np.ndarray:
+def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: type = np.float64,
+                chunk_vertices: int = 8192) -> np.ndarray:
     """Skin rest points with per-joint skinning matrices.
 
     Each point is first taken to bind space by ``skin.geom_bind``, then moved
     by the weighted sum of its joints' skinning matrices (eq. 1). Weights are
     used as given: rows that do not sum to 1 shrink or grow the mesh, as the
     paper warns; validate or normalize first.
+
+    All frames are skinned by one matrix product per chunk of vertices:
+    ``out[v, (f, i)] = sum_(j, c) A[v, (j, c)] S[(j, c), (f, i)]`` with
+    ``A[v, (j, c)] = w_vj p_vc`` (the weighted homogeneous point, 4 per joint) and
+    ``S`` the skinning matrices' rows. Temporary memory is bounded by
+    ``chunk_vertices``, not by frames times vertices.
 
     Parameters
     ----------
@@ -53,10 +57,14 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray) -> np.ndar
     skin : Skin
     skinning : array_like, shape (J, 4, 4) or (F, J, 4, 4)
         From :func:`skinning_matrices`.
+    dtype : numpy dtype, default: float64
+        Precision of the product; float32 is about twice as fast (export precision).
+    chunk_vertices : int, default: 8192
 
     Returns
     -------
     numpy.ndarray, shape (V, 3) or (F, V, 3)
+        A frame-major view of a vertex-major buffer.
     """
     points = np.asarray(points, dtype=np.float64)
     skinning = np.asarray(skinning, dtype=np.float64)
@@ -64,22 +72,46 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray) -> np.ndar
     if single:
         skinning = skinning[None]
     frames, joints = skinning.shape[:2]
-    if points.shape != (skin.vertex_count, 3):
-        raise ValidationError(f"points must have shape ({skin.vertex_count}, 3), got {points.shape}")
-    if skin.joint_indices.size and skin.joint_indices.max() >= joints:
-        raise ValidationError(f"skin uses joint {int(skin.joint_indices.max())} but only {joints} "
-                              f"skinning matrices were given")
+    vertices = skin.vertex_count
+    if points.shape != (vertices, 3):
+        raise ValidationError(f"points must have shape ({vertices}, 3), got {points.shape}")
+    idx = skin.joint_indices.astype(np.int64)
+    if idx.size and (idx.min() < 0 or idx.max() >= joints):
+        raise ValidationError(f"skin uses joint {int(idx.max())} but only {joints} skinning matrices were given")
     bound = points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
-    homogeneous = np.hstack([bound, np.ones((bound.shape[0], 1))])
-    w = weight_matrix(skin, joints)
-    # Blend the 3x4 upper rows of the matrices per vertex: (V, J) @ (J, 12 * chunk).
-    rows = np.ascontiguousarray(np.moveaxis(skinning[:, :, :3, :], 0, 1)).reshape(joints, -1)
-    chunk = max(1, _CHUNK_BYTES // max(1, skin.vertex_count * 12 * 8))
-    out = np.empty((frames, skin.vertex_count, 3))
-    for start in range(0, frames, chunk):
-        stop = min(frames, start + chunk)
-        blended = (w @ rows[:, start * 12:stop * 12]).reshape(skin.vertex_count, stop - start, 3, 4)
-        out[start:stop] = np.einsum("vfij,vj->fvi", blended, homogeneous)
+    homogeneous = np.hstack([bound, np.ones((vertices, 1))])
+    # S[(j, c), (f, i)] = skinning[f, j, i, c] for the three upper rows i.
+    rows = np.ascontiguousarray(skinning[:, :, :3, :].transpose(1, 3, 0, 2).reshape(joints * 4, frames * 3),
+                                dtype=dtype)
+    out = np.empty((vertices, frames, 3), dtype=dtype)
+    weights = skin.weights
+    width = joints * 4
+    for start in range(0, vertices, chunk_vertices):
+        stop = min(vertices, start + chunk_vertices)
+        n = stop - start
+        local = np.arange(n)[:, None, None]
+        cols = idx[start:stop, :, None] * 4 + np.arange(4)[None, None, :]           # (n, K, 4)
+        values = weights[start:stop, :, None] * homogeneous[start:stop, None, :]   # (n, K, 4)
+        flat = (local * width + cols).reshape(-1)
+        a = np.bincount(flat, weights=values.reshape(-1), minlength=n * width).reshape(n, width)
+        np.matmul(a.astype(dtype, copy=False), rows, out=out[start:stop].reshape(n, frames * 3))
+    result = out.transpose(1, 0, 2)
+    return result[0] if single else result
+
+
+def skin_points_reference(points: np.ndarray, skin: Skin, skinning: np.ndarray) -> np.ndarray:
+    """Eq. 1 written out per influence (slow, float64): the oracle the fast path is tested against."""
+    points = np.asarray(points, dtype=np.float64)
+    skinning = np.asarray(skinning, dtype=np.float64)
+    single = skinning.ndim == 3
+    if single:
+        skinning = skinning[None]
+    bound = points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
+    out = np.zeros((skinning.shape[0], skin.vertex_count, 3))
+    for k in range(skin.influences):
+        m = skinning[:, skin.joint_indices[:, k]]                                     # (F, V, 4, 4)
+        moved = np.einsum("fvij,vj->fvi", m[..., :3, :3], bound) + m[..., :3, 3]
+        out += skin.weights[None, :, k, None] * moved
     return out[0] if single else out
 
 
@@ -105,7 +137,7 @@ def skin_mesh(skeleton: Skeleton, mesh: Mesh, skin: Skin,
     return skin_points(mesh.points, skin, skinning_matrices(skeleton, world))
 
 
-def skin_asset(asset: Asset, clip: int | None = 0) -> list[np.ndarray | None]:
+def skin_asset(asset: Asset, clip: int | None = 0, *, dtype: type = np.float64) -> list[np.ndarray | None]:
     """Posed points of every skinned mesh of ``asset`` at every frame of one clip.
 
     Parameters
@@ -124,5 +156,5 @@ def skin_asset(asset: Asset, clip: int | None = 0) -> list[np.ndarray | None]:
         return [None for _ in asset.meshes]
     animation = asset.animations[clip] if clip is not None and asset.animations else None
     skinning = skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, animation))
-    return [None if skin is None else skin_points(mesh.points, skin, skinning)
+    return [None if skin is None else skin_points(mesh.points, skin, skinning, dtype=dtype)
             for mesh, skin in zip(asset.meshes, asset.skins)]

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
 
 from ..errors import ValidationError
 from ..model import Skin
@@ -31,6 +30,8 @@ def compact_influences(skin: Skin, max_influences: int | None = None, *,
     Skin
         With the same ``geom_bind``.
     """
+    from scipy import sparse
+
     v = skin.vertex_count
     rows = np.repeat(np.arange(v), skin.influences)
     w = sparse.csr_matrix((skin.weights.reshape(-1), (rows, skin.joint_indices.reshape(-1))),
