@@ -16,7 +16,7 @@ from .. import __version__
 from ..errors import ToolkitError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("convert", "info", "inspect", "skeleton", "validate")
+SUBCOMMANDS = ("bake-points", "convert", "info", "inspect", "skeleton", "validate")
 
 EXIT_OK = 0
 EXIT_FINDINGS = 1
@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     verbosity.add_argument("-q", "--quiet", action="store_true", help="errors only")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMANDS:
-        module = importlib.import_module(f".{name}", __name__)
+        module = importlib.import_module(f".{name.replace('-', '_')}", __name__)
         module.add_parser(sub)
     return parser
 

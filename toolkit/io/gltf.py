@@ -765,7 +765,14 @@ def _build_asset(rd: _Reader) -> Asset:
                  animations=tuple(animations),
                  metadata={"source": str(rd.path), "source_format": "gltf", "units": "m", "up_axis": "Y",
                            "generator": doc.asset.generator if doc.asset else None, "report": rd.report,
-                           "findings": rd.findings})
+                           "findings": rd.findings, **_scene_name(doc)})
+
+
+def _scene_name(doc: pygltflib.GLTF2) -> dict:
+    scenes = doc.scenes or []
+    index = doc.scene if doc.scene is not None else 0
+    name = scenes[index].name if 0 <= index < len(scenes) else None
+    return {"name": name} if name and name != "scene" else {}
 
 
 def _check_skinned_nodes(rd: _Reader, nodes: list, parent_of: np.ndarray, local: np.ndarray, world: np.ndarray,

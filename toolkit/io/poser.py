@@ -110,7 +110,7 @@ def _channel_value(channel: Node) -> float | None:
 def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
     """Parse a CR2/CRZ into a :class:`PoserFigure` (no geometry read yet)."""
     path = Path(path)
-    tree = parse(read_text(path) if text is None else text, path)
+    tree = parse(read_text(path) if text is None else text, path, ignore=frozenset({"d"}))
     version = ""
     v = tree.first("version")
     if v is not None and v.first("number") is not None:
@@ -464,17 +464,15 @@ def build_asset(figure: PoserFigure, mesh: Mesh, *, scale: float, max_influences
     if unmapped_groups:
         raise ReadError(f"OBJ groups {unmapped_groups[:5]} belong to no actor of the figure", path=path)
     dense = synthesize_weights(mesh, rig)
-    rows = np.repeat(np.arange(mesh.vertex_count), len(rig))
-    cols = np.tile(np.arange(len(rig)), mesh.vertex_count)
-    keep = dense.reshape(-1) > 1e-9
-    raw = Skin(joint_indices=np.zeros((mesh.vertex_count, 1), int), weights=np.ones((mesh.vertex_count, 1)))
-    per_vertex = np.bincount(rows[keep], minlength=mesh.vertex_count)
+    rows, cols = np.nonzero(dense > 1e-9)
+    per_vertex = np.bincount(rows, minlength=mesh.vertex_count)
     width = int(per_vertex.max())
     idx = np.zeros((mesh.vertex_count, width), dtype=np.int64)
     val = np.zeros((mesh.vertex_count, width))
-    slot = np.arange(keep.sum()) - np.repeat(np.cumsum(per_vertex) - per_vertex, per_vertex)
-    idx[rows[keep], slot] = cols[keep]
-    val[rows[keep], slot] = dense.reshape(-1)[keep]
+    slot = np.arange(rows.size) - np.repeat(np.cumsum(per_vertex) - per_vertex, per_vertex)
+    idx[rows, slot] = cols
+    val[rows, slot] = dense[rows, cols]
+    del dense
     raw = Skin(joint_indices=idx, weights=val)
     skin = compact_influences(raw, max_influences=max_influences, normalize=True)
     if width > max_influences:

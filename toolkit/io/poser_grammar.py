@@ -9,6 +9,7 @@ the 32 numbers of ``sphereMatsRaw``). CRLF or LF, any whitespace.
 from __future__ import annotations
 
 import gzip
+import os
 import re
 import zlib
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ _TOKEN = re.compile(r"[{}]|[^\s{}]+")
 _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
-@dataclass
+@dataclass(slots=True)
 class Node:
     """One statement: ``key args... [{ children }]``; ``line`` is where it starts (1-based)."""
 
@@ -56,8 +57,12 @@ def _is_continuation(token: str) -> bool:
     return bool(_NUMBER.match(token)) or (":" in token and not token.startswith(":"))
 
 
-def parse(text: str, path: str | Path = "<text>") -> Node:
+def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = frozenset()) -> Node:
     """Parse Poser text into a tree; the returned node holds the file's top-level statements.
+
+    Statements whose keyword is in ``ignore`` (without a block of their own) are
+    dropped as they are read: a figure's morph deltas (``d INDEX DX DY DZ``, most of
+    a CR2's lines) need not be kept to read its rig.
 
     Raises
     ------
@@ -69,6 +74,10 @@ def parse(text: str, path: str | Path = "<text>") -> Node:
     stack = [root]
     for number, line in enumerate(text.splitlines(), start=1):
         words: list[str] = []
+        if ignore:
+            head = line.lstrip()[:3]
+            if head[:2] in ("d ", "d\t") and "d" in ignore and "{" not in line and "}" not in line:
+                continue
 
         def flush() -> None:
             if not words:
@@ -140,9 +149,9 @@ def read_text(path: str | Path, *, max_bytes: int | None = None) -> str:
                     raise ReadError(f"corrupt gzip data: {exc}", path=path) from exc
                 raw = bytes(data)
             else:
-                raw = handle.read(max_bytes + 1)
-                if len(raw) > max_bytes:
+                if os.fstat(handle.fileno()).st_size > max_bytes:
                     raise ReadError(f"file is larger than {max_bytes} bytes", path=path)
+                raw = handle.read()
     except OSError as exc:
         raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
     return raw.decode("latin-1")

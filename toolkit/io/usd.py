@@ -264,7 +264,53 @@ def write(asset: Asset, path: str | Path, *, max_influences: int | None = None, 
     """Write ``asset`` as ``.usda``, ``.usdc``, ``.usd`` (crate) or ``.usdz``, atomically."""
     path = Path(path)
     textures, files = _collect_textures(asset)
-    stage = build_stage(asset, path, max_influences=max_influences, textures=textures)
+    _save(build_stage(asset, path, max_influences=max_influences, textures=textures), path, files)
+
+
+def write_point_cache(asset: Asset, path: str | Path, times: np.ndarray, points: list[np.ndarray | None],
+                      fps: float) -> None:
+    """Write skinned meshes as time-sampled ``points`` with no skeleton (like ``UsdSkel.BakeSkinning``'s result).
+
+    Parameters
+    ----------
+    asset : Asset
+        Its meshes give topology, normals at rest, UVs, groups and materials.
+    times : array_like, shape (F,)
+        Seconds of each sample.
+    points : list of (numpy.ndarray of shape (F, V, 3) or None)
+        Posed points per mesh (None: the mesh is static).
+    fps : float
+    """
+    from dataclasses import replace
+
+    path = Path(path)
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    static = replace(asset, skeleton=None, skins=(None,) * len(asset.meshes), animations=())
+    textures, files = _collect_textures(asset)
+    stage = build_stage(static, path, textures=textures)
+    codes = time_codes(np.asarray(times), fps)
+    stage.SetTimeCodesPerSecond(fps)
+    stage.SetFramesPerSecond(fps)
+    stage.SetStartTimeCode(float(codes[0]))
+    stage.SetEndTimeCode(float(codes[-1]))
+    meshes = [p for p in stage.GetDefaultPrim().GetChildren() if p.IsA(UsdGeom.Mesh)]
+    for prim, posed in zip(meshes, points):
+        if posed is None:
+            continue
+        mesh = UsdGeom.Mesh(prim)
+        attr = mesh.GetPointsAttr()
+        extent = mesh.GetExtentAttr()
+        for f, code in enumerate(codes):
+            frame = np.ascontiguousarray(posed[f], dtype=np.float32)
+            _check(attr.Set(Vt.Vec3fArray.FromNumpy(frame), Usd.TimeCode(float(code))), "author points", path)
+            extent.Set(Vt.Vec3fArray([Gf.Vec3f(*frame.min(0).tolist()), Gf.Vec3f(*frame.max(0).tolist())]),
+                       Usd.TimeCode(float(code)))
+        mesh.GetNormalsAttr().Clear()  # rest normals would be wrong once posed; consumers recompute them
+    _save(stage, path, files)
+
+
+def _save(stage, path: Path, files: dict[Path, str]) -> None:
+    """Export ``stage`` to ``path`` (format by extension; ``.usdz`` packaged) through a temporary file."""
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise WriteError(f"folder {str(folder)!r} does not exist", path=path)

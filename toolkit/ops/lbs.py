@@ -36,7 +36,7 @@ def weight_matrix(skin: Skin, joint_count: int) -> "sparse.csr_matrix":
 
 
 def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: type = np.float64,
-                chunk_vertices: int = 8192) -> np.ndarray:
+                chunk_vertices: int = 4096) -> np.ndarray:
     """Skin rest points with per-joint skinning matrices.
 
     Each point is first taken to bind space by ``skin.geom_bind``, then moved
@@ -59,7 +59,7 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: 
         From :func:`skinning_matrices`.
     dtype : numpy dtype, default: float64
         Precision of the product; float32 is about twice as fast (export precision).
-    chunk_vertices : int, default: 8192
+    chunk_vertices : int, default: 4096
 
     Returns
     -------
@@ -158,3 +158,35 @@ def skin_asset(asset: Asset, clip: int | None = 0, *, dtype: type = np.float64) 
     skinning = skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, animation))
     return [None if skin is None else skin_points(mesh.points, skin, skinning, dtype=dtype)
             for mesh, skin in zip(asset.meshes, asset.skins)]
+
+
+def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
+                dtype: type = np.float32) -> tuple[np.ndarray, list[np.ndarray | None]]:
+    """Skinned points of every mesh at a clip's frames: the point cache of consumers that cannot skin.
+
+    Parameters
+    ----------
+    asset : Asset
+    clip : int, default: 0
+    frames : slice, optional
+        Which of the clip's frames (default all).
+    dtype : default: float32
+
+    Returns
+    -------
+    (times, points)
+        Times (F,) in seconds and, per mesh, an array (F, V, 3) (None for unskinned meshes).
+    """
+    if not asset.animations:
+        raise ValidationError("nothing to bake: the asset has no animation")
+    animation = asset.animations[clip]
+    chosen = np.arange(animation.frame_count)[frames if frames is not None else slice(None)]
+    if chosen.size == 0:
+        raise ValidationError(f"the frame range selects none of the clip's {animation.frame_count} frames")
+    from dataclasses import replace
+
+    sub = replace(animation, times=animation.times[chosen], rotations=animation.rotations[chosen],
+                  translations=animation.translations[chosen], scales=animation.scales[chosen])
+    skinning = skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, sub))
+    return sub.times, [None if skin is None else skin_points(mesh.points, skin, skinning, dtype=dtype)
+                       for mesh, skin in zip(asset.meshes, asset.skins)]
