@@ -229,6 +229,23 @@ def test_textures_are_embedded(figure, tmp_path):
     assert (tmp_path / "textures" / "skin.png").is_file()
     from usd_reference import validation_errors
     assert validation_errors(tmp_path / "tex.usdz") == [] and validation_errors(tmp_path / "tex.usda") == []
+    # The image survives reading back from every format, and a glb -> usd -> glb trip.
+    png = image.read_bytes()
+    for name in ("tex.glb", "tex.gltf", "tex.usdz", "tex.usda"):
+        material = io.read(tmp_path / name).meshes[0].materials[0]
+        assert material.image_bytes(tmp_path)[0] == png, name
+    io.write(io.read(tmp_path / "tex.glb"), tmp_path / "again.usdc")
+    io.write(io.read(tmp_path / "again.usdc"), tmp_path / "again.glb")
+    assert io.read(tmp_path / "again.glb").meshes[0].materials[0].base_color_image == png
+
+
+def test_unsupported_required_extensions_are_refused(figure, tmp_path):
+    doc, blob = gltf.to_document(figure)
+    doc.extensionsRequired = ["KHR_draco_mesh_compression"]
+    doc.extensionsUsed = ["KHR_draco_mesh_compression"]
+    (tmp_path / "draco.glb").write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    with pytest.raises(ReadError, match="requires glTF extensions .*KHR_draco_mesh_compression"):
+        io.read(tmp_path / "draco.glb")
 
 
 @pytest.mark.parametrize("name", ["RiggedSimple.glb", "RiggedFigure.glb", "SimpleSkin.gltf"])

@@ -122,23 +122,19 @@ def _material(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, material: Material
     pbr = pygltflib.PbrMetallicRoughness(baseColorFactor=[float(c) for c in material.base_color],
                                           metallicFactor=float(material.metallic),
                                           roughnessFactor=float(material.roughness))
-    if material.base_color_texture:
-        image_path = Path(material.base_color_texture)
-        if not image_path.is_absolute() and base_dir is not None:
-            image_path = base_dir / image_path
-        mime = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}.get(
-            image_path.suffix.lower())
-        if mime and image_path.is_file():
-            view = buffers.view(image_path.read_bytes())
-            gltf.images.append(pygltflib.Image(bufferView=view, mimeType=mime, name=image_path.stem))
-            if not gltf.samplers:
-                gltf.samplers.append(pygltflib.Sampler(magFilter=pygltflib.LINEAR,
-                                                       minFilter=pygltflib.LINEAR_MIPMAP_LINEAR))
-            gltf.textures.append(pygltflib.Texture(sampler=0, source=len(gltf.images) - 1))
-            pbr.baseColorTexture = pygltflib.TextureInfo(index=len(gltf.textures) - 1)
-        else:
-            log.warning("material %r: texture %s is missing or not PNG/JPEG; using its base color only",
-                        material.name, image_path)
+    image = material.image_bytes(base_dir)
+    if image is not None:
+        data, suffix = image
+        view = buffers.view(data)
+        mime = "image/png" if suffix == ".png" else "image/jpeg"
+        gltf.images.append(pygltflib.Image(bufferView=view, mimeType=mime, name=material.name))
+        if not gltf.samplers:
+            gltf.samplers.append(pygltflib.Sampler(magFilter=pygltflib.LINEAR, minFilter=pygltflib.LINEAR_MIPMAP_LINEAR))
+        gltf.textures.append(pygltflib.Texture(sampler=0, source=len(gltf.images) - 1))
+        pbr.baseColorTexture = pygltflib.TextureInfo(index=len(gltf.textures) - 1)
+    elif material.base_color_texture:
+        log.warning("material %r: texture %s is missing or not PNG/JPEG; using its base color only",
+                    material.name, material.base_color_texture)
     gltf.materials.append(pygltflib.Material(name=material.name, pbrMetallicRoughness=pbr,
                                              doubleSided=False))
     return len(gltf.materials) - 1
@@ -657,8 +653,17 @@ def _parents_first_order(joint_set: set[int], parent_of: np.ndarray, preferred: 
     return order
 
 
+#: Extensions a file may require that this reader handles (quantized accessors decode like any other).
+SUPPORTED_REQUIRED_EXTENSIONS = {"KHR_mesh_quantization", "KHR_texture_transform", "KHR_materials_unlit",
+                                 "KHR_materials_emissive_strength"}
+
+
 def _build_asset(rd: _Reader) -> Asset:
     doc = rd.doc
+    unsupported = sorted(set(doc.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS)
+    if unsupported:
+        raise ReadError(f"the file requires glTF extensions this reader does not support: {', '.join(unsupported)} "
+                        f"(decompress it first, e.g. with gltf-transform)", path=rd.path, where="extensionsRequired")
     nodes = doc.nodes or []
     parent_of = np.full(len(nodes), -1)
     for i, node in enumerate(nodes):
@@ -926,11 +931,44 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     return mesh, skin
 
 
+def _read_image(rd: _Reader, texture_index: int) -> bytes | None:
+    """A texture's image bytes (buffer view, data URI or a file beside the glTF); None if unusable."""
+    try:
+        source = rd.doc.textures[texture_index].source
+        image = rd.doc.images[source]
+    except (IndexError, TypeError):
+        rd.report.append(f"textures[{texture_index}]: no such texture or image; ignored")
+        return None
+    where = f"images[{source}]"
+    if image.bufferView is not None:
+        view = rd.doc.bufferViews[image.bufferView]
+        data = rd.buffers[view.buffer]
+        start = view.byteOffset or 0
+        if start + view.byteLength > len(data):
+            raise rd.error("image bufferView reaches past its buffer", where)
+        return bytes(data[start:start + view.byteLength])
+    if image.uri and image.uri.startswith("data:"):
+        head, _, payload = image.uri.partition(",")
+        try:
+            return base64.b64decode(payload, validate=True) if ";base64" in head else None
+        except ValueError as exc:
+            raise rd.error(f"invalid base64 in image data URI ({exc})", where) from exc
+    if image.uri:
+        return _external(rd.path, image.uri, where)
+    return None
+
+
 def _read_material(rd: _Reader, index: int) -> Material:
     mat = rd.doc.materials[index]
     pbr = mat.pbrMetallicRoughness
     color = tuple(pbr.baseColorFactor) if pbr and pbr.baseColorFactor else (1.0, 1.0, 1.0, 1.0)
-    return Material(name=mat.name or f"material_{index}", base_color=color,
+    image = None
+    if pbr and pbr.baseColorTexture is not None and pbr.baseColorTexture.index is not None:
+        image = _read_image(rd, pbr.baseColorTexture.index)
+        if image is not None and not (image[:8] == b"\x89PNG\r\n\x1a\n" or image[:3] == b"\xff\xd8\xff"):
+            rd.report.append(f"materials[{index}]: base color texture is neither PNG nor JPEG; ignored")
+            image = None
+    return Material(name=mat.name or f"material_{index}", base_color=color, base_color_image=image,
                     metallic=float(pbr.metallicFactor if pbr and pbr.metallicFactor is not None else 1.0),
                     roughness=float(pbr.roughnessFactor if pbr and pbr.roughnessFactor is not None else 1.0))
 

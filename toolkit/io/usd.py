@@ -36,6 +36,7 @@ from ..ops.validate import Finding
 from ..ops.weights import compact_influences, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, make_sign_continuous
 from . import register_format
+from ._atomic import write_files_atomically
 
 log = logging.getLogger(__name__)
 
@@ -309,7 +310,7 @@ def write_point_cache(asset: Asset, path: str | Path, times: np.ndarray, points:
     _save(stage, path, files)
 
 
-def _save(stage, path: Path, files: dict[Path, str]) -> None:
+def _save(stage, path: Path, files: dict[str, bytes]) -> None:
     """Export ``stage`` to ``path`` (format by extension; ``.usdz`` packaged) through a temporary file."""
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
@@ -319,9 +320,9 @@ def _save(stage, path: Path, files: dict[Path, str]) -> None:
         tmp_dir = Path(tmp)
         layer_name = path.stem + (".usdc" if ext in (".usdz", ".usd") else ext)
         layer_path = tmp_dir / layer_name
-        for src, rel in files.items():
+        for rel, data in files.items():
             (tmp_dir / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(src, tmp_dir / rel)
+            (tmp_dir / rel).write_bytes(data)
         if not stage.GetRootLayer().Export(str(layer_path)):
             raise WriteError("OpenUSD could not export the layer", path=path)
         if ext == ".usdz":
@@ -344,27 +345,32 @@ def _save(stage, path: Path, files: dict[Path, str]) -> None:
             staged.unlink(missing_ok=True)
             raise WriteError(f"cannot write: {exc.strerror}", path=path) from exc
         if ext not in (".usdz",):
-            for src, rel in files.items():
+            for rel, data in files.items():
                 dest = folder / rel
                 dest.parent.mkdir(parents=True, exist_ok=True)
-                if not dest.exists():
-                    shutil.copyfile(src, dest)
+                if not dest.exists() or dest.read_bytes() != data:
+                    write_files_atomically({dest: data})
 
 
-def _collect_textures(asset: Asset) -> tuple[dict[str, str], dict[Path, str]]:
-    """Material name -> relative texture path, and source file -> relative path to copy."""
+def _collect_textures(asset: Asset) -> tuple[dict[str, str], dict[str, bytes]]:
+    """Material name -> relative texture path, and relative path -> image bytes to write."""
     source = asset.metadata.get("source")
     base = Path(source).parent if isinstance(source, str) else Path(".")
-    textures, files = {}, {}
+    textures: dict[str, str] = {}
+    files: dict[str, bytes] = {}
     for mesh in asset.meshes:
         for material in mesh.materials:
-            if material.base_color_texture:
-                src = Path(material.base_color_texture)
-                src = src if src.is_absolute() else base / src
-                if src.is_file():
-                    rel = f"textures/{src.name}"
-                    textures[material.name] = rel
-                    files[src] = rel
+            image = material.image_bytes(base)
+            if image is not None and material.name not in textures:
+                data, suffix = image
+                stem = Path(material.base_color_texture).stem if material.base_color_texture else _prim_name(
+                    material.name, "texture")
+                rel = f"textures/{stem}{suffix}"
+                while rel in files and files[rel] != data:
+                    stem += "_"
+                    rel = f"textures/{stem}{suffix}"
+                textures[material.name] = rel
+                files[rel] = data
     return textures, files
 
 
@@ -742,7 +748,24 @@ def _read_materials(usd_mesh, polygon_count: int, polygon: np.ndarray):
                     metallic = float(v)
                 else:
                     roughness = float(v)
-        return Material(name=material.GetPrim().GetName(), base_color=color, metallic=metallic, roughness=roughness)
+        texture, image = None, None
+        if surface:
+            diffuse = surface.GetInput("diffuseColor")
+            if diffuse and diffuse.HasConnectedSource():
+                shader = diffuse.GetConnectedSource()[0]
+                file_input = UsdShade.Shader(shader.GetPrim()).GetInput("file") if shader else None
+                value = file_input.Get() if file_input else None
+                resolved = getattr(value, "resolvedPath", "") or ""
+                if resolved and Path(resolved).is_file():
+                    texture = resolved
+                elif resolved:  # inside a package (.usdz): read it through OpenUSD's resolver
+                    from pxr import Ar
+
+                    asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+                    if asset:
+                        image = bytes(asset.GetBuffer())
+        return Material(name=material.GetPrim().GetName(), base_color=color, metallic=metallic, roughness=roughness,
+                        base_color_texture=texture, base_color_image=image)
 
     subsets = UsdShade.MaterialBindingAPI(usd_mesh).GetMaterialBindSubsets()
     found = {}

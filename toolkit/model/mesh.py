@@ -22,14 +22,33 @@ class Material:
         Linear RGBA.
     base_color_texture : str, optional
         Path of an image file, absolute or relative to the asset's source file.
+    base_color_image : bytes, optional
+        The image itself (PNG or JPEG), when it came embedded (a GLB's buffer);
+        used instead of ``base_color_texture``.
     metallic, roughness : float
     """
 
     name: str
     base_color: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
     base_color_texture: str | None = None
+    base_color_image: bytes | None = None
     metallic: float = 0.0
     roughness: float = 0.7
+
+    def image_bytes(self, base_dir: "Path | None" = None) -> tuple[bytes, str] | None:
+        """The base-color image and its file suffix (``.png``/``.jpg``), from memory or from its file."""
+        from pathlib import Path
+
+        if self.base_color_image:
+            suffix = ".png" if self.base_color_image[:8] == b"\x89PNG\r\n\x1a\n" else ".jpg"
+            return self.base_color_image, suffix
+        if self.base_color_texture:
+            path = Path(self.base_color_texture)
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            if path.is_file() and path.suffix.lower() in (".png", ".jpg", ".jpeg"):
+                return path.read_bytes(), path.suffix.lower()
+        return None
 
 
 @dataclass(frozen=True, eq=False)
