@@ -1,0 +1,175 @@
+"""Video capture: synthetic front and side views of the canonical figure doing the wave, back to tracks."""
+import json
+
+import numpy as np
+import pytest
+
+from toolkit.canonical import canonical_skeleton
+from toolkit.cli import main
+from toolkit.creation import wave_motion
+from toolkit.errors import ReadError
+from toolkit.io.calibration import FRONT_R, SIDE_R, Camera, calibration_document, read_calibration
+from toolkit.io.keypoints import LAYOUTS, read_keypoints, write_openpose
+from toolkit.io.tracks import read_tracks
+from toolkit.ops.bake import bake_tracks
+from toolkit.ops.capture import capture_tracks, keypoint_positions, triangulate
+from toolkit.ops.fk import forward_kinematics
+
+LIMBS = [("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
+         ("lThigh", "lShin"), ("lShin", "lFoot"), ("rThigh", "rShin"), ("rShin", "rFoot"), ("hip", "neck"),
+         ("neck", "head")]
+K = np.array([[1000.0, 0, 640], [0, 1000, 360], [0, 0, 1]])
+CAMERAS = {
+    "orthographic": {"front": Camera("front", "orthographic", (1280, 720), FRONT_R, np.array([640, 700, 0.0]),
+                                     scale=350.0),
+                     "side": Camera("side", "orthographic", (1280, 720), SIDE_R, np.array([640, 700, 0.0]),
+                                    scale=350.0)},
+    "pinhole": {"front": Camera("front", "pinhole", (1280, 720), FRONT_R, -FRONT_R @ np.array([0, 1.0, 5.0]), K=K,
+                                dist=np.zeros(5)),
+                "side": Camera("side", "pinhole", (1280, 720), SIDE_R, -SIDE_R @ np.array([5.0, 1.0, 0]), K=K,
+                               dist=np.zeros(5))},
+}
+
+
+@pytest.fixture(scope="module")
+def truth():
+    skel = canonical_skeleton()
+    clip = wave_motion()
+    return skel, clip, keypoint_positions(skel, clip, "body25")
+
+
+def views(cameras, points, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for name in ("front", "side"):
+        px = cameras[name].project(points)
+        if noise:
+            px = px + rng.normal(scale=noise, size=px.shape)
+        out.append(np.concatenate([px, np.ones(px.shape[:2] + (1,))], axis=-1))
+    return out
+
+
+def limb_errors(skel, clip, tracks) -> np.ndarray:
+    rec = bake_tracks(skel, tracks, fps=25)
+    n = min(rec.frame_count, clip.frame_count)
+    a, b = forward_kinematics(skel, rec)[:n], forward_kinematics(skel, clip)[:n]
+    out = []
+    for x, y in LIMBS:
+        i, j = skel.index(x), skel.index(y)
+        da, db = a[:, j, :3, 3] - a[:, i, :3, 3], b[:, j, :3, 3] - b[:, i, :3, 3]
+        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
+        out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("model", ["orthographic", "pinhole"])
+def test_exact_keypoints_recover_the_limb_directions(truth, model):
+    skel, clip, points = truth
+    front, side = views(CAMERAS[model], points)
+    result = capture_tracks(CAMERAS[model], front, side, "body25", video_fps=25, fps=25, keyframe_mode="auto")
+    errors = limb_errors(skel, clip, result.tracks)
+    assert np.median(errors) < 1.0 and np.percentile(errors, 95) < 3.0
+    assert result.tracks.times.size == 201 and result.report["reprojection_px"]["median"] < 1e-6
+
+
+def test_two_pixel_noise(truth):
+    skel, clip, points = truth
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, points, noise=2.0)
+    result = capture_tracks(cams, front, side, "body25", video_fps=25, fps=25, keyframe_mode="auto")
+    errors = limb_errors(skel, clip, result.tracks)
+    assert np.median(errors) < 3.0 and np.percentile(errors, 95) < 8.0
+    assert 0.5 < result.report["reprojection_px"]["median"] < 2.0
+
+
+def test_swapped_views_are_reported(truth):
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, truth[2])
+    result = capture_tracks(cams, side, front, "body25", video_fps=25, keyframe_mode="all")
+    assert "swapped" in result.report["warning"]
+    pin = CAMERAS["pinhole"]
+    front, side = views(pin, truth[2])
+    assert "warning" in capture_tracks(pin, side, front, "body25", video_fps=25, keyframe_mode="all").report
+
+
+def test_triangulation_is_exact_for_both_models(truth):
+    for cams in CAMERAS.values():
+        front, side = views(cams, truth[2][:5])
+        tri = triangulate(cams, front, side, LAYOUTS["body25"])
+        assert np.max(np.abs(tri.points - truth[2][:5])) < 1e-9
+
+
+def test_cli_track_from_openpose_folders_end_to_end(truth, tmp_path, capsys):
+    skel, clip, points = truth
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, points, noise=1.0)
+    write_openpose(tmp_path / "front", front)
+    write_openpose(tmp_path / "side", side)
+    (tmp_path / "calib.json").write_text(json.dumps(calibration_document(cams)))
+    assert set(read_calibration(tmp_path / "calib.json")) == {"front", "side"}
+    assert read_keypoints(tmp_path / "front").shape == (201, 25, 3)
+    out = tmp_path / "wave.csv"
+    assert main(["track", "--front", str(tmp_path / "front"), "--side", str(tmp_path / "side"), "--calibration",
+                 str(tmp_path / "calib.json"), "-o", str(out), "--fps", "25", "--report",
+                 str(tmp_path / "report.json")]) == 0
+    assert "wrote" in capsys.readouterr().out
+    tracks = read_tracks(out)
+    assert tracks.fps == 25 and tracks.times.size == 201
+    assert np.median(limb_errors(skel, clip, tracks)) < 3.0
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["bone_lengths"]["LShoulder-LElbow"]["median_m"] == pytest.approx(0.29, abs=0.01)
+    # And it bakes onto a figure.
+    glb = tmp_path / "wave.glb"
+    from conftest import FIXTURES
+    figure = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
+    assert main(["convert", str(figure), "--motion", str(out), "-o", str(glb)]) == 0
+
+
+def test_bad_inputs(truth, tmp_path, capsys):
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, truth[2])
+    write_openpose(tmp_path / "front", front)
+    write_openpose(tmp_path / "short", side[:100])
+    write_openpose(tmp_path / "nobody", np.zeros_like(side[:5]))
+    (tmp_path / "calib.json").write_text(json.dumps(calibration_document(cams)))
+    bad = calibration_document(cams)
+    bad["views"]["side"]["R"] = [[1, 0, 0], [0, 1, 0]]
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    base = ["track", "--front", str(tmp_path / "front"), "-o", str(tmp_path / "o.csv")]
+    assert main(base + ["--side", str(tmp_path / "short"), "--calibration", str(tmp_path / "calib.json")]) == 2
+    assert "synchronized" in capsys.readouterr().err
+    assert main(base + ["--side", str(tmp_path / "front"), "--calibration", str(tmp_path / "bad.json")]) == 2
+    assert "views.side.R" in capsys.readouterr().err
+    assert main(base + ["--side", str(tmp_path / "nobody"), "--calibration", str(tmp_path / "calib.json")]) == 2
+    assert "has a person" in capsys.readouterr().err
+    (tmp_path / "broken.mp4").write_bytes(b"not a video")
+    assert main(["track", "--front", str(tmp_path / "broken.mp4"), "--side", str(tmp_path / "broken.mp4"),
+                 "--calibration", str(tmp_path / "calib.json"), "-o", str(tmp_path / "o.csv")]) == 2
+    assert "cannot open" in capsys.readouterr().err
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_marker_video_round_trip(truth, tmp_path):
+    from toolkit.io.markers import read_marker_video, write_marker_video
+
+    cams = CAMERAS["orthographic"]
+    px = cams["front"].project(truth[2][:10])
+    visible = np.zeros(px.shape[:2], bool)
+    for name in ("Neck", "LShoulder", "RShoulder", "LElbow", "RElbow", "LWrist", "RWrist", "LHip", "RHip", "LKnee",
+                 "RKnee"):
+        visible[:, LAYOUTS["body25"].index(name)] = True
+    write_marker_video(tmp_path / "m.mp4", px, visible, (1280, 720), 25, marker_pixels=18)
+    found, fps, layout = read_marker_video(tmp_path / "m.mp4")
+    assert fps == 25 and layout == "body25" and found.shape == (10, 25, 3)
+    seen = found[..., 2] > 0
+    assert seen[visible].mean() > 0.95 and not seen[~visible].any()
+    assert np.max(np.linalg.norm(found[..., :2] - px, axis=-1)[seen]) < 2.0
+
+
+def test_coco17_file(tmp_path):
+    entries = [{"image_id": k, "keypoints": list(np.arange(51, dtype=float) + k), "score": 0.9} for k in range(3)]
+    (tmp_path / "a.json").write_text(json.dumps(entries))
+    assert read_keypoints(tmp_path / "a.json", "coco17").shape == (3, 17, 3)
+    (tmp_path / "b.json").write_text("[]")
+    with pytest.raises(ReadError, match="non-empty list"):
+        read_keypoints(tmp_path / "b.json", "coco17")
