@@ -57,7 +57,7 @@ def main() -> int:
     cams = CAMERAS["orthographic"]
     names = LAYOUTS["body25"]
     marked = {"Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "RHip", "RKnee",
-              "RAnkle", "LHip", "LKnee", "LAnkle"}
+              "RAnkle", "LHip", "LKnee", "LAnkle", "REar", "LEar"}
     for view in ("front", "side"):
         px = cams[view].project(points)
         visible = np.array([[n in marked for n in names]] * px.shape[0])
@@ -65,12 +65,19 @@ def main() -> int:
     start = time.perf_counter()
     front, fps, _ = read_marker_video(args.out / "front.mp4")
     side, _, _ = read_marker_video(args.out / "side.mp4")
+    result = capture_tracks(cams, front, side, "body25", video_fps=fps, fps=25, keyframe_mode="auto")
     seconds = time.perf_counter() - start
+    errors = limb_errors(skel, clip, result.tracks)
+    rows["markers, orthographic"] = {"median_deg": round(float(np.median(errors)), 3),
+                                     "p95_deg": round(float(np.percentile(errors, 95)), 3)}
+    print(f"{'markers, orthographic':20s} median {rows['markers, orthographic']['median_deg']:6.3f} deg  "
+          f"p95 {rows['markers, orthographic']['p95_deg']:6.3f} deg")
     found = {v: float((k[..., 2] > 0)[:, [names.index(n) for n in marked]].mean()) for v, k in
              (("front", front), ("side", side))}
     rows["marker detection"] = {"frame_pairs_per_s": round(front.shape[0] / seconds, 1),
                                 "found_front": round(found["front"], 3), "found_side": round(found["side"], 3)}
-    print(f"marker videos 1280x720: {rows['marker detection']['frame_pairs_per_s']:.0f} frame pairs/s detected; "
+    print(f"marker videos 1280x720: {rows['marker detection']['frame_pairs_per_s']:.0f} frame pairs/s (decode, "
+          f"detect, triangulate, solve); "
           f"markers found: front {found['front']:.0%}, side {found['side']:.0%} (left and right overlap in the side view)")
     print(json.dumps({"benchmark": "capture", "data": str(args.out), **rows}))
     return 0

@@ -173,3 +173,25 @@ def test_coco17_file(tmp_path):
     (tmp_path / "b.json").write_text("[]")
     with pytest.raises(ReadError, match="non-empty list"):
         read_keypoints(tmp_path / "b.json", "coco17")
+
+
+def test_marker_videos_front_and_side(truth, tmp_path):
+    """ArUco markers at the joints, the far side hidden behind the near side in the side view."""
+    from toolkit.io.markers import read_marker_video, write_marker_video
+
+    skel, clip, points = truth
+    cams = CAMERAS["orthographic"]
+    names = LAYOUTS["body25"]
+    marked = {"Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "RHip", "RKnee",
+              "RAnkle", "LHip", "LKnee", "LAnkle", "REar", "LEar"}
+    for view in ("front", "side"):
+        px = cams[view].project(points)
+        visible = np.array([[n in marked for n in names]] * px.shape[0])
+        # Drawn right side first, so in the side view the left side covers it where they overlap.
+        write_marker_video(tmp_path / f"{view}.mp4", px, visible, (1280, 720), 25, marker_pixels=18)
+    front, fps, _ = read_marker_video(tmp_path / "front.mp4")
+    side, _, _ = read_marker_video(tmp_path / "side.mp4")
+    assert (side[:, names.index("RHip"), 2] == 0).all()  # hidden: completed from the front view
+    result = capture_tracks(cams, front, side, "body25", video_fps=fps, fps=25, keyframe_mode="auto")
+    assert result.report["completed_from_one_view"] > 0 and "warning" not in result.report
+    assert np.median(limb_errors(skel, clip, result.tracks)) < 2.0

@@ -101,8 +101,9 @@ def triangulate(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarray,
 
 
 #: Keypoint -> the keypoint it hangs from, for completing a joint seen in one view only (parents first).
-KEYPOINT_PARENTS = {"LShoulder": "Neck", "RShoulder": "Neck", "LElbow": "LShoulder", "RElbow": "RShoulder",
-                    "LWrist": "LElbow", "RWrist": "RElbow", "LHip": "MidHip", "RHip": "MidHip", "LKnee": "LHip",
+KEYPOINT_PARENTS = {"LHip": "RHip", "RHip": "LHip", "LShoulder": "RShoulder", "RShoulder": "LShoulder",
+                    "LElbow": "LShoulder", "RElbow": "RShoulder",
+                    "LWrist": "LElbow", "RWrist": "RElbow", "LKnee": "LHip",
                     "RKnee": "RHip", "LAnkle": "LKnee", "RAnkle": "RKnee", "LBigToe": "LAnkle", "RBigToe": "RAnkle",
                     "LEar": "Nose", "REar": "Nose"}
 _MIRROR = {n: ("R" + n[1:] if n[0] == "L" else "L" + n[1:]) for n in KEYPOINT_PARENTS}
@@ -161,9 +162,14 @@ def complete_one_view(tri: Triangulation, cameras: dict[str, Camera], front: np.
             base = position(parent, f) if (parent in index or parent in ("MidHip", "Neck")) else None
             views = [(cameras[v], arr[f, k]) for v, arr in (("front", front), ("side", side))
                      if arr[f, k, 2] > min_confidence]
-            if length is None or base is None or not np.all(np.isfinite(base)) or len(views) != 1:
+            if base is None or not np.all(np.isfinite(base)) or len(views) != 1:
                 continue
             origin, direction = _ray(views[0][0], views[0][1][:2])
+            if length is None:  # never seen whole (a far-side hip): as deep along the ray as its partner
+                along = float((base - origin) @ direction)
+                points[f, k] = previous[name] = origin + along * direction
+                completed += 1
+                continue
             # |origin + s d - base| = length
             w = origin - base
             b = float(w @ direction)
@@ -387,7 +393,9 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
                         f"the views (swapped front and side?)")
     # The subject faces +Z with its left along +X: check the hip line, which a swap of views turns by 90 degrees.
     if {"LHip", "RHip"} <= set(names):
-        across = np.nanmean(tri.points[:, names.index("LHip")] - tri.points[:, names.index("RHip")], axis=0)
+        hips = points[:, names.index("LHip")] - points[:, names.index("RHip")]
+        hips = hips[np.all(np.isfinite(hips), axis=1)]
+        across = hips.mean(axis=0) if hips.size else np.full(3, np.nan)
         if np.all(np.isfinite(across)) and np.linalg.norm(across) > 0:
             angle = float(np.degrees(np.arccos(np.clip(across[0] / np.linalg.norm(across), -1, 1))))
             report["facing_error_deg"] = round(angle, 2)
