@@ -195,3 +195,53 @@ def test_marker_videos_front_and_side(truth, tmp_path):
     result = capture_tracks(cams, front, side, "body25", video_fps=fps, fps=25, keyframe_mode="auto")
     assert result.report["completed_from_one_view"] > 0 and "warning" not in result.report
     assert np.median(limb_errors(skel, clip, result.tracks)) < 2.0
+
+
+def _render_board(camera, board_to_world, columns, rows, square, size=(1280, 720)):
+    """A chessboard as ``camera`` sees it (white margin), by a homography of the board plane."""
+    import cv2
+
+    cells_x, cells_y = columns + 1, rows + 1
+    ppm = 400  # board texture pixels per meter
+    margin = square
+    tex_w, tex_h = int((cells_x * square + 2 * margin) * ppm), int((cells_y * square + 2 * margin) * ppm)
+    texture = np.full((tex_h, tex_w), 255, np.uint8)
+    for i in range(cells_x):
+        for j in range(cells_y):
+            if (i + j) % 2 == 0:
+                x0, y0 = int((margin + i * square) * ppm), int((margin + j * square) * ppm)
+                texture[y0:y0 + int(square * ppm), x0:x0 + int(square * ppm)] = 0
+    # Texture pixel (u, v) -> board point: inner corner (0, 0) is at the first cell's far corner.
+    to_board = np.array([[1 / ppm, 0, -(margin + square)], [0, 1 / ppm, -(margin + square)], [0, 0, 1]])
+    corners_tex = np.array([[0, 0], [tex_w, 0], [tex_w, tex_h], [0, tex_h]], float)
+    board = np.hstack([(np.hstack([corners_tex, np.ones((4, 1))]) @ to_board.T)[:, :2], np.zeros((4, 1))])
+    world = board @ board_to_world[:3, :3].T + board_to_world[:3, 3]
+    image_pts = camera.project(world).astype(np.float32)
+    H = cv2.getPerspectiveTransform(corners_tex.astype(np.float32), image_pts)
+    return cv2.warpPerspective(texture, H, size, borderValue=255)
+
+
+def test_calibrate_from_a_rendered_chessboard(tmp_path, capsys):
+    import cv2
+
+    from toolkit.ops.calibrate import world_from_board
+
+    pin = CAMERAS["pinhole"]
+    board = world_from_board(45.0, (-0.6, 1.6, 0.0))
+    for name in ("front", "side"):
+        image = _render_board(pin[name], board, 8, 5, 0.15)
+        assert cv2.imwrite(str(tmp_path / f"{name}.png"), image)
+    out = tmp_path / "calib.json"
+    assert main(["calibrate", "--front", str(tmp_path / "front.png"), "--side", str(tmp_path / "side.png"),
+                 "--board", "chessboard:8x5:0.15", "--origin=-0.6,1.6,0", "-o", str(out)]) == 0
+    assert "RMS reprojection" in capsys.readouterr().out
+    cams = read_calibration(out)
+    for name in ("front", "side"):
+        got, want = cams[name], pin[name]
+        assert abs(got.K[0, 0] - want.K[0, 0]) / want.K[0, 0] < 0.03
+        centre = -got.R.T @ got.t
+        assert np.linalg.norm(centre - (-want.R.T @ want.t)) < 0.15   # camera ~5 m away: within 3 %
+        angle = np.degrees(np.arccos(np.clip((np.trace(got.R @ want.R.T) - 1) / 2, -1, 1)))
+        assert angle < 1.0
+    assert main(["calibrate", "--front", str(tmp_path / "front.png"), "--side", str(tmp_path / "side.png"),
+                 "--board", "chess:8x5", "-o", str(tmp_path / "x.json")]) == 2

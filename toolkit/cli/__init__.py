@@ -16,7 +16,8 @@ from .. import __version__
 from ..errors import ToolkitError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("bake-points", "batch", "convert", "info", "inspect", "skeleton", "track", "validate")
+SUBCOMMANDS = ("bake-points", "batch", "calibrate", "convert", "info", "inspect", "skeleton", "track",
+               "validate")
 
 EXIT_OK = 0
 EXIT_FINDINGS = 1

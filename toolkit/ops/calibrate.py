@@ -1,0 +1,114 @@
+"""Camera calibration from a chessboard seen by each camera (OpenCV), in the toolkit's world frame.
+
+The board defines the world: its first inner corner is at ``origin`` (default the
+world origin, on the floor under the subject), its rows run along +X, down the board is
+-Y, and it faces +Z like the subject, turned by ``yaw`` degrees about +Y (45 by default,
+so that a front camera on +Z and a side camera on +X both see it). Each camera's
+intrinsics come from ``cv2.calibrateCamera`` over its images (principal point fixed at the
+image centre, no distortion, when there are fewer than three); its pose from
+``cv2.solvePnP`` on the first image, which must show the board in that placement.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import ReadError, UsageError
+from ..io.calibration import Camera
+from ..transforms import axis_rotation
+
+
+def board_points(columns: int, rows: int, square: float) -> np.ndarray:
+    """Inner-corner positions (N, 3) in the board frame (x along rows, y down the board, z = 0), meters."""
+    grid = np.mgrid[0:columns, 0:rows].T.reshape(-1, 2).astype(np.float64)
+    return np.hstack([grid * square, np.zeros((grid.shape[0], 1))])
+
+
+def world_from_board(yaw_degrees: float = 45.0, origin: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """The 4x4 transform from board coordinates to world coordinates (see the module docstring)."""
+    m = np.eye(4)
+    m[:3, :3] = axis_rotation("Y", np.radians(yaw_degrees)) @ np.diag([1.0, -1.0, -1.0])
+    m[:3, 3] = origin
+    return m
+
+
+def _load_images(source: str | Path, max_frames: int = 20) -> list[np.ndarray]:
+    import cv2
+
+    source = Path(source)
+    if source.is_dir():
+        files = sorted(p for p in source.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif"))
+        images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in files]
+        images = [i for i in images if i is not None]
+    elif source.is_file() and source.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif"):
+        image = cv2.imread(str(source), cv2.IMREAD_GRAYSCALE)
+        images = [] if image is None else [image]
+    elif source.is_file():
+        capture = cv2.VideoCapture(str(source))
+        if not capture.isOpened():
+            raise ReadError("OpenCV cannot open this video", path=source)
+        images = []
+        while len(images) < max_frames:
+            ok, frame = capture.read()
+            if not ok:
+                break
+            images.append(cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
+        capture.release()
+    else:
+        raise ReadError("no such image, folder or video", path=source)
+    if not images:
+        raise ReadError("no readable images", path=source)
+    return images
+
+
+def calibrate_view(name: str, source: str | Path, *, columns: int, rows: int, square: float,
+                   board_to_world: np.ndarray) -> tuple[Camera, float]:
+    """One pinhole camera from chessboard images; returns it and the RMS reprojection error (pixels)."""
+    import cv2
+
+    images = _load_images(source)
+    height, width = images[0].shape[:2]
+    objects, corners_found = [], []
+    pattern = (columns, rows)
+    for k, image in enumerate(images):
+        ok, corners = cv2.findChessboardCorners(image, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH)
+        if not ok:
+            if k == 0:
+                raise ReadError(f"no {columns}x{rows} chessboard found in the first image (it fixes the world frame)",
+                                path=source)
+            continue
+        corners = cv2.cornerSubPix(image, corners, (5, 5), (-1, -1),
+                                   (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4))
+        objects.append(board_points(columns, rows, square).astype(np.float32))
+        corners_found.append(corners)
+    guess = np.array([[float(width), 0, width / 2], [0, float(width), height / 2], [0, 0, 1]])
+    flags = cv2.CALIB_USE_INTRINSIC_GUESS
+    if len(objects) < 3:
+        flags |= (cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_ZERO_TANGENT_DIST
+                  | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3)
+    rms, K, dist, _, _ = cv2.calibrateCamera(objects, corners_found, (width, height), guess, np.zeros(5),
+                                             flags=flags)
+    ok, rvec, tvec = cv2.solvePnP(objects[0], corners_found[0], K, dist)
+    if not ok:
+        raise ReadError("solvePnP failed on the first image", path=source)
+    cam_from_board = np.eye(4)
+    cam_from_board[:3, :3] = cv2.Rodrigues(rvec)[0]
+    cam_from_board[:3, 3] = tvec.reshape(3)
+    cam_from_world = cam_from_board @ np.linalg.inv(board_to_world)
+    camera = Camera(name=name, model="pinhole", size=(width, height), R=cam_from_world[:3, :3],
+                    t=cam_from_world[:3, 3], K=K, dist=dist.reshape(-1))
+    return camera, float(rms)
+
+
+def parse_board(text: str) -> tuple[int, int, float]:
+    """``chessboard:COLSxROWS:SQUARE_M`` (inner corners) -> (columns, rows, square)."""
+    try:
+        kind, size, square = text.split(":")
+        columns, rows = (int(v) for v in size.lower().split("x"))
+        if kind != "chessboard" or columns < 2 or rows < 2 or float(square) <= 0:
+            raise ValueError
+        return columns, rows, float(square)
+    except ValueError:
+        raise UsageError(f"--board must be chessboard:COLSxROWS:SQUARE (inner corners, meters), got {text!r}") from None
