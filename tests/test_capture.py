@@ -245,3 +245,89 @@ def test_calibrate_from_a_rendered_chessboard(tmp_path, capsys):
         assert angle < 1.0
     assert main(["calibrate", "--front", str(tmp_path / "front.png"), "--side", str(tmp_path / "side.png"),
                  "--board", "chess:8x5", "-o", str(tmp_path / "x.json")]) == 2
+
+
+def test_upper_arm_twist_puts_the_elbow_bend_on_its_hinge(truth):
+    """With the elbow plane setting the upper arm's twist, the forearm turns about one hinge axis."""
+    from toolkit.transforms import euler_to_matrix
+
+    skel, clip, points = truth
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, points)
+    tracks = capture_tracks(cams, front, side, "body25", video_fps=25, keyframe_mode="all").tracks
+    rot = euler_to_matrix(tracks.angles("rForeArm"), "ZYX")
+    angle = np.arccos(np.clip((np.trace(rot, axis1=1, axis2=2) - 1) / 2, -1, 1))
+    bent = np.degrees(angle) > 20
+    assert bent.sum() > 50
+    axis = np.stack([rot[:, 2, 1] - rot[:, 1, 2], rot[:, 0, 2] - rot[:, 2, 0], rot[:, 1, 0] - rot[:, 0, 1]], 1)
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    hinge = np.cross([-1.0, 0, 0], [0, 0, 1.0])  # the right upper arm's bone x its bend direction
+    assert np.degrees(np.arccos(np.abs(axis[bent] @ hinge))).max() < 5.0
+
+
+def test_one_euro_smoothing_reduces_jitter(truth):
+    from toolkit.ops.capture import one_euro
+
+    rng = np.random.default_rng(3)
+    still = np.zeros((200, 1))
+    noisy = still + rng.normal(scale=0.05, size=still.shape)
+    assert np.std(one_euro(noisy, 25.0)) < 0.6 * np.std(noisy)  # jitter at rest is filtered hard
+    skel, clip, points = truth
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, points, noise=2.0)
+    plain = capture_tracks(cams, front, side, "body25", video_fps=25, keyframe_mode="all")
+    filtered = capture_tracks(cams, front, side, "body25", video_fps=25, keyframe_mode="all", smooth="one-euro")
+    assert np.median(limb_errors(skel, clip, filtered.tracks)) < np.median(limb_errors(skel, clip, plain.tracks))
+
+
+def test_colored_blob_markers_and_keyframe_thumbnails(truth, tmp_path, capsys):
+    import cv2
+
+    from toolkit.io.markers import read_marker_config, read_marker_video
+
+    skel, clip, points = truth
+    cams = CAMERAS["orthographic"]
+    colors = {"LWrist": (0, 255, 255), "RWrist": (60, 255, 255)}   # HSV: red, green
+    for view in ("front", "side"):
+        px = cams[view].project(points[:12])
+        writer = cv2.VideoWriter(str(tmp_path / f"{view}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 25, (1280, 720))
+        for f in range(12):
+            image = np.full((720, 1280, 3), 255, np.uint8)
+            for name, hsv in colors.items():
+                bgr = cv2.cvtColor(np.uint8([[hsv]]), cv2.COLOR_HSV2BGR)[0, 0].tolist()
+                cv2.circle(image, tuple(int(v) for v in px[f, LAYOUTS["body25"].index(name)]), 8, bgr, -1)
+            writer.write(image)
+        writer.release()
+    (tmp_path / "blobs.json").write_text(json.dumps({"blobs": {"LWrist": [[0, 150, 150], [8, 255, 255]],
+                                                               "RWrist": [[50, 150, 150], [70, 255, 255]]}}))
+    config = read_marker_config(tmp_path / "blobs.json")
+    found, fps, _ = read_marker_video(tmp_path / "front.mp4", config)
+    k = LAYOUTS["body25"].index("LWrist")
+    assert (found[:, k, 2] == 1).all()
+    assert np.max(np.linalg.norm(found[:, k, :2] - cams["front"].project(points[:12])[:, k], axis=1)) < 2.0
+    from toolkit.io.markers import write_keyframe_thumbnails
+    written = write_keyframe_thumbnails(tmp_path / "front.mp4", tmp_path / "side.mp4", np.array([0, 5, 11]),
+                                        tmp_path / "keys")
+    assert [p.name for p in written] == ["keyframe_000000.png", "keyframe_000005.png", "keyframe_000011.png"]
+    assert cv2.imread(str(written[0])).shape[0] == 240
+
+
+def test_a_motion_from_bvh_round_trips_through_two_views(shared_assets):
+    """walk.bvh retargeted onto the canonical figure, seen by two cameras, recovered."""
+    from toolkit import io
+    from toolkit.ops.resample import resample
+    from toolkit.ops.retarget import retarget
+
+    skel = canonical_skeleton()
+    source = io.read(shared_assets / "bvh" / "walk.bvh")
+    clip, _ = retarget(source.skeleton, source.animations[0], skel)
+    clip = resample(clip, 25)
+    points = keypoint_positions(skel, clip, "body25")
+    cams = {"front": Camera("front", "orthographic", (1280, 720), FRONT_R, np.array([640, 700, 0.0]), scale=150.0),
+            "side": Camera("side", "orthographic", (1280, 720), SIDE_R, np.array([640, 700, 0.0]), scale=150.0)}
+    front, side = views(cams, points)
+    result = capture_tracks(cams, front, side, "body25", video_fps=25, fps=25, keyframe_mode="all")
+    errors = limb_errors(skel, clip, result.tracks)
+    # Limbs come back exactly; the spine (hip to neck) is off by about 3.5 degrees: this walk leans
+    # forward from the abdomen, and the pelvis's own tilt cannot be seen from the hips and the neck alone.
+    assert np.median(errors) < 1.0 and np.percentile(errors, 95) < 5.0

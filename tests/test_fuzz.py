@@ -62,10 +62,20 @@ SEEDS = {
     "glb": lambda: _seed(FIXTURES / "fuzz" / "tiny.glb"),
     "gltf": lambda: _seed(FIXTURES / "fuzz" / "tiny.gltf"),
     "usda": lambda: _seed(FIXTURES / "fuzz" / "tiny.usda"),
+    "calibration": lambda: _seed(FIXTURES / "fuzz" / "calibration.json"),
+    "keypoints": lambda: _seed(FIXTURES / "fuzz" / "frame_000000_keypoints.json"),
 }
 
 
 def _reader(ext: str):
+    if ext == "calibration":
+        from toolkit.io.calibration import read_calibration
+
+        return read_calibration
+    if ext == "keypoints":
+        from toolkit.io.keypoints import read_openpose
+
+        return lambda p: read_openpose(p.parent)
     if ext in ("csv", "json"):
         return read_tracks
     if ext == "cr2":
@@ -77,14 +87,19 @@ def _reader(ext: str):
 def test_fuzz_reader(ext, tmp_path):
     seed = SEEDS[ext]()
     reader = _reader(ext)
-    reader_path = tmp_path / f"seed.{ext}"
+    name = "a_keypoints.json" if ext == "keypoints" else f"seed.{ext}"
+    folder = tmp_path / "seed"
+    folder.mkdir()
+    reader_path = folder / name
     reader_path.write_bytes(seed)
     reader(reader_path)  # the seed itself is valid
+    mutated = tmp_path / "mutated"
+    mutated.mkdir()
 
     @FUZZ
     @given(data=mutations(seed))
     def run(data):
-        _fuzz(tmp_path, f"mutated.{ext}", reader, data)
+        _fuzz(mutated, name, reader, data)
 
     run()
 

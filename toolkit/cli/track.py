@@ -9,6 +9,8 @@ from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
 from ..errors import UsageError
 from ..io._atomic import write_files_atomically
 
+VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".webm")
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("track", help="two orthogonal views (front, side) -> joint-angle tracks",
@@ -25,7 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float, help="frame rate of keypoint folders (videos carry their own; default 25)")
     p.add_argument("--rate", type=float, default=DEFAULT_FPS, help="output rate v, 24-30 (default 25)")
     p.add_argument("--keyframes", default="auto", help="auto, all, or every:N")
-    p.add_argument("--smooth", choices=("none", "savgol"), default="none")
+    p.add_argument("--smooth", choices=("none", "savgol", "one-euro"), default="none",
+                   help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro)")
+    p.add_argument("--keyframe-dir", type=Path, help="with videos: write the keyframes (front | side) as PNGs here")
     p.add_argument("--report", type=Path, help="write the quality report (JSON) here")
     p.set_defaults(run=run)
 
@@ -39,8 +43,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--rate {args.rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}")
     cameras = read_calibration(args.calibration)
     layout = args.keypoint_layout
-    if args.front.suffix.lower() in (".mp4", ".avi", ".mov", ".mkv", ".webm") or args.side.suffix.lower() in (
-            ".mp4", ".avi", ".mov", ".mkv", ".webm"):
+    video_inputs = args.front.suffix.lower() in VIDEO_EXTENSIONS or args.side.suffix.lower() in VIDEO_EXTENSIONS
+    if video_inputs:
         from ..io.markers import read_marker_video, read_marker_config
 
         config = read_marker_config(args.markers) if args.markers else None
@@ -61,6 +65,10 @@ def run(args: argparse.Namespace) -> int:
     result = capture_tracks(cameras, front, side, layout, video_fps=video_fps, fps=args.rate,
                             keyframe_mode=args.keyframes, smooth=args.smooth)
     write_tracks(result.tracks, args.output)
+    if args.keyframe_dir and video_inputs:
+        from ..io.markers import write_keyframe_thumbnails
+
+        write_keyframe_thumbnails(args.front, args.side, result.keyframes, args.keyframe_dir)
     if args.report:
         write_files_atomically({args.report: (json.dumps(result.report, indent=2) + "\n").encode()})
     rep = result.report["reprojection_px"]

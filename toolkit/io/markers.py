@@ -17,15 +17,29 @@ from .keypoints import LAYOUTS
 
 
 def read_marker_config(path: str | Path) -> dict:
+    """A marker configuration: ``{"dictionary": ..., "markers": {ID: keypoint}}`` for ArUco, or
+    ``{"blobs": {keypoint: [[h, s, v], [h, s, v]]}}`` for colored blobs (OpenCV HSV ranges, 0-179/255/255)."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ReadError(f"invalid marker configuration: {exc}", path=path) from exc
     names = LAYOUTS["body25"]
+    if isinstance(doc, dict) and isinstance(doc.get("blobs"), dict):
+        blobs = {}
+        for name, bounds in doc["blobs"].items():
+            if name not in names:
+                raise ReadError(f"blob {name!r} is not a BODY_25 keypoint", path=path)
+            try:
+                low, high = (np.asarray(b, dtype=np.uint8) for b in bounds)
+                assert low.shape == high.shape == (3,)
+            except (TypeError, ValueError, AssertionError):
+                raise ReadError(f"blob {name!r} needs [[h, s, v], [h, s, v]] bounds", path=path) from None
+            blobs[name] = (low, high)
+        return {"blobs": blobs}
     markers = doc.get("markers") if isinstance(doc, dict) else None
     if not isinstance(markers, dict) or not markers:
-        raise ReadError('a marker configuration needs "markers": {ID: keypoint name}', path=path)
+        raise ReadError('a marker configuration needs "markers": {ID: keypoint name} or "blobs"', path=path)
     for marker_id, name in markers.items():
         if name not in names:
             raise ReadError(f"marker {marker_id}: {name!r} is not a BODY_25 keypoint", path=path)
@@ -45,10 +59,29 @@ def _dictionary(name: str):
         raise ReadError(f"unknown ArUco dictionary {name!r}") from None
 
 
+def detect_blobs(image: np.ndarray, config: dict) -> np.ndarray:
+    """Keypoints (25, 3) from colored blobs: the centroid of each color's largest region."""
+    import cv2
+
+    names = LAYOUTS["body25"]
+    out = np.zeros((len(names), 3))
+    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+    for name, (low, high) in config["blobs"].items():
+        mask = cv2.inRange(hsv, low, high)
+        count, labels, stats, centroids = cv2.connectedComponentsWithStats(mask)
+        if count > 1:
+            biggest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+            if stats[biggest, cv2.CC_STAT_AREA] >= 4:
+                out[names.index(name)] = (*centroids[biggest], 1.0)
+    return out
+
+
 def detect_markers(image: np.ndarray, config: dict, detector=None) -> np.ndarray:
     """Keypoints (25, 3) of one frame (BODY_25 order; confidence 1 where the marker was found)."""
     import cv2
 
+    if "blobs" in config:
+        return detect_blobs(image, config)
     if detector is None:
         detector = cv2.aruco.ArucoDetector(_dictionary(config["dictionary"]), cv2.aruco.DetectorParameters())
     gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
@@ -74,7 +107,8 @@ def read_marker_video(path: str | Path, config: dict | None = None) -> tuple[np.
     if not capture.isOpened():
         raise ReadError("OpenCV cannot open this video", path=path)
     config = config or default_marker_config()
-    detector = cv2.aruco.ArucoDetector(_dictionary(config["dictionary"]), cv2.aruco.DetectorParameters())
+    detector = None if "blobs" in config else cv2.aruco.ArucoDetector(_dictionary(config["dictionary"]),
+                                                                       cv2.aruco.DetectorParameters())
     fps = float(capture.get(cv2.CAP_PROP_FPS) or 0.0)
     frames = []
     while True:
@@ -118,3 +152,30 @@ def write_marker_video(path: str | Path, pixels: np.ndarray, visible: np.ndarray
                 image[y0:y0 + 2 * half, x0:x0 + 2 * half] = tiles[name]
         writer.write(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
     writer.release()
+
+
+def write_keyframe_thumbnails(front: str | Path, side: str | Path, keyframes: np.ndarray, folder: str | Path,
+                              *, height: int = 240) -> list[Path]:
+    """The chosen keyframes of two videos, side by side (front | side), as PNGs for review."""
+    import cv2
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    wanted = set(int(k) for k in keyframes)
+    captures = [cv2.VideoCapture(str(front)), cv2.VideoCapture(str(side))]
+    written = []
+    index = 0
+    while wanted:
+        frames = [c.read() for c in captures]
+        if not all(ok for ok, _ in frames):
+            break
+        if index in wanted:
+            tiles = [cv2.resize(img, (int(img.shape[1] * height / img.shape[0]), height)) for _, img in frames]
+            path = folder / f"keyframe_{index:06d}.png"
+            cv2.imwrite(str(path), np.hstack(tiles))
+            written.append(path)
+            wanted.discard(index)
+        index += 1
+    for c in captures:
+        c.release()
+    return written

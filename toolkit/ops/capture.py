@@ -191,6 +191,27 @@ def complete_one_view(tri: Triangulation, cameras: dict[str, Camera], front: np.
     return points, completed
 
 
+def one_euro(values: np.ndarray, rate: float, *, min_cutoff: float = 3.0, beta: float = 1.0,
+             d_cutoff: float = 1.0) -> np.ndarray:
+    """The One-Euro filter (Casiez et al. 2012) along axis 0 of (F, ...) samples at ``rate`` Hz.
+
+    Little smoothing where the signal moves fast (``beta``), more where it is still
+    (``min_cutoff`` Hz): jitter goes, lag stays small.
+    """
+    def alpha(cutoff: np.ndarray | float) -> np.ndarray:
+        tau = 1.0 / (2 * np.pi * np.asarray(cutoff))
+        return 1.0 / (1.0 + tau * rate)
+
+    out = np.array(values, dtype=np.float64)
+    derivative = np.zeros_like(out[0])
+    for f in range(1, out.shape[0]):
+        raw_derivative = (values[f] - out[f - 1]) * rate
+        derivative = derivative + alpha(d_cutoff) * (raw_derivative - derivative)
+        a = alpha(min_cutoff + beta * np.abs(derivative))
+        out[f] = out[f - 1] + a * (values[f] - out[f - 1])
+    return out
+
+
 def _fill_gaps(values: np.ndarray) -> np.ndarray:
     """Linear interpolation over NaN frames of (F, ...) data, per component; held at both ends."""
     out = values.copy()
@@ -248,6 +269,45 @@ def _rotation_from_axes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
+#: Twist references: joint -> (the keypoint beyond its child, the child joint): the bend of the limb sets the twist.
+TWISTS = {"lShldr": ("LWrist", "lForeArm"), "rShldr": ("RWrist", "rForeArm"), "lThigh": ("LAnkle", "lShin"),
+          "rThigh": ("RAnkle", "rShin"), "lShin": ("LBigToe", "lFoot"), "rShin": ("RBigToe", "rFoot")}
+#: Rest direction of the limb's bend (where the next segment turns to when the joint flexes), per joint's frame.
+BEND_AXES = {"lShldr": (0.0, 0.0, 1.0), "rShldr": (0.0, 0.0, 1.0), "lThigh": (0.0, 0.0, -1.0),
+             "rThigh": (0.0, 0.0, -1.0), "lShin": (0.0, 0.0, 1.0), "rShin": (0.0, 0.0, 1.0)}
+
+
+def _twist_to(local: np.ndarray, parent_world: np.ndarray, joint_pos: np.ndarray, child_pos: np.ndarray,
+              beyond: np.ndarray, bend_rest: np.ndarray, bone_rest: np.ndarray) -> np.ndarray:
+    """Turn a swung joint about its bone so the limb's bend faces the observed point beyond the child.
+
+    Only when the limb is bent (more than 10 degrees) is the bend plane defined; straight
+    limbs keep the minimal-twist swing.
+    """
+    out = local.copy()
+    for f in range(local.shape[0]):
+        upper = child_pos[f] - joint_pos[f]
+        lower = beyond[f] - child_pos[f]
+        if not (np.all(np.isfinite(upper)) and np.all(np.isfinite(lower))):
+            continue
+        u, l = upper / np.linalg.norm(upper), lower / np.linalg.norm(lower)
+        if np.degrees(np.arccos(np.clip(u @ l, -1, 1))) < 10:
+            continue
+        world = parent_world[f] @ local[f]
+        axis = world @ (bone_rest / np.linalg.norm(bone_rest))
+        want = l - (l @ axis) * axis
+        have = world @ np.asarray(bend_rest)
+        have = have - (have @ axis) * axis
+        if np.linalg.norm(want) < 1e-9 or np.linalg.norm(have) < 1e-9:
+            continue
+        want, have = want / np.linalg.norm(want), have / np.linalg.norm(have)
+        angle = np.arctan2(np.cross(have, want) @ axis, have @ want)
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        turn = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+        out[f] = parent_world[f].T @ turn @ world
+    return out
+
+
 #: Joints whose swing the keypoints determine: joint -> (the keypoint it points at, the keypoint it starts from).
 SWINGS = {"neck": ("Nose", "Neck"), "lShldr": ("LElbow", "LShoulder"), "lForeArm": ("LWrist", "LElbow"),
           "rShldr": ("RElbow", "RShoulder"), "rForeArm": ("RWrist", "RElbow"), "lThigh": ("LKnee", "LHip"),
@@ -288,6 +348,7 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
         raise ValidationError("the keypoints need both hips and the neck (or both shoulders) to orient the body")
     lsh, rsh = point("LShoulder"), point("RShoulder")
     mid_rest = (rest[skel.index("lThigh")] + rest[skel.index("rThigh")]) / 2
+    chest_world = _rotation_from_axes(lsh - rsh, neck - hip) if lsh is not None and rsh is not None else None
     # The head's own orientation from the ears (its X axis) and the nose (forward); its joint from the ears.
     lear, rear, nose = point("LEar"), point("REar"), point("Nose")
     head_world = head_joint = None
@@ -308,9 +369,19 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
             # X along the hips, Y toward the neck (the rest pose has both along +X and +Y).
             local[:, j] = np.swapaxes(parent_world, -1, -2) @ _rotation_from_axes(lhip - rhip, neck - hip)
             solved.append(name)
-        elif name == "chest" and lsh is not None and rsh is not None:
-            chest = _rotation_from_axes(lsh - rsh, neck - hip)
-            local[:, j] = np.swapaxes(parent_world, -1, -2) @ chest
+        elif name == "abdomen" and chest_world is not None:
+            # Bend the abdomen so the chest, oriented by the shoulders, puts the neck where it was seen.
+            pelvis_world = world[:, skel.index("hip")]
+            hip_at = hip + np.einsum("fij,j->fi", pelvis_world, rest[skel.index("hip")] - mid_rest)
+            abdomen_at = hip_at + np.einsum("fij,j->fi", pelvis_world, rest[j] - rest[skel.index("hip")])
+            chest_at = neck - np.einsum("fij,j->fi", chest_world, rest[skel.index("neck")] - rest[skel.index("chest")])
+            in_parent = np.einsum("fji,fj->fi", parent_world, chest_at - abdomen_at)
+            rest_dir = rest[skel.index("chest")] - rest[j]
+            for f in np.nonzero(np.all(np.isfinite(in_parent), axis=1))[0]:
+                local[f, j] = _align(rest_dir, in_parent[f])
+            solved.append(name)
+        elif name == "chest" and chest_world is not None:
+            local[:, j] = np.swapaxes(parent_world, -1, -2) @ chest_world
             solved.append(name)
         elif name == "head" and head_world is not None:
             local[:, j] = np.swapaxes(parent_world, -1, -2) @ head_world
@@ -328,6 +399,10 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
                 in_parent = np.einsum("fji,fj->fi", parent_world, tip - base)  # R^T d
                 for f in np.nonzero(np.all(np.isfinite(in_parent), axis=1))[0]:
                     local[f, j] = _align(rest_dir, in_parent[f])
+                if name in TWISTS and point(TWISTS[name][0]) is not None:
+                    beyond_kp, child_joint = TWISTS[name]
+                    local[:, j] = _twist_to(local[:, j], parent_world, base, tip, point(beyond_kp),
+                                            np.asarray(BEND_AXES[name]), rest[skel.index(child_joint)] - rest[j])
                 solved.append(name)
         world[:, j] = parent_world @ local[:, j]
     j_hip = skel.index("hip")
@@ -347,14 +422,16 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
     """
     names = LAYOUTS[layout]
     tri = triangulate(cameras, front, side, names)
-    if smooth not in (None, "none", "savgol"):
-        raise ValidationError(f"--smooth must be none or savgol, not {smooth!r}")
+    if smooth not in (None, "none", "savgol", "one-euro"):
+        raise ValidationError(f"--smooth must be none, savgol or one-euro, not {smooth!r}")
     points, completed = complete_one_view(tri, cameras, front, side)
     points = _fill_gaps(points)
     if smooth == "savgol" and points.shape[0] >= 7:
         from scipy.signal import savgol_filter
 
         points = savgol_filter(points, 7, 2, axis=0, mode="interp")
+    elif smooth == "one-euro":
+        points = one_euro(points, video_fps)
     keys = keyframes(front, side, keyframe_mode)
     local, offsets, solved = solve_angles(points[keys], names)
     skel = canonical_skeleton()
