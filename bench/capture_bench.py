@@ -20,12 +20,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 
 def main() -> int:
-    from test_capture import CAMERAS, limb_errors, views  # the same synthetic setup as the tests
+    from test_capture import CAMERAS, MARKED, limb_errors, render_marker_views, views  # the tests' setup
     from toolkit.canonical import canonical_skeleton
     from toolkit.creation import wave_motion, wave_tracks
     from toolkit.io.calibration import calibration_document
     from toolkit.io.keypoints import LAYOUTS, write_openpose
-    from toolkit.io.markers import read_marker_video, write_marker_video
+    from toolkit.io.markers import read_marker_video
     from toolkit.io.tracks import write_tracks
     from toolkit.ops.capture import capture_tracks, keypoint_positions
 
@@ -56,12 +56,8 @@ def main() -> int:
                   f"({rows[key]['frame_pairs_per_s']:.0f} frame pairs/s)")
     cams = CAMERAS["orthographic"]
     names = LAYOUTS["body25"]
-    marked = {"Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "RHip", "RKnee",
-              "RAnkle", "LHip", "LKnee", "LAnkle", "REar", "LEar"}
-    for view in ("front", "side"):
-        px = cams[view].project(points)
-        visible = np.array([[n in marked for n in names]] * px.shape[0])
-        write_marker_video(args.out / f"{view}.mp4", px, visible, (1280, 720), 25, marker_pixels=18)
+    marked = MARKED
+    render_marker_views(cams, points, args.out)
     start = time.perf_counter()
     front, fps, _ = read_marker_video(args.out / "front.mp4")
     side, _, _ = read_marker_video(args.out / "side.mp4")

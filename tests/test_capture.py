@@ -175,20 +175,33 @@ def test_coco17_file(tmp_path):
         read_keypoints(tmp_path / "b.json", "coco17")
 
 
+MARKED = {"Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "RHip", "RKnee",
+          "RAnkle", "LHip", "LKnee", "LAnkle", "REar", "LEar"}
+
+
+def render_marker_views(cameras, points, folder) -> None:
+    """front.mp4 and side.mp4 with ArUco markers at the MARKED keypoints (1280x720, 25 fps).
+
+    Markers are drawn right side first, so in the side view the near (left) side covers the far
+    side where they overlap, as a body would.
+    """
+    from toolkit.io.markers import write_marker_video
+
+    names = LAYOUTS["body25"]
+    for view in ("front", "side"):
+        px = cameras[view].project(points)
+        visible = np.array([[n in MARKED for n in names]] * px.shape[0])
+        write_marker_video(folder / f"{view}.mp4", px, visible, (1280, 720), 25, marker_pixels=18)
+
+
 def test_marker_videos_front_and_side(truth, tmp_path):
     """ArUco markers at the joints, the far side hidden behind the near side in the side view."""
-    from toolkit.io.markers import read_marker_video, write_marker_video
+    from toolkit.io.markers import read_marker_video
 
     skel, clip, points = truth
     cams = CAMERAS["orthographic"]
     names = LAYOUTS["body25"]
-    marked = {"Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "RHip", "RKnee",
-              "RAnkle", "LHip", "LKnee", "LAnkle", "REar", "LEar"}
-    for view in ("front", "side"):
-        px = cams[view].project(points)
-        visible = np.array([[n in marked for n in names]] * px.shape[0])
-        # Drawn right side first, so in the side view the left side covers it where they overlap.
-        write_marker_video(tmp_path / f"{view}.mp4", px, visible, (1280, 720), 25, marker_pixels=18)
+    render_marker_views(cams, points, tmp_path)
     front, fps, _ = read_marker_video(tmp_path / "front.mp4")
     side, _, _ = read_marker_video(tmp_path / "side.mp4")
     assert (side[:, names.index("RHip"), 2] == 0).all()  # hidden: completed from the front view
