@@ -344,3 +344,32 @@ def test_a_motion_from_bvh_round_trips_through_two_views(shared_assets):
     # Limbs come back exactly; the spine (hip to neck) is off by about 3.5 degrees: this walk leans
     # forward from the abdomen, and the pelvis's own tilt cannot be seen from the hips and the neck alone.
     assert np.median(errors) < 1.0 and np.percentile(errors, 95) < 5.0
+
+
+def test_calibrate_from_a_rendered_charuco_board(tmp_path):
+    import cv2
+
+    from toolkit.ops.calibrate import _charuco, parse_board, world_from_board
+
+    spec = parse_board("charuco:7x5:0.15:0.11")
+    ppm = 600
+    texture = _charuco(spec).generateImage((int(7 * 0.15 * ppm), int(5 * 0.15 * ppm)), marginSize=0)
+    pin = CAMERAS["pinhole"]
+    board = world_from_board(45.0, (-0.6, 1.6, 0.0))
+    h, w = texture.shape
+    # Texture pixel (u, v) -> board point with the first inner corner (one square in) at the origin.
+    tex = np.array([[0, 0], [w, 0], [w, h], [0, h]], float)
+    board_pts = np.hstack([tex / ppm - 0.15, np.zeros((4, 1))])
+    for name in ("front", "side"):
+        world = board_pts @ board[:3, :3].T + board[:3, 3]
+        H = cv2.getPerspectiveTransform(tex.astype(np.float32), pin[name].project(world).astype(np.float32))
+        cv2.imwrite(str(tmp_path / f"{name}.png"), cv2.warpPerspective(texture, H, (1280, 720), borderValue=255))
+    out = tmp_path / "calib.json"
+    assert main(["calibrate", "--front", str(tmp_path / "front.png"), "--side", str(tmp_path / "side.png"),
+                 "--board", "charuco:7x5:0.15:0.11", "--origin=-0.6,1.6,0", "-o", str(out)]) == 0
+    cams = read_calibration(out)
+    for name in ("front", "side"):
+        got, want = cams[name], pin[name]
+        angle = np.degrees(np.arccos(np.clip((np.trace(got.R @ want.R.T) - 1) / 2, -1, 1)))
+        assert angle < 1.0 and abs(got.K[0, 0] - 1000) < 40  # one image per view: focal within 4 %
+        assert np.linalg.norm(-got.R.T @ got.t - (-want.R.T @ want.t)) < 0.2  # and distance (5 m) within 4 %

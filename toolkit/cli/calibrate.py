@@ -16,7 +16,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "about +Y (see docs/capture.md).")
     p.add_argument("--front", type=Path, required=True, help="image, folder of images, or video")
     p.add_argument("--side", type=Path, required=True)
-    p.add_argument("--board", required=True, help="chessboard:COLSxROWS:SQUARE, inner corners and meters")
+    p.add_argument("--board", required=True,
+                   help="chessboard:COLSxROWS:SQUARE (inner corners) or charuco:COLSxROWS:SQUARE:MARKER[:DICT] "
+                        "(squares), meters")
     p.add_argument("--yaw", type=float, default=45.0, help="board turn about +Y in degrees (default 45)")
     p.add_argument("--origin", default="0,0,0", help="world position of the first inner corner, x,y,z meters")
     p.add_argument("-o", "--output", type=Path, required=True)
@@ -28,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     from ..io.calibration import calibration_document
     from ..ops.calibrate import calibrate_view, parse_board, world_from_board
 
-    columns, rows, square = parse_board(args.board)
+    board_spec = parse_board(args.board)
     try:
         origin = [float(v) for v in args.origin.split(",")]
         assert len(origin) == 3
@@ -37,8 +39,7 @@ def run(args: argparse.Namespace) -> int:
     board = world_from_board(args.yaw, origin)
     cameras, errors = {}, {}
     for name, source in (("front", args.front), ("side", args.side)):
-        cameras[name], errors[name] = calibrate_view(name, source, columns=columns, rows=rows, square=square,
-                                                     board_to_world=board)
+        cameras[name], errors[name] = calibrate_view(name, source, board=board_spec, board_to_world=board)
     write_files_atomically({args.output: (json.dumps(calibration_document(cameras), indent=1) + "\n").encode()})
     print(f"wrote {args.output}: RMS reprojection front {errors['front']:.3f} px, side {errors['side']:.3f} px")
     return 0

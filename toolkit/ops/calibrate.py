@@ -1,4 +1,4 @@
-"""Camera calibration from a chessboard seen by each camera (OpenCV), in the toolkit's world frame.
+"""Camera calibration from a chessboard or ChArUco board seen by each camera (OpenCV), in the toolkit's world frame.
 
 The board defines the world: its first inner corner is at ``origin`` (default the
 world origin, on the floor under the subject), its rows run along +X, down the board is
@@ -63,26 +63,58 @@ def _load_images(source: str | Path, max_frames: int = 20) -> list[np.ndarray]:
     return images
 
 
-def calibrate_view(name: str, source: str | Path, *, columns: int, rows: int, square: float,
-                   board_to_world: np.ndarray) -> tuple[Camera, float]:
-    """One pinhole camera from chessboard images; returns it and the RMS reprojection error (pixels)."""
+def _find_chessboard(image: np.ndarray, board: dict):
+    import cv2
+
+    ok, corners = cv2.findChessboardCorners(image, (board["columns"], board["rows"]),
+                                            flags=cv2.CALIB_CB_ADAPTIVE_THRESH)
+    if not ok:
+        return None
+    corners = cv2.cornerSubPix(image, corners, (5, 5), (-1, -1),
+                               (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4))
+    return board_points(board["columns"], board["rows"], board["square"]).astype(np.float32), corners
+
+
+def _charuco(board: dict):
+    import cv2
+
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, board["dictionary"]))
+    return cv2.aruco.CharucoBoard((board["columns"], board["rows"]), board["square"], board["marker"], dictionary)
+
+
+def _find_charuco(image: np.ndarray, board: dict):
+    import cv2
+
+    charuco = _charuco(board)
+    corners, ids, _, _ = cv2.aruco.CharucoDetector(charuco).detectBoard(image)
+    if corners is None or ids is None or len(ids) < 6:
+        return None
+    all_corners = charuco.getChessboardCorners()
+    objects = (all_corners[ids.reshape(-1)] - all_corners[0]).astype(np.float32)  # first inner corner at 0
+    return objects, corners.astype(np.float32)
+
+
+def calibrate_view(name: str, source: str | Path, *, board: dict, board_to_world: np.ndarray) -> tuple[Camera, float]:
+    """One pinhole camera from board images; returns it and the RMS reprojection error (pixels).
+
+    ``board``: from :func:`parse_board` (a chessboard, or a ChArUco board, which may be
+    partly hidden).
+    """
     import cv2
 
     images = _load_images(source)
     height, width = images[0].shape[:2]
     objects, corners_found = [], []
-    pattern = (columns, rows)
+    find = _find_charuco if board["kind"] == "charuco" else _find_chessboard
     for k, image in enumerate(images):
-        ok, corners = cv2.findChessboardCorners(image, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH)
-        if not ok:
+        found = find(image, board)
+        if found is None:
             if k == 0:
-                raise ReadError(f"no {columns}x{rows} chessboard found in the first image (it fixes the world frame)",
+                raise ReadError(f"no {board['text']} board found in the first image (it fixes the world frame)",
                                 path=source)
             continue
-        corners = cv2.cornerSubPix(image, corners, (5, 5), (-1, -1),
-                                   (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4))
-        objects.append(board_points(columns, rows, square).astype(np.float32))
-        corners_found.append(corners)
+        objects.append(found[0])
+        corners_found.append(found[1])
     guess = np.array([[float(width), 0, width / 2], [0, float(width), height / 2], [0, 0, 1]])
     flags = cv2.CALIB_USE_INTRINSIC_GUESS
     if len(objects) < 3:
@@ -102,13 +134,25 @@ def calibrate_view(name: str, source: str | Path, *, columns: int, rows: int, sq
     return camera, float(rms)
 
 
-def parse_board(text: str) -> tuple[int, int, float]:
-    """``chessboard:COLSxROWS:SQUARE_M`` (inner corners) -> (columns, rows, square)."""
+def parse_board(text: str) -> dict:
+    """``chessboard:COLSxROWS:SQUARE`` (inner corners, meters) or ``charuco:COLSxROWS:SQUARE:MARKER[:DICT]``
+    (squares, meters; dictionary default DICT_4X4_50)."""
     try:
-        kind, size, square = text.split(":")
-        columns, rows = (int(v) for v in size.lower().split("x"))
-        if kind != "chessboard" or columns < 2 or rows < 2 or float(square) <= 0:
-            raise ValueError
-        return columns, rows, float(square)
-    except ValueError:
-        raise UsageError(f"--board must be chessboard:COLSxROWS:SQUARE (inner corners, meters), got {text!r}") from None
+        parts = text.split(":")
+        kind = parts[0]
+        columns, rows = (int(v) for v in parts[1].lower().split("x"))
+        square = float(parts[2])
+        if kind == "chessboard" and len(parts) == 3 and columns >= 2 and rows >= 2 and square > 0:
+            return {"kind": kind, "columns": columns, "rows": rows, "square": square, "text": text}
+        if kind == "charuco" and len(parts) in (4, 5) and columns >= 3 and rows >= 3 and 0 < float(parts[3]) < square:
+            dictionary = parts[4] if len(parts) == 5 else "DICT_4X4_50"
+            import cv2
+
+            if not hasattr(cv2.aruco, dictionary):
+                raise ValueError
+            return {"kind": kind, "columns": columns, "rows": rows, "square": square, "marker": float(parts[3]),
+                    "dictionary": dictionary, "text": text}
+        raise ValueError
+    except (ValueError, IndexError):
+        raise UsageError(f"--board must be chessboard:COLSxROWS:SQUARE (inner corners) or "
+                         f"charuco:COLSxROWS:SQUARE:MARKER[:DICT] (squares), meters; got {text!r}") from None
