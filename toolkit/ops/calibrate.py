@@ -5,7 +5,7 @@ world origin, on the floor under the subject), its rows run along +X, down the b
 -Y, and it faces +Z like the subject, turned by ``yaw`` degrees about +Y (45 by default,
 so that a front camera on +Z and a side camera on +X both see it). Each camera's
 intrinsics come from ``cv2.calibrateCamera`` over its images (principal point fixed at the
-image centre, no distortion, when there are fewer than three); its pose from
+image centre and no lens distortion with fewer than eight); its pose from
 ``cv2.solvePnP`` on the first image, which must show the board in that placement.
 """
 from __future__ import annotations
@@ -116,10 +116,11 @@ def calibrate_view(name: str, source: str | Path, *, board: dict, board_to_world
         objects.append(found[0])
         corners_found.append(found[1])
     guess = np.array([[float(width), 0, width / 2], [0, float(width), height / 2], [0, 0, 1]])
-    flags = cv2.CALIB_USE_INTRINSIC_GUESS
-    if len(objects) < 3:
-        flags |= (cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_ZERO_TANGENT_DIST
-                  | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3)
+    # Few views cannot pin down lens distortion or the principal point: estimate them only from 8
+    # images on (square pixels always).
+    flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_ASPECT_RATIO | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
+    if len(objects) < 8:
+        flags |= cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_PRINCIPAL_POINT
     rms, K, dist, _, _ = cv2.calibrateCamera(objects, corners_found, (width, height), guess, np.zeros(5),
                                              flags=flags)
     ok, rvec, tvec = cv2.solvePnP(objects[0], corners_found[0], K, dist)
