@@ -385,3 +385,35 @@ def test_calibrate_from_a_rendered_charuco_board(tmp_path):
         # the same solve gives 1000.0 px, so the rest is corner localisation on warped markers).
         assert angle < 1.0 and abs(got.K[0, 0] - 1000) < 80
         assert np.linalg.norm(-got.R.T @ got.t - (-want.R.T @ want.t)) < 0.4
+
+
+def test_joint_limits_are_respected(truth, tmp_path, shared_assets):
+    from toolkit.ops.capture import read_limits
+
+    skel, clip, points = truth
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, points)
+    free = capture_tracks(cams, front, side, "body25", video_fps=25, keyframe_mode="all")
+    rz = free.tracks.channel("rShldr", "rz")
+    assert rz.min() < -30
+    limited = capture_tracks(cams, front, side, "body25", video_fps=25, keyframe_mode="all",
+                             limits={"rShldr": {"rz": (-30.0, 30.0)}})
+    assert limited.tracks.channel("rShldr", "rz").min() >= -30.0
+    assert limited.report["clamped_to_limits"]["rShldr.rz"] == int(np.sum((rz < -30) | (rz > 30)))
+    (tmp_path / "limits.json").write_text(json.dumps({"rShldr": {"rz": [-30, 30]}}))
+    assert read_limits(tmp_path / "limits.json") == {"rShldr": {"rz": (-30.0, 30.0)}}
+    phf = read_limits(shared_assets / "poser" / "PHF-LoRes.cr2")
+    assert phf["lShldr"]["rx"] == (-60.0, 60.0)
+
+
+def test_dropped_keypoints_are_filled(truth):
+    skel, clip, points = truth
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, points, noise=1.0)
+    rng = np.random.default_rng(7)
+    for view in (front, side):
+        view[rng.random(view.shape[:2]) < 0.1, 2] = 0.0  # a detector that misses 10 % of the joints
+    result = capture_tracks(cams, front, side, "body25", video_fps=25, keyframe_mode="auto")
+    assert sum(result.report["missing"].values()) > 0
+    errors = limb_errors(skel, clip, result.tracks)
+    assert np.median(errors) < 3.0 and np.percentile(errors, 95) < 10.0

@@ -30,6 +30,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--smooth", choices=("none", "savgol", "one-euro"), default="none",
                    help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro)")
     p.add_argument("--keyframe-dir", type=Path, help="with videos: write the keyframes (front | side) as PNGs here")
+    p.add_argument("--limits", type=Path,
+                   help="joint limits to respect: a JSON {joint: {rx: [min, max], ...}} (degrees) or a Poser "
+                        "figure (.cr2) whose channel limits apply")
     p.add_argument("--report", type=Path, help="write the quality report (JSON) here")
     p.set_defaults(run=run)
 
@@ -37,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..io.calibration import read_calibration
     from ..io.tracks import write_tracks
-    from ..ops.capture import capture_tracks
+    from ..ops.capture import capture_tracks, read_limits
 
     if not MIN_VIDEO_FPS <= args.rate <= MAX_VIDEO_FPS:
         raise UsageError(f"--rate {args.rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}")
@@ -62,8 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if front.shape[0] != side.shape[0]:
         raise UsageError(f"the front view has {front.shape[0]} frames and the side view {side.shape[0]}; "
                          f"they must be synchronized")
+    limits = read_limits(args.limits) if args.limits else None
     result = capture_tracks(cameras, front, side, layout, video_fps=video_fps, fps=args.rate,
-                            keyframe_mode=args.keyframes, smooth=args.smooth)
+                            keyframe_mode=args.keyframes, smooth=args.smooth, limits=limits)
     write_tracks(result.tracks, args.output)
     if args.keyframe_dir and video_inputs:
         from ..io.markers import write_keyframe_thumbnails

@@ -411,9 +411,62 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
     return local, offsets, solved
 
 
+def apply_limits(tracks: EulerTracks, limits: dict[str, dict[str, tuple[float, float]]]) -> tuple[EulerTracks, dict]:
+    """Clamp track channels to ``{joint: {"rx": (min, max), ...}}`` (degrees); counts the clamped samples per channel."""
+    values = tracks.values.copy()
+    clamped = {}
+    for c, column in enumerate(tracks.columns):
+        joint, _, channel = column.rpartition(".")
+        bounds = limits.get(joint, {}).get(channel)
+        if bounds is None:
+            continue
+        low, high = bounds
+        outside = (values[:, c] < low) | (values[:, c] > high)
+        if outside.any():
+            clamped[column] = int(outside.sum())
+            values[:, c] = np.clip(values[:, c], low, high)
+    from dataclasses import replace
+
+    return replace(tracks, values=values), clamped
+
+
+def read_limits(path) -> dict[str, dict[str, tuple[float, float]]]:
+    """Joint limits from a JSON file ``{joint: {"rx": [min, max], ...}}`` or a Poser figure's channel limits.
+
+    A ``.cr2``/``.crz`` gives each actor's ``rotateX/Y/Z`` ``min``/``max`` (with ``forceLimits`` or not),
+    mapped onto canonical names; Poser's own axis order is not converted (the limits bound the
+    canonical Z-Y-X angles about the same axes).
+    """
+    import json
+    from pathlib import Path
+
+    from ..canonical import match_joint_names
+    from ..errors import ReadError
+
+    path = Path(path)
+    if path.suffix.lower() in (".cr2", ".crz"):
+        from ..io.poser import parse_figure
+
+        figure = parse_figure(path)
+        mapping = match_joint_names(list(figure.actors)).mapping
+        out: dict[str, dict[str, tuple[float, float]]] = {}
+        for name, actor in figure.actors.items():
+            if name in mapping:
+                for kind, bounds in actor.limits.items():
+                    if bounds[1] - bounds[0] < 1e4:  # Poser's "no limit" is +-100000
+                        out.setdefault(mapping[name], {})["r" + kind[-1].lower()] = bounds
+        return out
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        return {j: {c: (float(b[0]), float(b[1])) for c, b in chans.items()} for j, chans in doc.items()}
+    except (OSError, ValueError, TypeError, AttributeError, IndexError, json.JSONDecodeError) as exc:
+        raise ReadError(f"joint limits must be {{joint: {{channel: [min, max]}}}} ({exc})", path=path) from None
+
+
 def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarray, layout: str, *,
                    video_fps: float, fps: float = DEFAULT_FPS, keyframe_mode: str = "auto",
-                   smooth: str | None = None) -> CaptureResult:
+                   smooth: str | None = None,
+                   limits: dict[str, dict[str, tuple[float, float]]] | None = None) -> CaptureResult:
     """Euler tracks at ``fps`` from two synchronized views of keypoints.
 
     Triangulates every frame, fills short gaps, holds bone lengths at their per-subject
@@ -447,6 +500,9 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
         values.append(angles)
     tracks = EulerTracks(times=times, columns=tuple(columns), values=np.hstack(values), fps=fps, order="ZYX",
                          metadata={"source": "toolkit track"})
+    clamped = {}
+    if limits:
+        tracks, clamped = apply_limits(tracks, limits)
     lengths = {}
     for a, b in (("LShoulder", "LElbow"), ("LElbow", "LWrist"), ("RShoulder", "RElbow"), ("RElbow", "RWrist"),
                  ("LHip", "LKnee"), ("LKnee", "LAnkle"), ("RHip", "RKnee"), ("RKnee", "RAnkle")):
@@ -458,7 +514,7 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
                                        "spread_m": round(float(np.percentile(d, 95) - np.percentile(d, 5)), 4)}
     finite = tri.error[np.isfinite(tri.error)]
     report = {"frames": int(front.shape[0]), "keyframes": keys.tolist(), "solved_joints": solved,
-              "completed_from_one_view": completed,
+              "completed_from_one_view": completed, "clamped_to_limits": clamped,
               "reprojection_px": {"median": round(float(np.median(finite)), 3) if finite.size else None,
                                   "p95": round(float(np.percentile(finite, 95)), 3) if finite.size else None},
               "missing": {n: int(np.sum(~np.isfinite(tri.points[:, k, 0]))) for k, n in enumerate(names)
