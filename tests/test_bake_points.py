@@ -5,7 +5,7 @@ from conftest import FIXTURES
 from toolkit import io
 from toolkit.cli import main
 from toolkit.errors import ValidationError
-from toolkit.io.usd import bake_points as usd_bake, time_codes
+from toolkit.io.usd import bake_points as usd_bake
 from toolkit.ops.lbs import bake_points, skin_asset
 from usd_reference import validation_errors
 

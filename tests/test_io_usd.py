@@ -4,7 +4,6 @@ import pytest
 from assets_compare import assert_same_asset
 from toolkit import io
 from toolkit.errors import ReadError
-from toolkit.model import Asset, Mesh, Skeleton, Skin
 from toolkit.ops.lbs import skin_asset
 from usd_reference import baked_points, skeleton_topology_ok, validation_errors
 

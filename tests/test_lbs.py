@@ -104,7 +104,7 @@ def test_chunked_vertices_equal_single_frames_and_the_reference(rng):
 
 def _usd_skinned_points(skel: Skeleton, skin: Skin, points: np.ndarray, pose_local: np.ndarray):
     """Skin through UsdSkel on an in-memory stage: the pose is authored as rest transforms."""
-    from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 
     def gf(m):  # column-vector numpy -> row-vector Gf
         return Gf.Matrix4d(*np.asarray(m).T.reshape(-1).tolist())

@@ -4,7 +4,6 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
-import pygltflib
 import pytest
 
 from conftest import FIXTURES
@@ -14,7 +13,7 @@ from toolkit.cli import main
 from toolkit.creation import humanoid, wave_motion
 from toolkit.io import gltf
 from toolkit.model import Asset
-from toolkit.validation import fix_file, validate_file
+from toolkit.validation import validate_file
 from usd_reference import validation_errors
 
 #: Khronos codes that concern skins and animation.

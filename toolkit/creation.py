@@ -267,7 +267,6 @@ def _reach(skeleton, shoulder: str, target: np.ndarray, forearm_twist: float = 0
 
     side = shoulder[0]
     joints = [skeleton.index(f"{side}Shldr"), skeleton.index(f"{side}ForeArm")]
-    hand = skeleton.index(f"{side}Hand")
 
     def residual(x: np.ndarray) -> np.ndarray:
         angles = np.zeros((1, skeleton.joint_count, 3))

@@ -34,7 +34,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,6 +46,9 @@ from ..ops.weights import compact_influences
 from . import register_format
 from .obj import parse_obj, to_mesh
 from .poser_grammar import Node, numbers, parse, read_text
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model.tracks import EulerTracks
 
 log = logging.getLogger(__name__)
 

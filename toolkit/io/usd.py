@@ -34,7 +34,7 @@ from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons
 from ..ops.validate import Finding
 from ..ops.weights import compact_influences, weight_sum_problem
-from ..transforms import compose_trs, decompose_trs, make_sign_continuous
+from ..transforms import decompose_trs, make_sign_continuous
 from . import register_format
 from ._atomic import write_files_atomically
 

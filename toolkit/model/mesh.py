@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,10 +36,8 @@ class Material:
     metallic: float = 0.0
     roughness: float = 0.7
 
-    def image_bytes(self, base_dir: "Path | None" = None) -> tuple[bytes, str] | None:
+    def image_bytes(self, base_dir: Path | None = None) -> tuple[bytes, str] | None:
         """The base-color image and its file suffix (``.png``/``.jpg``), from memory or from its file."""
-        from pathlib import Path
-
         if self.base_color_image:
             suffix = ".png" if self.base_color_image[:8] == b"\x89PNG\r\n\x1a\n" else ".jpg"
             return self.base_color_image, suffix

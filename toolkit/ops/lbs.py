@@ -1,12 +1,17 @@
 """Linear blend skinning, the paper's eq. 1: ``V = sum_i w_i M_{i,k} M_{i,0}^-1 V0``."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..errors import ValidationError
 from ..model import Animation, Asset, Mesh, Skeleton, Skin
 from ..transforms import invert_affine
 from .fk import forward_kinematics
+
+if TYPE_CHECKING:  # pragma: no cover
+    from scipy import sparse
 
 def skinning_matrices(skeleton: Skeleton, world: np.ndarray) -> np.ndarray:
     """``world @ inverse(bind_world)`` per joint: the paper's ``M_{i,k} M_{i,0}^-1``.
