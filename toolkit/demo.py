@@ -2,7 +2,7 @@
 
 Imports the bundled Poser figure (``fixtures/poser``), bakes each bundled
 motion (``fixtures/motions``) onto it at 25 fps with foot-lock compensation,
-writes glTF and UsdSkel through the CLI, checks that OpenUSD's own skinning of
+writes glTF and UsdSkel through the CLI, validates them, checks that OpenUSD's own skinning of
 the USD output and the toolkit's LBS of the glTF output agree, and renders a
 contact sheet of the wave and a weight heat map with the inspector.
 
@@ -59,6 +59,9 @@ def run(out: Path) -> int:
                   f"{drift['before']['foot_skate_m']:.3f} m -> {drift['after']['foot_skate_m']:.3f} m (foot-lock)")
     for ext in ("gltf", "usda", "usdz"):
         _step(["convert", str(out / "wave.glb"), "-o", str(out / f"wave.{ext}")])
+    # Validate every output with the same checks a CI job runs.
+    outputs = sorted(str(p) for p in out.iterdir() if p.suffix in (".glb", ".gltf", ".usdc", ".usda", ".usdz"))
+    _step(["validate", *outputs, "--max-influences", "4", "--jobs", "2"])
     # The same animation through both formats must deform identically.
     start = time.perf_counter()
     glb = io.read(out / "wave.glb")
