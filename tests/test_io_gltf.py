@@ -261,3 +261,34 @@ def test_real_gltf_assets_to_usd_deform_the_same(shared_assets, tmp_path, name):
     baked = bake_points(out, time_codes(clip.times, clip.fps).tolist())
     for mesh, points in zip(source.meshes, skin_asset(source)):
         assert np.max(np.abs(baked[mesh.name] - points)) < 1e-5
+
+
+def test_an_animated_armature_above_the_joints_keeps_its_motion(figure, tmp_path):
+    doc, blob = gltf.to_document(figure)
+    # Put the skeleton under an "Armature" node that slides 1 m along X over the clip.
+    root = doc.skins[0].skeleton
+    doc.nodes.append(pygltflib.Node(name="Armature", children=[root]))
+    armature = len(doc.nodes) - 1
+    doc.scenes[0].nodes = [n if n != root else armature for n in doc.scenes[0].nodes]
+    times = np.array([0.0, 1.0], np.float32)
+    moves = np.array([[0, 0, 0], [1, 0, 0]], np.float32)
+    extra = times.tobytes() + moves.tobytes()
+    offset = len(blob)
+    blob = blob + extra
+    doc.buffers[0].byteLength = len(blob)
+    doc.bufferViews += [pygltflib.BufferView(buffer=0, byteOffset=offset, byteLength=8),
+                        pygltflib.BufferView(buffer=0, byteOffset=offset + 8, byteLength=24)]
+    doc.accessors += [pygltflib.Accessor(bufferView=len(doc.bufferViews) - 2, componentType=pygltflib.FLOAT, count=2,
+                                         type="SCALAR", min=[0.0], max=[1.0]),
+                      pygltflib.Accessor(bufferView=len(doc.bufferViews) - 1, componentType=pygltflib.FLOAT, count=2,
+                                         type="VEC3")]
+    doc.animations.append(pygltflib.Animation(name="slide", samplers=[pygltflib.AnimationSampler(
+        input=len(doc.accessors) - 2, output=len(doc.accessors) - 1)], channels=[pygltflib.AnimationChannel(
+            sampler=0, target=pygltflib.AnimationChannelTarget(node=armature, path="translation"))]))
+    path = tmp_path / "armature.glb"
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    asset = io.read(path)
+    assert asset.skeleton.names[0] == "Armature"
+    slide = next(c for c in asset.animations if c.name == "slide")
+    posed = skin_asset(Asset(skeleton=asset.skeleton, meshes=asset.meshes, skins=asset.skins, animations=(slide,)))[0]
+    assert np.allclose(posed[-1] - posed[0], [1.0, 0, 0], atol=1e-5)

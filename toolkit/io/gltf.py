@@ -628,6 +628,15 @@ def from_bytes(data: bytes, path: str | Path = "<memory>.glb",
     return _build_asset(_Reader(doc, path, blob, options))
 
 
+def _is_ancestor(parent_of: np.ndarray, ancestor: int, node: int) -> bool:
+    p = parent_of[node]
+    while p >= 0:
+        if p == ancestor:
+            return True
+        p = parent_of[p]
+    return False
+
+
 def _parents_first_order(joint_set: set[int], parent_of: np.ndarray, preferred: list[int]) -> list[int]:
     """Joint nodes parents first, otherwise in the order the skins list them (then by node index)."""
     import heapq
@@ -710,6 +719,21 @@ def _build_asset(rd: _Reader) -> Asset:
             while p >= 0 and nodes[p].mesh is None:
                 joint_set.add(p)
                 p = parent_of[p]
+    # Animated nodes above the joints (an "Armature" that moves the whole rig) become joints too,
+    # so their motion is not lost when the ancestors are folded into the root's rest transform.
+    for n in animated:
+        if n in joint_set or not 0 <= n < len(nodes):
+            continue
+        below = [j for j in joint_set if _is_ancestor(parent_of, n, j)]
+        if below:
+            for j in below:
+                p = parent_of[j]
+                while p >= 0 and p not in joint_set:
+                    joint_set.add(p)
+                    if p == n:
+                        break
+                    p = parent_of[p]
+            joint_set.add(n)
     joints = _parents_first_order(joint_set, parent_of, [j for skin in skins for j in skin.joints or []])
     skeleton = None
     node_to_joint = {n: k for k, n in enumerate(joints)}
