@@ -1,6 +1,7 @@
 import base64
 import json
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from assets_compare import assert_same_asset
 from gltf_validator import assert_valid
 from toolkit import io
-from toolkit.errors import ReadError
+from toolkit.errors import ReadError, ToolkitError
 from toolkit.io import gltf
 from toolkit.model import Asset
 from toolkit.ops.lbs import skin_asset
@@ -292,3 +293,18 @@ def test_an_animated_armature_above_the_joints_keeps_its_motion(figure, tmp_path
     slide = next(c for c in asset.animations if c.name == "slide")
     posed = skin_asset(Asset(skeleton=asset.skeleton, meshes=asset.meshes, skins=asset.skins, animations=(slide,)))[0]
     assert np.allclose(posed[-1] - posed[0], [1.0, 0, 0], atol=1e-5)
+
+
+def test_signalling_nan_in_positions_is_an_error_naming_the_file(figure, tmp_path):
+    doc, blob = gltf.to_document(figure)
+    blob = bytearray(blob)
+    position = doc.accessors[doc.meshes[0].primitives[0].attributes.POSITION]
+    start = (doc.bufferViews[position.bufferView].byteOffset or 0) + (position.byteOffset or 0)
+    blob[start:start + 4] = struct.pack("<I", 0x7FA00000)  # a signalling NaN as x of vertex 0
+    doc.buffers[0].uri = "nan.bin"
+    (tmp_path / "nan.bin").write_bytes(bytes(blob))
+    (tmp_path / "nan.gltf").write_bytes(gltf._json_bytes(doc))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ToolkitError, match=r"nan.gltf: .*NaN or Inf at vertices \[0\]"):
+            io.read(tmp_path / "nan.gltf")

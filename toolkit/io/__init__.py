@@ -95,7 +95,10 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
         raise ReadError("no such file", path=path)
     try:
         return fmt.reader(path, **options)
-    except ToolkitError:
+    except ToolkitError as exc:
+        if exc.path is None:
+            # The model's own checks (NaN points, bad weights) do not know the file.
+            raise type(exc)(exc.message, path=path, where=exc.where) from exc
         raise
     except (ValueError, IndexError, KeyError, TypeError, AttributeError, OverflowError, UnicodeError,
             struct.error, zlib.error, RecursionError, MemoryError) as exc:

@@ -482,7 +482,12 @@ class _Reader:
         if acc.normalized and dtype.kind in "iu":
             scale = float(np.iinfo(dtype).max)
             return np.maximum(values.astype(np.float64) / scale, -1.0)
-        return values.astype(np.float64) if dtype.kind == "f" else values.astype(np.int64)
+        if dtype.kind == "f":
+            # A signalling NaN in the file raises the FP "invalid" flag on widening; the
+            # non-finite values are reported by the checks downstream, not here.
+            with np.errstate(invalid="ignore"):
+                return values.astype(np.float64)
+        return values.astype(np.int64)
 
 
 def _int_accessor(rd: "_Reader", index: int, what: str) -> np.ndarray:
