@@ -783,6 +783,7 @@ def _build_asset(rd: _Reader) -> Asset:
             mesh = Mesh(name=mesh.name, points=pts, faces=mesh.faces, normals=nrm, uvs=mesh.uvs,
                         face_groups=mesh.face_groups, group_names=mesh.group_names,
                         face_materials=mesh.face_materials, materials=mesh.materials)
+            skin = _rigid_skin(i, parent_of, node_to_joint, skeleton, world, mesh.points.shape[0])
         meshes.append(mesh)
         mesh_skins.append(skin)
     names = _unique_names([m.name for m in meshes])
@@ -800,6 +801,21 @@ def _build_asset(rd: _Reader) -> Asset:
                  metadata={"source": str(rd.path), "source_format": "gltf", "units": "m", "up_axis": "Y",
                            "generator": doc.asset.generator if doc.asset else None, "report": rd.report,
                            "findings": rd.findings, **_scene_name(doc)})
+
+
+def _rigid_skin(node: int, parent_of: np.ndarray, node_to_joint: dict[int, int], skeleton: Skeleton | None,
+                world: np.ndarray, n_points: int) -> Skin | None:
+    """A static mesh on a joint node or below one follows that joint rigidly (as Blender parents it to
+    the bone); the mesh's points are already in world space at rest, so the skin only maps the joint's
+    rest world to its bind world."""
+    n = node
+    while n >= 0 and n not in node_to_joint:
+        n = int(parent_of[n])
+    if n < 0 or skeleton is None:
+        return None
+    k = node_to_joint[n]
+    return Skin(joint_indices=np.full((n_points, 1), k), weights=np.ones((n_points, 1)),
+                geom_bind=skeleton.bind_world[k] @ invert_affine(world[n]))
 
 
 def _scene_name(doc: pygltflib.GLTF2) -> dict:
