@@ -10,9 +10,10 @@ import pytest
 
 from assets_compare import assert_same_asset
 from gltf_validator import assert_valid
+from usd_reference import baked_points, validation_errors
 from toolkit import io
 from toolkit.errors import ReadError, ToolkitError
-from toolkit.io import gltf
+from toolkit.io import gltf, usd
 from toolkit.model import Asset
 from toolkit.ops.lbs import skin_asset
 
@@ -346,3 +347,36 @@ def test_a_static_mesh_under_a_joint_follows_that_joint(figure, tmp_path):
     io.write(asset, again)
     assert_valid(again)
     assert np.abs(skin_asset(io.read(again))[ring] - posed).max() < 1e-5
+
+
+def test_a_rigidly_animated_mesh_node_keeps_its_motion_in_both_formats(tmp_path):
+    triangle = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    times, moves = np.array([0.0, 1.0], np.float32), np.array([[0, 0, 0], [0, 0, 2]], np.float32)
+    blob = triangle.tobytes() + np.array([0, 1, 2], np.uint16).tobytes() + b"\0\0" + times.tobytes() + moves.tobytes()
+    views = [(0, 36), (36, 6), (44, 8), (52, 24)]
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0])],
+        nodes=[pygltflib.Node(name="parent", children=[1], translation=[5, 0, 0]), pygltflib.Node(name="box", mesh=0)],
+        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=0),
+                                                               indices=1)])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))],
+        bufferViews=[pygltflib.BufferView(buffer=0, byteOffset=o, byteLength=n) for o, n in views],
+        accessors=[pygltflib.Accessor(bufferView=0, componentType=pygltflib.FLOAT, count=3, type="VEC3",
+                                      min=[0, 0, 0], max=[1, 1, 0]),
+                   pygltflib.Accessor(bufferView=1, componentType=pygltflib.UNSIGNED_SHORT, count=3, type="SCALAR"),
+                   pygltflib.Accessor(bufferView=2, componentType=pygltflib.FLOAT, count=2, type="SCALAR",
+                                      min=[0.0], max=[1.0]),
+                   pygltflib.Accessor(bufferView=3, componentType=pygltflib.FLOAT, count=2, type="VEC3")],
+        animations=[pygltflib.Animation(name="move", samplers=[pygltflib.AnimationSampler(input=2, output=3)],
+                                        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
+                                                  AnimationChannelTarget(node=1, path="translation"))])])
+    path = tmp_path / "box.glb"
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    posed = skin_asset(io.read(path))[0]
+    assert np.allclose(posed[0], triangle + [5, 0, 0]) and np.allclose(posed[-1], triangle + [5, 0, 2])
+    io.write(io.read(path), tmp_path / "box.usda")
+    assert np.abs(skin_asset(io.read(tmp_path / "box.usda"))[0] - posed).max() < 1e-6
+    assert validation_errors(tmp_path / "box.usda") == []
+    clip = io.read(path).animations[0]
+    baked = next(iter(baked_points(tmp_path / "box.usda", usd.time_codes(clip.times, clip.fps)).values()))
+    assert np.abs(baked - posed).max() < 1e-6
