@@ -312,34 +312,18 @@ def test_signalling_nan_in_positions_is_an_error_naming_the_file(figure, tmp_pat
 
 
 def test_a_static_mesh_under_a_joint_follows_that_joint(figure, tmp_path):
+    from rigs import add_prop_under_joint
     from toolkit.ops.fk import forward_kinematics
 
-    doc, blob = gltf.to_document(figure)
-    hand = next(i for i, n in enumerate(doc.nodes) if n.name == "lHand")
-    triangle = np.array([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0]], np.float32)
-    faces = np.array([0, 1, 2], np.uint16)
-    offset = len(blob)
-    blob = blob + triangle.tobytes() + faces.tobytes() + b"\0\0"
-    doc.buffers[0].byteLength = len(blob)
-    doc.bufferViews += [pygltflib.BufferView(buffer=0, byteOffset=offset, byteLength=36),
-                        pygltflib.BufferView(buffer=0, byteOffset=offset + 36, byteLength=6)]
-    doc.accessors += [pygltflib.Accessor(bufferView=len(doc.bufferViews) - 2, componentType=pygltflib.FLOAT,
-                                         count=3, type="VEC3", min=[0.0, 0.0, 0.0], max=[0.05, 0.05, 0.0]),
-                      pygltflib.Accessor(bufferView=len(doc.bufferViews) - 1,
-                                         componentType=pygltflib.UNSIGNED_SHORT, count=3, type="SCALAR")]
-    doc.meshes.append(pygltflib.Mesh(name="ring", primitives=[pygltflib.Primitive(
-        attributes=pygltflib.Attributes(POSITION=len(doc.accessors) - 2), indices=len(doc.accessors) - 1)]))
-    doc.nodes.append(pygltflib.Node(name="ring", mesh=len(doc.meshes) - 1, translation=[0.1, 0.0, 0.0]))
-    doc.nodes[hand].children = [*(doc.nodes[hand].children or []), len(doc.nodes) - 1]
     path = tmp_path / "prop.glb"
-    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    in_hand = add_prop_under_joint(figure, "lHand", path)
     asset = io.read(path)
     ring = next(k for k, m in enumerate(asset.meshes) if m.name == "ring")
     assert asset.skins[ring] is not None
     posed = skin_asset(asset)[ring]
     k = asset.skeleton.index("lHand")
     hand_world = forward_kinematics(asset.skeleton, asset.animations[0])[:, k]
-    local = np.c_[triangle + [0.1, 0, 0], np.ones(3)]
+    local = np.c_[in_hand, np.ones(3)]
     expected = np.einsum("fij,vj->fvi", hand_world, local)[..., :3]
     assert np.abs(posed - expected).max() < 1e-5
     assert np.abs(posed[-1] - posed[0]).max() > 0.01  # the wave does move the hand

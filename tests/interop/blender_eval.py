@@ -6,7 +6,7 @@ Runs in the interop venv (bpy pins its own numpy), not in the toolkit's:
 
 OUTPUT.npz holds ``rest`` (N, 3) and ``posed`` (T, N, 3) in the toolkit's
 conventions (meters, +Y up), for every vertex of every mesh object with an
-armature modifier, in object order.
+armature modifier or below an armature (parented to a bone), in object order.
 """
 import sys
 
@@ -27,6 +27,16 @@ def world_coords(obj, mesh):
     return co @ m[:3, :3].T + m[:3, 3]
 
 
+def under_armature(obj):
+    """A mesh parented to a bone or below an armature object follows the rig rigidly."""
+    parent = obj.parent
+    while parent is not None:
+        if parent.type == "ARMATURE":
+            return True
+        parent = parent.parent
+    return False
+
+
 def main(argv):
     source, output, fps = argv[0], argv[1], float(argv[2])
     times = [float(t) for t in argv[3:]]
@@ -40,10 +50,19 @@ def main(argv):
         result = bpy.ops.wm.usd_import(filepath=source)
     if "FINISHED" not in result:
         raise SystemExit(f"Blender could not import {source}: {result}")
-    skinned = [o for o in scene.objects if o.type == "MESH" and any(m.type == "ARMATURE" for m in o.modifiers)]
+    skinned = [o for o in scene.objects if o.type == "MESH" and (any(m.type == "ARMATURE" for m in o.modifiers)
+                                                                  or under_armature(o))]
     if not skinned:
         raise SystemExit(f"no skinned mesh object in {source}")
+    # The rest pose: bone-parented objects take their matrix_world from the armature's pose.
+    armatures = [o for o in scene.objects if o.type == "ARMATURE"]
+    for arm in armatures:
+        arm.data.pose_position = "REST"
+    bpy.context.view_layer.update()
     rest = np.concatenate([world_coords(o, o.data) for o in skinned])
+    for arm in armatures:
+        arm.data.pose_position = "POSE"
+    bpy.context.view_layer.update()
     posed = []
     for t in times:
         scene.frame_set(int(np.floor(t * fps + 1e-6)), subframe=float(t * fps - np.floor(t * fps + 1e-6)))

@@ -72,3 +72,27 @@ def test_blender_deforms_real_assets_like_our_lbs(tmp_path, name):
         error = compare(asset, path, tmp_path, frames)
         print(f"Blender {name} -> {ext}: max |difference| {error:.3g} m")
         assert error < TOLERANCE
+
+
+def test_blender_moves_a_mesh_parented_to_a_bone_like_we_do(tmp_path):
+    import sys
+
+    sys.path.insert(0, str(REPO / "tests"))
+    from rigs import add_prop_under_joint
+
+    from toolkit.creation import humanoid, wave_motion
+    from toolkit.model import Asset
+
+    body = humanoid()
+    figure = Asset(skeleton=body.skeleton, meshes=body.meshes, skins=body.skins,
+                   animations=(wave_motion(seconds=1.0),))
+    source = tmp_path / "prop.glb"
+    add_prop_under_joint(figure, "lHand", source)
+    asset = io.read(source)
+    error = compare(asset, source, tmp_path, [0, 12, 25])  # Blender's own reading of the bone-parented mesh
+    print(f"Blender, mesh parented to a bone: max |difference| {error:.3g} m")
+    assert error < TOLERANCE
+    for ext in (".glb", ".usdc"):
+        path = tmp_path / ("prop-out" + ext)
+        io.write(asset, path)
+        assert compare(asset, path, tmp_path, [0, 12, 25]) < TOLERANCE
