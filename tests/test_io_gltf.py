@@ -364,3 +364,16 @@ def test_a_rigidly_animated_mesh_node_keeps_its_motion_in_both_formats(tmp_path)
     clip = io.read(path).animations[0]
     baked = next(iter(baked_points(tmp_path / "box.usda", usd.time_codes(clip.times, clip.fps)).values()))
     assert np.abs(baked - posed).max() < 1e-6
+
+
+def test_morph_targets_are_reported_as_dropped(figure, tmp_path):
+    doc, blob = gltf.to_document(figure)
+    primitive = doc.meshes[0].primitives[0]
+    primitive.targets = [{"POSITION": primitive.attributes.POSITION}]
+    doc.animations[0].channels.append(pygltflib.AnimationChannel(
+        sampler=0, target=pygltflib.AnimationChannelTarget(node=doc.skins[0].joints[0], path="weights")))
+    path = tmp_path / "morph.glb"
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    report = io.read(path).metadata["report"]
+    assert any("meshes[0].primitives[0]: 1 morph targets are not supported; dropped" in r for r in report)
+    assert any("animations[0]: 1 morph target weight channels are not supported" in r for r in report)

@@ -158,3 +158,21 @@ def test_time_codes_snap_to_whole_frames(figure, tmp_path):
     anim = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Animation))
     codes = UsdSkel.Animation(anim).GetRotationsAttr().GetTimeSamples()
     assert codes == [float(c) for c in range(26)]
+
+
+def test_blend_shapes_are_reported_as_dropped(figure, tmp_path):
+    from pxr import Usd, UsdGeom, UsdSkel, Vt
+
+    path = tmp_path / "shapes.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    mesh = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+    shape = UsdSkel.BlendShape.Define(stage, mesh.GetPath().AppendChild("smile"))
+    shape.CreateOffsetsAttr(Vt.Vec3fArray([(0.0, 0.01, 0.0)]))
+    shape.CreatePointIndicesAttr(Vt.IntArray([0]))
+    binding = UsdSkel.BindingAPI(mesh)
+    binding.CreateBlendShapesAttr(["smile"])
+    binding.CreateBlendShapeTargetsRel().AddTarget(shape.GetPath())
+    stage.Save()
+    report = io.read(path).metadata["report"]
+    assert any(f"{mesh.GetPath()}: 1 blend shapes are not supported; dropped" in r for r in report)

@@ -872,6 +872,10 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         if mode != pygltflib.TRIANGLES:
             rd.report.append(f"{where}.primitives[{p_index}]: mode {mode} is not triangles; skipped")
             continue
+        if prim.targets:
+            rd.report.append(f"{where}.primitives[{p_index}]: {len(prim.targets)} morph targets are not "
+                             f"supported; dropped (the base shape is kept)")
+            log.warning("%s: %s", rd.path, rd.report[-1])
         attrs = prim.attributes
         if attrs.POSITION is None:
             raise rd.error("primitive has no POSITION", f"{where}.primitives[{p_index}]")
@@ -1023,6 +1027,10 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
                     ) -> Animation | None:
     where = f"animations[{a_index}]"
     node_to_joint = {n: k for k, n in enumerate(joints)}
+    morph_channels = sum(1 for ch in anim.channels if ch.target is not None and ch.target.path == "weights")
+    if morph_channels:
+        rd.report.append(f"{where}: {morph_channels} morph target weight channels are not supported; dropped")
+        log.warning("%s: %s", rd.path, rd.report[-1])
     channels = []
     for c_index, ch in enumerate(anim.channels):
         target = ch.target

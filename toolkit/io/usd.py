@@ -516,6 +516,11 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
             if not prim.IsA(UsdGeom.Mesh):
                 report.append(f"{prim.GetPath()}: skinned prim is not a Mesh; skipped")
                 continue
+            shapes = UsdSkel.BindingAPI(prim).GetBlendShapeTargetsRel().GetTargets()
+            if shapes:
+                report.append(f"{prim.GetPath()}: {len(shapes)} blend shapes are not supported; dropped "
+                              f"(the base shape is kept)")
+                log.warning("%s: %s", path, report[-1])
             try:
                 mesh, skin = _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv, conv @ skel_world,
                                                 path, strict, report, raw=raw)
