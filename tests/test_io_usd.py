@@ -176,3 +176,38 @@ def test_blend_shapes_are_reported_as_dropped(figure, tmp_path):
     stage.Save()
     report = io.read(path).metadata["report"]
     assert any(f"{mesh.GetPath()}: 1 blend shapes are not supported; dropped" in r for r in report)
+
+
+def test_a_second_skeleton_is_reported_as_not_read(figure, tmp_path):
+    from pxr import Sdf, Usd
+
+    path = tmp_path / "two.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    skel = next(p for p in stage.Traverse() if p.GetTypeName() == "Skeleton")
+    Sdf.CopySpec(stage.GetRootLayer(), skel.GetPath(), stage.GetRootLayer(), Sdf.Path("/Second"))
+    stage.Save()
+    asset = io.read(path)
+    assert asset.skeleton.joint_count == figure.skeleton.joint_count
+    assert any("1 other skeletons are not read" in r and "/Second" in r for r in asset.metadata["report"])
+
+
+def test_non_finite_normals_become_up_without_numpy_warnings(figure, tmp_path):
+    import warnings
+
+    from pxr import Gf, Usd, UsdGeom
+
+    path = tmp_path / "normals.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
+    normals = list(mesh.GetNormalsAttr().Get())
+    normals[0], normals[1] = Gf.Vec3f(float("nan"), 0, 0), Gf.Vec3f(float("inf"), float("inf"), 0)
+    mesh.GetNormalsAttr().Set(normals)
+    stage.Save()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        asset = io.read(path)
+    read = asset.meshes[0].normals
+    assert np.all(np.isfinite(read))
+    assert np.allclose(np.linalg.norm(read, axis=1), 1.0)

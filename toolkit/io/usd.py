@@ -443,6 +443,13 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
         skels = [p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)]
         if skels:
             skel_prim = UsdSkel.Skeleton(skels[0])
+    if skel_prim is not None:
+        others = sorted({str(p.GetPath()) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)}
+                        - {str(skel_prim.GetPath())})
+        if others:
+            report.append(f"{len(others)} other skeletons are not read (one skeleton per asset): "
+                          f"{', '.join(others[:5])}{' ...' if len(others) > 5 else ''}")
+            log.warning("%s: %s", path, report[-1])
     skeleton = None
     animations: list[Animation] = []
     skel_world = np.eye(4)
@@ -701,7 +708,8 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
             normals = normals @ np.linalg.inv(world[:3, :3])
     if normals is not None:
         n = np.linalg.norm(normals, axis=1, keepdims=True)
-        normals = np.where(n > 1e-12, normals / np.where(n > 1e-12, n, 1.0), [0.0, 1.0, 0.0])
+        usable = (n > 1e-12) & np.isfinite(n)  # zero, NaN or Inf normals become +Y
+        normals = np.where(usable, normals / np.where(usable, n, 1.0), [0.0, 1.0, 0.0])
     face_groups, group_names = None, ()
     subsets = UsdGeom.Subset.GetGeomSubsets(usd_mesh, UsdGeom.Tokens.face, PART_FAMILY)
     if subsets:
