@@ -88,6 +88,10 @@ def test_real_files_round_trip(shared_assets, name, tmp_path):
     ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n0\n",
      r"'Frames: 2' but only 1 motion rows"),
     ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n", "no MOTION section"),
+    ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 1e-320\n0\n",
+     r"line 9: Frame Time must be a positive number"),
+    ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: nan\n0\n",
+     r"line 9: Frame Time must be a positive number"),
 ])
 def test_bad_bvh_files(text, message):
     with pytest.raises(ReadError, match=message):

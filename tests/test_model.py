@@ -89,3 +89,17 @@ def test_resource_limits_are_enforced_and_overridable(monkeypatch):
                   translations=np.zeros((2, 1, 3)))
     monkeypatch.delenv("TOOLKIT_MAX_VERTICES")
     Mesh(name="m", points=np.zeros((3, 3)), faces=[[0, 1, 2]])
+
+
+def test_skeleton_rejects_a_rest_pose_that_overflows_in_world_space():
+    import warnings
+
+    rest = np.tile(np.eye(4), (3, 1, 1))
+    rest[:, 0, 0] = 1e200  # finite, but the product of two overflows
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValidationError, match=r"joint 1 'b': the rest pose overflows"):
+            Skeleton(names=["a", "b", "c"], parents=[-1, 0, 1], rest_local=rest)
+    rest[2, 1, 3] = np.nan
+    with pytest.raises(ValidationError, match=r"joint 2 'c': rest_local contains NaN"):
+        Skeleton(names=["a", "b", "c"], parents=[-1, 0, 1], rest_local=rest)

@@ -154,8 +154,9 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
         frame_time = float(header["time"][0])
     except ValueError:
         raise ReadError("bad 'Frames:' or 'Frame Time:' value", path=path, where=f"line {header['frames'][1]}") from None
-    if frame_time <= 0:
-        raise ReadError(f"Frame Time must be positive, got {frame_time}", path=path, where=f"line {header['time'][1]}")
+    if not 1e-6 <= frame_time <= 3600:  # NaN fails too
+        raise ReadError(f"Frame Time must be a positive number of seconds (1e-6 .. 3600), got {frame_time}",
+                        path=path, where=f"line {header['time'][1]}")
     width = sum(len(j.channels) for j in joints)
     rows = [line for line in lines[row_start:] if line.strip()]
     if len(rows) < frames:

@@ -487,11 +487,12 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
             report.append("skeleton has no bindTransforms; bound at the rest pose")
         # Our joint frames are the stage's conjugated by A (units, up axis): L' = A L A^-1; the roots
         # also take the skeleton prim's world transform W, and so do the bind transforms.
-        to_world = conv @ skel_world
-        roots_mask = parents < 0
-        rest_local = conv @ rest_local @ conv_inv
-        rest_local[roots_mask] = to_world @ (conv_inv @ rest_local[roots_mask] @ conv) @ conv_inv
-        bind_world = None if bind is None else to_world @ bind @ conv_inv
+        with np.errstate(over="ignore", invalid="ignore"):  # absurd values overflow; Skeleton reports Inf
+            to_world = conv @ skel_world
+            roots_mask = parents < 0
+            rest_local = conv @ rest_local @ conv_inv
+            rest_local[roots_mask] = to_world @ (conv_inv @ rest_local[roots_mask] @ conv) @ conv_inv
+            bind_world = None if bind is None else to_world @ bind @ conv_inv
         source = skel_prim.GetPrim().GetCustomDataByKey("toolkit:sourceNames")
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest_local, bind_world=bind_world,
                             source_names=list(source) if source and len(source) == len(names) else None)

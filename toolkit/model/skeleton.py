@@ -54,7 +54,8 @@ def local_to_world(parents: np.ndarray, local: np.ndarray) -> np.ndarray:
             world[..., level[roots], :, :] = local[..., level[roots], :, :]
         kids = level[~roots]
         if kids.size:
-            world[..., kids, :, :] = world[..., parents[kids], :, :] @ local[..., kids, :, :]
+            with np.errstate(over="ignore", invalid="ignore"):  # overflow shows as Inf, which callers check
+                world[..., kids, :, :] = world[..., parents[kids], :, :] @ local[..., kids, :, :]
     return world
 
 
@@ -117,12 +118,17 @@ class Skeleton:
         if rest.shape != (count, 4, 4):
             raise ValidationError(f"rest_local must have shape ({count}, 4, 4), got {rest.shape}")
         if not np.all(np.isfinite(rest)):
-            raise ValidationError("rest_local contains NaN or Inf")
+            i = int(np.flatnonzero(~np.isfinite(rest).all(axis=(1, 2)))[0])
+            raise ValidationError("rest_local contains NaN or Inf", where=f"joint {i} {names[i]!r}")
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "parents", frozen_array(parents, np.int32))
         object.__setattr__(self, "rest_local", frozen_array(rest))
         if self.bind_world is None:
             bind = self.rest_world()
+            if not np.all(np.isfinite(bind)):
+                i = int(np.flatnonzero(~np.isfinite(bind).all(axis=(1, 2)))[0])
+                raise ValidationError("the rest pose overflows to Inf in world space (translations or scales "
+                                      "far too large)", where=f"joint {i} {names[i]!r}")
         else:
             bind = np.asarray(self.bind_world, dtype=np.float64)
             if bind.shape != (count, 4, 4):

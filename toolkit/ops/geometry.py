@@ -16,15 +16,18 @@ def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals, shape (V, 3).
 
-    Vertices used by no face (or only by degenerate ones) get ``(0, 1, 0)``.
+    Vertices used by no face (or only by degenerate ones), and those whose
+    normal overflows or is not finite, get ``(0, 1, 0)``.
     """
     p = np.asarray(points, dtype=np.float64)
-    fn = face_normals(p, faces)
-    normals = np.zeros_like(p)
-    for corner in range(3):
-        np.add.at(normals, np.asarray(faces)[:, corner], fn)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.where(length > 1e-20, normals / np.where(length > 1e-20, length, 1.0), [0.0, 1.0, 0.0])
+    with np.errstate(over="ignore", invalid="ignore"):  # huge or non-finite points: +Y, below
+        fn = face_normals(p, faces)
+        normals = np.zeros_like(p)
+        for corner in range(3):
+            np.add.at(normals, np.asarray(faces)[:, corner], fn)
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        usable = (length > 1e-20) & np.isfinite(length)
+        return np.where(usable, normals / np.where(usable, length, 1.0), [0.0, 1.0, 0.0])
 
 
 def triangulate_polygons(counts: np.ndarray,
