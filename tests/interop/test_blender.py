@@ -74,18 +74,9 @@ def test_blender_deforms_real_assets_like_our_lbs(tmp_path, name):
         assert error < TOLERANCE
 
 
-def test_blender_moves_a_mesh_parented_to_a_bone_like_we_do(tmp_path):
-    import sys
-
-    sys.path.insert(0, str(REPO / "tests"))
+def test_blender_moves_a_mesh_parented_to_a_bone_like_we_do(figure, tmp_path):
     from rigs import add_prop_under_joint
 
-    from toolkit.creation import humanoid, wave_motion
-    from toolkit.model import Asset
-
-    body = humanoid()
-    figure = Asset(skeleton=body.skeleton, meshes=body.meshes, skins=body.skins,
-                   animations=(wave_motion(seconds=1.0),))
     source = tmp_path / "prop.glb"
     add_prop_under_joint(figure, "lHand", source)
     asset = io.read(source)

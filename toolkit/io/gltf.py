@@ -28,6 +28,7 @@ from .. import __version__
 from ..canonical import canonicalize_names
 from ..errors import ReadError, UsageError
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
+from ..ops.geometry import unit_normals
 from ..ops.validate import Finding
 from ..ops.weights import compact_influences, float32_unit_rows, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
@@ -777,9 +778,7 @@ def _build_asset(rd: _Reader) -> Asset:
         if skin is None:  # static mesh: bake its node's world transform
             m = world[i]
             pts = mesh.points @ m[:3, :3].T + m[:3, 3]
-            nrm = None if mesh.normals is None else mesh.normals @ np.linalg.inv(m[:3, :3])
-            if nrm is not None:
-                nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-20)
+            nrm = None if mesh.normals is None else unit_normals(mesh.normals @ np.linalg.inv(m[:3, :3]))
             mesh = Mesh(name=mesh.name, points=pts, faces=mesh.faces, normals=nrm, uvs=mesh.uvs,
                         face_groups=mesh.face_groups, group_names=mesh.group_names,
                         face_materials=mesh.face_materials, materials=mesh.materials)
@@ -941,8 +940,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     face_grp = np.concatenate([np.full(len(f), group_names.index(g) if g in group_names else 0)
                                for _, f, _, g in pieces]) if has_groups else None
     if normals is not None:
-        lengths = np.linalg.norm(normals, axis=1, keepdims=True)
-        normals = np.where(lengths > 1e-12, normals / np.where(lengths > 1e-12, lengths, 1.0), [0.0, 1.0, 0.0])
+        normals = unit_normals(normals)
     mesh = Mesh(name=gmesh.name or f"mesh_{mesh_index}", points=points, faces=faces, normals=normals,
                 uvs=uvs, face_groups=face_grp, group_names=tuple(group_names),
                 face_materials=face_mat if materials else None, materials=tuple(materials))

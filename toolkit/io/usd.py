@@ -31,7 +31,7 @@ import numpy as np
 from ..canonical import canonicalize_names
 from ..errors import ReadError, WriteError
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
-from ..ops.geometry import triangulate_polygons
+from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
 from ..ops.weights import compact_influences, weight_sum_problem
 from ..transforms import decompose_trs, make_sign_continuous
@@ -708,9 +708,7 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
         if normals is not None:
             normals = normals @ np.linalg.inv(world[:3, :3])
     if normals is not None:
-        n = np.linalg.norm(normals, axis=1, keepdims=True)
-        usable = (n > 1e-12) & np.isfinite(n)  # zero, NaN or Inf normals become +Y
-        normals = np.where(usable, normals / np.where(usable, n, 1.0), [0.0, 1.0, 0.0])
+        normals = unit_normals(normals)
     face_groups, group_names = None, ()
     subsets = UsdGeom.Subset.GetGeomSubsets(usd_mesh, UsdGeom.Tokens.face, PART_FAMILY)
     if subsets:

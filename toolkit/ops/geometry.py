@@ -25,8 +25,16 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
         normals = np.zeros_like(p)
         for corner in range(3):
             np.add.at(normals, np.asarray(faces)[:, corner], fn)
+    return unit_normals(normals, min_length=1e-20)
+
+
+def unit_normals(normals: np.ndarray, *, min_length: float = 1e-12) -> np.ndarray:
+    """Rows of ``normals`` (shape (N, 3)) scaled to unit length; rows shorter than ``min_length``,
+    or whose length is not finite, become ``(0, 1, 0)``."""
+    normals = np.asarray(normals, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
         length = np.linalg.norm(normals, axis=1, keepdims=True)
-        usable = (length > 1e-20) & np.isfinite(length)
+        usable = (length > min_length) & np.isfinite(length)
         return np.where(usable, normals / np.where(usable, length, 1.0), [0.0, 1.0, 0.0])
 
 
