@@ -23,11 +23,13 @@ def main() -> int:
     from test_capture import CAMERAS, MARKED, limb_errors, render_marker_views, views  # the tests' setup
     from toolkit.canonical import canonical_skeleton
     from toolkit.creation import wave_motion, wave_tracks
-    from toolkit.io.calibration import calibration_document
-    from toolkit.io.keypoints import LAYOUTS, write_openpose
-    from toolkit.io.markers import read_marker_video
+    from toolkit.capture.calibration import calibration_document
+    from toolkit.model.keypoints import LAYOUTS
+    from toolkit.capture.keypoints import write_openpose
+    from toolkit.capture.markers import read_marker_video
     from toolkit.io.tracks import write_tracks
-    from toolkit.ops.capture import capture_tracks, keypoint_positions
+    from toolkit.capture.pipeline import capture_tracks
+    from toolkit.capture.sites import keypoint_positions
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="toolkit-capture-")))

@@ -8,11 +8,15 @@ from toolkit.canonical import canonical_skeleton
 from toolkit.cli import main
 from toolkit.creation import wave_motion
 from toolkit.errors import ReadError
-from toolkit.io.calibration import FRONT_R, SIDE_R, Camera, calibration_document, read_calibration
-from toolkit.io.keypoints import LAYOUTS, read_keypoints, write_openpose
+from toolkit.model.camera import FRONT_R, SIDE_R, Camera
+from toolkit.capture.calibration import calibration_document, read_calibration
+from toolkit.model.keypoints import LAYOUTS
+from toolkit.capture.keypoints import read_keypoints, write_openpose
 from toolkit.io.tracks import read_tracks
 from toolkit.ops.bake import bake_tracks
-from toolkit.ops.capture import capture_tracks, keypoint_positions, triangulate
+from toolkit.capture.pipeline import capture_tracks
+from toolkit.capture.sites import keypoint_positions
+from toolkit.capture.triangulate import triangulate
 from toolkit.ops.fk import forward_kinematics
 
 LIMBS = [("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
@@ -150,7 +154,7 @@ def test_bad_inputs(truth, tmp_path, capsys):
 
 
 def test_marker_video_round_trip(truth, tmp_path):
-    from toolkit.io.markers import read_marker_video, write_marker_video
+    from toolkit.capture.markers import read_marker_video, write_marker_video
 
     cams = CAMERAS["orthographic"]
     px = cams["front"].project(truth[2][:10])
@@ -185,7 +189,7 @@ def render_marker_views(cameras, points, folder) -> None:
     Markers are drawn right side first, so in the side view the near (left) side covers the far
     side where they overlap, as a body would.
     """
-    from toolkit.io.markers import write_marker_video
+    from toolkit.capture.markers import write_marker_video
 
     names = LAYOUTS["body25"]
     for view in ("front", "side"):
@@ -196,7 +200,7 @@ def render_marker_views(cameras, points, folder) -> None:
 
 def test_marker_videos_front_and_side(truth, tmp_path):
     """ArUco markers at the joints, the far side hidden behind the near side in the side view."""
-    from toolkit.io.markers import read_marker_video
+    from toolkit.capture.markers import read_marker_video
 
     skel, clip, points = truth
     cams = CAMERAS["orthographic"]
@@ -237,7 +241,7 @@ def _render_board(camera, board_to_world, columns, rows, square, size=(1280, 720
 def test_calibrate_from_a_rendered_chessboard(tmp_path, capsys):
     import cv2
 
-    from toolkit.ops.calibrate import world_from_board
+    from toolkit.capture.calibrate import world_from_board
 
     pin = CAMERAS["pinhole"]
     board = world_from_board(45.0, (-0.6, 1.6, 0.0))
@@ -279,7 +283,7 @@ def test_upper_arm_twist_puts_the_elbow_bend_on_its_hinge(truth):
 
 
 def test_one_euro_smoothing_reduces_jitter(truth):
-    from toolkit.ops.capture import one_euro
+    from toolkit.capture.filters import one_euro
 
     rng = np.random.default_rng(3)
     still = np.zeros((200, 1))
@@ -296,7 +300,7 @@ def test_one_euro_smoothing_reduces_jitter(truth):
 def test_colored_blob_markers_and_keyframe_thumbnails(truth, tmp_path, capsys):
     import cv2
 
-    from toolkit.io.markers import read_marker_config, read_marker_video
+    from toolkit.capture.markers import read_marker_config, read_marker_video
 
     skel, clip, points = truth
     cams = CAMERAS["orthographic"]
@@ -318,7 +322,7 @@ def test_colored_blob_markers_and_keyframe_thumbnails(truth, tmp_path, capsys):
     k = LAYOUTS["body25"].index("LWrist")
     assert (found[:, k, 2] == 1).all()
     assert np.max(np.linalg.norm(found[:, k, :2] - cams["front"].project(points[:12])[:, k], axis=1)) < 2.0
-    from toolkit.io.markers import write_keyframe_thumbnails
+    from toolkit.capture.markers import write_keyframe_thumbnails
     written = write_keyframe_thumbnails(tmp_path / "front.mp4", tmp_path / "side.mp4", np.array([0, 5, 11]),
                                         tmp_path / "keys")
     assert [p.name for p in written] == ["keyframe_000000.png", "keyframe_000005.png", "keyframe_000011.png"]
@@ -349,7 +353,7 @@ def test_a_motion_from_bvh_round_trips_through_two_views(shared_assets):
 def test_calibrate_from_a_rendered_charuco_board(tmp_path):
     import cv2
 
-    from toolkit.ops.calibrate import _charuco, parse_board, world_from_board
+    from toolkit.capture.calibrate import _charuco, parse_board, world_from_board
     from toolkit.transforms import euler_to_matrix
 
     spec = parse_board("charuco:7x5:0.15:0.11")
@@ -388,7 +392,7 @@ def test_calibrate_from_a_rendered_charuco_board(tmp_path):
 
 
 def test_joint_limits_are_respected(truth, tmp_path, shared_assets):
-    from toolkit.ops.capture import read_limits
+    from toolkit.capture.solve import read_limits
 
     skel, clip, points = truth
     cams = CAMERAS["orthographic"]

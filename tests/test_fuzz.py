@@ -69,11 +69,11 @@ SEEDS = {
 
 def _reader(ext: str):
     if ext == "calibration":
-        from toolkit.io.calibration import read_calibration
+        from toolkit.capture.calibration import read_calibration
 
         return read_calibration
     if ext == "keypoints":
-        from toolkit.io.keypoints import read_openpose
+        from toolkit.capture.keypoints import read_openpose
 
         return lambda p: read_openpose(p.parent)
     if ext in ("csv", "json"):

@@ -27,8 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import UsageError
-    from ..io.calibration import calibration_document
-    from ..ops.calibrate import calibrate_view, parse_board, world_from_board
+    from ..capture.calibration import calibration_document
+    from ..capture.calibrate import calibrate_view, parse_board, world_from_board
 
     board_spec = parse_board(args.board)
     try:

@@ -38,9 +38,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..io.calibration import read_calibration
+    from ..capture.calibration import read_calibration
     from ..io.tracks import write_tracks
-    from ..ops.capture import capture_tracks, read_limits
+    from ..capture.pipeline import capture_tracks
+    from ..capture.solve import read_limits
 
     if not MIN_VIDEO_FPS <= args.rate <= MAX_VIDEO_FPS:
         raise UsageError(f"--rate {args.rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}")
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     layout = args.keypoint_layout
     video_inputs = args.front.suffix.lower() in VIDEO_EXTENSIONS or args.side.suffix.lower() in VIDEO_EXTENSIONS
     if video_inputs:
-        from ..io.markers import read_marker_video, read_marker_config
+        from ..capture.markers import read_marker_video, read_marker_config
 
         config = read_marker_config(args.markers) if args.markers else None
         front, fps_front, layout = read_marker_video(args.front, config)
@@ -57,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"the views run at {fps_front:g} and {fps_side:g} fps; they must be synchronized")
         video_fps = fps_front
     else:
-        from ..io.keypoints import read_keypoints
+        from ..capture.keypoints import read_keypoints
 
         front = read_keypoints(args.front, layout)
         side = read_keypoints(args.side, layout)
@@ -70,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
                             keyframe_mode=args.keyframes, smooth=args.smooth, limits=limits)
     write_tracks(result.tracks, args.output)
     if args.keyframe_dir and video_inputs:
-        from ..io.markers import write_keyframe_thumbnails
+        from ..capture.markers import write_keyframe_thumbnails
 
         write_keyframe_thumbnails(args.front, args.side, result.keyframes, args.keyframe_dir)
     if args.report:

@@ -6,9 +6,10 @@ and the standard library only.
 """
 from .animation import Animation
 from .asset import Asset
+from .camera import Camera
 from .mesh import Material, Mesh
 from .skeleton import Skeleton, depth_levels, local_to_world
 from .skin import Skin
 
-__all__ = ["Animation", "Asset", "Material", "Mesh", "Skeleton", "Skin", "depth_levels",
+__all__ = ["Animation", "Asset", "Camera", "Material", "Mesh", "Skeleton", "Skin", "depth_levels",
            "local_to_world"]

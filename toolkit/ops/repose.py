@@ -6,8 +6,8 @@ import numpy as np
 from ..canonical import canonical_skeleton
 from ..errors import ValidationError
 from ..model import Asset, Mesh, Skeleton, Skin
+from ..transforms import rotation_between
 from .lbs import weight_matrix
-from .retarget import _align
 
 #: The joints whose bones are turned onto the canonical directions (the arm chains; children follow).
 REPOSED_PARTS = ("Shldr", "ForeArm", "Hand")
@@ -54,7 +54,7 @@ def repose_to_t_pose(asset: Asset) -> tuple[Asset, list[str]]:
         wanted = canon_pos[kids[0]] - canon_pos[c_index]
         if np.linalg.norm(current) < 1e-9:
             continue
-        turn = _align(current, wanted)
+        turn = rotation_between(current, wanted)
         angle = np.degrees(np.arccos(np.clip((np.trace(turn) - 1) / 2, -1, 1)))
         world_rot[j] = turn @ world_rot[j]
         if angle > 1e-6:

@@ -24,7 +24,7 @@ import numpy as np
 from ..canonical import PELVIS_JOINT, match_joint_names
 from ..errors import ValidationError
 from ..model import Animation, Skeleton
-from ..transforms import decompose_trs, matrix_to_quat, make_sign_continuous, quat_to_matrix
+from ..transforms import decompose_trs, rotation_between, matrix_to_quat, make_sign_continuous, quat_to_matrix
 from .fk import forward_kinematics
 
 
@@ -42,22 +42,6 @@ class RetargetReport:
         return {"scheme": self.scheme, "matched": len(self.mapping), "mapping": dict(self.mapping),
                 "unmatched_source": list(self.unmatched_source), "synthesized": list(self.synthesized),
                 "translation_scale": round(self.translation_scale, 6)}
-
-
-def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation matrix taking unit direction ``a`` onto ``b``."""
-    a = a / np.linalg.norm(a)
-    b = b / np.linalg.norm(b)
-    v = np.cross(a, b)
-    c = float(np.dot(a, b))
-    if c < -1 + 1e-9:  # opposite: turn half a turn about any perpendicular axis
-        axis = np.cross(a, [1.0, 0.0, 0.0])
-        if np.linalg.norm(axis) < 1e-6:
-            axis = np.cross(a, [0.0, 1.0, 0.0])
-        axis /= np.linalg.norm(axis)
-        return 2 * np.outer(axis, axis) - np.eye(3)
-    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + vx + vx @ vx / (1 + c)
 
 
 def _leg_length(skeleton: Skeleton, names: dict[str, int]) -> float | None:
@@ -122,7 +106,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
             if child is not None:
                 d_tgt = tgt_rest_pos[child] - tgt_rest_pos[j]
                 d_src = src_rest_pos[to_source[target.names[child]]] - src_rest_pos[s]
-                correction = _align(d_tgt, d_src)
+                correction = rotation_between(d_tgt, d_src)
             world_rot[:, j] = delta @ correction @ tgt_rest_world[j, :3, :3]
         else:
             synthesized.append(name)

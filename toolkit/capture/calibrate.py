@@ -16,7 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ReadError, UsageError
-from ..io.calibration import Camera
+from ..model.camera import Camera
 from ..transforms import axis_rotation
 
 

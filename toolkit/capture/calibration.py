@@ -10,63 +10,12 @@ map world to camera as in OpenCV (``x_cam = R X + t``; camera x right, y down, z
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ReadError
-
-
-@dataclass(frozen=True)
-class Camera:
-    """One view's camera."""
-
-    name: str
-    model: str                 # "pinhole" or "orthographic"
-    size: tuple[int, int]      # width, height in pixels
-    R: np.ndarray              # (3, 3) world -> camera
-    t: np.ndarray              # (3,)
-    K: np.ndarray | None = None
-    dist: np.ndarray | None = None
-    scale: float | None = None
-
-    def project(self, points: np.ndarray) -> np.ndarray:
-        """Pixels (..., 2) of world points (..., 3)."""
-        p = np.asarray(points, dtype=np.float64)
-        cam = p @ self.R.T
-        if self.model == "orthographic":
-            return self.scale * cam[..., :2] + self.t[:2]
-        cam = cam + self.t
-        if self.dist is not None and np.any(self.dist):
-            import cv2
-
-            flat = cam.reshape(-1, 3)
-            pixels, _ = cv2.projectPoints(flat, np.zeros(3), np.zeros(3), self.K, self.dist)
-            return pixels.reshape(p.shape[:-1] + (2,))
-        uvw = cam @ self.K.T
-        return uvw[..., :2] / uvw[..., 2:3]
-
-    def equations(self, pixels: np.ndarray) -> np.ndarray:
-        """Two linear equations ``A @ [X, 1] = 0`` per pixel, shape (..., 2, 4), for triangulation."""
-        uv = np.asarray(pixels, dtype=np.float64)
-        if self.model == "orthographic":
-            rows = np.zeros(uv.shape[:-1] + (2, 4))
-            rows[..., 0, :3] = self.scale * self.R[0]
-            rows[..., 1, :3] = self.scale * self.R[1]
-            rows[..., 0, 3] = self.t[0] - uv[..., 0]
-            rows[..., 1, 3] = self.t[1] - uv[..., 1]
-            return rows
-        if self.dist is not None and np.any(self.dist):
-            import cv2
-
-            flat = uv.reshape(-1, 1, 2)
-            uv = cv2.undistortPoints(flat, self.K, self.dist, P=self.K).reshape(uv.shape)
-        P = self.K @ np.hstack([self.R, self.t[:, None]])
-        rows = np.empty(uv.shape[:-1] + (2, 4))
-        rows[..., 0, :] = uv[..., 0, None] * P[2] - P[0]
-        rows[..., 1, :] = uv[..., 1, None] * P[2] - P[1]
-        return rows
+from ..model.camera import Camera
 
 
 def _matrix(value, shape: tuple[int, ...], path: Path, where: str) -> np.ndarray:
@@ -120,8 +69,6 @@ def read_calibration(path: str | Path) -> dict[str, Camera]:
 
 
 #: Standard world-to-camera rotations of the paper's two views (OpenCV camera axes).
-FRONT_R = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])   # at +Z looking back along -Z
-SIDE_R = np.array([[0.0, 0, -1], [0, -1, 0], [-1, 0, 0]])   # at +X looking along -X
 
 
 def calibration_document(cameras: dict[str, Camera]) -> dict:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ReadError
-from .keypoints import LAYOUTS
+from ..model.keypoints import LAYOUTS
 
 
 def read_marker_config(path: str | Path) -> dict:

@@ -11,16 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ReadError
-
-LAYOUTS: dict[str, tuple[str, ...]] = {
-    "body25": ("Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "MidHip", "RHip",
-               "RKnee", "RAnkle", "LHip", "LKnee", "LAnkle", "REye", "LEye", "REar", "LEar", "LBigToe",
-               "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel"),
-    "coco18": ("Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "RHip", "RKnee",
-               "RAnkle", "LHip", "LKnee", "LAnkle", "REye", "LEye", "REar", "LEar"),
-    "coco17": ("Nose", "LEye", "REye", "LEar", "REar", "LShoulder", "RShoulder", "LElbow", "RElbow", "LWrist",
-               "RWrist", "LHip", "RHip", "LKnee", "RKnee", "LAnkle", "RAnkle"),
-}
+from ..model.keypoints import LAYOUTS
 
 
 def _people(doc: dict, path: Path, count: int) -> np.ndarray | None:

@@ -1,0 +1,19 @@
+"""Capture: from views of a real person to joint-angle tracks.
+
+Modules, in the order the data flows:
+
+- :mod:`.calibration` reads and writes camera calibration files;
+  :mod:`.calibrate` makes them from a chessboard or ChArUco board;
+- :mod:`.keypoints` reads 2D keypoints other detectors wrote (OpenPose, COCO);
+  :mod:`.markers` finds ArUco markers or colored blobs in videos;
+- :mod:`.triangulate` turns the views into 3D keypoints;
+- :mod:`.filters` smooths them over time; :mod:`.keyframes` picks the frames to solve;
+- :mod:`.solve` gives the canonical joints' rotations;
+- :mod:`.pipeline` runs the whole chain and reports on its quality.
+
+The camera model (:class:`toolkit.model.camera.Camera`) and the keypoint layouts
+(:data:`toolkit.model.keypoints.LAYOUTS`) are model concepts.
+"""
+from .pipeline import CaptureResult, capture_tracks
+
+__all__ = ["CaptureResult", "capture_tracks"]
