@@ -377,3 +377,23 @@ def test_morph_targets_are_reported_as_dropped(figure, tmp_path):
     report = io.read(path).metadata["report"]
     assert any("meshes[0].primitives[0]: 1 morph targets are not supported; dropped" in r for r in report)
     assert any("animations[0]: 1 morph target weight channels are not supported" in r for r in report)
+
+
+def test_a_skeleton_only_gltf_keeps_its_unanimated_joints(figure, tmp_path):
+    """Joints are joints whether or not they are animated or skinned (a rig written from a BVH)."""
+    rig = Asset(skeleton=figure.skeleton, animations=figure.animations, metadata={"name": "rig"})
+    path = tmp_path / "rig.glb"
+    io.write(rig, path)
+    assert_valid(path)
+    back = io.read(path)
+    assert back.skeleton.names == figure.skeleton.names
+    np.testing.assert_allclose(back.skeleton.rest_local, figure.skeleton.rest_local, atol=1e-6)
+
+
+def test_a_second_life_bvh_round_trips_every_joint_through_glb(shared_assets, tmp_path):
+    bvh = io.read(shared_assets / "bvh" / "qavimator_TPose.bvh")
+    path = tmp_path / "tpose.glb"
+    io.write(bvh, path)
+    back = io.read(path)
+    assert back.skeleton.joint_count == bvh.skeleton.joint_count
+    assert set(back.skeleton.names) == set(bvh.skeleton.names)

@@ -211,3 +211,83 @@ def test_non_finite_normals_become_up_without_numpy_warnings(figure, tmp_path):
     read = asset.meshes[0].normals
     assert np.all(np.isfinite(read))
     assert np.allclose(np.linalg.norm(read, axis=1), 1.0)
+
+
+def _posed_stage(figure, tmp_path, *, drop_rest: bool = False):
+    """The figure written as USD, then its animation replaced by default values only (a static pose)."""
+    from pxr import Gf, Usd, UsdSkel, Vt
+
+    path = tmp_path / "static.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    anim_prim = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Animation))
+    anim = UsdSkel.Animation(anim_prim)
+    skel = UsdSkel.Skeleton(next(p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)))
+    rest = skel.GetRestTransformsAttr().Get()
+    joints = list(skel.GetJointsAttr().Get())
+    translations = [Gf.Vec3f(m.ExtractTranslation()) for m in rest]
+    rotations = [Gf.Quatf(m.ExtractRotationQuat()) for m in rest]
+    elbow = next(i for i, j in enumerate(joints) if j.endswith("/lForeArm"))
+    rotations[elbow] = Gf.Quatf(Gf.Rotation(Gf.Vec3d(0, 0, 1), 80).GetQuat()) * rotations[elbow]
+    anim_prim.RemoveProperty("translations")
+    anim_prim.RemoveProperty("rotations")
+    anim_prim.RemoveProperty("scales")
+    anim.CreateJointsAttr(Vt.TokenArray(joints))
+    anim.CreateTranslationsAttr(Vt.Vec3fArray(translations))
+    anim.CreateRotationsAttr(Vt.QuatfArray(rotations))
+    anim.CreateScalesAttr(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * len(joints)))
+    if drop_rest:
+        skel.GetPrim().RemoveProperty("restTransforms")
+    stage.Save()
+    return path
+
+
+def _usd_default_points(path) -> np.ndarray:
+    """Skinned points of the first mesh at the default time, computed by UsdSkel's skinning queries."""
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    stage = Usd.Stage.Open(str(path))
+    cache = UsdSkel.Cache()
+    root = UsdSkel.Root(next(p for p in stage.Traverse() if p.IsA(UsdSkel.Root)))
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    binding = cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)[0]
+    skel_query = cache.GetSkelQuery(binding.GetSkeleton())
+    target = binding.GetSkinningTargets()[0]
+    xforms = skel_query.ComputeSkinningTransforms(Usd.TimeCode.Default())
+    points = UsdGeom.Mesh(target.GetPrim()).GetPointsAttr().Get()
+    assert target.ComputeSkinnedPoints(xforms, points, Usd.TimeCode.Default())
+    return np.array(points, dtype=np.float64), target.GetPrim().GetPath()
+
+
+@pytest.mark.parametrize("drop_rest", [False, True])
+def test_static_pose_animation_is_kept_as_one_frame_clip(figure, tmp_path, drop_rest):
+    """A SkelAnimation with default values only (as Maya writes a posed skeleton) is not dropped."""
+    path = _posed_stage(figure, tmp_path, drop_rest=drop_rest)
+    asset = io.read(path)
+    assert len(asset.animations) == 1 and asset.animations[0].times.tolist() == [0.0]
+    assert any("default values only" in r for r in asset.metadata["report"])
+    expected, mesh_path = _usd_default_points(path)
+    ours = skin_asset(asset, 0)[0][0]
+    mesh = asset.meshes[0]
+    size = float(np.ptp(mesh.points, axis=0).max())
+    source = mesh.source_vertex if mesh.source_vertex is not None else np.arange(len(mesh.points))
+    assert np.abs(ours - expected[source]).max() < 1e-5 * size
+    assert np.abs(ours - mesh.points).max() > 0.05 * size  # the pose really bends the arm
+    # and it survives glTF: the .glb deforms the same
+    glb = tmp_path / "static.glb"
+    io.write(asset, glb)
+    again = io.read(glb)
+    np.testing.assert_allclose(skin_asset(again, 0)[0][0], ours, atol=1e-5 * size)
+
+
+def test_dual_quaternion_skinning_method_is_reported(figure, tmp_path):
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    path = tmp_path / "dq.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    mesh = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+    UsdSkel.BindingAPI(mesh).CreateSkinningMethodAttr("dualQuaternion")
+    stage.Save()
+    report = io.read(path).metadata["report"]
+    assert any("skinningMethod 'dualQuaternion'" in r for r in report)

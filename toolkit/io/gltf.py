@@ -725,6 +725,14 @@ def _build_asset(rd: _Reader) -> Asset:
             while p >= 0 and nodes[p].mesh is None:
                 joint_set.add(p)
                 p = parent_of[p]
+        # Joints are joints whether animated or not: the rig's unanimated leaves (a head, an end site)
+        # belong to it too. Descend from the rig's nodes through nodes that carry no mesh or camera.
+        stack = list(joint_set)
+        while stack:
+            for c in nodes[stack.pop()].children or []:
+                if c not in joint_set and nodes[c].mesh is None and nodes[c].camera is None:
+                    joint_set.add(c)
+                    stack.append(c)
     # Animated nodes above the joints (an "Armature" that moves the whole rig) become joints too,
     # so their motion is not lost when the ancestors are folded into the root's rest transform.
     for n in animated:

@@ -481,8 +481,13 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
             rest_local = _local_from_world(parents, bind)
             report.append("skeleton has no restTransforms; rest pose taken from the bind pose")
         else:
-            raise ReadError("skeleton has neither restTransforms nor bindTransforms", path=path,
-                            where=str(skel_prim.GetPath()))
+            # UsdSkel poses such a skeleton from its animation alone: take the rest pose from the
+            # animation's first sample (or its default values), else identity joints.
+            rest_local = _animation_rest(skel_query, perm, len(order))
+            report.append("skeleton has neither restTransforms nor bindTransforms; rest pose taken from "
+                          + ("its animation" if rest_local is not None else "identity joint transforms"))
+            if rest_local is None:
+                rest_local = np.tile(np.eye(4), (len(order), 1, 1))
         if bind is None:
             report.append("skeleton has no bindTransforms; bound at the rest pose")
         # Our joint frames are the stage's conjugated by A (units, up axis): L' = A L A^-1; the roots
@@ -505,9 +510,15 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
             anim_prim = anim_query.GetPrim()
             custom_fps = anim_prim.GetCustomDataByKey("toolkit:fps") if anim_prim else None
             clip_fps = float(fps or custom_fps or stage.GetFramesPerSecond() or tcps)
+            codes = [Usd.TimeCode(t) for t in samples]
+            static = not samples and _has_default_pose(anim_query)
+            if static:  # a posed skeleton without time samples: a one-frame clip at time 0 (docs/formats.md)
+                codes, samples = [Usd.TimeCode.Default()], [0.0]
+                report.append(f"{anim_prim.GetPath()}: the animation holds default values only; read as a "
+                              f"one-frame clip (a static pose)")
             if samples:
-                locals_ = np.array([_to_numpy_matrices(skel_query.ComputeJointLocalTransforms(Usd.TimeCode(t)))
-                                    for t in samples])[:, perm]
+                locals_ = np.array([_to_numpy_matrices(skel_query.ComputeJointLocalTransforms(code))
+                                    for code in codes])[:, perm]
                 locals_ = conv @ locals_ @ conv_inv
                 locals_[:, roots_mask] = to_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
                 tra, rot, scl = decompose_trs(locals_)
@@ -528,6 +539,11 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
             if shapes:
                 report.append(f"{prim.GetPath()}: {len(shapes)} blend shapes are not supported; dropped "
                               f"(the base shape is kept)")
+                log.warning("%s: %s", path, report[-1])
+            method = str(skinning_query.GetSkinningMethod() or "classicLinear")
+            if method != "classicLinear":
+                report.append(f"{prim.GetPath()}: skinningMethod {method!r} is read as linear blend skinning "
+                              f"(the only method the toolkit and glTF have); the deformation will differ")
                 log.warning("%s: %s", path, report[-1])
             try:
                 mesh, skin = _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv, conv @ skel_world,
@@ -551,6 +567,33 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
                  metadata={"source": str(path), "source_format": "usd", "units": "m", "up_axis": "Y",
                            "report": report, "findings": findings})
 
+
+
+def _has_default_pose(anim_query) -> bool:
+    """Whether a SkelAnimation without time samples still poses its joints through default values."""
+    prim = anim_query.GetPrim()
+    if not prim:
+        return False
+    from pxr import UsdSkel
+
+    anim = UsdSkel.Animation(prim)
+    return any(attr.HasAuthoredValue() for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(),
+                                                    anim.GetScalesAttr()))
+
+
+def _animation_rest(skel_query, perm: np.ndarray, count: int) -> np.ndarray | None:
+    """Local joint transforms (J, 4, 4) of a skeleton's animation at its first sample, or None."""
+    from pxr import Usd
+
+    anim_query = skel_query.GetAnimQuery()
+    if not anim_query:
+        return None
+    samples = sorted(anim_query.GetJointTransformTimeSamples())
+    code = Usd.TimeCode(samples[0]) if samples else Usd.TimeCode.Default()
+    values = skel_query.ComputeJointLocalTransforms(code)
+    if values is None or len(values) != count:
+        return None
+    return _to_numpy_matrices(values)[perm]
 
 def _length(value: Any) -> int:
     """Length of an array attribute value; 0 when unset, -1 when it is not an array (wrong type)."""
