@@ -291,3 +291,24 @@ def test_dual_quaternion_skinning_method_is_reported(figure, tmp_path):
     stage.Save()
     report = io.read(path).metadata["report"]
     assert any("skinningMethod 'dualQuaternion'" in r for r in report)
+
+
+def test_every_clip_survives_usd_and_gltf_round_trips(figure, tmp_path):
+    from dataclasses import replace
+
+    from toolkit.creation import wave_motion
+
+    second = wave_motion(seconds=0.5, name="short")
+    asset = replace(figure, animations=(figure.animations[0], second))
+    usd_path, glb_path, usd_again = tmp_path / "clips.usda", tmp_path / "clips.glb", tmp_path / "again.usdc"
+    io.write(asset, usd_path)
+    back = io.read(usd_path)
+    assert [c.name for c in back.animations] == [c.name for c in asset.animations]
+    io.write(back, glb_path)
+    io.write(io.read(glb_path), usd_again)
+    final = io.read(usd_again)
+    assert [c.name for c in final.animations] == [c.name for c in asset.animations]
+    for ours, theirs in zip(final.animations, asset.animations):
+        np.testing.assert_allclose(ours.times, theirs.times, atol=1e-6)
+        np.testing.assert_allclose(np.abs(np.sum(ours.rotations * theirs.rotations, axis=-1)), 1.0, atol=1e-6)
+        np.testing.assert_allclose(ours.translations, theirs.translations, atol=1e-6)

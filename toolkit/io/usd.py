@@ -504,29 +504,39 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
         skeleton, mapped = canonicalize_names(skeleton)
         if mapped:
             report.append(mapped)
-        anim_query = skel_query.GetAnimQuery()
-        if anim_query:
-            samples = sorted(set(anim_query.GetJointTransformTimeSamples()))
-            anim_prim = anim_query.GetPrim()
+        def to_clip(anim_prim, samples: list[float], locals_usd: np.ndarray) -> Animation:
+            """A clip from joint-local matrices (F, J, 4, 4) in the stage's space and skeleton order."""
+            locals_ = conv @ locals_usd[:, perm] @ conv_inv
+            locals_[:, roots_mask] = to_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
+            tra, rot, scl = decompose_trs(locals_)
+            name = anim_prim.GetCustomDataByKey("toolkit:name") if anim_prim else None
             custom_fps = anim_prim.GetCustomDataByKey("toolkit:fps") if anim_prim else None
             clip_fps = float(fps or custom_fps or stage.GetFramesPerSecond() or tcps)
+            return Animation(name=str(name or (anim_prim.GetName() if anim_prim else "anim")),
+                             fps=clip_fps, times=np.asarray(samples, float) / tcps,
+                             rotations=make_sign_continuous(rot, axis=0), translations=tra, scales=scl)
+
+        anim_query = skel_query.GetAnimQuery()
+        bound_anim = anim_query.GetPrim() if anim_query else None
+        if anim_query:
+            samples = sorted(set(anim_query.GetJointTransformTimeSamples()))
             codes = [Usd.TimeCode(t) for t in samples]
-            static = not samples and _has_default_pose(anim_query)
-            if static:  # a posed skeleton without time samples: a one-frame clip at time 0 (docs/formats.md)
+            if not samples and _has_default_pose(anim_query):
+                # a posed skeleton without time samples: a one-frame clip at time 0 (docs/formats.md)
                 codes, samples = [Usd.TimeCode.Default()], [0.0]
-                report.append(f"{anim_prim.GetPath()}: the animation holds default values only; read as a "
+                report.append(f"{bound_anim.GetPath()}: the animation holds default values only; read as a "
                               f"one-frame clip (a static pose)")
             if samples:
-                locals_ = np.array([_to_numpy_matrices(skel_query.ComputeJointLocalTransforms(code))
-                                    for code in codes])[:, perm]
-                locals_ = conv @ locals_ @ conv_inv
-                locals_[:, roots_mask] = to_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
-                tra, rot, scl = decompose_trs(locals_)
-                name = anim_prim.GetCustomDataByKey("toolkit:name") if anim_prim else None
-                animations.append(Animation(name=str(name or (anim_prim.GetName() if anim_prim else "anim")),
-                                            fps=clip_fps, times=np.asarray(samples, float) / tcps,
-                                            rotations=make_sign_continuous(rot, axis=0),
-                                            translations=tra, scales=scl))
+                animations.append(to_clip(bound_anim, samples, np.array(
+                    [_to_numpy_matrices(skel_query.ComputeJointLocalTransforms(code)) for code in codes])))
+        # Further SkelAnimations over this skeleton's joints (clips a writer left unbound) are clips too.
+        usd_rest = rest_attr if rest_attr and len(rest_attr) == len(order) else None
+        for prim in stage.Traverse():
+            if not prim.IsA(UsdSkel.Animation) or (bound_anim and prim == bound_anim) or usd_rest is None:
+                continue
+            clip = _read_other_animation(cache, prim, order, _to_numpy_matrices(usd_rest))
+            if clip is not None:
+                animations.append(to_clip(prim, *clip))
     meshes, skins = [], []
     bound_paths = set()
     for binding in bindings:
@@ -568,6 +578,34 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
                            "report": report, "findings": findings})
 
 
+
+
+def _read_other_animation(cache, prim, skel_order: list[str], rest_usd: np.ndarray
+                          ) -> tuple[list[float], np.ndarray] | None:
+    """Samples and joint-local matrices (F, J, 4, 4), skeleton order, of an unbound SkelAnimation.
+
+    Joints the animation does not name keep their rest transforms. ``None`` when the
+    animation names joints the skeleton does not have (it belongs to another skeleton).
+    """
+    from pxr import Usd, UsdSkel
+
+    query = cache.GetAnimQuery(UsdSkel.Animation(prim))
+    if not query:
+        return None
+    anim_order = [str(j) for j in query.GetJointOrder()]
+    lookup = {n: i for i, n in enumerate(skel_order)}
+    if not anim_order or any(n not in lookup for n in anim_order):
+        return None
+    samples = sorted(set(query.GetJointTransformTimeSamples()))
+    codes = [Usd.TimeCode(s) for s in samples] or [Usd.TimeCode.Default()]
+    target = np.array([lookup[n] for n in anim_order])
+    frames = np.repeat(rest_usd[None], len(codes), axis=0)
+    for f, code in enumerate(codes):
+        values = query.ComputeJointLocalTransforms(code)
+        if values is None or len(values) != len(anim_order):
+            return None
+        frames[f, target] = _to_numpy_matrices(values)
+    return (samples or [0.0]), frames
 
 def _has_default_pose(anim_query) -> bool:
     """Whether a SkelAnimation without time samples still poses its joints through default values."""
