@@ -366,7 +366,8 @@ def test_a_rigidly_animated_mesh_node_keeps_its_motion_in_both_formats(tmp_path)
     assert np.abs(baked - posed).max() < 1e-6
 
 
-def test_morph_targets_are_reported_as_dropped(figure, tmp_path):
+def test_morph_targets_of_a_foreign_file_are_read(figure, tmp_path):
+    """Targets on one primitive only, no names, and a weights channel on a node without targets."""
     doc, blob = gltf.to_document(figure)
     primitive = doc.meshes[0].primitives[0]
     primitive.targets = [{"POSITION": primitive.attributes.POSITION}]
@@ -374,9 +375,11 @@ def test_morph_targets_are_reported_as_dropped(figure, tmp_path):
         sampler=0, target=pygltflib.AnimationChannelTarget(node=doc.skins[0].joints[0], path="weights")))
     path = tmp_path / "morph.glb"
     path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
-    report = io.read(path).metadata["report"]
-    assert any("meshes[0].primitives[0]: 1 morph targets are not supported; dropped" in r for r in report)
-    assert any("animations[0]: 1 morph target weight channels are not supported" in r for r in report)
+    asset = io.read(path)
+    shapes = [s for m in asset.meshes for s in m.blend_shapes]
+    assert [s.name for s in shapes] == ["target_0"] and shapes[0].count > 0
+    assert any("animates the weights of node" in r and "no morph targets; ignored" in r
+               for r in asset.metadata["report"])
 
 
 def test_a_skeleton_only_gltf_keeps_its_unanimated_joints(figure, tmp_path):

@@ -160,7 +160,7 @@ def test_time_codes_snap_to_whole_frames(figure, tmp_path):
     assert codes == [float(c) for c in range(26)]
 
 
-def test_blend_shapes_are_reported_as_dropped(figure, tmp_path):
+def test_blend_shapes_of_a_foreign_stage_are_read(figure, tmp_path):
     from pxr import Usd, UsdGeom, UsdSkel, Vt
 
     path = tmp_path / "shapes.usda"
@@ -174,8 +174,9 @@ def test_blend_shapes_are_reported_as_dropped(figure, tmp_path):
     binding.CreateBlendShapesAttr(["smile"])
     binding.CreateBlendShapeTargetsRel().AddTarget(shape.GetPath())
     stage.Save()
-    report = io.read(path).metadata["report"]
-    assert any(f"{mesh.GetPath()}: 1 blend shapes are not supported; dropped" in r for r in report)
+    shapes = io.read(path).meshes[0].blend_shapes
+    assert [s.name for s in shapes] == ["smile"]
+    np.testing.assert_allclose(shapes[0].offsets[:, 1], 0.01, atol=1e-7)  # point 0, wherever it was split
 
 
 def test_a_second_skeleton_is_reported_as_not_read(figure, tmp_path):

@@ -87,3 +87,35 @@ def test_blender_moves_a_mesh_parented_to_a_bone_like_we_do(figure, tmp_path):
         path = tmp_path / ("prop-out" + ext)
         io.write(asset, path)
         assert compare(asset, path, tmp_path, [0, 12, 25]) < TOLERANCE
+
+
+@pytest.mark.parametrize("ext", [".glb", ".usdc"])
+def test_blender_applies_blend_shapes_like_we_do(figure, tmp_path, ext):
+    """Shape keys (glTF morph targets, UsdSkel blend shapes) with animated and default weights."""
+    from test_blendshapes import shaped_figure
+
+    asset = shaped_figure(figure)
+    path = tmp_path / ("shapes" + ext)
+    io.write(asset, path)
+    error = compare(asset, path, tmp_path, [0, 8, 17, 25])
+    print(f"Blender, blend shapes {ext}: max |difference| {error:.3g} m")
+    assert error < TOLERANCE
+
+
+def test_blender_shows_a_static_usd_pose_as_usdskel_does(figure, tmp_path):
+    """A SkelAnimation with default values only, converted to .glb: Blender's pose equals UsdSkel's."""
+    from test_io_usd import _posed_stage, _usd_default_points
+
+    stage = _posed_stage(figure, tmp_path)
+    asset = io.read(stage)
+    glb = tmp_path / "static.glb"
+    io.write(asset, glb)
+    expected, _ = _usd_default_points(stage)
+    mesh = asset.meshes[0]
+    rest, posed = blender_points(glb, asset.animations[0].fps, [0.0], tmp_path)
+    distance, match = cKDTree(mesh.points).query(rest)
+    assert distance.max() < 1e-5
+    source = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.vertex_count)
+    error = float(np.abs(posed[0] - expected[source][match]).max())
+    print(f"Blender .glb vs UsdSkel, static pose: max |difference| {error:.3g} m")
+    assert error < TOLERANCE

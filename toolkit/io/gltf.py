@@ -17,7 +17,7 @@ import base64
 import json
 import logging
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,7 @@ import pygltflib
 from .. import __version__
 from ..canonical import canonicalize_names
 from ..errors import ReadError, UsageError
-from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
+from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import unit_normals
 from ..ops.validate import Finding
 from ..ops.weights import compact_influences, float32_unit_rows, weight_sum_problem
@@ -43,6 +43,7 @@ _BIN_CHUNK = 0x004E4942
 _COMPONENT = {pygltflib.BYTE: np.int8, pygltflib.UNSIGNED_BYTE: np.uint8, pygltflib.SHORT: np.int16,
               pygltflib.UNSIGNED_SHORT: np.uint16, pygltflib.UNSIGNED_INT: np.uint32,
               pygltflib.FLOAT: np.float32}
+_COMPONENT_OF = {np.dtype(v): k for k, v in _COMPONENT.items()}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 #: Largest total size of buffers accepted from one file (bytes).
 MAX_BUFFER_BYTES = 2 * 1024 ** 3
@@ -179,6 +180,8 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
                     buffers.accessor(idx[:, cols].astype(idx_type), "VEC4", target=target))
             setattr(attributes, f"WEIGHTS_{set_index}",
                     buffers.accessor(np.ascontiguousarray(w32[:, cols]), "VEC4", target=target))
+    g_linear = skin.geom_bind[:3, :3] if skin is not None else np.eye(3)
+    targets = _write_targets(buffers, mesh, g_linear, with_normals=normals is not None)
     # One primitive per (material, group) run of faces, all sharing the attributes above.
     mat = mesh.face_materials if mesh.face_materials is not None else np.zeros(mesh.face_count, np.int32)
     grp = mesh.face_groups if mesh.face_groups is not None else np.full(mesh.face_count, -1, np.int32)
@@ -195,7 +198,8 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
         m, g = divmod(int(k), len(mesh.group_names) + 1)
         indices = buffers.accessor(all_indices[start:end].reshape(-1), "SCALAR",
                                    view=view, offset=int(start) * item)
-        prim = pygltflib.Primitive(attributes=attributes, indices=indices, mode=pygltflib.TRIANGLES)
+        prim = pygltflib.Primitive(attributes=attributes, indices=indices, mode=pygltflib.TRIANGLES,
+                                   targets=list(targets))
         if mesh.materials:
             prim.material = material_ids[m]
         if g > 0:
@@ -203,8 +207,53 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
         primitives.append(prim)
     if not primitives:
         raise UsageError(f"mesh {mesh.name!r} has no faces; glTF needs at least one primitive")
-    gltf.meshes.append(pygltflib.Mesh(name=mesh.name, primitives=primitives))
+    gmesh = pygltflib.Mesh(name=mesh.name, primitives=primitives)
+    if mesh.blend_shapes:
+        gmesh.weights = [float(s.default_weight) for s in mesh.blend_shapes]
+        gmesh.extras = {"targetNames": [s.name for s in mesh.blend_shapes]}
+    gltf.meshes.append(gmesh)
     return len(gltf.meshes) - 1
+
+
+def _target_accessor(buffers: _BufferBuilder, vertex_count: int, rows: np.ndarray, values: np.ndarray) -> int:
+    """A VEC3 float accessor of ``vertex_count`` deltas, zero but at ``rows``: sparse when that is smaller."""
+    dense = np.zeros((vertex_count, 3), dtype=np.float32)
+    dense[rows] = values
+    keep = np.nonzero(np.any(dense != 0, axis=1))[0]
+    if keep.size * 2 >= vertex_count:
+        return buffers.accessor(dense, "VEC3", target=pygltflib.ARRAY_BUFFER, minmax=True)
+    acc = pygltflib.Accessor(componentType=pygltflib.FLOAT, count=vertex_count, type="VEC3", byteOffset=None,
+                             min=[float(x) for x in np.minimum(dense.min(axis=0), 0.0)] if keep.size else [0.0] * 3,
+                             max=[float(x) for x in np.maximum(dense.max(axis=0), 0.0)] if keep.size else [0.0] * 3)
+    if keep.size:
+        index_type = np.uint16 if vertex_count <= 65535 else np.uint32
+        acc.sparse = pygltflib.Sparse(
+            count=int(keep.size),
+            indices=pygltflib.AccessorSparseIndices(bufferView=buffers.view(keep.astype(index_type).tobytes()),
+                                                    componentType=_COMPONENT_OF[np.dtype(index_type)]),
+            values=pygltflib.AccessorSparseValues(bufferView=buffers.view(dense[keep].tobytes())))
+    buffers.gltf.accessors.append(acc)
+    return len(buffers.gltf.accessors) - 1
+
+
+def _write_targets(buffers: _BufferBuilder, mesh: Mesh, g_linear: np.ndarray, *,
+                   with_normals: bool) -> list[pygltflib.Attributes]:
+    """Morph targets (POSITION and, where any shape has them, NORMAL deltas) of the mesh's blend shapes."""
+    targets = []
+    normals = with_normals and any(s.normal_offsets is not None for s in mesh.blend_shapes)
+    normal_linear = np.linalg.inv(g_linear)  # inverse transpose, row vectors
+    for shape in mesh.blend_shapes:
+        if shape.inbetweens:
+            log.warning("mesh %r: blend shape %r has %d inbetweens; glTF has none, the full shape is kept",
+                        mesh.name, shape.name, len(shape.inbetweens))
+        rows = shape.vertex_indices(mesh.vertex_count)
+        target = pygltflib.Attributes(POSITION=_target_accessor(buffers, mesh.vertex_count, rows,
+                                                                shape.offsets @ g_linear.T))
+        if normals:
+            deltas = np.zeros((rows.size, 3)) if shape.normal_offsets is None else shape.normal_offsets @ normal_linear
+            target.NORMAL = _target_accessor(buffers, mesh.vertex_count, rows, deltas)
+        targets.append(target)
+    return targets
 
 
 def _differs(track: np.ndarray, rest: np.ndarray, tol: float = 1e-9) -> bool:
@@ -212,7 +261,8 @@ def _differs(track: np.ndarray, rest: np.ndarray, tol: float = 1e-9) -> bool:
 
 
 def _write_animation(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, clip: Animation,
-                     skeleton: Skeleton, joint_nodes: list[int]) -> None:
+                     skeleton: Skeleton, joint_nodes: list[int],
+                     shape_nodes: list[tuple[int, Mesh]] = ()) -> None:
     rest_t, rest_r, rest_s = decompose_trs(skeleton.rest_local)
     times = buffers.accessor(clip.times.astype(np.float32), "SCALAR", minmax=True)
     samplers, channels = [], []
@@ -233,6 +283,16 @@ def _write_animation(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, clip: Anima
             channels.append(pygltflib.AnimationChannel(
                 sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=joint_nodes[j],
                                                                                    path=path)))
+    for node, mesh in shape_nodes:
+        if not set(clip.blend_shape_names) & {s.name for s in mesh.blend_shapes}:
+            continue
+        from ..ops.blendshapes import mesh_blend_weights
+
+        weights = mesh_blend_weights(mesh, clip, clip.frame_count).astype(np.float32).reshape(-1)
+        output = buffers.accessor(weights, "SCALAR")
+        samplers.append(pygltflib.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
+        channels.append(pygltflib.AnimationChannel(
+            sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path="weights")))
     if not channels:  # a clip that holds the rest pose still needs one channel
         output = buffers.accessor(_unit_float32(rotations[:, 0]), "VEC4")
         samplers.append(pygltflib.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
@@ -290,6 +350,7 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
             gltf.skins.append(pygltflib.Skin(name="skeleton", inverseBindMatrices=ibm,
                                              skeleton=skeleton.roots()[0], joints=joint_nodes))
     material_cache: dict[int, int] = {}
+    shape_nodes: list[tuple[int, Mesh]] = []
     for mesh, skin in zip(asset.meshes, asset.skins):
         ids = []
         for material in mesh.materials:
@@ -303,9 +364,11 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
             node.skin = 0
         gltf.nodes.append(node)
         scene_nodes.append(len(gltf.nodes) - 1)
+        if mesh.blend_shapes:
+            shape_nodes.append((len(gltf.nodes) - 1, mesh))
     if skeleton is not None:
         for clip in asset.animations:
-            _write_animation(gltf, buffers, clip, skeleton, joint_nodes)
+            _write_animation(gltf, buffers, clip, skeleton, joint_nodes, shape_nodes)
     gltf.scenes.append(pygltflib.Scene(name=str(asset.metadata.get("name", "scene")), nodes=scene_nodes))
     gltf.scene = 0
     blob = buffers.blob()
@@ -717,7 +780,7 @@ def _build_asset(rd: _Reader) -> Asset:
                 break
             p = parent_of[p]
     animated = {ch.target.node for a in (doc.animations or []) for ch in a.channels
-                if ch.target is not None and ch.target.node is not None}
+                if ch.target is not None and ch.target.node is not None and ch.target.path != "weights"}
     if not skins and animated:  # an animated node hierarchy without a skin: keep it as a rig
         for n in animated:
             joint_set.add(n)
@@ -779,17 +842,23 @@ def _build_asset(rd: _Reader) -> Asset:
     mesh_nodes = [i for i in order if nodes[i].mesh is not None]
     if rd.options.raw:
         _check_skinned_nodes(rd, nodes, parent_of, local, world, joints)
+    shape_meshes: dict[int, int] = {}  # node -> index into meshes, for meshes with blend shapes
     for i in mesh_nodes:
         node = nodes[i]
         skin_index = node.skin
-        mesh, skin = _read_mesh(rd, node.mesh, skin_index, node_to_joint)
+        mesh, skin = _read_mesh(rd, node.mesh, skin_index, node_to_joint, getattr(node, "weights", None) or None)
+        if mesh.blend_shapes:
+            shape_meshes[i] = len(meshes)
         if skin is None:  # static mesh: bake its node's world transform
             m = world[i]
             pts = mesh.points @ m[:3, :3].T + m[:3, 3]
             nrm = None if mesh.normals is None else unit_normals(mesh.normals @ np.linalg.inv(m[:3, :3]))
+            shapes = tuple(replace(s, offsets=s.offsets @ m[:3, :3].T,
+                                   normal_offsets=None if s.normal_offsets is None else
+                                   s.normal_offsets @ np.linalg.inv(m[:3, :3])) for s in mesh.blend_shapes)
             mesh = Mesh(name=mesh.name, points=pts, faces=mesh.faces, normals=nrm, uvs=mesh.uvs,
                         face_groups=mesh.face_groups, group_names=mesh.group_names,
-                        face_materials=mesh.face_materials, materials=mesh.materials)
+                        face_materials=mesh.face_materials, materials=mesh.materials, blend_shapes=shapes)
             skin = _rigid_skin(i, parent_of, node_to_joint, skeleton, world, mesh.points.shape[0])
         meshes.append(mesh)
         mesh_skins.append(skin)
@@ -800,7 +869,8 @@ def _build_asset(rd: _Reader) -> Asset:
         top_parent = {k: (world[parent_of[n]] if parent_of[n] >= 0 else np.eye(4))
                       for k, n in enumerate(joints) if skeleton.parents[k] < 0}
         for a_index, anim in enumerate(doc.animations or []):
-            clip = _read_animation(rd, a_index, anim, joints, local, skeleton, top_parent)
+            clip = _read_animation(rd, a_index, anim, joints, local, skeleton, top_parent,
+                                   {n: meshes[k] for n, k in shape_meshes.items()})
             if clip is not None:
                 animations.append(clip)
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(mesh_skins),
@@ -865,7 +935,7 @@ def _check_skinned_nodes(rd: _Reader, nodes: list, parent_of: np.ndarray, local:
 
 
 def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
-               node_to_joint: dict[int, int]) -> tuple[Mesh, Skin | None]:
+               node_to_joint: dict[int, int], node_weights: list | None = None) -> tuple[Mesh, Skin | None]:
     doc = rd.doc
     gmesh = doc.meshes[mesh_index]
     where = f"meshes[{mesh_index}]"
@@ -879,16 +949,18 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         if mode != pygltflib.TRIANGLES:
             rd.report.append(f"{where}.primitives[{p_index}]: mode {mode} is not triangles; skipped")
             continue
-        if prim.targets:
-            rd.report.append(f"{where}.primitives[{p_index}]: {len(prim.targets)} morph targets are not "
-                             f"supported; dropped (the base shape is kept)")
-            log.warning("%s: %s", rd.path, rd.report[-1])
         attrs = prim.attributes
         if attrs.POSITION is None:
             raise rd.error("primitive has no POSITION", f"{where}.primitives[{p_index}]")
-        key = tuple(sorted((k, v) for k, v in attrs.__dict__.items() if v is not None))
+        targets = _target_attributes(prim)
+        key = (tuple(sorted((k, v) for k, v in attrs.__dict__.items() if v is not None)), targets)
         if key not in vertex_sets:
             data = {"points": rd.accessor(attrs.POSITION)}
+            for k, (position, normal) in enumerate(targets):
+                if position is not None:
+                    data[f"target{k}"] = rd.accessor(position)
+                if normal is not None:
+                    data[f"target_normal{k}"] = rd.accessor(normal)
             if attrs.NORMAL is not None:
                 data["normals"] = rd.accessor(attrs.NORMAL)
             if attrs.TEXCOORD_0 is not None:
@@ -949,9 +1021,30 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
                                for _, f, _, g in pieces]) if has_groups else None
     if normals is not None:
         normals = unit_normals(normals)
+    target_count = max(len(k[1]) for k in keys)
+    shapes = []
+    if target_count:
+        extras = gmesh.extras if isinstance(gmesh.extras, dict) else {}
+        names = extras.get("targetNames")
+        names = [str(n) for n in names] if isinstance(names, list) and len(names) == target_count else \
+            [f"target_{k}" for k in range(target_count)]
+        names = _unique_names(names)
+        defaults = list(node_weights if node_weights is not None else (gmesh.weights or []))
+        defaults = [float(w) for w in defaults] if len(defaults) == target_count else [0.0] * target_count
+        for k in range(target_count):
+            deltas = gather(f"target{k}", 3)
+            normal_deltas = gather(f"target_normal{k}", 3)
+            if deltas is None:
+                deltas = np.zeros_like(points)
+            rows = np.nonzero(np.any(deltas != 0, axis=1) | (np.any(normal_deltas != 0, axis=1)
+                                                           if normal_deltas is not None else False))[0]
+            shapes.append(BlendShape(name=names[k], offsets=deltas[rows], indices=rows,
+                                     normal_offsets=None if normal_deltas is None else normal_deltas[rows],
+                                     default_weight=defaults[k]))
     mesh = Mesh(name=gmesh.name or f"mesh_{mesh_index}", points=points, faces=faces, normals=normals,
                 uvs=uvs, face_groups=face_grp, group_names=tuple(group_names),
-                face_materials=face_mat if materials else None, materials=tuple(materials))
+                face_materials=face_mat if materials else None, materials=tuple(materials),
+                blend_shapes=tuple(shapes))
     if skin_index is None:
         return mesh, None
     skin_def = doc.skins[skin_index]
@@ -984,6 +1077,15 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         log.warning("%s: %s: %s; normalized", rd.path, where, message)
     skin = compact_influences(Skin(joint_indices=mapped, weights=ww), normalize=True)
     return mesh, skin
+
+
+def _target_attributes(prim: pygltflib.Primitive) -> tuple[tuple[int | None, int | None], ...]:
+    """(POSITION, NORMAL) accessor indices of a primitive's morph targets."""
+    out = []
+    for target in prim.targets or []:
+        get = target.get if isinstance(target, dict) else (lambda name, t=target: getattr(t, name, None))
+        out.append((get("POSITION"), get("NORMAL")))
+    return tuple(out)
 
 
 def _read_image(rd: _Reader, texture_index: int) -> bytes | None:
@@ -1029,24 +1131,32 @@ def _read_material(rd: _Reader, index: int) -> Material:
 
 
 def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints: list[int],
-                    local: np.ndarray, skeleton: Skeleton, top_parent: dict[int, np.ndarray]
-                    ) -> Animation | None:
+                    local: np.ndarray, skeleton: Skeleton, top_parent: dict[int, np.ndarray],
+                    shape_meshes: dict[int, Mesh] | None = None) -> Animation | None:
     where = f"animations[{a_index}]"
     node_to_joint = {n: k for k, n in enumerate(joints)}
-    morph_channels = sum(1 for ch in anim.channels if ch.target is not None and ch.target.path == "weights")
-    if morph_channels:
-        rd.report.append(f"{where}: {morph_channels} morph target weight channels are not supported; dropped")
-        log.warning("%s: %s", rd.path, rd.report[-1])
+    shape_meshes = shape_meshes or {}
     channels = []
     for c_index, ch in enumerate(anim.channels):
         target = ch.target
-        if target is None or target.node not in node_to_joint or target.path not in ("rotation", "translation", "scale"):
+        if target is not None and target.path == "weights":
+            if target.node not in shape_meshes:
+                rd.report.append(f"{where}: channel {c_index} animates the weights of node {target.node}, "
+                                 f"which has no morph targets; ignored")
+                continue
+        elif target is None or target.node not in node_to_joint or target.path not in ("rotation", "translation", "scale"):
             continue
         sampler = anim.samplers[ch.sampler]
         keys = rd.accessor(sampler.input)[:, 0]
         values = rd.accessor(sampler.output)
         interp = sampler.interpolation or "LINEAR"
         expected = keys.size * (3 if interp == "CUBICSPLINE" else 1)
+        if target.path == "weights":
+            width = len(shape_meshes[target.node].blend_shapes)
+            if values.size != expected * width:
+                raise rd.error(f"sampler {ch.sampler} has {values.size} weights for {keys.size} keys of "
+                               f"{width} morph targets", where)
+            values = values.reshape(expected, width)
         if values.shape[0] != expected:
             raise rd.error(f"sampler {ch.sampler} has {values.shape[0]} outputs for {keys.size} keys",
                            where)
@@ -1066,7 +1176,7 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
             if off.size:
                 rd.find("ANIM_QUAT_NOT_UNIT", "error", f"sampler {ch.sampler}: rotation quaternions are not unit "
                         f"length (norms {norms.min():.4g}..{norms.max():.4g}; keys listed)", where, off, off.size)
-        channels.append((node_to_joint[target.node], target.path, keys, values, interp))
+        channels.append((node_to_joint.get(target.node, target.node), target.path, keys, values, interp))
     if not channels:
         return None
     extras = anim.extras if isinstance(anim.extras, dict) else {}
@@ -1090,15 +1200,27 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
     tra = np.broadcast_to(rest_t, (frames,) + rest_t.shape).copy()
     rot = np.broadcast_to(rest_r, (frames,) + rest_r.shape).copy()
     scl = np.broadcast_to(rest_s, (frames,) + rest_s.shape).copy()
+    shape_names: list[str] = []
+    shape_weights: list[np.ndarray] = []
     for j, path, keys, values, interp in channels:
         sampled = _sample(times, keys, values, interp, path == "rotation")
+        if path == "weights":
+            for s, shape in enumerate(shape_meshes[j].blend_shapes):
+                if shape.name in shape_names:  # two meshes, one channel name: the later one wins
+                    shape_weights[shape_names.index(shape.name)] = sampled[:, s]
+                else:
+                    shape_names.append(shape.name)
+                    shape_weights.append(sampled[:, s])
+            continue
         {"rotation": rot, "translation": tra, "scale": scl}[path][:, j] = sampled
     for j, parent_world in top_parent.items():
         if not np.allclose(parent_world, np.eye(4)):
             m = parent_world[None] @ compose_trs(tra[:, j], rot[:, j], scl[:, j])
             tra[:, j], rot[:, j], scl[:, j] = decompose_trs(m)
     return Animation(name=anim.name or f"animation_{a_index}", fps=fps, times=times,
-                     rotations=make_sign_continuous(rot, axis=0), translations=tra, scales=scl)
+                     rotations=make_sign_continuous(rot, axis=0), translations=tra, scales=scl,
+                     blend_shape_names=tuple(shape_names),
+                     blend_shape_weights=np.stack(shape_weights, axis=1) if shape_weights else None)
 
 
 def read(path: str | Path, *, fps: float | None = None, strict: bool = False, raw: bool = False,

@@ -19,6 +19,7 @@ family ``"part"``; ``UsdPreviewSurface`` materials.
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 import os
 import re
 import shutil
@@ -30,7 +31,7 @@ import numpy as np
 
 from ..canonical import canonicalize_names
 from ..errors import ReadError, WriteError
-from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
+from ..model import Animation, Asset, BlendShape, Inbetween, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
 from ..ops.weights import compact_influences, weight_sum_problem
@@ -130,6 +131,7 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
         stage.SetStartTimeCode(float(codes[0]))
         stage.SetEndTimeCode(float(codes[-1]))
     skel_path = None
+    anim_paths: list[str] = []
     if skeleton is not None:
         skel_path = f"{root_path}/Skel"
         usd_skel = UsdSkel.Skeleton.Define(stage, skel_path)
@@ -146,6 +148,7 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
             anim_path = f"{skel_path}/{_prim_name(clip.name, 'Anim')}"
             if stage.GetPrimAtPath(anim_path):
                 anim_path += f"_{k}"
+            anim_paths.append(anim_path)
             _author_animation(stage, anim_path, clip, joint_paths, fps, path)
             if k == 0:
                 _check(skel_binding.CreateAnimationSourceRel().SetTargets([Sdf.Path(anim_path)]),
@@ -220,7 +223,67 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
                    "author jointWeights", path)
             _check(binding.CreateGeomBindTransformAttr(Gf.Matrix4d(*compact.geom_bind.T.reshape(-1).tolist())),
                    "author geomBindTransform", path)
+            if mesh.blend_shapes:
+                _author_blend_shapes(stage, usd_mesh.GetPrim(), binding, mesh, path)
+        elif mesh.blend_shapes:
+            log.warning("mesh %r: blend shapes need a skeleton in UsdSkel; %d dropped", mesh.name,
+                        len(mesh.blend_shapes))
+    shape_defaults: dict[str, float] = {}
+    for mesh, skin in zip(asset.meshes, asset.skins):
+        if skin is not None:
+            for shape in mesh.blend_shapes:
+                shape_defaults.setdefault(shape.name, shape.default_weight)
+    if shape_defaults and skel_path is not None:
+        for k, clip in enumerate(clips):
+            _author_blend_weights(stage, anim_paths[k], clip, shape_defaults, fps, path)
     return stage
+
+
+def _author_blend_shapes(stage, mesh_prim, binding, mesh: Mesh, path: Path) -> None:
+    """``BlendShape`` prims under the mesh, with ``skel:blendShapes`` and ``skel:blendShapeTargets``."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    targets, used = [], {child.GetName() for child in mesh_prim.GetChildren()}
+    for shape in mesh.blend_shapes:
+        name = _prim_name(shape.name, "shape")
+        while name in used:
+            name += "_"
+        used.add(name)
+        usd_shape = UsdSkel.BlendShape.Define(stage, mesh_prim.GetPath().AppendChild(name))
+        _check(usd_shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(shape.offsets.astype(np.float32))),
+               "author BlendShape.offsets", path)
+        if shape.indices is not None:
+            usd_shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(shape.indices.astype(np.int32)))
+        if shape.normal_offsets is not None:
+            usd_shape.CreateNormalOffsetsAttr(Vt.Vec3fArray.FromNumpy(shape.normal_offsets.astype(np.float32)))
+        for b, between in enumerate(shape.inbetweens):
+            inbetween = usd_shape.CreateInbetween(f"inbetween{b}")
+            inbetween.SetWeight(float(between.weight))
+            inbetween.SetOffsets(Vt.Vec3fArray.FromNumpy(between.offsets.astype(np.float32)))
+            if between.normal_offsets is not None:
+                inbetween.SetNormalOffsets(Vt.Vec3fArray.FromNumpy(between.normal_offsets.astype(np.float32)))
+        usd_shape.GetPrim().SetCustomDataByKey("toolkit:defaultWeight", float(shape.default_weight))
+        targets.append(usd_shape.GetPath())
+    _check(binding.CreateBlendShapesAttr(Vt.TokenArray([s.name for s in mesh.blend_shapes])),
+           "author skel:blendShapes", path)
+    _check(binding.CreateBlendShapeTargetsRel().SetTargets(targets), "bind skel:blendShapeTargets", path)
+
+
+def _author_blend_weights(stage, anim_path: str, clip: Animation, defaults: dict[str, float], fps: float,
+                          path: Path) -> None:
+    """``blendShapes``/``blendShapeWeights`` of a SkelAnimation: the clip's channels, else the defaults."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    anim = UsdSkel.Animation(stage.GetPrimAtPath(anim_path))
+    names = list(defaults)
+    weights = np.tile([defaults[n] for n in names], (clip.frame_count, 1))
+    column = {n: c for c, n in enumerate(clip.blend_shape_names)}
+    for s, name in enumerate(names):
+        if name in column:
+            weights[:, s] = clip.blend_shape_weights[:, column[name]]
+    _check(anim.CreateBlendShapesAttr(Vt.TokenArray(names)), "author SkelAnimation.blendShapes", path)
+    attr = anim.CreateBlendShapeWeightsAttr()
+    for f, value in enumerate(time_codes(clip.times, fps)):
+        _check(attr.Set(Vt.FloatArray.FromNumpy(weights[f].astype(np.float32)), Usd.TimeCode(float(value))),
+               "author blendShapeWeights", path)
 
 
 def time_codes(times: np.ndarray, fps: float) -> np.ndarray:
@@ -282,8 +345,6 @@ def write_point_cache(asset: Asset, path: str | Path, times: np.ndarray, points:
         Posed points per mesh (None: the mesh is static).
     fps : float
     """
-    from dataclasses import replace
-
     path = Path(path)
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     static = replace(asset, skeleton=None, skins=(None,) * len(asset.meshes), animations=())
@@ -504,7 +565,8 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
         skeleton, mapped = canonicalize_names(skeleton)
         if mapped:
             report.append(mapped)
-        def to_clip(anim_prim, samples: list[float], locals_usd: np.ndarray) -> Animation:
+        def to_clip(anim_prim, samples: list[float], locals_usd: np.ndarray,
+                    shapes: tuple[tuple[str, ...], np.ndarray | None] = ((), None)) -> Animation:
             """A clip from joint-local matrices (F, J, 4, 4) in the stage's space and skeleton order."""
             locals_ = conv @ locals_usd[:, perm] @ conv_inv
             locals_[:, roots_mask] = to_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
@@ -514,12 +576,14 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
             clip_fps = float(fps or custom_fps or stage.GetFramesPerSecond() or tcps)
             return Animation(name=str(name or (anim_prim.GetName() if anim_prim else "anim")),
                              fps=clip_fps, times=np.asarray(samples, float) / tcps,
-                             rotations=make_sign_continuous(rot, axis=0), translations=tra, scales=scl)
+                             rotations=make_sign_continuous(rot, axis=0), translations=tra, scales=scl,
+                             blend_shape_names=shapes[0], blend_shape_weights=shapes[1])
 
         anim_query = skel_query.GetAnimQuery()
         bound_anim = anim_query.GetPrim() if anim_query else None
         if anim_query:
-            samples = sorted(set(anim_query.GetJointTransformTimeSamples()))
+            samples = sorted(set(anim_query.GetJointTransformTimeSamples())
+                             | set(anim_query.GetBlendShapeWeightTimeSamples()))
             codes = [Usd.TimeCode(t) for t in samples]
             if not samples and _has_default_pose(anim_query):
                 # a posed skeleton without time samples: a one-frame clip at time 0 (docs/formats.md)
@@ -528,7 +592,8 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
                               f"one-frame clip (a static pose)")
             if samples:
                 animations.append(to_clip(bound_anim, samples, np.array(
-                    [_to_numpy_matrices(skel_query.ComputeJointLocalTransforms(code)) for code in codes])))
+                    [_to_numpy_matrices(skel_query.ComputeJointLocalTransforms(code)) for code in codes]),
+                    _blend_weights(anim_query, codes)))
         # Further SkelAnimations over this skeleton's joints (clips a writer left unbound) are clips too.
         usd_rest = rest_attr if rest_attr and len(rest_attr) == len(order) else None
         for prim in stage.Traverse():
@@ -536,7 +601,10 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
                 continue
             clip = _read_other_animation(cache, prim, order, _to_numpy_matrices(usd_rest))
             if clip is not None:
-                animations.append(to_clip(prim, *clip))
+                query = cache.GetAnimQuery(UsdSkel.Animation(prim))
+                animations.append(to_clip(prim, *clip, _blend_weights(
+                    query, [Usd.TimeCode(s) for s in clip[0]] if query.GetJointTransformTimeSamples() or
+                    query.GetBlendShapeWeightTimeSamples() else [Usd.TimeCode.Default()])))
     meshes, skins = [], []
     bound_paths = set()
     for binding in bindings:
@@ -545,11 +613,6 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
             if not prim.IsA(UsdGeom.Mesh):
                 report.append(f"{prim.GetPath()}: skinned prim is not a Mesh; skipped")
                 continue
-            shapes = UsdSkel.BindingAPI(prim).GetBlendShapeTargetsRel().GetTargets()
-            if shapes:
-                report.append(f"{prim.GetPath()}: {len(shapes)} blend shapes are not supported; dropped "
-                              f"(the base shape is kept)")
-                log.warning("%s: %s", path, report[-1])
             method = str(skinning_query.GetSkinningMethod() or "classicLinear")
             if method != "classicLinear":
                 report.append(f"{prim.GetPath()}: skinningMethod {method!r} is read as linear blend skinning "
@@ -563,6 +626,9 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
                     raise
                 findings.append(Finding("USD_INFLUENCES_INVALID", "error", exc.message, str(prim.GetPath())))
                 continue
+            if skinning_query.HasBlendShapes():
+                mesh = replace(mesh, blend_shapes=_read_blend_shapes(stage, prim, skinning_query, mesh, conv,
+                                                                     path, report))
             meshes.append(mesh)
             skins.append(skin)
             bound_paths.add(prim.GetPath())
@@ -596,7 +662,7 @@ def _read_other_animation(cache, prim, skel_order: list[str], rest_usd: np.ndarr
     lookup = {n: i for i, n in enumerate(skel_order)}
     if not anim_order or any(n not in lookup for n in anim_order):
         return None
-    samples = sorted(set(query.GetJointTransformTimeSamples()))
+    samples = sorted(set(query.GetJointTransformTimeSamples()) | set(query.GetBlendShapeWeightTimeSamples()))
     codes = [Usd.TimeCode(s) for s in samples] or [Usd.TimeCode.Default()]
     target = np.array([lookup[n] for n in anim_order])
     frames = np.repeat(rest_usd[None], len(codes), axis=0)
@@ -606,6 +672,84 @@ def _read_other_animation(cache, prim, skel_order: list[str], rest_usd: np.ndarr
             return None
         frames[f, target] = _to_numpy_matrices(values)
     return (samples or [0.0]), frames
+
+
+def _blend_weights(anim_query, codes) -> tuple[tuple[str, ...], np.ndarray | None]:
+    """Blend-shape channel names and weights (F, S) of a SkelAnimation at ``codes``."""
+    names = tuple(str(n) for n in anim_query.GetBlendShapeOrder())
+    if not names:
+        return (), None
+    rows = []
+    for code in codes:
+        values = anim_query.ComputeBlendShapeWeights(code)
+        rows.append(np.zeros(len(names)) if values is None or len(values) != len(names)
+                    else np.asarray(values, dtype=np.float64))
+    return names, np.array(rows)
+
+
+def _read_blend_shapes(stage, prim, skinning_query, mesh: Mesh, conv: np.ndarray, path: Path,
+                       report: list[str]) -> tuple[BlendShape, ...]:
+    """The mesh's ``BlendShape`` targets in the toolkit's space and vertex order (split vertices too)."""
+    from pxr import UsdSkel
+
+    names = [str(n) for n in skinning_query.GetBlendShapeOrder()]
+    targets = UsdSkel.BindingAPI(prim).GetBlendShapeTargetsRel().GetTargets()
+    where = str(prim.GetPath())
+    if len(targets) != len(names):
+        report.append(f"{where}: {len(names)} skel:blendShapes for {len(targets)} targets; blend shapes dropped")
+        log.warning("%s: %s", path, report[-1])
+        return ()
+    source = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.vertex_count)
+    n_points = int(source.max()) + 1 if source.size else 0
+    linear = conv[:3, :3]
+    rotation = linear / np.linalg.norm(linear[:, 0])
+    # USD point index -> our vertices (a point split at seams becomes several vertices).
+    order = np.argsort(source, kind="stable")
+    starts = np.searchsorted(source[order], np.arange(n_points + 1))
+
+    def expand(indices: np.ndarray, values: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        counts = starts[indices + 1] - starts[indices]
+        ours = order[np.concatenate([np.arange(starts[i], starts[i + 1]) for i in indices])] if indices.size \
+            else np.zeros(0, np.int64)
+        return ours, np.repeat(values, counts, axis=0) @ matrix.T
+
+    shapes = []
+    for name, target in zip(names, targets):
+        shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
+        if not shape:
+            report.append(f"{where}: blend shape target {target} is not a BlendShape; skipped")
+            continue
+        offsets = np.asarray(shape.GetOffsetsAttr().Get() or [], dtype=np.float64).reshape(-1, 3)
+        raw_indices = shape.GetPointIndicesAttr().Get()
+        indices = np.arange(offsets.shape[0]) if raw_indices is None or len(raw_indices) == 0 else \
+            np.asarray(raw_indices, dtype=np.int64)
+        ok = indices.size == offsets.shape[0] and (indices.size == 0 or (indices.min() >= 0 and
+                                                                          indices.max() < n_points))
+        if not ok:
+            report.append(f"{target}: pointIndices do not match the offsets or the mesh's {n_points} points; "
+                          f"skipped")
+            log.warning("%s: %s", path, report[-1])
+            continue
+        rows, moved = expand(indices, offsets, linear)
+        normal_values = shape.GetNormalOffsetsAttr().Get()
+        normals = None
+        if normal_values is not None and len(normal_values) == offsets.shape[0]:
+            normals = expand(indices, np.asarray(normal_values, dtype=np.float64).reshape(-1, 3), rotation)[1]
+        inbetweens = []
+        for inbetween in shape.GetInbetweens():
+            values = inbetween.GetOffsets()
+            if values is None or len(values) != offsets.shape[0]:
+                continue
+            between_normals = inbetween.GetNormalOffsets()
+            inbetweens.append(Inbetween(float(inbetween.GetWeight()),
+                                        expand(indices, np.asarray(values, np.float64).reshape(-1, 3), linear)[1],
+                                        None if between_normals is None or len(between_normals) != offsets.shape[0]
+                                        else expand(indices, np.asarray(between_normals, np.float64)
+                                                    .reshape(-1, 3), rotation)[1]))
+        default = shape.GetPrim().GetCustomDataByKey("toolkit:defaultWeight")
+        shapes.append(BlendShape(name=name, offsets=moved, indices=rows, normal_offsets=normals,
+                                 inbetweens=tuple(inbetweens), default_weight=float(default or 0.0)))
+    return tuple(shapes)
 
 def _has_default_pose(anim_query) -> bool:
     """Whether a SkelAnimation without time samples still poses its joints through default values."""

@@ -6,10 +6,11 @@ and the standard library only.
 """
 from .animation import Animation
 from .asset import Asset
+from .blendshape import BlendShape, Inbetween
 from .camera import Camera
 from .mesh import Material, Mesh
 from .skeleton import Skeleton, depth_levels, local_to_world
 from .skin import Skin
 
-__all__ = ["Animation", "Asset", "Camera", "Material", "Mesh", "Skeleton", "Skin", "depth_levels",
+__all__ = ["Animation", "Asset", "BlendShape", "Camera", "Inbetween", "Material", "Mesh", "Skeleton", "Skin", "depth_levels",
            "local_to_world"]

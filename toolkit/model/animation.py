@@ -36,6 +36,10 @@ class Animation:
         for a canonical skeleton: ``BODY``; ``hip`` carries the pelvis motion).
     scales : array_like, shape (F, J, 3), optional
         Local joint scales; ones by default.
+    blend_shape_names : tuple of str
+        Blend-shape channels this clip drives, by shape name (every mesh's shape of that name).
+    blend_shape_weights : array_like, shape (F, len(blend_shape_names)), optional
+        Their weights per sample.
     """
 
     name: str
@@ -44,6 +48,8 @@ class Animation:
     rotations: np.ndarray
     translations: np.ndarray
     scales: np.ndarray | None = None
+    blend_shape_names: tuple[str, ...] = ()
+    blend_shape_weights: np.ndarray | None = None
     metadata: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -85,6 +91,16 @@ class Animation:
         object.__setattr__(self, "rotations", frozen_array(rot / norms))
         object.__setattr__(self, "translations", frozen_array(tra))
         object.__setattr__(self, "scales", frozen_array(scl))
+        names = tuple(str(n) for n in self.blend_shape_names)
+        weights = np.zeros((frames, 0)) if self.blend_shape_weights is None else \
+            np.asarray(self.blend_shape_weights, dtype=np.float64)
+        if weights.shape != (frames, len(names)) or not np.all(np.isfinite(weights)):
+            raise ValidationError(f"blend_shape_weights must be finite with shape ({frames}, {len(names)}), "
+                                  f"got {weights.shape}", where=where)
+        if len(set(names)) != len(names):
+            raise ValidationError("blend_shape_names must be unique", where=where)
+        object.__setattr__(self, "blend_shape_names", names)
+        object.__setattr__(self, "blend_shape_weights", frozen_array(weights))
 
     @property
     def frame_count(self) -> int:

@@ -10,6 +10,7 @@ import numpy as np
 from ..errors import ValidationError
 from ..limits import limit
 from ._arrays import frozen_array
+from .blendshape import BlendShape
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +79,9 @@ class Mesh:
     materials : tuple of Material
     source_vertex : array_like of int, shape (V,), optional
         Vertex index in the source file.
+    blend_shapes : tuple of BlendShape
+        Morph targets over these vertices, applied before skinning; animations drive
+        them by name (``Animation.blend_shape_names``).
     """
 
     name: str
@@ -90,6 +94,7 @@ class Mesh:
     face_materials: np.ndarray | None = None
     materials: tuple[Material, ...] = ()
     source_vertex: np.ndarray | None = None
+    blend_shapes: tuple[BlendShape, ...] = ()
     metadata: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -144,6 +149,19 @@ class Mesh:
                 raise ValidationError(f"source_vertex must have shape ({vcount},), got {src.shape}",
                                       where=where)
             object.__setattr__(self, "source_vertex", frozen_array(src, np.int64))
+        shapes = tuple(self.blend_shapes)
+        seen: set[str] = set()
+        for shape in shapes:
+            if shape.name in seen:
+                raise ValidationError(f"two blend shapes are named {shape.name!r}", where=where)
+            seen.add(shape.name)
+            if shape.indices is None and shape.count != vcount:
+                raise ValidationError(f"blend shape {shape.name!r} has {shape.count} offsets for {vcount} "
+                                      f"vertices and no indices", where=where)
+            if shape.indices is not None and shape.count and shape.indices.max() >= vcount:
+                raise ValidationError(f"blend shape {shape.name!r} indexes vertex {int(shape.indices.max())} "
+                                      f"of {vcount}", where=where)
+        object.__setattr__(self, "blend_shapes", shapes)
 
     @property
     def vertex_count(self) -> int:

@@ -24,7 +24,7 @@ methods (see ``docs/motion.md``):
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -128,8 +128,7 @@ def _with_pelvis_offsets(skeleton: Skeleton, animation: Animation, offsets: np.n
     pelvis, _ = _indices(skeleton)
     translations = animation.translations.copy()
     translations[:, pelvis] += offsets
-    return Animation(name=animation.name, fps=animation.fps, times=animation.times, rotations=animation.rotations,
-                     translations=translations, scales=animation.scales, metadata=dict(animation.metadata))
+    return replace(animation, translations=translations, metadata=dict(animation.metadata))
 
 
 def _world_to_pelvis_parent(skeleton: Skeleton, animation: Animation, offsets: np.ndarray) -> np.ndarray:

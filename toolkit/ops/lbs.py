@@ -138,8 +138,9 @@ def skin_mesh(skeleton: Skeleton, mesh: Mesh, skin: Skin,
     numpy.ndarray, shape (F, V, 3)
         World-space points, meters.
     """
-    world = forward_kinematics(skeleton, animation)
-    return skin_points(mesh.points, skin, skinning_matrices(skeleton, world))
+    skinning = skinning_matrices(skeleton, forward_kinematics(skeleton, animation))
+    posed = skin_points(mesh.points, skin, skinning)
+    return _with_shapes(posed, mesh, skin, skinning, animation) if posed.ndim == 3 else posed
 
 
 def skin_asset(asset: Asset, clip: int | None = 0, *, dtype: type = np.float64) -> list[np.ndarray | None]:
@@ -161,8 +162,19 @@ def skin_asset(asset: Asset, clip: int | None = 0, *, dtype: type = np.float64) 
         return [None for _ in asset.meshes]
     animation = asset.animations[clip] if clip is not None and asset.animations else None
     skinning = skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, animation))
-    return [None if skin is None else skin_points(mesh.points, skin, skinning, dtype=dtype)
+    return [None if skin is None else _with_shapes(skin_points(mesh.points, skin, skinning, dtype=dtype),
+                                                   mesh, skin, skinning, animation)
             for mesh, skin in zip(asset.meshes, asset.skins)]
+
+
+def _with_shapes(posed: np.ndarray, mesh: Mesh, skin: Skin, skinning: np.ndarray,
+                 animation: Animation | None) -> np.ndarray:
+    """``posed`` with the mesh's blend shapes added (UsdSkel applies them before skinning)."""
+    if not mesh.blend_shapes:
+        return posed
+    from .blendshapes import add_skinned_offsets, mesh_blend_weights
+
+    return add_skinned_offsets(posed, mesh, skin, skinning, mesh_blend_weights(mesh, animation, posed.shape[0]))
 
 
 def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
@@ -191,7 +203,9 @@ def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
     from dataclasses import replace
 
     sub = replace(animation, times=animation.times[chosen], rotations=animation.rotations[chosen],
-                  translations=animation.translations[chosen], scales=animation.scales[chosen])
+                  translations=animation.translations[chosen], scales=animation.scales[chosen],
+                  blend_shape_weights=animation.blend_shape_weights[chosen])
     skinning = skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, sub))
-    return sub.times, [None if skin is None else skin_points(mesh.points, skin, skinning, dtype=dtype)
+    return sub.times, [None if skin is None else
+                       _with_shapes(skin_points(mesh.points, skin, skinning, dtype=dtype), mesh, skin, skinning, sub)
                        for mesh, skin in zip(asset.meshes, asset.skins)]

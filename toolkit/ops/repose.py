@@ -1,6 +1,8 @@
 """Re-pose a figure's rest pose onto the canonical T-pose (arms straight out along ±X)."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..canonical import canonical_skeleton
@@ -94,6 +96,19 @@ def _move_mesh(mesh: Mesh, skin: Skin, moves: np.ndarray, joints: int) -> Mesh:
     if mesh.normals is not None:
         n = np.einsum("vij,vj->vi", blended[:, :, :3], mesh.normals @ np.linalg.inv(skin.geom_bind[:3, :3]).T)
         normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20)
+    shapes = []
+    for shape in mesh.blend_shapes:  # offsets turn with their vertices' blended transforms
+        rows = shape.vertex_indices(mesh.vertex_count)
+        linear = blended[rows, :, :3] @ skin.geom_bind[:3, :3]
+
+        def carry(offsets, linear=linear):
+            return None if offsets is None else np.einsum("vij,vj->vi", linear, offsets)
+
+        shapes.append(replace(shape, offsets=carry(shape.offsets), normal_offsets=carry(shape.normal_offsets),
+                              inbetweens=tuple(replace(b, offsets=carry(b.offsets),
+                                                       normal_offsets=carry(b.normal_offsets))
+                                               for b in shape.inbetweens)))
     return Mesh(name=mesh.name, points=points, faces=mesh.faces, normals=normals, uvs=mesh.uvs,
                 face_groups=mesh.face_groups, group_names=mesh.group_names, face_materials=mesh.face_materials,
-                materials=mesh.materials, source_vertex=mesh.source_vertex, metadata=dict(mesh.metadata))
+                materials=mesh.materials, source_vertex=mesh.source_vertex, blend_shapes=tuple(shapes),
+                metadata=dict(mesh.metadata))

@@ -68,6 +68,8 @@ def sample_animation(animation: Animation, times: np.ndarray) -> Animation:
                      rotations=sample_quaternions(animation.times, animation.rotations, times),
                      translations=sample_linear(animation.times, animation.translations, times),
                      scales=sample_linear(animation.times, animation.scales, times),
+                     blend_shape_names=animation.blend_shape_names,
+                     blend_shape_weights=sample_linear(animation.times, animation.blend_shape_weights, times),
                      metadata=dict(animation.metadata))
 
 
