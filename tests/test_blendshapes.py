@@ -188,3 +188,31 @@ def test_re_posing_the_rest_pose_carries_blend_shapes(figure):
     moved = np.linalg.norm(reposed.meshes[0].points - asset.meshes[0].points, axis=1) > 1e-3
     if np.any(moved & rigid):
         assert np.abs(after.offsets[moved & rigid] - before.offsets[moved & rigid]).max() > 1e-6
+
+
+def test_dual_quaternions_equal_lbs_for_rigid_vertices_and_keep_a_twisted_tube_round():
+    from toolkit.model import Skeleton, Skin
+    from toolkit.ops.skinning import dual_quaternion_skin_points
+    from toolkit.transforms import compose_trs
+
+    # a tube along +X over two joints; the second twists 170 degrees about X
+    x = np.linspace(0, 2, 21)
+    angle = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    pts = np.array([[xi, 0.1 * np.cos(a), 0.1 * np.sin(a)] for xi in x for a in angle])
+    w1 = np.clip(pts[:, 0] - 0.5, 0, 1)
+    skin = Skin(joint_indices=np.tile([0, 1], (len(pts), 1)), weights=np.stack([1 - w1, w1], 1))
+    skel = Skeleton(names=["a", "b"], parents=[-1, 0], rest_local=np.stack([np.eye(4), compose_trs(
+        np.array([1.0, 0, 0]), np.array([0, 0, 0, 1.0]), np.ones(3))]))
+    half = np.radians(170) / 2
+    twist = compose_trs(np.zeros(3), np.array([np.sin(half), 0, 0, np.cos(half)]), np.ones(3))
+    bind = skel.bind_world
+    world = np.stack([bind[0], bind[1] @ twist])
+    skinning = world @ np.linalg.inv(bind)
+    dq = dual_quaternion_skin_points(pts, skin, skinning)
+    lbs = skin_points(pts, skin, skinning)
+    rigid = (w1 == 0) | (w1 == 1)
+    np.testing.assert_allclose(dq[rigid], lbs[rigid], atol=1e-12)
+    radius_dq = np.linalg.norm(dq[:, 1:], axis=1)
+    radius_lbs = np.linalg.norm(lbs[:, 1:], axis=1)
+    np.testing.assert_allclose(radius_dq, 0.1, atol=1e-9)     # dual quaternions keep the tube round
+    assert radius_lbs.min() < 0.02                            # linear blending collapses it (candy wrapper)

@@ -281,8 +281,11 @@ def test_static_pose_animation_is_kept_as_one_frame_clip(figure, tmp_path, drop_
     np.testing.assert_allclose(skin_asset(again, 0)[0][0], ours, atol=1e-5 * size)
 
 
-def test_dual_quaternion_skinning_method_is_reported(figure, tmp_path):
+def test_dual_quaternion_skinning_deforms_as_usdskel_bakes_it(figure, tmp_path):
+    """A stage that asks for dualQuaternion: read as such, skinned by our DQS like BakeSkinning, written back."""
     from pxr import Usd, UsdGeom, UsdSkel
+
+    from toolkit.io.usd import time_codes
 
     path = tmp_path / "dq.usda"
     io.write(figure, path)
@@ -290,8 +293,21 @@ def test_dual_quaternion_skinning_method_is_reported(figure, tmp_path):
     mesh = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
     UsdSkel.BindingAPI(mesh).CreateSkinningMethodAttr("dualQuaternion")
     stage.Save()
-    report = io.read(path).metadata["report"]
-    assert any("skinningMethod 'dualQuaternion'" in r for r in report)
+    asset = io.read(path)
+    assert asset.skins[0].method == "dual_quaternion"
+    clip = asset.animations[0]
+    codes = [float(c) for c in time_codes(clip.times, clip.fps)]
+    theirs = next(iter(baked_points(path, codes).values()))
+    ours = skin_asset(asset, 0)[0]
+    mesh = asset.meshes[0]
+    source = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.vertex_count)
+    assert np.abs(ours - theirs[:, source]).max() < 1e-5
+    lbs = skin_asset(figure, 0)[0]
+    assert np.abs(lbs - ours).max() > 1e-4  # the methods really differ on this motion
+    again = tmp_path / "dq-again.usdc"
+    io.write(asset, again)
+    assert io.read(again).skins[0].method == "dual_quaternion"
+    np.testing.assert_allclose(next(iter(baked_points(again, codes).values())), theirs, atol=1e-5)
 
 
 def test_every_clip_survives_usd_and_gltf_round_trips(figure, tmp_path):

@@ -42,3 +42,9 @@ ROOT_PARENT = -1
 
 #: One Poser native unit (PNU) is 8.6 feet.
 POSER_UNIT_METERS = 2.62128
+
+#: Skinning methods (UsdSkel's ``skinningMethod``: ``classicLinear`` and ``dualQuaternion``).
+#: glTF has linear blend skinning only.
+LINEAR_BLEND_SKINNING = "linear"
+DUAL_QUATERNION_SKINNING = "dual_quaternion"
+SKINNING_METHODS = (LINEAR_BLEND_SKINNING, DUAL_QUATERNION_SKINNING)

@@ -23,8 +23,8 @@ from .errors import MissingDependencyError, UsageError
 from .model import Asset
 from .ops.compensate import CONTACT_HEIGHT, FEET, support_foot
 from .ops.fk import forward_kinematics
-from .ops.blendshapes import add_skinned_offsets, mesh_blend_weights, morphed_points
-from .ops.lbs import skin_points, skinning_matrices
+from .ops.blendshapes import mesh_blend_weights, morphed_points
+from .ops.lbs import pose_points, skinning_matrices
 from .ops.resample import sample_animation
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -92,12 +92,10 @@ class Inspector:
         """Posed points of one mesh at ``time`` seconds (LBS), shape (V, 3), meters."""
         m, skin = self.asset.meshes[mesh], self.asset.skins[mesh]
         clip = None if self.clip is None or time is None else sample_animation(self.clip, [time])
-        weights = mesh_blend_weights(m, clip, 1)
         world = self.joint_world(time)
         if skin is None or world is None:
-            return morphed_points(m, weights)[0]
-        skinning = skinning_matrices(self.asset.skeleton, world)[None]
-        return add_skinned_offsets(skin_points(m.points, skin, skinning), m, skin, skinning, weights)[0]
+            return morphed_points(m, mesh_blend_weights(m, clip, 1))[0]
+        return pose_points(m, skin, skinning_matrices(self.asset.skeleton, world)[None], clip)[0]
 
     def polydata(self, time: float | None = None, mesh: int = 0, color: str | None = None,
                  joint: str | None = None) -> "pyvista.PolyData":

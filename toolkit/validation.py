@@ -165,7 +165,7 @@ def fix_file(path: str | os.PathLike[str], out: str | os.PathLike[str], *, max_i
         if np.any(empty):  # give a vertex with no weight to its first listed joint
             w[empty, 0] = 1.0
             changes.append(f"mesh {mesh.name!r}: {int(empty.sum())} vertices had no weight; now fully on their first joint")
-        fixed = compact_influences(Skin(joint_indices=idx, weights=w, geom_bind=skin.geom_bind),
+        fixed = compact_influences(Skin(joint_indices=idx, weights=w, geom_bind=skin.geom_bind, method=skin.method),
                                    max_influences=max_influences, normalize=True)
         renormalized = int(np.sum(np.abs(sums - 1) > DEFAULT_WEIGHT_TOLERANCE))
         if renormalized:

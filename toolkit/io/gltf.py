@@ -27,6 +27,7 @@ import pygltflib
 from .. import __version__
 from ..canonical import canonicalize_names
 from ..errors import ReadError, UsageError
+from ..conventions import DUAL_QUATERNION_SKINNING
 from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import unit_normals
 from ..ops.validate import Finding
@@ -161,6 +162,9 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
         uv[:, 1] = 1.0 - uv[:, 1]
         attributes.TEXCOORD_0 = buffers.accessor(uv.astype(np.float32), "VEC2", target=target)
     if skin is not None:
+        if skin.method == DUAL_QUATERNION_SKINNING:
+            log.warning("mesh %r is skinned with dual quaternions; glTF has linear blend skinning only, "
+                        "so viewers will deform it differently (UsdSkel keeps the method)", mesh.name)
         limit = options.max_influences
         compact = compact_influences(skin, max_influences=None, normalize=False)
         if compact.influences > limit:

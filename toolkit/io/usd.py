@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..canonical import canonicalize_names
+from ..conventions import DUAL_QUATERNION_SKINNING, LINEAR_BLEND_SKINNING
 from ..errors import ReadError, WriteError
 from ..model import Animation, Asset, BlendShape, Inbetween, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons, unit_normals
@@ -40,6 +41,10 @@ from . import register_format
 from ._atomic import write_files_atomically
 
 log = logging.getLogger(__name__)
+
+#: UsdSkel's skinningMethod tokens.
+USD_LINEAR = "classicLinear"
+USD_DUAL_QUATERNION = "dualQuaternion"
 
 #: Family name of the GeomSubsets that carry body-part face groups.
 PART_FAMILY = "part"
@@ -223,6 +228,8 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
                    "author jointWeights", path)
             _check(binding.CreateGeomBindTransformAttr(Gf.Matrix4d(*compact.geom_bind.T.reshape(-1).tolist())),
                    "author geomBindTransform", path)
+            if skin.method == DUAL_QUATERNION_SKINNING:
+                binding.CreateSkinningMethodAttr(USD_DUAL_QUATERNION)
             if mesh.blend_shapes:
                 _author_blend_shapes(stage, usd_mesh.GetPrim(), binding, mesh, path)
         elif mesh.blend_shapes:
@@ -613,10 +620,9 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
             if not prim.IsA(UsdGeom.Mesh):
                 report.append(f"{prim.GetPath()}: skinned prim is not a Mesh; skipped")
                 continue
-            method = str(skinning_query.GetSkinningMethod() or "classicLinear")
-            if method != "classicLinear":
-                report.append(f"{prim.GetPath()}: skinningMethod {method!r} is read as linear blend skinning "
-                              f"(the only method the toolkit and glTF have); the deformation will differ")
+            method = str(skinning_query.GetSkinningMethod() or USD_LINEAR)
+            if method not in (USD_LINEAR, USD_DUAL_QUATERNION):
+                report.append(f"{prim.GetPath()}: unknown skinningMethod {method!r}; read as {USD_LINEAR}")
                 log.warning("%s: %s", path, report[-1])
             try:
                 mesh, skin = _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv, conv @ skel_world,
@@ -1068,7 +1074,9 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
         idx, w = idx[mesh.source_vertex], w[mesh.source_vertex]
     geom_bind = _to_numpy_matrices([skinning_query.GetGeomBindTransform()])[0]
     conv_inv = np.linalg.inv(conv)
-    skin = Skin(joint_indices=idx, weights=w, geom_bind=to_world @ geom_bind @ conv_inv)
+    method = DUAL_QUATERNION_SKINNING if str(skinning_query.GetSkinningMethod()) == USD_DUAL_QUATERNION \
+        else LINEAR_BLEND_SKINNING
+    skin = Skin(joint_indices=idx, weights=w, geom_bind=to_world @ geom_bind @ conv_inv, method=method)
     if not raw:
         skin = compact_influences(skin, normalize=True)
     rotation = conv[:3, :3] / np.linalg.norm(conv[:3, 0])

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..conventions import LINEAR_BLEND_SKINNING, SKINNING_METHODS
 from ..errors import ValidationError
 from ._arrays import frozen_array
 
@@ -28,11 +29,15 @@ class Skin:
     geom_bind : array_like, shape (4, 4), default: identity
         Transform from the mesh's own space to the bind (world) space, applied
         before skinning (UsdSkel's ``geomBindTransform``).
+    method : str, default: "linear"
+        ``"linear"`` (linear blend skinning, the paper's eq. 1) or ``"dual_quaternion"``
+        (UsdSkel's ``dualQuaternion``); see :mod:`toolkit.ops.skinning`.
     """
 
     joint_indices: np.ndarray
     weights: np.ndarray
     geom_bind: np.ndarray = None  # type: ignore[assignment]
+    method: str = LINEAR_BLEND_SKINNING
 
     def __post_init__(self) -> None:
         idx = np.asarray(self.joint_indices)
@@ -54,6 +59,9 @@ class Skin:
         object.__setattr__(self, "joint_indices", frozen_array(idx, np.int32))
         object.__setattr__(self, "weights", frozen_array(w))
         object.__setattr__(self, "geom_bind", frozen_array(bind))
+        if self.method not in SKINNING_METHODS:
+            raise ValidationError(f"skinning method must be one of {', '.join(SKINNING_METHODS)}, "
+                                  f"got {self.method!r}")
 
     @property
     def vertex_count(self) -> int:

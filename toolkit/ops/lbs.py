@@ -8,7 +8,10 @@ import numpy as np
 from ..errors import ValidationError
 from ..model import Animation, Asset, Mesh, Skeleton, Skin
 from ..transforms import invert_affine
+from ..conventions import DUAL_QUATERNION_SKINNING
+from .blendshapes import add_skinned_offsets, mesh_blend_weights, morphed_points
 from .fk import forward_kinematics
+from .skinning import dual_quaternion_skin_points
 
 if TYPE_CHECKING:  # pragma: no cover
     from scipy import sparse
@@ -139,8 +142,9 @@ def skin_mesh(skeleton: Skeleton, mesh: Mesh, skin: Skin,
         World-space points, meters.
     """
     skinning = skinning_matrices(skeleton, forward_kinematics(skeleton, animation))
-    posed = skin_points(mesh.points, skin, skinning)
-    return _with_shapes(posed, mesh, skin, skinning, animation) if posed.ndim == 3 else posed
+    if skinning.ndim == 3:
+        return skin_points(mesh.points, skin, skinning)
+    return pose_points(mesh, skin, skinning, animation)
 
 
 def skin_asset(asset: Asset, clip: int | None = 0, *, dtype: type = np.float64) -> list[np.ndarray | None]:
@@ -162,19 +166,36 @@ def skin_asset(asset: Asset, clip: int | None = 0, *, dtype: type = np.float64) 
         return [None for _ in asset.meshes]
     animation = asset.animations[clip] if clip is not None and asset.animations else None
     skinning = skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, animation))
-    return [None if skin is None else _with_shapes(skin_points(mesh.points, skin, skinning, dtype=dtype),
-                                                   mesh, skin, skinning, animation)
+    return [None if skin is None else pose_points(mesh, skin, skinning, animation, dtype=dtype)
             for mesh, skin in zip(asset.meshes, asset.skins)]
 
 
-def _with_shapes(posed: np.ndarray, mesh: Mesh, skin: Skin, skinning: np.ndarray,
-                 animation: Animation | None) -> np.ndarray:
-    """``posed`` with the mesh's blend shapes added (UsdSkel applies them before skinning)."""
+def pose_points(mesh: Mesh, skin: Skin, skinning: np.ndarray, animation: Animation | None = None, *,
+                dtype: type = np.float64) -> np.ndarray:
+    """Posed points (F, V, 3) of a skinned mesh: its blend shapes, then the skin's own method.
+
+    Blend shapes move the rest points before skinning, as UsdSkel does (their weights come
+    from ``animation``'s channels, else their defaults); ``skin.method`` picks linear blend
+    skinning (:func:`skin_points`) or dual quaternions
+    (:func:`toolkit.ops.skinning.dual_quaternion_skin_points`).
+
+    Parameters
+    ----------
+    mesh, skin : Mesh, Skin
+    skinning : array_like, shape (F, J, 4, 4)
+        From :func:`skinning_matrices`, one per frame of ``animation``.
+    animation : Animation, optional
+    """
+    frames = np.shape(skinning)[0]
+    if skin.method == DUAL_QUATERNION_SKINNING:
+        points = mesh.points
+        if mesh.blend_shapes:
+            points = morphed_points(mesh, mesh_blend_weights(mesh, animation, frames))
+        return dual_quaternion_skin_points(points, skin, skinning).astype(dtype, copy=False)
+    posed = skin_points(mesh.points, skin, skinning, dtype=dtype)
     if not mesh.blend_shapes:
         return posed
-    from .blendshapes import add_skinned_offsets, mesh_blend_weights
-
-    return add_skinned_offsets(posed, mesh, skin, skinning, mesh_blend_weights(mesh, animation, posed.shape[0]))
+    return add_skinned_offsets(posed, mesh, skin, skinning, mesh_blend_weights(mesh, animation, frames))
 
 
 def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
@@ -207,5 +228,5 @@ def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
                   blend_shape_weights=animation.blend_shape_weights[chosen])
     skinning = skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, sub))
     return sub.times, [None if skin is None else
-                       _with_shapes(skin_points(mesh.points, skin, skinning, dtype=dtype), mesh, skin, skinning, sub)
+                       pose_points(mesh, skin, skinning, sub, dtype=dtype)
                        for mesh, skin in zip(asset.meshes, asset.skins)]

@@ -72,7 +72,7 @@ def repose_to_t_pose(asset: Asset) -> tuple[Asset, list[str]]:
             skins.append(None)
             continue
         meshes.append(_move_mesh(mesh, skin, moves, joints))
-        skins.append(Skin(joint_indices=skin.joint_indices, weights=skin.weights))
+        skins.append(Skin(joint_indices=skin.joint_indices, weights=skin.weights, method=skin.method))
     local = np.tile(np.eye(4), (joints, 1, 1))
     for j, p in enumerate(skel.parents):
         local[j, :3, 3] = new_pos[j] - (new_pos[p] if p >= 0 else 0.0)

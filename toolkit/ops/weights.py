@@ -67,7 +67,7 @@ def compact_influences(skin: Skin, max_influences: int | None = None, *,
                                   f"positive weight to normalize")
         val = val / sums
     idx[val <= 0] = 0
-    return Skin(joint_indices=idx, weights=val, geom_bind=skin.geom_bind)
+    return Skin(joint_indices=idx, weights=val, geom_bind=skin.geom_bind, method=skin.method)
 
 
 def float32_unit_rows(weights: np.ndarray) -> np.ndarray:
