@@ -11,7 +11,8 @@ from dataclasses import replace
 from .. import io
 from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
 from ..errors import UsageError, ValidationError
-from ..io.tracks import read_tracks
+from ..io.poser import pose_onto
+from ..io.tracks import POSE_EXTENSIONS, read_tracks
 from ..model import Asset
 from ..ops.bake import bake_tracks
 from ..ops.compensate import compensate
@@ -81,6 +82,8 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
         report["retarget"] = retargeted.as_dict()
     else:
         tracks = read_tracks(motion)
+        if motion.suffix.lower() in POSE_EXTENSIONS:
+            tracks, report["pose"] = pose_onto(asset.skeleton, tracks)
         rate = fps or tracks.fps
         _check_rate(rate)
         clip = bake_tracks(asset.skeleton, tracks, fps=rate, name=motion.stem)
@@ -123,4 +126,8 @@ def run(args: argparse.Namespace) -> int:
         meshes = ", ".join(f"{m['name']} ({m['vertices']} vertices)" for m in summary["meshes"])
         print(f"wrote {args.output} ({summary['bytes']} bytes) in {seconds:.2f} s: "
               f"{summary['joints']} joints; meshes: {meshes or 'none'}; clips: {clips or 'none'}")
+        pose = (drift or {}).get("pose")
+        if pose is not None:
+            print(f"pose: {len(pose['applied'])} actors applied; not applied: "
+                  f"{', '.join(pose['not_applied']) or 'none'}")
     return 0

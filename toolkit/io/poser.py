@@ -34,7 +34,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -46,6 +46,8 @@ from ..ops.weights import compact_influences
 from . import register_format
 from .obj import parse_obj, to_mesh
 from .poser_grammar import Node, numbers, parse, read_text
+from .poser_zones import ChannelZone, bend_weight, has_angles
+from .poser_zones import sphere_zone as sphere_zone  # re-exported: it lived here
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..model.tracks import EulerTracks
@@ -53,6 +55,13 @@ if TYPE_CHECKING:  # pragma: no cover
 log = logging.getLogger(__name__)
 
 _NOT_BONES = ("CenterOfMass", "GoalCenterOfMass")
+#: Poser object kinds that may carry geometry of their own (``objFileGeom``, ``geomCustom``).
+PROP_KINDS = ("prop", "hairProp")
+#: Poser object kinds that steer a figure (IK handles, controllers, deformers): reported, left out.
+CONTROL_KINDS = ("controlProp", "controlHandleProp", "magnetDeformerProp", "magnetBaseProp", "magnetZoneProp",
+                 "waveDeformerProp", "forceFieldProp", "groupingProp", "coneForceFieldProp")
+#: Scene objects a figure file may hold: skipped.
+SCENE_KINDS = ("light", "camera")
 
 
 @dataclass
@@ -73,6 +82,20 @@ class Actor:
     outer: np.ndarray | None = None
     weight_maps: dict[str, dict[int, float]] = field(default_factory=dict)
     zone_maps: list[str] = field(default_factory=list)  # weight maps its own joint channels use
+    zones: list[ChannelZone] = field(default_factory=list)  # its own joint channels' zones (with its parent)
+
+
+@dataclass
+class PoserProp:
+    """A ``prop`` or ``hairProp`` of a figure file: its geometry and the actor it hangs from (Poser units)."""
+
+    name: str
+    kind: str
+    line: int
+    parent: str | None = None
+    geometry: str | None = None          # objFileGeom file specifier
+    custom: Node | None = None           # geomCustom block (an embedded OBJ)
+    translation: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass
@@ -86,6 +109,8 @@ class PoserFigure:
     root: str | None
     welds: list[tuple[str, str]]
     skipped: list[str]
+    props: dict[str, PoserProp] = field(default_factory=dict)
+    controls: list[str] = field(default_factory=list)  # control objects ("controlProp CenterOfMass")
 
 
 def _bare(name: str) -> str:
@@ -123,9 +148,16 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
     actors: dict[str, Actor] = {}
     skipped: list[str] = []
     declared: list[tuple[str, str | None, int]] = []
+    props: dict[str, PoserProp] = {}
+    controls: dict[str, str] = {}
     for node in tree:
-        if node.key in ("controlProp", "prop", "hairProp", "light", "camera"):
-            skipped.append(f"{node.key} {_bare(node.args[0]) if node.args else ''}".strip())
+        if node.key in PROP_KINDS and node.children is not None:
+            _read_prop(node, props, path)
+            continue
+        if node.key in CONTROL_KINDS or node.key in SCENE_KINDS or (node.key.endswith("Prop") and node.args):
+            name = _bare(node.args[0]) if node.args else ""
+            controls.setdefault(name, node.key)
+            skipped.append(f"{node.key} {name}".strip())
             continue
         if node.key != "actor" or not node.args or node.children is None:
             continue
@@ -168,6 +200,7 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
                     actor.pose[kind] = value
             elif kind.startswith(("joint", "twist")) and channel.args and "_" not in channel.args[0]:
                 # The actor's own joint with its parent (parent-side entries are named CHILD_jointx).
+                _read_zone(channel, actor, path)
                 spheres = channel.first("sphereMatsRaw")
                 if spheres is None:
                     zones = channel.first("zones")
@@ -186,28 +219,41 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
             # Channels are applied in file order (twist first): R = R_last @ ... @ R_first.
             actor.rotation_order = "".join(reversed(order))
     for name, parent, line in declared:
-        if parent is not None and parent not in actors and parent not in _NOT_BONES:
+        if parent is not None and parent not in actors and parent not in _NOT_BONES and parent not in controls \
+                and parent not in props:
             raise ReadError(f"parent {parent!r} is not an actor of this figure", path=path,
                             where=f"line {line}: actor {name!r}")
-    figure = tree.first("figure")
+        if parent is not None and (parent in controls or parent in props):
+            skipped.append(f"actor {name} (under {controls.get(parent, 'prop')} {parent})")
+            actors[name].parent = None
     root = None
     welds: list[tuple[str, str]] = []
-    if figure is not None:
+    for figure in tree.all("figure"):  # a pose file's second block has an empty one
         r = figure.first("root")
-        root = _bare(r.args[0]) if r is not None and r.args else None
+        if r is not None and r.args:
+            root = _bare(r.args[0])
         for add in figure.all("addChild"):
             if len(add.args) < 2:
                 raise ReadError("addChild needs a child and a parent", path=path, where=f"line {add.line}")
             child, parent = _bare(add.args[0]), _bare(add.args[1])
-            if child in _NOT_BONES or parent in _NOT_BONES:
+            if child in _NOT_BONES or parent in _NOT_BONES or child in controls or parent in controls:
+                continue
+            if child in props:
+                props[child].parent = parent
                 continue
             if child not in actors:
                 raise ReadError(f"addChild names {child!r}, which is not an actor of this figure", path=path,
                                 where=f"line {add.line}")
+            if parent in props:
+                continue
             actors[child].parent = parent
         for weld in figure.all("weld"):
             if len(weld.args) >= 2:
                 welds.append((_bare(weld.args[0]), _bare(weld.args[1])))
+    for prop in props.values():
+        if prop.parent is not None and prop.parent not in actors:
+            skipped.append(f"{prop.kind} {prop.name} (its parent {prop.parent!r} is not a body part)")
+            prop.parent = None
     for actor in actors.values():
         if actor.parent is not None and actor.parent not in actors:
             raise ReadError(f"parent {actor.parent!r} is not an actor of this figure", path=path,
@@ -223,7 +269,63 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
             seen.append(current)
             current = actors[current].parent
     return PoserFigure(path=path, version=version, geometry=geometry, actors=actors, root=root,
-                       welds=welds, skipped=skipped)
+                       welds=welds, skipped=skipped, props=props,
+                       controls=[f"{kind} {name}" for name, kind in controls.items()])
+
+
+def _read_zone(channel: Node, actor: Actor, path: Path) -> None:
+    """Keep the zone of one of the actor's own joint channels (``jointZ jointz``, ``twistX twistx``)."""
+    kind = "twist" if channel.key.startswith("twist") else "joint"
+    zone = ChannelZone(kind=kind, axis=channel.key[-1].upper(), line=channel.line)
+    where = f"actor {actor.name!r} {channel.key}"
+    center = channel.first("center")
+    if center is not None:
+        zone.center = np.array(numbers(center, 3, path, f"{where} center"))
+    angles = channel.first("angles")
+    if angles is not None and kind == "joint":
+        zone.angles = tuple(numbers(angles, 4, path, f"{where} angles"))
+    for key in ("startPt", "endPt"):
+        found = channel.first(key)
+        if found is not None and kind == "twist":
+            setattr(zone, "start" if key == "startPt" else "end", numbers(found, 1, path, f"{where} {key}")[0])
+    spheres = channel.first("sphereMatsRaw")
+    zones = channel.first("zones")
+    if spheres is None and zones is not None:
+        spherezone = zones.first("spherezone")
+        spheres = spherezone.first("sphereMatsRaw") if spherezone is not None else None
+    if spheres is not None:
+        values = numbers(spheres, 32, path, f"{where} sphereMatsRaw")
+        zone.inner, zone.outer = _sphere_matrix(values[:16]), _sphere_matrix(values[16:])
+    if zones is not None:
+        for wz in zones.all("weightmapzone"):
+            mapname = wz.first("mapname")
+            if mapname is not None and mapname.args:
+                zone.maps.append(mapname.args[0])
+    if zone.center is None and actor.origin is not None:
+        zone.center = actor.origin.copy()
+    actor.zones.append(zone)
+
+
+def _read_prop(node: Node, props: dict[str, PoserProp], path: Path) -> None:
+    """Merge one ``prop``/``hairProp`` block (declaratory or definitive) into ``props``."""
+    name = _bare(node.args[0]) if node.args else f"{node.key}@{node.line}"
+    prop = props.setdefault(name, PoserProp(name=name, kind=node.key, line=node.line))
+    geom = node.first("objFileGeom")
+    if geom is not None and len(geom.args) >= 3:
+        prop.geometry = " ".join(geom.args[2:])
+    custom = node.first("geomCustom")
+    if custom is not None and custom.children is not None:
+        prop.custom = custom
+    parent = node.first("parent") or node.first("smartparent")
+    if parent is not None and parent.args:
+        prop.parent = None if parent.args[0] == "UNIVERSE" else _bare(parent.args[0])
+    channels = node.first("channels")
+    if channels is not None:
+        for channel in channels:
+            if channel.key in ("translateX", "translateY", "translateZ"):
+                value = _channel_value(channel)
+                if value:
+                    prop.translation["XYZ".index(channel.key[-1])] = value
 
 
 def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = None) -> Path:
@@ -260,18 +362,6 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def sphere_zone(points: np.ndarray, inner: np.ndarray, outer: np.ndarray) -> np.ndarray:
-    """1 inside the inner ellipsoid, 0 outside the outer, smoothstep between (shape (N,))."""
-    def radius(m: np.ndarray) -> np.ndarray:
-        local = (points - m[:3, 3]) @ np.linalg.inv(m[:3, :3]).T
-        return np.linalg.norm(local, axis=1)
-
-    a = radius(inner) - 1.0   # > 0 outside the inner ellipsoid
-    b = 1.0 - radius(outer)   # > 0 inside the outer ellipsoid
-    t = np.where(a <= 0, 1.0, np.where(b <= 0, 0.0, b / np.maximum(a + b, 1e-12)))
-    return _smoothstep(t)
-
-
 @dataclass
 class RigJoint:
     """A joint of the rig being built: world head/tail in meters, the group it owns, its zones."""
@@ -284,6 +374,8 @@ class RigJoint:
     inner: np.ndarray | None = None
     outer: np.ndarray | None = None
     weight_map: dict[int, float] | None = None   # group-local vertex index -> child weight
+    zone: "Callable[[np.ndarray], np.ndarray] | None" = None      # points (N, 3) -> child weight, parent side
+    own_zone: "Callable[[np.ndarray], np.ndarray] | None" = None  # the same on the joint's own part
 
 
 def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.25,
@@ -319,6 +411,8 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
                 local = group_local.setdefault(g_index, {int(v): k for k, v in enumerate(
                     np.unique(mesh.source_vertex[vs]))})
                 z = np.array([child.weight_map.get(local.get(int(s), -1), 0.0) for s in mesh.source_vertex[vs]])
+            elif child.zone is not None:
+                z = child.zone(pts)
             elif child.inner is not None:
                 z = sphere_zone(pts, child.inner, child.outer)
             else:
@@ -340,7 +434,11 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
         # Blend toward the parent across this part's own joint, when no sphere zone or map says otherwise.
         me = joints[j]
         p = me.parent
-        if p >= 0 and me.inner is None and me.weight_map is None and lengths[j] > 0 and joints[p].group:
+        if p >= 0 and me.own_zone is not None and me.weight_map is None:
+            to_parent = (1.0 - me.own_zone(pts)) * w[:, j]
+            w[:, j] -= to_parent
+            w[:, p] += to_parent
+        elif p >= 0 and me.inner is None and me.weight_map is None and lengths[j] > 0 and joints[p].group:
             axis = (me.tail - me.head) / lengths[j]
             h = min(blend * min(lengths[j], lengths[p] if lengths[p] > 0 else lengths[j]), max_blend)
             s = (pts - me.head) @ axis
@@ -371,8 +469,13 @@ def _part_radius(mesh: Mesh, joint: RigJoint, axis: np.ndarray, h: float, pairs:
 
 
 def build_asset(figure: PoserFigure, mesh: Mesh, *, scale: float, max_influences: int = 4,
-                canonical_only: bool = False, require_canonical: bool = False) -> Asset:
-    """Map a parsed figure and its OBJ mesh (already in meters) onto a skeleton with LBS weights."""
+                canonical_only: bool = False, require_canonical: bool = False, angles: bool = True) -> Asset:
+    """Map a parsed figure and its OBJ mesh (already in meters) onto a skeleton with LBS weights.
+
+    ``angles=False`` ignores the joints' ``angles`` blend zones (weights fall off
+    along the bone where a joint has no sphere zone), as the reader did before it
+    read them; kept for comparison pictures.
+    """
     path = figure.path
     report: list[str] = []
     actors = {n: a for n, a in figure.actors.items() if n not in _NOT_BONES}
@@ -463,6 +566,7 @@ def build_asset(figure: PoserFigure, mesh: Mesh, *, scale: float, max_influences
                 if owner is not None and name in owner.weight_maps:
                     joint.weight_map = owner.weight_maps[name]
                     break
+    zone_kinds = attach_zones(rig, [actors.get(s) for s in source_names], scale, angles=angles)
     unmapped_groups = [g for g in mesh.group_names if g not in {j.group for j in rig}]
     if unmapped_groups:
         raise ReadError(f"OBJ groups {unmapped_groups[:5]} belong to no actor of the figure", path=path)
@@ -491,17 +595,114 @@ def build_asset(figure: PoserFigure, mesh: Mesh, *, scale: float, max_influences
                                                       for s in source_names],
                                   "orientations": [actors[s].orientation.tolist() if s in actors else [0, 0, 0]
                                                    for s in source_names],
-                                  "canonical": human, "canonical_count": 56 if human else 0})
+                                  "canonical": human, "canonical_count": 56 if human else 0,
+                                  "joint_zones": zone_kinds})
     posed = sorted(n for n, a in actors.items() if a.pose)
     if posed:
         report.append(f"{len(posed)} actors carry a pose in their keys (first: {posed[0]}); the rest pose is the "
                       f"geometry's, the pose is not applied")
     if figure.skipped:
         report.append(f"skipped non-bone items: {', '.join(dict.fromkeys(figure.skipped))}")
-    return Asset(skeleton=skeleton, meshes=(mesh,), skins=(skin,),
+    prop_meshes, prop_skins = prop_parts(figure, skeleton, scale, report)
+    return Asset(skeleton=skeleton, meshes=(mesh, *prop_meshes), skins=(skin, *prop_skins),
                  metadata={"source": str(path), "source_format": "poser", "units": "m", "up_axis": "Y",
                            "poser_version": figure.version, "scale": scale, "report": report,
                            "name": path.stem})
+
+
+def attach_zones(rig: list[RigJoint], actors: list[Actor | None], scale: float, *, angles: bool = True) -> list[str]:
+    """Give each rig joint its Poser zones (:mod:`toolkit.io.poser_zones`) as weight functions.
+
+    ``actors`` holds each joint's actor (None for synthesized joints); returns
+    each joint's zone kind: ``"weight map"``, ``"angles"``, ``"spheres"``,
+    ``"angles+spheres"``, ``"twist"`` or ``"falloff"`` (along the bone).
+    """
+    from ..transforms import euler_to_matrix
+
+    kinds = []
+    for joint, actor in zip(rig, actors):
+        zones = [z.scaled(scale) for z in actor.zones] if actor is not None else []
+        bend = [z for z in zones if z.kind == "joint"]
+        has_spheres = any(z.inner is not None for z in bend)
+        with_angles = angles and has_angles(zones)
+        twist = any(z.kind == "twist" and z.start is not None and z.end is not None for z in zones)
+        if joint.weight_map is not None:
+            kinds.append("weight map")
+            continue
+        if not angles:
+            kinds.append("spheres" if joint.inner is not None else "falloff")
+            continue
+        if with_angles and has_spheres:
+            kinds.append("angles+spheres")
+        elif with_angles or has_spheres:
+            kinds.append("angles" if with_angles else "spheres")
+        elif twist:
+            kinds.append("twist")
+        else:
+            kinds.append("falloff")
+            continue
+        frame = euler_to_matrix(np.radians(actor.orientation), actor.rotation_order)
+
+        def zone(points: np.ndarray, zones: list[ChannelZone] = zones, frame: np.ndarray = frame) -> np.ndarray:
+            return bend_weight(zones, points, frame)
+
+        joint.zone = zone
+        if with_angles:
+            def own(points: np.ndarray, zones: list[ChannelZone] = zones, frame: np.ndarray = frame) -> np.ndarray:
+                return bend_weight(zones, points, frame, own_part=True)
+
+            joint.own_zone = own
+    return kinds
+
+
+def prop_parts(figure: PoserFigure, skeleton: Skeleton, scale: float,
+               report: list[str]) -> tuple[list[Mesh], list[Skin]]:
+    """The figure's props with geometry as meshes bound rigidly (one influence) to their parent actor's joint.
+
+    Geometry is the prop's ``objFileGeom`` OBJ (resolved like ``figureResFile``)
+    or its embedded ``geomCustom``, in meters, moved by the prop's frame-0
+    translation; a prop whose parent is not a joint hangs from the root. A prop
+    whose geometry cannot be read is reported and left out.
+    """
+    meshes: list[Mesh] = []
+    skins: list[Skin] = []
+    by_source = {s: i for i, s in enumerate(skeleton.source_names or skeleton.names)}
+    left_out: list[str] = []
+    for prop in figure.props.values():
+        try:
+            if prop.custom is not None:
+                text = "\n".join(" ".join([n.key, *n.args]) for n in prop.custom
+                                  if n.key in ("v", "vt", "vn", "f", "g", "usemtl"))
+                data = parse_obj(figure.path, text=text)
+            elif prop.geometry is not None:
+                data = parse_obj(resolve_geometry(figure.path, prop.geometry))
+            else:
+                left_out.append(f"{prop.kind} {prop.name} (no geometry)")
+                continue
+            mesh = to_mesh(data, scale=scale, name=prop.name)
+        except ReadError as exc:
+            left_out.append(f"{prop.kind} {prop.name} ({exc})")
+            continue
+        if mesh.vertex_count == 0:
+            left_out.append(f"{prop.kind} {prop.name} (no vertices)")
+            continue
+        from dataclasses import replace
+
+        mesh = replace(mesh, points=mesh.points + prop.translation * scale)
+        joint = by_source.get(prop.parent, 0) if prop.parent is not None else 0
+        if prop.parent is None or prop.parent not in by_source:
+            report.append(f"{prop.kind} {prop.name}: no parent body part; bound to {skeleton.names[joint]}")
+        meshes.append(mesh)
+        skins.append(Skin(joint_indices=np.full((mesh.vertex_count, 1), joint, dtype=np.int64),
+                          weights=np.ones((mesh.vertex_count, 1))))
+    if meshes:
+        report.append(f"{len(meshes)} props read as rigid meshes on their parent joints: "
+                      f"{', '.join(m.name for m in meshes)}")
+    if left_out:
+        report.append(f"props left out: {'; '.join(left_out)}")
+    if figure.controls:
+        report.append(f"control objects left out: {', '.join(figure.controls)}")
+    return meshes, skins
 
 
 def _scaled(matrix: np.ndarray, scale: float) -> np.ndarray:
@@ -525,11 +726,12 @@ def _synthesized_head(name: str, from_canonical: dict[str, str], actors: dict[st
 
 def read(path: str | Path, *, geometry: str | Path | None = None, scale: float = POSER_UNIT_METERS,
          max_influences: int = 4, canonical_only: bool = False, require_canonical: bool = False,
-         rest: str = "figure", **_: Any) -> Asset:
+         rest: str = "figure", angles: bool = True, **_: Any) -> Asset:
     """Read a ``.cr2`` or ``.crz`` figure and its OBJ into an :class:`Asset` (meters, +Y up).
 
     ``rest="t-pose"`` re-poses the arms onto the canonical T-pose
     (:func:`toolkit.ops.repose.repose_to_t_pose`); the default keeps the figure's own.
+    ``angles=False`` ignores the joints' ``angles`` blend zones (see :func:`build_asset`).
     """
     path = Path(path)
     if rest not in ("figure", "t-pose"):
@@ -538,7 +740,7 @@ def read(path: str | Path, *, geometry: str | Path | None = None, scale: float =
     obj_path = resolve_geometry(path, figure.geometry, geometry)
     mesh = to_mesh(parse_obj(obj_path), scale=scale, name="body")
     asset = build_asset(figure, mesh, scale=scale, max_influences=max_influences, canonical_only=canonical_only,
-                        require_canonical=require_canonical)
+                        require_canonical=require_canonical, angles=angles)
     if rest == "t-pose":
         if not asset.skeleton.metadata.get("canonical"):
             raise UsageError("--rest t-pose needs a human figure that maps onto the canonical skeleton", path=path)
@@ -642,22 +844,45 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
     ``FRAME / fps`` seconds (a single key is a pose). Channels with different key
     frames are sampled linearly at the union of all key frames. Actors that are
     not movable canonical joints are skipped and reported.
+
+    Every top-level block is read (real pose files carry a second
+    ``{ version ... figure { } }`` block) and an actor's channels are merged by
+    name across blocks, a later channel replacing an earlier one of the same
+    kind. ``metadata["not_applied"]`` lists the actors none of whose rotate or
+    translate channels became a track (props, controls, morph-only actors,
+    joints without a canonical match), ``metadata["actors"]`` maps each applied
+    actor to its canonical joint.
     """
     from ..canonical import MOVABLE_JOINT_NAMES, TRANSLATABLE_JOINT_NAMES
     from ..model.tracks import EulerTracks
 
     path = Path(path)
-    tree = parse(read_text(path) if text is None else text, path)
-    actors = [n for n in tree.all("actor") if n.args and n.children is not None and n.first("channels")]
-    match = match_joint_names([_bare(a.args[0]) for a in actors])
+    tree = parse(read_text(path) if text is None else text, path, ignore=frozenset({"d"}))
+    merged: dict[str, dict[str, Node]] = {}   # actor -> channel kind -> its last statement, in file order
+    everything: list[str] = []
+    for node in tree:
+        if node.children is None or not node.args or not (node.key == "actor" or node.key.endswith("Prop")
+                                                           or node.key in ("prop", "light", "camera")):
+            continue
+        name = _bare(node.args[0])
+        everything.append(name)
+        block = node.first("channels")
+        if node.key != "actor" or block is None:
+            continue
+        kinds = merged.setdefault(name, {})
+        for channel in block:
+            if channel.children is not None:
+                kinds.pop(channel.key, None)   # keep the file order of the latest definition
+                kinds[channel.key] = channel
+    match = match_joint_names(list(merged))
     channels: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     orders: dict[str, str] = {}
     skipped: list[str] = []
-    for actor in actors:
-        source = _bare(actor.args[0])
+    applied: dict[str, str] = {}
+    for source, kinds in merged.items():
         joint = match.mapping.get(source)
         order = []
-        for channel in actor.first("channels"):
+        for channel in kinds.values():
             kind = channel.key
             if kind not in ("rotateX", "rotateY", "rotateZ", "translateX", "translateY", "translateZ"):
                 continue
@@ -686,6 +911,7 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
             order_idx = np.argsort(frames, kind="stable")
             channels[f"{joint}.{column_channel}"] = (np.asarray(frames)[order_idx],
                                                      np.asarray(values)[order_idx] * factor)
+            applied[source] = joint
         if joint is not None and len(order) == 3:
             orders[joint] = "".join(reversed(order))
     if not channels:
@@ -695,7 +921,45 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
     values = np.stack([np.interp(frames, f, v) for f, v in channels.values()], axis=1)
     return EulerTracks(times=frames / fps, columns=columns, values=values, fps=fps, order="ZYX",
                        joint_orders={j: o for j, o in orders.items() if any(c.startswith(j + ".r") for c in columns)},
-                       metadata={"source": str(path), "skipped": skipped})
+                       metadata={"source": str(path), "skipped": skipped, "actors": applied,
+                                 "not_applied": [n for n in dict.fromkeys(everything) if n not in applied]})
+
+
+def pose_onto(skeleton: Skeleton, tracks: "EulerTracks") -> tuple["EulerTracks", dict[str, Any]]:
+    """A pose read by :func:`read_pose` cut to the joints ``skeleton`` has, with what was left out.
+
+    A pose saved from another figure (a Poser V3/V4 pose on PHF, or the reverse)
+    applies to the joints both figures have. The report has ``applied`` (pose
+    actor -> joint), ``not_applied`` (actors of the pose file that drive no joint
+    of ``skeleton``: not canonical, not movable, or missing from the skeleton)
+    and ``missing`` (the skeleton's movable joints the pose leaves at rest).
+
+    Raises
+    ------
+    ValidationError
+        When the pose drives none of the skeleton's joints.
+    """
+    from ..canonical import MOVABLE_JOINT_NAMES
+    from ..errors import ValidationError
+    from ..model.tracks import EulerTracks
+
+    present = set(skeleton.names)
+    keep = [i for i, c in enumerate(tracks.columns) if c.rpartition(".")[0] in present]
+    actors = dict(tracks.metadata.get("actors", {}))
+    not_applied = list(tracks.metadata.get("not_applied", []))
+    not_applied += [a for a, j in actors.items() if j not in present]
+    applied = {a: j for a, j in actors.items() if j in present}
+    if not keep:
+        raise ValidationError(f"the pose drives none of the skeleton's joints (it has "
+                              f"{', '.join(tracks.joints[:8])}{' ...' if len(tracks.joints) > 8 else ''})",
+                              path=tracks.metadata.get("source"))
+    columns = tuple(tracks.columns[i] for i in keep)
+    cut = EulerTracks(times=tracks.times, columns=columns, values=np.asarray(tracks.values)[:, keep], fps=tracks.fps,
+                      order=tracks.order, joint_orders={j: o for j, o in tracks.joint_orders.items() if j in present},
+                      metadata=dict(tracks.metadata))
+    driven = set(applied.values())
+    missing = [n for n in skeleton.names if n in MOVABLE_JOINT_NAMES and n not in driven]
+    return cut, {"applied": applied, "not_applied": not_applied, "missing": missing}
 
 
 # --- writing (the bundled fixture figure) ----------------------------------------------

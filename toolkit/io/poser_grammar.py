@@ -1,6 +1,8 @@
 """The brace-delimited grammar shared by Poser files (CR2, CRZ, PZ2, ...).
 
-A file is one ``{ ... }`` block of statements; a statement is a keyword and
+A file is one or more top-level ``{ ... }`` blocks of statements (real pose
+files carry a second ``{ version ... figure { } }`` block; files are also
+concatenated); their statements are read as one block, in file order; a statement is a keyword and
 its arguments, optionally followed by a block of its own. Arguments may run
 over several lines: a line that starts with a number or with a ``NAME:N``
 reference continues the previous statement (``addChild lHand:2`` / ``lForeArm:2``,
@@ -113,9 +115,14 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
         what = "'" + " ".join([opened.key, *opened.args]) + "'" if opened.key else "'{'"
         raise ReadError(f"the file ends inside the block {what} opened at line {opened.line} "
                         f"(truncated file or unbalanced braces)", path=path, where=f"line {opened.line}")
-    top = root.children
-    if len(top) == 1 and top[0].key == "" and top[0].children is not None:
-        return top[0]
+    # Every anonymous top-level block, and any statement between them, as one block in file order.
+    merged: list[Node] = []
+    for node in root.children:
+        if node.key == "" and node.children is not None:
+            merged.extend(node.children)
+        else:
+            merged.append(node)
+    root.children = merged
     return root
 
 
