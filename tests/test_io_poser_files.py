@@ -190,9 +190,14 @@ C0_WEIGHT_MAP = """	weightMap c1_bend
 """
 
 
+# The same map's values on c1's own vertices (rings 1.0, 1.1, 1.5, 2.0): 1 but for local 0 (x = 1.0) and 4 (x = 1.1).
+C1_WEIGHT_MAP = "\tweightMap c1_bend\n\t\t{\n\t\tnumbVerts 16\n" + "".join(
+    f"\t\tv {k} {0.5 if k == 0 else 0.8 if k == 4 else 1}\n" for k in range(16)) + "\t\t}\n"
+
+
 def poser11_cr2() -> str:
     return chain_cr2(version="11\n\tbuild 39993", zones={"c1": C1_ZONES_P11, "c0": JCM}, extra_top=POSER11_TOP,
-                     extra_actor={"c0": C0_WEIGHT_MAP},
+                     extra_actor={"c0": C0_WEIGHT_MAP, "c1": C1_WEIGHT_MAP},
                      extra_figure="\taddChild c2Con:1\n\t\tc2:1\n\taddChild Mag1:1\n\t\tc1:1\n"
                                   "\tinkyChain c2Chain\n\t\t{\n\t\taddLink c2:1\n\t\tgoal c2Con:1\n\t\t}\n"
                                   "\tskinType 3\n").replace("figure\n\t{", POSER11_CONTROLS + "figure\n\t{", 1)
@@ -214,8 +219,12 @@ def test_poser11_character_with_controls_weight_maps_and_valueops(tmp_path):
     # The map's values on c0's vertices (x = 0.9 local 8 -> 0.25; x = 1.0 locals 12, 13 -> 0.5), others 0.
     assert np.isclose(weights[(0.9, 0.2, 0.2)][c1], 0.25) and np.isclose(weights[(0.9, -0.2, 0.2)][c1], 0.0)
     assert np.isclose(weights[(0.5, 0.2, 0.2)][c0], 1.0)
-    # x = 1.0 is shared with c1 (weight 1 there): the average of 0.5 and 1.
-    assert np.isclose(weights[(1.0, 0.2, 0.2)][c1], 0.75) and np.isclose(weights[(1.0, -0.2, -0.2)][c1], 0.5)
+    # On c1's own part its actor's copy of the map: 0.8 at x = 1.1 (local 4), the rest of the weight on c0.
+    assert np.isclose(weights[(1.1, 0.2, 0.2)][c1], 0.8) and np.isclose(weights[(1.1, 0.2, 0.2)][c0], 0.2)
+    assert np.isclose(weights[(1.5, 0.2, 0.2)][c1], 1.0)
+    # x = 1.0 is in both parts: the mean of c0's map (local 12, 13, 14: 0.5, 0.5, none) and c1's (0.5, 1, 1).
+    assert np.isclose(weights[(1.0, 0.2, 0.2)][c1], 0.5) and np.isclose(weights[(1.0, -0.2, 0.2)][c1], 0.75)
+    assert np.isclose(weights[(1.0, -0.2, -0.2)][c1], 0.5)
 
 
 def test_poser11_character_converts_through_the_cli(tmp_path, capsys):

@@ -178,7 +178,8 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
             entries = {}
             for row in wmap.all("v"):
                 if len(row.args) >= 2:
-                    entries[int(row.args[0])] = float(row.args[1])
+                    index, value = numbers(row, 2, path, f"actor {name!r} weightMap {' '.join(wmap.args[:1])} v")
+                    entries[int(index)] = value
             if wmap.args:
                 actor.weight_maps[wmap.args[0]] = entries
         channels = node.first("channels")
@@ -374,6 +375,7 @@ class RigJoint:
     inner: np.ndarray | None = None
     outer: np.ndarray | None = None
     weight_map: dict[int, float] | None = None   # group-local vertex index -> child weight
+    own_weight_map: dict[int, float] | None = None  # the same on the joint's own part (absent: 0)
     zone: "Callable[[np.ndarray], np.ndarray] | None" = None      # points (N, 3) -> child weight, parent side
     own_zone: "Callable[[np.ndarray], np.ndarray] | None" = None  # the same on the joint's own part
 
@@ -393,7 +395,6 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
     pairs = np.unique(np.stack([vert, grp], axis=1), axis=0)
     weights = np.zeros((vcount, jcount))
     members = np.zeros(vcount)
-    group_local = {}
     for g_index, g_name in enumerate(mesh.group_names):
         if g_name not in group_joint:
             continue
@@ -408,9 +409,7 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
         for c in children[j]:
             child = joints[c]
             if child.weight_map is not None and mesh.source_vertex is not None:
-                local = group_local.setdefault(g_index, {int(v): k for k, v in enumerate(
-                    np.unique(mesh.source_vertex[vs]))})
-                z = np.array([child.weight_map.get(local.get(int(s), -1), 0.0) for s in mesh.source_vertex[vs]])
+                z = _map_weights(child.weight_map, mesh.source_vertex[vs])
             elif child.zone is not None:
                 z = child.zone(pts)
             elif child.inner is not None:
@@ -434,7 +433,11 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
         # Blend toward the parent across this part's own joint, when no sphere zone or map says otherwise.
         me = joints[j]
         p = me.parent
-        if p >= 0 and me.own_zone is not None and me.weight_map is None:
+        if p >= 0 and me.own_weight_map is not None and mesh.source_vertex is not None:
+            to_parent = (1.0 - _map_weights(me.own_weight_map, mesh.source_vertex[vs])) * w[:, j]
+            w[:, j] -= to_parent
+            w[:, p] += to_parent
+        elif p >= 0 and me.own_zone is not None and me.weight_map is None:
             to_parent = (1.0 - me.own_zone(pts)) * w[:, j]
             w[:, j] -= to_parent
             w[:, p] += to_parent
@@ -452,6 +455,20 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
         raise ReadError(f"{int(orphans.sum())} vertices (first {np.nonzero(orphans)[0][:5].tolist()}) belong to no "
                         f"group that maps to a bone", where=f"mesh {mesh.name!r}")
     return weights / members[:, None]
+
+
+def _map_weights(weight_map: dict[int, float], sources: np.ndarray) -> np.ndarray:
+    """A weight map's values (0 where it has none) at a group's vertices, given their OBJ vertex indices.
+
+    Map indices count the group's OBJ vertices in OBJ order (the rank of the OBJ index in the group).
+    """
+    ids, local = np.unique(sources, return_inverse=True)
+    keys = np.fromiter(weight_map.keys(), dtype=np.int64, count=len(weight_map))
+    values = np.fromiter(weight_map.values(), dtype=np.float64, count=len(weight_map))
+    table = np.zeros(ids.size)
+    inside = (keys >= 0) & (keys < ids.size)
+    table[keys[inside]] = values[inside]
+    return table[local.reshape(-1)]
 
 
 def _part_radius(mesh: Mesh, joint: RigJoint, axis: np.ndarray, h: float, pairs: np.ndarray,
@@ -562,10 +579,13 @@ def build_asset(figure: PoserFigure, mesh: Mesh, *, scale: float, max_influences
             continue
         parent_actor = actors.get(source_names[joint.parent])
         for name in actor.zone_maps:
-            for owner in (parent_actor, actor):
-                if owner is not None and name in owner.weight_maps:
-                    joint.weight_map = owner.weight_maps[name]
-                    break
+            # Each actor holds the map's values on its own group's vertices.
+            if parent_actor is not None and name in parent_actor.weight_maps:
+                joint.weight_map = parent_actor.weight_maps[name]
+            if name in actor.weight_maps:
+                joint.own_weight_map = actor.weight_maps[name]
+                if joint.weight_map is None:
+                    joint.weight_map = {}
     zone_kinds = attach_zones(rig, [actors.get(s) for s in source_names], scale, angles=angles)
     unmapped_groups = [g for g in mesh.group_names if g not in {j.group for j in rig}]
     if unmapped_groups:
