@@ -212,7 +212,9 @@ def test_poser11_character_with_controls_weight_maps_and_valueops(tmp_path):
     asset = io.read(cr2, scale=1.0)
     skel = asset.skeleton
     assert skel.names == ("c0", "c1", "c2") and skel.parents.tolist() == [-1, 0, 1]
-    assert any("control objects left out" in line and "c2Con" in line for line in asset.metadata["report"])
+    report = " ".join(asset.metadata["report"])
+    assert "skipped non-bone items: " in report and "controlHandleProp c2Con" in report
+    assert "1 joint-driven morphs (valueOp keys)" in report
     assert skel.metadata["joint_zones"][1] == "weight map"
     weights = dense_by_position(asset)
     c0, c1 = 0, 1
@@ -452,6 +454,15 @@ def test_phf_takes_a_real_style_pose_file_with_two_blocks(shared_assets, tmp_pat
     for part in ("hip", "abdomen", "chest", "neck", "head", "lShldr", "rShldr", "lForeArm", "lThigh", "rThigh",
                  "lShin", "rShin", "lFoot"):
         assert moved[group_vertices(mesh, part)].all(), part
+    # OpenUSD's own skinning of the written figure agrees with ours, angles zones and all.
+    from toolkit.io.usd import time_codes
+    from usd_reference import baked_points
+
+    usda = tmp_path / "posed.usda"
+    io.write(posed_asset, usda)
+    clip = posed_asset.animations[0]
+    usd_points = baked_points(usda, time_codes(clip.times, clip.fps).tolist()[:1])["body"]
+    assert np.max(np.abs(usd_points[0] - posed)) < 1e-5
     out = tmp_path / "posed.glb"
     assert main(["convert", str(shared_assets / "poser" / "PHF-LoRes.cr2"), "--motion", str(path), "-o", str(out),
                  "--json"]) == 0

@@ -3,6 +3,8 @@
 - ``wave-contact-sheet.png``: the bundled Poser figure with the bundled wave motion (foot-lock),
   front and side, 6 frames over 8 s.
 - ``phf-lShldr-weights.png``: PHF-LoRes's weights on lShldr (needs ../shared/real-assets).
+- ``phf-elbow-before-after.png``: PHF-LoRes's left elbow, the weights of lForeArm seen from above and the arm
+  bent 90 degrees forward, with the falloff along the bone (before) and with PHF's own ``angles`` zones (after).
 - ``walk-feet.png``: walk.bvh retargeted onto the bundled figure, ankle paths and contacts.
 """
 from __future__ import annotations
@@ -33,12 +35,46 @@ def main() -> None:
         start = time.perf_counter()
         ins.screenshot(HERE / "phf-lShldr-weights.png", color="weights", joint="lShldr", window_size=(480, 540))
         print(f"wrote phf-lShldr-weights.png in {time.perf_counter() - start:.2f} s")
+    if phf.is_file():
+        elbow_before_after(phf, HERE / "phf-elbow-before-after.png")
+        print("wrote phf-elbow-before-after.png")
     walk = SHARED / "bvh" / "walk.bvh"
     if walk.is_file():
         walking, _ = apply_motion(figure, walk, fps=25, compensation="foot-lock")
         Inspector(walking).screenshot(HERE / "walk-feet.png", time=1.4, feet=True, camera="iso",
                                       window_size=(480, 400))
         print("wrote walk-feet.png")
+
+
+def elbow_before_after(phf: Path, out: Path, tile: tuple[int, int] = (360, 300)) -> None:
+    """A 2 x 2 sheet: rows falloff along the bone / angles zones; columns lForeArm's weights, the elbow at 90 deg."""
+    import cv2
+
+    from toolkit.model import Asset
+    from toolkit.ops.fk import animation_from_euler
+
+    rows = []
+    for angles, title in ((False, "before: falloff along the bone"), (True, "after: PHF's angles zones")):
+        asset = io.read(phf, angles=angles)
+        skel = asset.skeleton
+        bend = np.zeros((1, skel.joint_count, 3))
+        bend[0, skel.index("lForeArm"), 1] = np.radians(-90)  # the elbow bends the forearm forward (+Z)
+        bent = Asset(skeleton=skel, meshes=asset.meshes[:1], skins=asset.skins[:1],
+                     animations=(animation_from_euler(skel, np.zeros(1), bend, fps=25),))
+        elbow = skel.rest_positions()[skel.index("lForeArm")]
+        tiles = []
+        for ins, options in ((Inspector(Asset(skeleton=skel, meshes=asset.meshes[:1], skins=asset.skins[:1])),
+                              {"color": "weights", "joint": "lForeArm"}), (Inspector(bent), {"time": 0.0})):
+            p = ins.plot(camera="top", window_size=tile, off_screen=True, **options)
+            p.camera_position = [tuple(elbow + [0, 0.45, 0.0]), tuple(elbow), (0, 0, -1)]
+            p.camera.view_angle = 30.0
+            p.add_text(title, position="upper_left", font_size=9)
+            image = np.asarray(p.screenshot(return_img=True))[..., :3].copy()
+            p.close()
+            tiles.append(image)
+        rows.append(np.concatenate(tiles, axis=1))
+    sheet = np.concatenate(rows, axis=0)
+    cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
 
 
 if __name__ == "__main__":

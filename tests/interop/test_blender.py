@@ -119,3 +119,21 @@ def test_blender_shows_a_static_usd_pose_as_usdskel_does(figure, tmp_path):
     error = float(np.abs(posed[0] - expected[source][match]).max())
     print(f"Blender .glb vs UsdSkel, static pose: max |difference| {error:.3g} m")
     assert error < TOLERANCE
+
+
+def test_blender_deforms_phf_with_its_angles_zones_like_our_lbs(tmp_path):
+    """PHF-LoRes with its own angles zones (elbows, wrists, knees, fingers) and a motion bending them."""
+    from toolkit.cli.convert import apply_motion
+
+    phf = REPO.parent / "shared" / "real-assets" / "poser" / "PHF-LoRes.cr2"
+    if not phf.is_file():
+        pytest.skip(f"{phf} not found (the team's shared real assets)")
+    figure = io.read(phf)
+    assert "angles" in figure.skeleton.metadata["joint_zones"]
+    asset, _ = apply_motion(figure, REPO / "fixtures" / "motions" / "rub-eyes.csv", fps=25, compensation="none")
+    for ext in (".glb", ".usdc"):
+        path = tmp_path / ("phf" + ext)
+        io.write(asset, path)
+        error = compare(asset, path, tmp_path, [0, 50, 100, 150])
+        print(f"Blender PHF-LoRes {ext}: max |difference| {error:.3g} m")
+        assert error < TOLERANCE

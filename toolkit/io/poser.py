@@ -111,6 +111,8 @@ class PoserFigure:
     skipped: list[str]
     props: dict[str, PoserProp] = field(default_factory=dict)
     controls: list[str] = field(default_factory=list)  # control objects ("controlProp CenterOfMass")
+    bulges: list[str] = field(default_factory=list)    # "actor.channel" joint channels with doBulge 1
+    jcms: list[str] = field(default_factory=list)      # "actor.morph" morphs driven by other dials (valueOp*)
 
 
 def _bare(name: str) -> str:
@@ -150,6 +152,8 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
     declared: list[tuple[str, str | None, int]] = []
     props: dict[str, PoserProp] = {}
     controls: dict[str, str] = {}
+    bulges: list[str] = []
+    jcms: list[str] = []
     for node in tree:
         if node.key in PROP_KINDS and node.children is not None:
             _read_prop(node, props, path)
@@ -188,6 +192,13 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
         order = []
         for channel in channels:
             kind = channel.key
+            if kind.startswith("joint") and channel.children is not None:
+                bulge = channel.first("doBulge")
+                if bulge is not None and bulge.args[:1] == ["1"]:
+                    bulges.append(f"{name}.{channel.args[0] if channel.args else kind}")
+            elif kind == "targetGeom" and channel.children is not None and any(
+                    c.key.startswith("valueOp") for c in channel):
+                jcms.append(f"{name}.{channel.args[0] if channel.args else kind}")
             if kind in ("rotateX", "rotateY", "rotateZ"):
                 order.append(kind[-1])
                 lo, hi = channel.first("min"), channel.first("max")
@@ -271,7 +282,7 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
             current = actors[current].parent
     return PoserFigure(path=path, version=version, geometry=geometry, actors=actors, root=root,
                        welds=welds, skipped=skipped, props=props,
-                       controls=[f"{kind} {name}" for name, kind in controls.items()])
+                       controls=[f"{kind} {name}" for name, kind in controls.items()], bulges=bulges, jcms=jcms)
 
 
 def _read_zone(channel: Node, actor: Actor, path: Path) -> None:
@@ -454,6 +465,15 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
     if np.any(orphans):
         raise ReadError(f"{int(orphans.sum())} vertices (first {np.nonzero(orphans)[0][:5].tolist()}) belong to no "
                         f"group that maps to a bone", where=f"mesh {mesh.name!r}")
+    if mesh.source_vertex is not None and mesh.source_vertex.size == vcount:
+        # The copies of an OBJ vertex split at a UV seam may each sit in one group only: give them all the
+        # average over every group the OBJ vertex is in, or the seam tears open when the joint bends.
+        source, copy = np.unique(mesh.source_vertex, return_inverse=True)
+        copy = copy.reshape(-1)
+        total = np.zeros((source.size, jcount))
+        np.add.at(total, copy, weights)
+        count = np.bincount(copy, weights=members, minlength=source.size)
+        return total[copy] / count[copy, None]
     return weights / members[:, None]
 
 
@@ -623,6 +643,9 @@ def build_asset(figure: PoserFigure, mesh: Mesh, *, scale: float, max_influences
                       f"geometry's, the pose is not applied")
     if figure.skipped:
         report.append(f"skipped non-bone items: {', '.join(dict.fromkeys(figure.skipped))}")
+    if figure.bulges or figure.jcms:
+        report.append(f"not expressible as LBS, left out: {len(figure.bulges)} joint bulges (doBulge) and "
+                      f"{len(figure.jcms)} joint-driven morphs (valueOp keys); see docs/poser.md")
     prop_meshes, prop_skins = prop_parts(figure, skeleton, scale, report)
     return Asset(skeleton=skeleton, meshes=(mesh, *prop_meshes), skins=(skin, *prop_skins),
                  metadata={"source": str(path), "source_format": "poser", "units": "m", "up_axis": "Y",
@@ -682,7 +705,8 @@ def prop_parts(figure: PoserFigure, skeleton: Skeleton, scale: float,
     Geometry is the prop's ``objFileGeom`` OBJ (resolved like ``figureResFile``)
     or its embedded ``geomCustom``, in meters, moved by the prop's frame-0
     translation; a prop whose parent is not a joint hangs from the root. A prop
-    whose geometry cannot be read is reported and left out.
+    whose geometry cannot be read is reported and left out. (Control objects
+    are in ``figure.skipped``, reported by :func:`build_asset`.)
     """
     meshes: list[Mesh] = []
     skins: list[Skin] = []
@@ -720,8 +744,6 @@ def prop_parts(figure: PoserFigure, skeleton: Skeleton, scale: float,
                       f"{', '.join(m.name for m in meshes)}")
     if left_out:
         report.append(f"props left out: {'; '.join(left_out)}")
-    if figure.controls:
-        report.append(f"control objects left out: {', '.join(figure.controls)}")
     return meshes, skins
 
 
