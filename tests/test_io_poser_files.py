@@ -132,6 +132,17 @@ def test_pose_file_with_two_top_level_blocks_merges_actors_by_name(tmp_path):
     assert set(tracks.metadata["not_applied"]) == {"lowerJaw", "GoalCenterOfMass"}
 
 
+def test_a_two_block_pose_from_another_figure_onto_the_bundled_figure_through_the_cli(tmp_path, capsys):
+    path = tmp_path / "v4.pz2"
+    path.write_text(real_style_pose({"hip": {"rotateY": 15}, "lShldr": {"rotateZ": -40}, "rThigh": {"rotateX": -20},
+                                     "lowerJaw": {"rotateX": 6}, "lBreast": {"rotateX": 2}}), newline="")
+    out = tmp_path / "posed.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(path), "-o", str(out)]) == 0
+    assert "pose: 3 actors applied; not applied: lowerJaw, lBreast" in capsys.readouterr().out
+    clip = io.read(out).animations[0]
+    assert clip.frame_count == 1
+
+
 # --- a Poser 11 character: control objects, weight maps, valueOp keys -----------------------
 
 POSER11_TOP = """morphBinaryFile :Runtime:Geometries:chain:chain.pmd
