@@ -280,6 +280,11 @@ prop ghost:1
 	storageOffset 0 0.3487 0
 	objFileGeom 0 0 :Runtime:Geometries:chain:missing.obj
 	}
+actor horn:1
+	{
+	storageOffset 0 0 0
+	objFileGeom 0 0 :Runtime:Geometries:chain:hat.obj
+	}
 """
 PROPS_DEF = """prop hat:1
 	{
@@ -303,6 +308,13 @@ prop ghost:1
 	name ghost
 	parent c0:1
 	}
+actor horn:1
+	{
+	name horn
+	parent c2:1
+	endPoint 3.3 0 0
+	origin 3 0 0
+	}
 """
 
 
@@ -312,7 +324,9 @@ def test_props_with_their_own_geometry_ride_rigidly_on_their_parent_joint(tmp_pa
     (tmp_path / "Runtime" / "Geometries" / "chain" / "hat.obj").write_text(HAT_OBJ)
     asset = io.read(cr2, scale=1.0)
     names = [m.name for m in asset.meshes]
-    assert names == ["body", "hat", "tuft"]
+    assert names == ["body", "hat", "tuft", "horn"]  # horn: an actor with an OBJ of its own
+    assert asset.skeleton.names == ("c0", "c1", "c2", "horn")
+    assert asset.skins[3].joint_indices.ravel().tolist() == [3] * asset.meshes[3].vertex_count
     report = " ".join(asset.metadata["report"])
     assert "props left out: prop ghost" in report and "missing.obj" in report
     hat, tuft = asset.meshes[1], asset.meshes[2]
@@ -321,14 +335,15 @@ def test_props_with_their_own_geometry_ride_rigidly_on_their_parent_joint(tmp_pa
     assert asset.skins[2].joint_indices.ravel().tolist() == [1] * tuft.vertex_count
     # Bending c2 carries the hat rigidly: distances inside it are kept.
     skel = asset.skeleton
-    angles = np.zeros((1, 3, 3))
+    angles = np.zeros((1, skel.joint_count, 3))
     angles[0, 2, 2] = np.radians(60)
     clip = animation_from_euler(skel, np.zeros(1), angles, fps=25)
     posed = skin_asset(Asset(skeleton=skel, meshes=asset.meshes, skins=asset.skins, animations=(clip,)))
-    moved_hat, moved_tuft = posed[1][0], posed[2][0]
+    moved_hat, moved_tuft, moved_horn = posed[1][0], posed[2][0], posed[3][0]
     d = lambda p: np.linalg.norm(p[:, None] - p[None], axis=2)  # noqa: E731
     assert np.allclose(d(moved_hat), d(hat.points)) and not np.allclose(moved_hat, hat.points)
     assert np.allclose(moved_tuft, tuft.points)  # c1 did not move
+    assert np.allclose(d(moved_horn), d(asset.meshes[3].points)) and not np.allclose(moved_horn, asset.meshes[3].points)
     out = tmp_path / "props.glb"
     assert main(["convert", str(cr2), "-o", str(out), "--scale", "1"]) == 0
     from gltf_validator import assert_valid

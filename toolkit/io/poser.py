@@ -170,6 +170,10 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
         handler = node.first("geomHandlerGeom")
         if handler is not None and len(handler.args) >= 2:
             actor.group = handler.args[1]
+        if node.first("objFileGeom") is not None or node.first("geomCustom") is not None:
+            # An actor with geometry of its own (spec formats 3 and 4): a rigid part on its own joint.
+            _read_prop(node, props, path, key=f"actor {name}")
+            props[f"actor {name}"].parent = name
         parent = node.first("parent")
         if parent is not None and parent.args:
             actor.parent = None if parent.args[0] == "UNIVERSE" else _bare(parent.args[0])
@@ -318,10 +322,10 @@ def _read_zone(channel: Node, actor: Actor, path: Path) -> None:
     actor.zones.append(zone)
 
 
-def _read_prop(node: Node, props: dict[str, PoserProp], path: Path) -> None:
-    """Merge one ``prop``/``hairProp`` block (declaratory or definitive) into ``props``."""
+def _read_prop(node: Node, props: dict[str, PoserProp], path: Path, key: str | None = None) -> None:
+    """Merge one ``prop``/``hairProp`` block (declaratory or definitive) into ``props`` (under ``key``)."""
     name = _bare(node.args[0]) if node.args else f"{node.key}@{node.line}"
-    prop = props.setdefault(name, PoserProp(name=name, kind=node.key, line=node.line))
+    prop = props.setdefault(key or name, PoserProp(name=name, kind=node.key, line=node.line))
     geom = node.first("objFileGeom")
     if geom is not None and len(geom.args) >= 3:
         prop.geometry = " ".join(geom.args[2:])
@@ -329,10 +333,10 @@ def _read_prop(node: Node, props: dict[str, PoserProp], path: Path) -> None:
     if custom is not None and custom.children is not None:
         prop.custom = custom
     parent = node.first("parent") or node.first("smartparent")
-    if parent is not None and parent.args:
+    if parent is not None and parent.args and key is None:
         prop.parent = None if parent.args[0] == "UNIVERSE" else _bare(parent.args[0])
     channels = node.first("channels")
-    if channels is not None:
+    if channels is not None and key is None:
         for channel in channels:
             if channel.key in ("translateX", "translateY", "translateZ"):
                 value = _channel_value(channel)
