@@ -32,7 +32,7 @@ its parent:
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -134,7 +134,12 @@ def _channel_value(channel: Node) -> float | None:
                 except ValueError:
                     return None
     init = channel.first("initValue")
-    return float(init.args[0]) if init is not None and init.args else None
+    if init is None or not init.args:
+        return None
+    try:
+        return float(init.args[0])
+    except ValueError:
+        return None
 
 
 def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
@@ -734,8 +739,6 @@ def prop_parts(figure: PoserFigure, skeleton: Skeleton, scale: float,
         if mesh.vertex_count == 0:
             left_out.append(f"{prop.kind} {prop.name} (no vertices)")
             continue
-        from dataclasses import replace
-
         mesh = replace(mesh, points=mesh.points + prop.translation * scale)
         joint = by_source.get(prop.parent, 0) if prop.parent is not None else 0
         if prop.parent is None or prop.parent not in by_source:
