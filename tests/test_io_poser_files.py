@@ -510,3 +510,29 @@ def test_a_pose_onto_a_figure_without_some_joints_applies_the_rest(tmp_path):
     cut, report = pose_onto(skeleton, tracks)
     assert cut.joints == ("hip",)
     assert set(report["not_applied"]) == {"lShldr", "tail1"} and report["missing"] == ["abdomen"]
+
+
+def test_phf_angles_conventions_put_each_side_of_its_joints_where_the_zones_say(shared_assets):
+    """The evidence for the angle conventions of toolkit.io.poser_zones (docs/poser.md): 94 % on PHF."""
+    from toolkit.io.obj import parse_obj, to_mesh
+    from toolkit.transforms import euler_to_matrix
+
+    figure = parse_figure(shared_assets / "poser" / "PHF-LoRes.cr2")
+    mesh = to_mesh(parse_obj(shared_assets / "poser" / "PHFemaleLowRes.obj"), scale=1.0)
+    wrong = total = 0
+    for actor in figure.actors.values():
+        parent = figure.actors.get(actor.parent) if actor.parent else None
+        if actor.group is None or parent is None or parent.group is None:
+            continue
+        frame = euler_to_matrix(np.radians(actor.orientation), actor.rotation_order)
+        for zone in actor.zones:
+            if zone.kind != "joint" or zone.angles is None:
+                continue
+            for group, side in ((actor.group, 1.0), (parent.group, 0.0)):
+                pts = mesh.points[group_vertices(mesh, group)]
+                pts = pts[np.linalg.norm(pts - zone.center, axis=1) < 0.05]
+                w = angle_zone(pts, zone.center, frame, zone.axis, zone.angles)
+                wrong += int(np.sum(np.abs(w - side) == 1.0))
+                total += len(pts)
+    print(f"{1 - wrong / total:.1%} of {total} vertices near PHF's angles joints on their side")
+    assert total > 30000 and wrong / total < 0.06
