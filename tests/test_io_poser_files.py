@@ -412,9 +412,13 @@ def test_angles_zones_weight_both_sides_of_the_joint(tmp_path):
     assert not np.isclose(plain[(0.9, 0.2, 0.2)][1], weights[(0.9, 0.2, 0.2)][1])
 
 
-def test_angles_figure_through_the_cli(tmp_path):
+def test_angles_figure_through_the_cli(tmp_path, capsys):
     cr2 = write_figure(tmp_path, chain_cr2(zones={"c1": C1_ANGLES}))
     assert main(["convert", str(cr2), "-o", str(tmp_path / "a.usda"), "--scale", "1"]) == 0
+    bad = write_figure(tmp_path / "bad", chain_cr2(zones={"c1": C1_ANGLES.replace("angles 135 45", "angles nan 45")}))
+    assert main(["convert", str(bad), "-o", str(tmp_path / "b.usda")]) == 2
+    assert "actor 'c1' jointZ angles is not finite" in capsys.readouterr().err
+    assert not (tmp_path / "b.usda").exists()
 
 
 # --- PHF-LoRes ---------------------------------------------------------------------------------

@@ -324,6 +324,10 @@ def _read_zone(channel: Node, actor: Actor, path: Path) -> None:
                 zone.maps.append(mapname.args[0])
     if zone.center is None and actor.origin is not None:
         zone.center = actor.origin.copy()
+    for label, value in (("center", zone.center), ("angles", zone.angles), ("sphereMatsRaw", zone.inner),
+                         ("sphereMatsRaw", zone.outer), ("startPt", zone.start), ("endPt", zone.end)):
+        if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
+            raise ReadError(f"{where} {label} is not finite", path=path, where=f"line {channel.line}")
     actor.zones.append(zone)
 
 
