@@ -32,6 +32,7 @@ its parent:
 from __future__ import annotations
 
 import logging
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
@@ -41,7 +42,7 @@ import numpy as np
 from ..canonical import CANONICAL_JOINT_NAMES, MIN_CANONICAL_MATCHES, canonical_joints, match_joint_names
 from ..conventions import POSER_UNIT_METERS
 from ..errors import ReadError, UsageError
-from ..model import Asset, Mesh, Skeleton, Skin
+from ..model import Asset, BlendShape, Mesh, Skeleton, Skin
 from ..ops.weights import compact_influences
 from . import register_format
 from .obj import parse_obj, to_mesh
@@ -83,6 +84,7 @@ class Actor:
     weight_maps: dict[str, dict[int, float]] = field(default_factory=dict)
     zone_maps: list[str] = field(default_factory=list)  # weight maps its own joint channels use
     zones: list[ChannelZone] = field(default_factory=list)  # its own joint channels' zones (with its parent)
+    morphs: dict[str, float] = field(default_factory=dict)  # targetGeom name -> its dial's value at frame 0
 
 
 @dataclass
@@ -208,6 +210,8 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
             elif kind == "targetGeom" and channel.children is not None and any(
                     c.key.startswith("valueOp") for c in channel):
                 jcms.append(f"{name}.{channel.args[0] if channel.args else kind}")
+            if kind == "targetGeom" and channel.children is not None and channel.args:
+                actor.morphs[channel.args[0]] = _channel_value(channel) or 0.0
             if kind in ("rotateX", "rotateY", "rotateZ"):
                 order.append(kind[-1])
                 lo, hi = channel.first("min"), channel.first("max")
@@ -293,6 +297,107 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
                        welds=welds, skipped=skipped, props=props,
                        controls=[f"{kind} {name}" for name, kind in controls.items()], bulges=bulges, jcms=jcms)
 
+
+
+def morph_deltas(text: str) -> dict[tuple[str, str], np.ndarray]:
+    """Every ``targetGeom`` delta of a figure file: ``(actor, morph) -> (N, 4)`` rows ``index dx dy dz``.
+
+    The grammar drops ``d`` lines to read a rig fast (they are most of a CR2); this pass
+    finds each morph's ``deltas { ... }`` block and converts it in one go. Poser units.
+    """
+    out: dict[tuple[str, str], np.ndarray] = {}
+    heads = list(_MORPH_HEADS.finditer(text))
+    actor = None
+    for k, match in enumerate(heads):
+        kind, rest = match.group(1), match.group(2).split()
+        if kind != "targetGeom":
+            actor = _bare(rest[0]) if kind == "actor" and rest else None
+            continue
+        if actor is None or not rest:
+            continue
+        stop = heads[k + 1].start() if k + 1 < len(heads) else len(text)
+        start = text.find("deltas", match.end(), stop)
+        opened = text.find("{", start, stop) if start >= 0 else -1
+        closed = text.find("}", opened, stop) if opened >= 0 else -1
+        if closed < 0:
+            continue
+        body = text[opened + 1:closed].replace("d", " ").split()
+        if not body:
+            continue
+        where = f"actor {actor!r} targetGeom {rest[0]!r}"
+        try:
+            values = np.array(body, dtype=np.float64)
+        except ValueError:
+            raise ReadError("a morph delta is not 'd INDEX DX DY DZ'", where=where) from None
+        if values.size % 4 or not np.all(np.isfinite(values)):
+            raise ReadError("morph deltas must be 'd INDEX DX DY DZ' of finite numbers", where=where)
+        out[(actor, rest[0])] = values.reshape(-1, 4)
+    return out
+
+
+#: The lines that open an actor, a prop, the figure block or a morph, for :func:`morph_deltas`.
+_MORPH_HEADS = re.compile(r"^[ \t]*(actor|prop|hairProp|figure|targetGeom)\b([^\r\n]*)", re.M)
+
+
+def morph_shapes(figure: PoserFigure, mesh: Mesh, deltas: dict[tuple[str, str], np.ndarray], *, scale: float,
+                 wanted: str = "all") -> tuple[tuple[BlendShape, ...], list[str]]:
+    """The figure's morphs as blend shapes of its body mesh, named ``actor.morph``, weighted by their dials.
+
+    A delta's index counts the vertices of its actor's OBJ group in file order (the order
+    of their ``v`` lines); each lands on every split copy of that vertex. ``wanted`` is
+    ``all``, ``none`` or comma-separated names (``head.Frown`` or just ``Frown``).
+    Returns the shapes and report lines (morphs left out, and why).
+    """
+    report: list[str] = []
+    if wanted == "none":
+        return (), report
+    names = None if wanted == "all" else {w.strip() for w in wanted.split(",") if w.strip()}
+    source = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.vertex_count)
+    order = np.argsort(source, kind="stable")
+    sorted_source = source[order]
+    group_vertices: dict[str, np.ndarray] = {}
+    if mesh.face_groups is not None:
+        for g, group in enumerate(mesh.group_names):
+            group_vertices[group] = np.unique(source[mesh.faces[mesh.face_groups == g]])
+    shapes, empty, misfit, found = [], 0, [], set()
+    for actor_name, actor in figure.actors.items():
+        for morph, value in actor.morphs.items():
+            full = f"{actor_name}.{morph}"
+            if names is not None and full not in names and morph not in names:
+                continue
+            found.update({full, morph})
+            rows = deltas.get((actor_name, morph))
+            if rows is None or rows.size == 0:
+                empty += 1
+                continue
+            members = group_vertices.get(actor.group or actor_name)
+            index = rows[:, 0].astype(np.int64)
+            if members is None or index.min() < 0 or index.max() >= members.size:
+                misfit.append(f"{full} (index {int(index.max())} of {0 if members is None else members.size})")
+                continue
+            obj_vertex = members[index]
+            lo = np.searchsorted(sorted_source, obj_vertex, side="left")
+            hi = np.searchsorted(sorted_source, obj_vertex, side="right")
+            counts = hi - lo
+            starts = np.repeat(lo - (np.cumsum(counts) - counts), counts)
+            ours = order[starts + np.arange(int(counts.sum()))]
+            offsets = np.repeat(rows[:, 1:] * scale, counts, axis=0)
+            ours, first = np.unique(ours, return_index=True)  # a vertex listed twice keeps its first delta
+            shapes.append(BlendShape(name=full, offsets=offsets[first], indices=ours, default_weight=value))
+    if names is not None:
+        unknown = sorted(n for n in names if n not in found)
+        if unknown:
+            raise UsageError(f"--morphs names {', '.join(unknown)}, which the figure does not have")
+    if empty:
+        report.append(f"{empty} morphs have no deltas (dials only); left out")
+    if misfit:
+        report.append(f"{len(misfit)} morphs index vertices their body part does not have (made for other "
+                      f"geometry); left out: {', '.join(misfit[:5])}{' ...' if len(misfit) > 5 else ''}")
+    if shapes:
+        set_ = [s.name for s in shapes if s.default_weight]
+        report.append(f"{len(shapes)} morphs read as blend shapes" +
+                      (f" ({len(set_)} dialled: {', '.join(set_[:5])}{' ...' if len(set_) > 5 else ''})" if set_ else ""))
+    return tuple(shapes), report
 
 def _read_zone(channel: Node, actor: Actor, path: Path) -> None:
     """Keep the zone of one of the actor's own joint channels (``jointZ jointz``, ``twistX twistx``)."""
@@ -779,21 +884,32 @@ def _synthesized_head(name: str, from_canonical: dict[str, str], actors: dict[st
 
 def read(path: str | Path, *, geometry: str | Path | None = None, scale: float = POSER_UNIT_METERS,
          max_influences: int = 4, canonical_only: bool = False, require_canonical: bool = False,
-         rest: str = "figure", angles: bool = True, **_: Any) -> Asset:
+         rest: str = "figure", angles: bool = True, morphs: str = "all", **_: Any) -> Asset:
     """Read a ``.cr2`` or ``.crz`` figure and its OBJ into an :class:`Asset` (meters, +Y up).
 
     ``rest="t-pose"`` re-poses the arms onto the canonical T-pose
     (:func:`toolkit.ops.repose.repose_to_t_pose`); the default keeps the figure's own.
     ``angles=False`` ignores the joints' ``angles`` blend zones (see :func:`build_asset`).
+    ``morphs`` (``all``, ``none`` or names) picks the ``targetGeom`` morphs read as blend
+    shapes of the body mesh (:func:`morph_shapes`), weighted by their dials.
     """
     path = Path(path)
     if rest not in ("figure", "t-pose"):
         raise UsageError(f"rest must be 'figure' or 't-pose', got {rest!r}")
-    figure = parse_figure(path)
+    text = read_text(path)
+    figure = parse_figure(path, text)
     obj_path = resolve_geometry(path, figure.geometry, geometry)
     mesh = to_mesh(parse_obj(obj_path), scale=scale, name="body")
+    try:
+        shapes, shape_report = morph_shapes(figure, mesh, morph_deltas(text) if morphs != "none" else {},
+                                            scale=scale, wanted=morphs)
+    except ReadError as exc:
+        raise ReadError(exc.message, path=path, where=exc.where) from None
+    if shapes:
+        mesh = replace(mesh, blend_shapes=shapes)
     asset = build_asset(figure, mesh, scale=scale, max_influences=max_influences, canonical_only=canonical_only,
                         require_canonical=require_canonical, angles=angles)
+    asset.metadata["report"].extend(shape_report)
     if rest == "t-pose":
         if not asset.skeleton.metadata.get("canonical"):
             raise UsageError("--rest t-pose needs a human figure that maps onto the canonical skeleton", path=path)

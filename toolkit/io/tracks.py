@@ -11,7 +11,9 @@ CSV::
   ``length`` (``m``, ``cm`` or ``mm``);
 - ``time`` in seconds, keys at any times, strictly increasing;
 - any subset of the 51 movable joints' ``rx ry rz`` (degrees) and the ``tx ty tz``
-  of ``hip``/``BODY`` (meters, offsets from the rest position); missing ones stay at rest.
+  of ``hip``/``BODY`` (meters, offsets from the rest position); missing ones stay at rest;
+- ``shape:NAME`` columns: the weight of the figure's blend shape NAME (a Poser morph dial,
+  ``shape:head.Frown``), unitless, linear between keys.
 
 JSON (``schemas/tracks.schema.json``): ``{"format": "toolkit-tracks", "version": 1,
 "fps", "order", "units": {"angle", "length", "time"}, "joints", "joint_orders",
@@ -32,7 +34,7 @@ import numpy as np
 from ..canonical import CANONICAL_JOINT_NAMES, MOVABLE_JOINT_NAMES, TRANSLATABLE_JOINT_NAMES, suggest_joint_names
 from ..conventions import DEFAULT_FPS, EULER_ORDER
 from ..errors import ReadError, ToolkitError, UsageError
-from ..model.tracks import ROTATION_CHANNELS, TRANSLATION_CHANNELS, EulerTracks
+from ..model.tracks import ROTATION_CHANNELS, SHAPE_PREFIX, TRANSLATION_CHANNELS, EulerTracks
 from ._atomic import write_files_atomically
 
 ANGLE_UNITS = {"deg": 1.0, "degrees": 1.0, "rad": 180.0 / math.pi, "radians": 180.0 / math.pi}
@@ -56,10 +58,12 @@ def _read_utf8(path: Path) -> str:
 def check_columns(columns: tuple[str, ...], path: Path, where: str = "header") -> None:
     """Every column names a canonical joint that has that channel; errors suggest the nearest names."""
     for column in columns:
+        if column.startswith(SHAPE_PREFIX) and column[len(SHAPE_PREFIX):]:
+            continue  # a blend-shape weight: the figure says whether it has that shape
         joint, _, channel = column.rpartition(".")
         if channel not in ROTATION_CHANNELS + TRANSLATION_CHANNELS or not joint:
-            raise ReadError(f"column {column!r} is not 'joint.channel' (channels: tx ty tz rx ry rz)",
-                            path=path, where=where)
+            raise ReadError(f"column {column!r} is not 'joint.channel' (channels: tx ty tz rx ry rz) nor "
+                            f"'{SHAPE_PREFIX}NAME' (a blend-shape weight)", path=path, where=where)
         if joint not in CANONICAL_JOINT_NAMES:
             near = suggest_joint_names(joint)
             hint = f"; did you mean {', '.join(repr(n) for n in near)}?" if near else ""
@@ -83,7 +87,8 @@ def _unit(table: dict[str, float], value: str, kind: str, path: Path, where: str
 def _convert(columns: tuple[str, ...], values: np.ndarray, angle: float, length: float) -> np.ndarray:
     if angle == 1.0 and length == 1.0:
         return values
-    factor = np.array([angle if c.endswith(ROTATION_CHANNELS) else length for c in columns])
+    factor = np.array([1.0 if c.startswith(SHAPE_PREFIX) else angle if c.endswith(ROTATION_CHANNELS) else length
+                       for c in columns])
     return values * factor
 
 
@@ -210,7 +215,7 @@ def read_json(path: str | Path, text: str | None = None) -> EulerTracks:
         raise ReadError(f"times/values are not a {len(doc['times'])} x {len(columns)} table of numbers ({exc})",
                         path=path, where="values") from None
     listed = doc.get("joints")
-    present = list(dict.fromkeys(c.rpartition(".")[0] for c in columns))
+    present = list(dict.fromkeys(c.rpartition(".")[0] for c in columns if not c.startswith(SHAPE_PREFIX)))
     if listed is not None and list(listed) != present:
         raise ReadError(f"'joints' {list(listed)} does not match the joints of 'channels' {present}", path=path,
                         where="joints")

@@ -14,6 +14,8 @@ from ._arrays import frozen_array
 ROTATION_CHANNELS = ("rx", "ry", "rz")
 TRANSLATION_CHANNELS = ("tx", "ty", "tz")
 CHANNELS = TRANSLATION_CHANNELS + ROTATION_CHANNELS
+#: Columns ``shape:NAME`` carry the weight of the blend shape NAME (a Poser morph dial: ``shape:head.Frown``).
+SHAPE_PREFIX = "shape:"
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,9 +69,12 @@ class EulerTracks:
         seen = set()
         for column in columns:
             joint, _, channel = column.rpartition(".")
-            if not joint or channel not in CHANNELS:
+            if column.startswith(SHAPE_PREFIX):
+                if not column[len(SHAPE_PREFIX):]:
+                    raise ValidationError(f"column {column!r} names no blend shape after {SHAPE_PREFIX!r}")
+            elif not joint or channel not in CHANNELS:
                 raise ValidationError(f"column {column!r} is not 'joint.channel' with channel one of "
-                                      f"{' '.join(CHANNELS)}")
+                                      f"{' '.join(CHANNELS)}, nor '{SHAPE_PREFIX}NAME' (a blend-shape weight)")
             if column in seen:
                 raise ValidationError(f"column {column!r} appears twice")
             seen.add(column)
@@ -88,7 +93,17 @@ class EulerTracks:
     @property
     def joints(self) -> tuple[str, ...]:
         """Joint names with at least one channel, in column order."""
-        return tuple(dict.fromkeys(c.rpartition(".")[0] for c in self.columns))
+        return tuple(dict.fromkeys(c.rpartition(".")[0] for c in self.columns if not c.startswith(SHAPE_PREFIX)))
+
+    @property
+    def shapes(self) -> tuple[str, ...]:
+        """Blend shapes whose weights the tracks drive (``shape:NAME`` columns), in column order."""
+        return tuple(c[len(SHAPE_PREFIX):] for c in self.columns if c.startswith(SHAPE_PREFIX))
+
+    def shape_weights(self) -> np.ndarray:
+        """Weights (F, S) of :attr:`shapes` at the keys."""
+        cols = [k for k, c in enumerate(self.columns) if c.startswith(SHAPE_PREFIX)]
+        return self.values[:, cols]
 
     @property
     def duration(self) -> float:

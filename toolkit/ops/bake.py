@@ -21,7 +21,8 @@ def bake_tracks(skeleton: Skeleton, tracks: EulerTracks, *, fps: float | None = 
     translations linearly. A joint's local rotation is its rest rotation times
     the track rotation (rotation about the rest, parent-aligned axes: eq. 3 on
     the canonical skeleton); translation channels are offsets from the rest
-    position. Joints without tracks stay at rest.
+    position. Joints without tracks stay at rest. ``shape:NAME`` columns become the clip's
+    blend-shape weights (linear between keys).
 
     Parameters
     ----------
@@ -53,6 +54,8 @@ def bake_tracks(skeleton: Skeleton, tracks: EulerTracks, *, fps: float | None = 
         offsets = tracks.offsets(joint)
         if offsets is not None:
             translations[:, j] = rest_t[j] + sample_linear(tracks.times, offsets, times)
+    shapes = tracks.shapes
     return Animation(name=name, fps=rate, times=times, rotations=rotations, translations=translations,
-                     scales=np.broadcast_to(rest_s, (frames, joints, 3)),
+                     scales=np.broadcast_to(rest_s, (frames, joints, 3)), blend_shape_names=shapes,
+                     blend_shape_weights=sample_linear(tracks.times, tracks.shape_weights(), times) if shapes else None,
                      metadata={"source": tracks.metadata.get("source"), "order": tracks.order})
