@@ -1,6 +1,7 @@
 """Shared test fixtures: paths, random rigs, and the real assets from ../shared (skipped when absent)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,8 @@ from hypothesis import HealthCheck, settings
 
 REPO = Path(__file__).resolve().parent.parent
 FIXTURES = REPO / "fixtures"
-SHARED_ASSETS = REPO.parent / "shared" / "real-assets"
+#: ``../shared/real-assets``, or the folder ``TOOLKIT_SHARED_ASSETS`` names (a worktree elsewhere).
+SHARED_ASSETS = Path(os.environ.get("TOOLKIT_SHARED_ASSETS", REPO.parent / "shared" / "real-assets"))
 
 def pytest_configure(config):
     """Render off screen everywhere, with a fixed theme (pyvista's habit)."""

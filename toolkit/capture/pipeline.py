@@ -14,7 +14,7 @@ from ..model.tracks import EulerTracks
 from ..ops.resample import frame_times, sample_quaternions
 from ..transforms import matrix_to_euler, matrix_to_quat, quat_to_matrix
 from .filters import fill_gaps, one_euro
-from .keyframes import keyframes
+from .keyframes import parse_keyframe_mode, select_keyframes
 from .solve import apply_limits, solve_angles
 from .triangulate import complete_one_view, triangulate
 
@@ -35,10 +35,15 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
                    limits: dict[str, dict[str, tuple[float, float]]] | None = None) -> CaptureResult:
     """Euler tracks at ``fps`` from two synchronized views of keypoints.
 
-    Triangulates every frame, fills short gaps, holds bone lengths at their per-subject
-    medians (reported), solves the joint rotations at the keyframes, slerps them to frames
-    ``j / fps`` and returns the tracks (degrees, order ZYX; hip translation offsets).
+    Triangulates every frame, fills short gaps, solves the joint rotations at every frame
+    (from directions, on the canonical figure's proportions), keeps the keyframes
+    ``keyframe_mode`` asks for (``auto[:DEGREES]``: the fewest that slerp back within the
+    tolerance, see :mod:`.keyframes`), slerps them to frames ``j / fps`` and returns the
+    tracks (degrees, order ZYX, rotations from the canonical T-pose; hip translation
+    offsets from its rest, scaled to the canonical figure by leg length, see
+    :func:`body_scale`). The report checks the facing at every keyframe (:func:`check_facing`).
     """
+    parse_keyframe_mode(keyframe_mode)
     names = LAYOUTS[layout]
     tri = triangulate(cameras, front, side, names)
     if smooth not in (None, "none", "savgol", "one-euro"):
@@ -51,16 +56,19 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
         points = savgol_filter(points, 7, 2, axis=0, mode="interp")
     elif smooth == "one-euro":
         points = one_euro(points, video_fps)
-    keys = keyframes(front, side, keyframe_mode)
-    local, offsets, solved = solve_angles(points[keys], names)
     skel = canonical_skeleton()
+    body = body_scale(points, names, skel)
+    local, offsets, solved = solve_angles(points, names, skeleton=skel, root_scale=body["root_scale"],
+                                          floor=body["floor_m"])
+    solved_index = [skel.index(joint) for joint in solved]
+    keys = select_keyframes(points.shape[0], keyframe_mode, local[:, solved_index], offsets)
     key_times = keys / video_fps
     times = frame_times(float(key_times[0]), float(key_times[-1]), fps)
-    columns, values = ["hip.tx", "hip.ty", "hip.tz"], [np.stack([np.interp(times, key_times, offsets[:, c])
+    columns, values = ["hip.tx", "hip.ty", "hip.tz"], [np.stack([np.interp(times, key_times, offsets[keys, c])
                                                                   for c in range(3)], axis=1)]
     for joint in solved:
         j = skel.index(joint)
-        quats = sample_quaternions(key_times, matrix_to_quat(local[:, j]), times)
+        quats = sample_quaternions(key_times, matrix_to_quat(local[keys, j]), times)
         angles = np.degrees(matrix_to_euler(quat_to_matrix(quats), "ZYX"))
         columns += [f"{joint}.rx", f"{joint}.ry", f"{joint}.rz"]
         values.append(angles)
@@ -79,7 +87,9 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
                 lengths[f"{a}-{b}"] = {"median_m": round(float(np.median(d)), 4),
                                        "spread_m": round(float(np.percentile(d, 95) - np.percentile(d, 5)), 4)}
     finite = tri.error[np.isfinite(tri.error)]
-    report = {"frames": int(front.shape[0]), "keyframes": keys.tolist(), "solved_joints": solved,
+    report = {"frames": int(front.shape[0]), "keyframes": keys.tolist(), "keyframe_count": int(keys.size),
+              "solved_joints": solved,
+              "body": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in body.items()},
               "completed_from_one_view": completed, "clamped_to_limits": clamped,
               "reprojection_px": {"median": round(float(np.median(finite)), 3) if finite.size else None,
                                   "p95": round(float(np.percentile(finite, 95)), 3) if finite.size else None},
@@ -90,17 +100,119 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
     if finite.size and np.median(finite) > 20:
         warnings.append(f"median reprojection error {np.median(finite):.1f} px: the calibration does not match "
                         f"the views (swapped front and side?)")
-    # The subject faces +Z with its left along +X: check the hip line, which a swap of views turns by 90 degrees.
-    if {"LHip", "RHip"} <= set(names):
-        hips = points[:, names.index("LHip")] - points[:, names.index("RHip")]
-        hips = hips[np.all(np.isfinite(hips), axis=1)]
-        across = hips.mean(axis=0) if hips.size else np.full(3, np.nan)
-        if np.all(np.isfinite(across)) and np.linalg.norm(across) > 0:
-            angle = float(np.degrees(np.arccos(np.clip(across[0] / np.linalg.norm(across), -1, 1))))
-            report["facing_error_deg"] = round(angle, 2)
-            if angle > 45:
-                warnings.append(f"the hips run {angle:.0f} degrees away from +X: the subject does not face +Z in this "
-                                f"calibration (front and side views swapped, or a wrong R)")
+    facing, facing_warnings = check_facing(points[keys], names, keys)
+    report["facing"] = facing
+    warnings += facing_warnings
     if warnings:
         report["warning"] = "; ".join(warnings)
     return CaptureResult(tracks=tracks, keyframes=keys, report=report)
+
+
+def body_scale(points: np.ndarray, names: tuple[str, ...], skeleton) -> dict:
+    """How the subject's size maps onto the figure's, from 3D keypoints (F, K, 3), any number of views.
+
+    ``subject_leg_m``: the median hip-knee plus knee-ankle distance (both legs' mean);
+    ``root_scale``: the figure's leg (thigh plus shin, rest) over it; ``floor_m``: the
+    subject's ankle height on the ground: the lower ankle's at the frames where the subject
+    stands straight (hips at least 97 % of a leg above it; ``upright_frames``), their lower
+    10th percentile so a jump's apex does not lift it; with no such frame, the 10th percentile of
+    the lower ankle over all frames. Without legs, scale 1 and the figure's own ankle height.
+    """
+    rest = skeleton.rest_positions()
+    figure_leg = float(np.mean([np.linalg.norm(rest[skeleton.index(f"{s}Thigh")] - rest[skeleton.index(f"{s}Shin")])
+                                + np.linalg.norm(rest[skeleton.index(f"{s}Shin")] - rest[skeleton.index(f"{s}Foot")])
+                                for s in "lr"]))
+    ankle = float(np.mean([rest[skeleton.index(f), 1] for f in ("lFoot", "rFoot")]))
+    index = {n: i for i, n in enumerate(names)}
+    legs = []
+    for side in "LR":
+        hip, knee, foot = (f"{side}Hip", f"{side}Knee", f"{side}Ankle")
+        if {hip, knee, foot} <= set(index):
+            upper = np.linalg.norm(points[:, index[hip]] - points[:, index[knee]], axis=1)
+            lower = np.linalg.norm(points[:, index[knee]] - points[:, index[foot]], axis=1)
+            both = upper + lower
+            if np.isfinite(both).any():
+                legs.append(float(np.nanmedian(both)))
+    ankles = [index[a] for a in ("LAnkle", "RAnkle") if a in index]
+    if not legs or not ankles:
+        return {"subject_leg_m": None, "figure_leg_m": round(figure_leg, 4), "root_scale": 1.0, "floor_m": ankle}
+    subject_leg = float(np.mean(legs))
+    lowest = np.nanmin(points[:, ankles, 1], axis=1)
+    hips = [index[h] for h in ("LHip", "RHip") if h in index]
+    upright = np.nanmean(points[:, hips, 1], axis=1) - lowest >= 0.97 * subject_leg
+    # The floor where the subject stands straight (a jump's apex is higher and rarer: a low percentile),
+    # else under the lower ankle most of the time.
+    floor = np.nanpercentile(lowest[upright], 10) if upright.any() else np.nanpercentile(lowest, 10)
+    return {"subject_leg_m": round(subject_leg, 4), "figure_leg_m": round(figure_leg, 4),
+            "root_scale": figure_leg / subject_leg, "floor_m": float(floor), "upright_frames": int(upright.sum())}
+
+
+def _horizontal(v: np.ndarray) -> np.ndarray:
+    v = v.copy()
+    v[..., 1] = 0.0
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / norm
+
+
+def check_facing(points: np.ndarray, names: tuple[str, ...], frames: np.ndarray) -> tuple[dict, list[str]]:
+    """Where the subject faces at each keyframe, and whether its body is mirrored there.
+
+    ``points`` (K, N, 3) are the 3D keypoints at the keyframes ``frames``. The facing
+    is left (the hips, else the shoulders) crossed with up (hips to neck), as a yaw
+    from +Z in degrees: a subject who turns just turns. A body whose left-right disagrees
+    with where its nose (ahead of the ears, else of the neck) and big toes (ahead of the
+    ankles) point is mirrored: what swapped front and side views of an orthogonal rig
+    give (a reflection, which reprojects perfectly), or a detector's left-right swap.
+    Returns the report part and the warnings.
+    """
+    index = {n: i for i, n in enumerate(names)}
+
+    def at(name: str) -> np.ndarray | None:
+        if name in index:
+            return points[:, index[name]]
+        pair = {"MidHip": ("LHip", "RHip"), "Neck": ("LShoulder", "RShoulder")}.get(name)
+        if pair and set(pair) <= set(index):
+            return (points[:, index[pair[0]]] + points[:, index[pair[1]]]) / 2
+        return None
+
+    left = None
+    for a, b in (("LHip", "RHip"), ("LShoulder", "RShoulder")):
+        if a in index and b in index:
+            left = points[:, index[a]] - points[:, index[b]]
+            break
+    hip, neck = at("MidHip"), at("Neck")
+    if left is None or hip is None or neck is None:
+        return {}, []
+    forward = _horizontal(np.cross(left, neck - hip))
+    yaw = np.degrees(np.arctan2(forward[:, 0], forward[:, 2]))
+    evidence = np.zeros(points.shape[0])
+    weights = np.zeros(points.shape[0])
+    head = at("Nose")
+    lear, rear = at("LEar"), at("REar")
+    base = (lear + rear) / 2 if lear is not None and rear is not None else neck
+    cues = [(head, base, 1.0)] if head is not None else []
+    cues += [(at(f"{s}BigToe"), at(f"{s}Ankle"), 0.5) for s in "LR" if at(f"{s}BigToe") is not None
+             and at(f"{s}Ankle") is not None]
+    for tip, root, weight in cues:
+        cos = np.sum(_horizontal(tip - root) * forward, axis=-1)
+        ok = np.isfinite(cos)
+        evidence[ok] += weight * cos[ok]
+        weights[ok] += weight
+    known = weights > 0
+    mirrored = known & (evidence < -0.25 * weights)
+    report = {"yaw_deg": [round(float(v), 1) if np.isfinite(v) else None for v in yaw],
+              "turned_deg": round(float(np.ptp(np.unwrap(np.radians(yaw[np.isfinite(yaw)]))) * 180 / np.pi), 1)
+              if np.isfinite(yaw).any() else None,
+              "mirrored_keyframes": [int(f) for f in np.asarray(frames)[mirrored]],
+              "checked_keyframes": int(known.sum())}
+    warnings = []
+    if known.any() and mirrored.sum() > 0.5 * known.sum():
+        warnings.append(f"the body is mirrored in {int(mirrored.sum())} of {int(known.sum())} keyframes (its left "
+                        f"and right disagree with where the nose and toes point): front and side views swapped, "
+                        f"or a wrong R")
+    elif mirrored.any():
+        shown = ", ".join(str(f) for f in report["mirrored_keyframes"][:10])
+        warnings.append(f"the body looks mirrored at frames {shown}: left and right keypoints swapped by the "
+                        f"detector?")
+    return report, warnings

@@ -20,7 +20,7 @@ from ..canonical import canonical_skeleton
 from ..errors import ValidationError
 from ..model import Skeleton
 from ..model.tracks import EulerTracks
-from ..transforms import rotation_between
+from ..transforms import matrix_to_quat, quat_slerp, quat_to_matrix, rotation_between
 from .sites import rest_target
 
 
@@ -80,9 +80,54 @@ SWINGS = {"neck": ("Nose", "Neck"), "lShldr": ("LElbow", "LShoulder"), "lForeArm
 
 
 
-def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skeleton | None = None
+IDENTITY_QUAT = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+def _along(direction: np.ndarray, before: np.ndarray, after: np.ndarray, length: float | np.ndarray) -> np.ndarray:
+    """Unit directions (F, 3) of a bone of ``length`` (meters, or per frame (F,)) so that ``before + bone + after`` points along ``direction``.
+
+    ``before`` and ``after`` (F, 3) are the figure's own segments on either side of the
+    bone (already oriented); the bone is the one free segment of the chain. Solves
+    ``|s u - before - after| = length`` for the larger ``s`` (the chain reaches out along
+    ``u``); where no ``s`` reaches (the segments beside the bone are longer than the
+    whole chain could bend), the nearest point on the line. Only directions and the
+    figure's proportions matter, never the subject's segment lengths.
+    """
+    u = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+    rest = before + after
+    along = np.sum(u * rest, axis=-1)
+    disc = along ** 2 - np.sum(rest * rest, axis=-1) + length ** 2
+    s = along + np.sqrt(np.maximum(disc, 0.0))
+    bone = s[..., None] * u - rest
+    norm = np.linalg.norm(bone, axis=-1, keepdims=True)
+    return np.where(norm > 1e-12, bone / np.where(norm > 1e-12, norm, 1.0), u)
+
+
+def _swing_frames(rest_dir: np.ndarray, in_parent: np.ndarray) -> np.ndarray:
+    """Per frame the smallest rotation (F, 3, 3) from ``rest_dir`` onto ``in_parent`` (identity where unknown)."""
+    out = np.tile(np.eye(3), (in_parent.shape[0], 1, 1))
+    for f in np.nonzero(np.all(np.isfinite(in_parent), axis=1))[0]:
+        out[f] = rotation_between(rest_dir, in_parent[f])
+    return out
+
+
+def _swing_frames_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per row the smallest rotation (F, 3, 3) taking direction ``a[f]`` onto ``b[f]``."""
+    return np.stack([rotation_between(x, y) for x, y in zip(a, b)]) if len(a) else np.zeros((0, 3, 3))
+
+
+def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skeleton | None = None,
+                 root_scale: float = 1.0, floor: float | None = None
                  ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Local rotations (F, J, 3, 3) and pelvis offsets (F, 3) of the canonical skeleton from 3D keypoints.
+
+    Rotations come from directions only: the subject's segment lengths never enter, the
+    figure's own proportions fill in (a short hip-to-neck distance does not fold the spine).
+    The pelvis position is the subject's, scaled to the figure: ``root_scale`` (the
+    figure's leg length over the subject's) times the horizontal position, and
+    ``root_scale`` times the height above ``floor`` (the subject's ankle height on the
+    ground, meters; default the figure's own rest ankle height) on top of the figure's
+    rest ankle height, so the feet are on the floor where the subject's are.
 
     Returns the rotations, the pelvis translation offsets from rest (meters), and the
     names of the joints the keypoints determined (the others stay at rest).
@@ -111,13 +156,12 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
     chest_world = _rotation_from_axes(lsh - rsh, neck - hip) if lsh is not None and rsh is not None else None
     # The head's own orientation from the ears (its X axis) and the nose (forward); its joint from the ears.
     lear, rear, nose = point("LEar"), point("REar"), point("Nose")
-    head_world = head_joint = None
+    head_world = None
     if lear is not None and rear is not None and nose is not None:
         ears = (lear + rear) / 2
         across = lear - rear
         head_world = _rotation_from_axes(across, np.cross(nose - ears, across))
         ear_site = (rest_target(skel, "LEar") + rest_target(skel, "REar")) / 2 - rest[skel.index("head")]
-        head_joint = ears - np.einsum("fij,j->fi", head_world, ear_site)
     local = np.tile(np.eye(3), (frames, skel.joint_count, 1, 1))
     world = np.tile(np.eye(3), (frames, skel.joint_count, 1, 1))
     solved: list[str] = []
@@ -130,15 +174,22 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
             local[:, j] = np.swapaxes(parent_world, -1, -2) @ _rotation_from_axes(lhip - rhip, neck - hip)
             solved.append(name)
         elif name == "abdomen" and chest_world is not None:
-            # Bend the abdomen so the chest, oriented by the shoulders, puts the neck where it was seen.
-            pelvis_world = world[:, skel.index("hip")]
-            hip_at = hip + np.einsum("fij,j->fi", pelvis_world, rest[skel.index("hip")] - mid_rest)
-            abdomen_at = hip_at + np.einsum("fij,j->fi", pelvis_world, rest[j] - rest[skel.index("hip")])
-            chest_at = neck - np.einsum("fij,j->fi", chest_world, rest[skel.index("neck")] - rest[skel.index("chest")])
-            in_parent = np.einsum("fji,fj->fi", parent_world, chest_at - abdomen_at)
+            # The abdomen takes half the turn from the pelvis to the chest (oriented by the shoulders), then the
+            # spine above it turns about it so that, on the figure's own proportions, the neck lies on the seen
+            # hip-to-neck line. Directions only: a short or long hip-to-neck distance never folds the spine.
             rest_dir = rest[skel.index("chest")] - rest[j]
-            for f in np.nonzero(np.all(np.isfinite(in_parent), axis=1))[0]:
-                local[f, j] = rotation_between(rest_dir, in_parent[f])
+            half = quat_slerp(np.broadcast_to(IDENTITY_QUAT, (frames, 4)),
+                              matrix_to_quat(np.swapaxes(parent_world, -1, -2) @ chest_world), np.full(frames, 0.5))
+            abdomen_world = parent_world @ quat_to_matrix(half)
+            above = (np.einsum("fij,j->fi", abdomen_world, rest_dir)
+                     + np.einsum("fij,j->fi", chest_world, rest[skel.index("neck")] - rest[skel.index("chest")]))
+            before = np.einsum("fij,j->fi", parent_world, rest[j] - mid_rest)
+            wanted = _along(neck - hip, before, np.zeros_like(before), np.linalg.norm(above, axis=-1))
+            ok = np.all(np.isfinite(above) & np.isfinite(wanted), axis=1)
+            turn = np.tile(np.eye(3), (frames, 1, 1))
+            turn[ok] = _swing_frames_between(above[ok], wanted[ok])
+            local[:, j] = np.swapaxes(parent_world, -1, -2) @ turn @ abdomen_world
+            chest_world = turn @ chest_world
             solved.append(name)
         elif name == "chest" and chest_world is not None:
             local[:, j] = np.swapaxes(parent_world, -1, -2) @ chest_world
@@ -149,16 +200,17 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
         elif name in SWINGS:
             target, start = SWINGS[name]
             tip, base = point(target), point(start)
-            if name == "neck" and head_joint is not None:
+            if name == "neck" and head_world is not None:
+                # The neck bone such that, with the head as the ears and nose orient it, the figure's ears
+                # lie along the seen neck-to-ears line (directions and the figure's proportions only).
                 target_point = rest[skel.index("head")]
-                tip = head_joint
+                tip = base + _along(ears - base, np.zeros_like(ears), np.einsum("fij,j->fi", head_world, ear_site),
+                                    float(np.linalg.norm(target_point - rest[j])))
             else:
                 target_point = rest_target(skel, target)
             if tip is not None and base is not None:
                 rest_dir = target_point - rest[j]
-                in_parent = np.einsum("fji,fj->fi", parent_world, tip - base)  # R^T d
-                for f in np.nonzero(np.all(np.isfinite(in_parent), axis=1))[0]:
-                    local[f, j] = rotation_between(rest_dir, in_parent[f])
+                local[:, j] = _swing_frames(rest_dir, np.einsum("fji,fj->fi", parent_world, tip - base))  # R^T d
                 if name in TWISTS and point(TWISTS[name][0]) is not None:
                     beyond_kp, child_joint = TWISTS[name]
                     local[:, j] = _twist_to(local[:, j], parent_world, base, tip, point(beyond_kp),
@@ -166,7 +218,11 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
                 solved.append(name)
         world[:, j] = parent_world @ local[:, j]
     j_hip = skel.index("hip")
-    hip_position = hip + np.einsum("fij,j->fi", world[:, j_hip], rest[j_hip] - mid_rest)
+    ankle = float(np.mean([rest[skel.index(f), 1] for f in ("lFoot", "rFoot")]))
+    ground = ankle if floor is None else float(floor)
+    mid = root_scale * hip
+    mid[:, 1] = ankle + root_scale * (hip[:, 1] - ground)
+    hip_position = mid + np.einsum("fij,j->fi", world[:, j_hip], rest[j_hip] - mid_rest)
     offsets = hip_position - rest[j_hip]
     return local, offsets, solved
 

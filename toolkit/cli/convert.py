@@ -11,9 +11,9 @@ from dataclasses import replace
 from .. import io
 from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
 from ..errors import UsageError, ValidationError
-from ..io.tracks import read_tracks
+from ..io.tracks import POSE_EXTENSIONS, read_tracks
 from ..model import Asset
-from ..ops.bake import bake_tracks
+from ..ops.bake import bake_motion
 from ..ops.compensate import compensate
 from ..ops.resample import resample
 from ..ops.retarget import retarget
@@ -83,7 +83,12 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
         tracks = read_tracks(motion)
         rate = fps or tracks.fps
         _check_rate(rate)
-        clip = bake_tracks(asset.skeleton, tracks, fps=rate, name=motion.stem)
+        # Track files are rotations from the canonical T-pose (retargeted onto other rest poses by bone
+        # directions); a Poser pose turns the figure's own rest.
+        relative_to = "figure" if motion.suffix.lower() in POSE_EXTENSIONS else "canonical"
+        clip, retargeted = bake_motion(asset.skeleton, tracks, fps=rate, name=motion.stem, relative_to=relative_to)
+        if retargeted is not None:
+            report["retarget"] = retargeted
     clip, before, after = compensate(asset.skeleton, clip, compensation)
     report.update({"compensation": compensation, "before": before.as_dict(), "after": after.as_dict()})
     return replace(asset, animations=(clip,)), report

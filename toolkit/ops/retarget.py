@@ -54,7 +54,8 @@ def _leg_length(skeleton: Skeleton, names: dict[str, int]) -> float | None:
 
 
 def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
-             mapping: dict[str, str] | None = None) -> tuple[Animation, RetargetReport]:
+             mapping: dict[str, str] | None = None,
+             root_from_rest: bool | None = None) -> tuple[Animation, RetargetReport]:
     """``clip`` (on ``source``) as a clip on ``target``, at the same times.
 
     Parameters
@@ -66,6 +67,12 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
         Usually canonical (or a figure mapped onto it).
     mapping : dict, optional
         Source name -> target name; default: through the alias tables.
+    root_from_rest : bool, optional
+        ``True``: the source's rest pose stands on the clip's floor, so the pelvis's
+        displacement from it carries over (scaled by leg length) whatever the motion;
+        ``False``: the path from where the clip starts and the height above the
+        source's ground; default: ``True`` when the clip's median pelvis height is
+        within a quarter leg of the rest's.
 
     Returns
     -------
@@ -133,6 +140,8 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
         root = src_world[:, s, :3, 3]
         position = np.empty((frames, 3))
         standing = bool(src_legs) and abs(float(np.median(root[:, 1])) - src_rest_pos[s, 1]) < 0.25 * src_legs
+        if root_from_rest is not None:
+            standing = root_from_rest
         if standing or not (src_feet and src_legs and tgt_legs):
             # The source's rest pose stands where the clip does: displacements from it carry over.
             position[:] = tgt_rest_pos[pelvis] + scale * (root - src_rest_pos[s])
