@@ -36,8 +36,10 @@ def read_subject(path: Path, *, fps: float = 25.0, size: float = 1.0) -> tuple[S
     return asset.skeleton, resample(asset.animations[0], fps)
 
 
-def subject_keypoints(skeleton: Skeleton, clip: Animation, layout: str = "body25") -> np.ndarray:
-    """World keypoints (F, K, 3) on the subject's own joints (canonical names)."""
+def subject_keypoints(skeleton: Skeleton, clip: Animation, layout: str = "body25", *,
+                      site_scale: float = 1.0) -> np.ndarray:
+    """World keypoints (F, K, 3) on the subject's own joints (canonical names); the face and toe
+    points at the canonical offsets times ``site_scale``."""
     world = forward_kinematics(skeleton, clip)
     canonical = canonical_skeleton()
     rest = canonical.rest_positions()
@@ -62,7 +64,7 @@ def subject_keypoints(skeleton: Skeleton, clip: Animation, layout: str = "body25
             offset = offset + rest[c] - rest[p]
             c = p
         m = world[:, skeleton.index(canonical.names[c])]
-        out[:, k] = m[:, :3, 3] + m[:, :3, :3] @ offset
+        out[:, k] = m[:, :3, 3] + m[:, :3, :3] @ (site_scale * offset)
     return out
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ValidationError
+from ..errors import UsageError, ValidationError
 from ..transforms import matrix_to_quat, make_sign_continuous, quat_slerp
 
 #: Default tolerance of ``--keyframes auto`` (degrees).
@@ -36,7 +36,7 @@ def parse_keyframe_mode(mode: str) -> tuple[str, float]:
             return "auto", degrees
     except ValueError:
         pass
-    raise ValidationError(f"--keyframes must be auto[:DEGREES] (DEGREES > 0), all or every:N (N >= 1), not {mode!r}")
+    raise UsageError(f"--keyframes must be auto[:DEGREES] (DEGREES > 0), all or every:N (N >= 1), not {mode!r}")
 
 
 def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees: float,

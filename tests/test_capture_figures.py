@@ -1,0 +1,320 @@
+"""Captured tracks on any figure: rest-pose retarget, direction-only spine, root scaling, facing, auto keyframes.
+
+The acceptance case: walk.bvh (CMU) as the subject, with its own proportions (hip to neck
+38 cm against the canonical 58), filmed at 50 fps by two pinhole cameras 4 m away, exact
+and with 2 px noise, captured, and baked onto PHF, the real Poser figure (A-pose arms,
+its own spine curve and size).
+"""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mocap_views import figure_errors, pinhole_pair, read_subject, render, spine_errors, subject_keypoints
+from test_capture import CAMERAS, views
+from toolkit import io
+from toolkit.canonical import canonical_skeleton
+from toolkit.capture.keyframes import keyframes_within, parse_keyframe_mode, select_keyframes
+from toolkit.capture.pipeline import capture_tracks, check_facing
+from toolkit.capture.sites import keypoint_positions
+from toolkit.cli import main
+from toolkit.cli.convert import apply_motion
+from toolkit.creation import wave_tracks
+from toolkit.errors import UsageError, ValidationError
+from toolkit.model import Asset, Skeleton
+from toolkit.model.keypoints import LAYOUTS
+from toolkit.ops.bake import bake_motion, bake_tracks, has_canonical_rest
+from toolkit.ops.fk import forward_kinematics
+from toolkit.transforms import axis_rotation, euler_to_matrix
+
+VIDEO_FPS = 50.0
+LIMB_PAIRS = [("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
+              ("lThigh", "lShin"), ("lShin", "lFoot"), ("rThigh", "rShin"), ("rShin", "rFoot"),
+              ("abdomen", "chest"), ("chest", "neck")]
+
+
+@pytest.fixture(scope="module")
+def walk(request):
+    from conftest import SHARED_ASSETS
+
+    if not SHARED_ASSETS.is_dir():
+        pytest.skip(f"real third-party assets not found at {SHARED_ASSETS} (the team's shared/ folder)")
+    subject, motion = read_subject(SHARED_ASSETS / "bvh" / "walk.bvh", fps=VIDEO_FPS)
+    points = subject_keypoints(subject, motion)
+    phf = io.read(SHARED_ASSETS / "poser" / "PHF-LoRes.cr2")
+    return {"subject": subject, "motion": motion, "points": points, "cameras": pinhole_pair(points), "phf": phf,
+            "captures": {}}
+
+
+def captured(walk, noise: float, mode: str):
+    key = (noise, mode)
+    if key not in walk["captures"]:
+        front, side = render(walk["cameras"], walk["points"], noise)
+        walk["captures"][key] = capture_tracks(walk["cameras"], front, side, "body25", video_fps=VIDEO_FPS, fps=25,
+                                               keyframe_mode=mode)
+    return walk["captures"][key]
+
+
+def output_frames(walk) -> tuple:
+    """The subject's keypoints and motion at the tracks' 25 fps."""
+    from toolkit.ops.resample import resample
+
+    return walk["points"][::2], resample(walk["motion"], 25)
+
+
+@pytest.mark.parametrize("noise, median, p95", [(0.0, 2.0, 10.0), (2.0, 4.0, 15.0)])
+def test_a_captured_walk_drives_phf_like_the_canonical_figure(walk, noise, median, p95):
+    result = captured(walk, noise, "auto")
+    points, motion = output_frames(walk)
+    canonical = canonical_skeleton()
+    for figure in (walk["phf"].skeleton, canonical):
+        clip, _ = bake_motion(figure, result.tracks, fps=25)
+        errors = figure_errors(figure, clip, points)["limbs"]
+        assert np.median(errors) < median and np.percentile(errors, 95) < p95, figure.names[:3]
+        spine = spine_errors(figure, clip, walk["subject"], motion)
+        # Against the subject's own lumbar and thoracic segments; about 8 degrees of it is the subject's
+        # anatomy (its hips sit 6 cm ahead of its spine), which no keypoint shows.
+        for part in ("abdomen", "chest"):
+            assert np.median(spine[part]) < 10.0 and np.percentile(spine[part], 95) < 15.0, part
+    assert "warning" not in result.report
+
+
+def test_phf_limbs_match_the_canonical_figure_exactly(walk):
+    """The same tracks give the same bone directions on PHF (A-pose rest) as on the canonical T-pose."""
+    tracks = captured(walk, 0.0, "all").tracks
+    phf = walk["phf"].skeleton
+    canonical = canonical_skeleton()
+    a = forward_kinematics(phf, bake_motion(phf, tracks, fps=25)[0])[..., :3, 3]
+    b = forward_kinematics(canonical, bake_tracks(canonical, tracks, fps=25))[..., :3, 3]
+    for x, y in LIMB_PAIRS:
+        da = a[:, phf.index(y)] - a[:, phf.index(x)]
+        db = b[:, canonical.index(y)] - b[:, canonical.index(x)]
+        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, x
+
+
+@pytest.mark.parametrize("noise", [0.0, 2.0])
+def test_pelvis_height_at_the_standing_frame_is_the_figures_own(walk, noise, tmp_path):
+    """Frame 0 of walk.bvh is a T-pose: with --compensation none PHF's pelvis is at its rest height."""
+    from toolkit.io.tracks import write_tracks
+
+    result = captured(walk, noise, "auto")
+    path = tmp_path / "walk.csv"
+    write_tracks(result.tracks, path)
+    posed, report = apply_motion(walk["phf"], path, fps=25, compensation="none")
+    skel = posed.skeleton
+    hip = forward_kinematics(skel, posed.animations[0])[:, skel.index("hip"), :3, 3]
+    assert abs(hip[0, 1] - skel.rest_positions()[skel.index("hip"), 1]) < 0.03
+    assert report["retarget"]["translation_scale"] == pytest.approx(1.08, abs=0.01)  # PHF's legs over 0.84 m
+    # The walk covers 3.3 m along +Z; on PHF, scaled by its legs over the subject's.
+    travelled = hip[-1, 2] - hip[0, 2]
+    subject = walk["points"][-1, 8, 2] - walk["points"][0, 8, 2]
+    assert travelled == pytest.approx(subject * 0.91 / 0.84, rel=0.03)
+
+
+def test_auto_keyframes_stay_within_a_degree_of_all(walk):
+    phf = walk["phf"].skeleton
+    for noise in (0.0, 2.0):
+        auto, every = captured(walk, noise, "auto"), captured(walk, noise, "all")
+        a = forward_kinematics(phf, bake_motion(phf, auto.tracks, fps=25)[0])[..., :3, 3]
+        b = forward_kinematics(phf, bake_motion(phf, every.tracks, fps=25)[0])[..., :3, 3]
+        angles = []
+        for x, y in LIMB_PAIRS:
+            da, db = a[:, phf.index(y)] - a[:, phf.index(x)], b[:, phf.index(y)] - b[:, phf.index(x)]
+            cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
+            angles.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+        assert np.percentile(np.concatenate(angles), 95) < 1.0
+        assert auto.report["keyframe_count"] <= every.report["keyframe_count"] == 144
+    assert captured(walk, 0.0, "auto").report["keyframe_count"] < 130   # measured: 114 of 144
+
+
+def test_the_subjects_size_never_bends_the_spine(walk):
+    """Scaled subjects (0.6x: hip to neck 23 cm) give the same rotations and, scaled to the figure, the same path."""
+    from conftest import SHARED_ASSETS
+
+    base = captured(walk, 0.0, "all").tracks
+    for size in (0.6, 1.4):
+        subject, motion = read_subject(SHARED_ASSETS / "bvh" / "walk.bvh", fps=VIDEO_FPS, size=size)
+        points = subject_keypoints(subject, motion, site_scale=size)
+        cams = pinhole_pair(points, distance=4.0 * size)
+        front, side = render(cams, points)
+        tracks = capture_tracks(cams, front, side, "body25", video_fps=VIDEO_FPS, fps=25,
+                                keyframe_mode="all").tracks
+        assert np.max(np.abs(tracks.values - base.values)) < 1e-4
+    abdomen = euler_to_matrix(np.radians(base.angles("abdomen")), "ZYX")
+    bend = np.degrees(np.arccos(np.clip((np.trace(abdomen, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    assert bend.max() < 20.0   # never folded (the issue saw 176 degrees)
+
+
+def _a_pose(skeleton: Skeleton, degrees: float = 40.0, frame_turn: float = 25.0) -> Skeleton:
+    """The canonical skeleton with its arms turned down, legs 10 % longer and the upper arms' frames rolled."""
+    pos = skeleton.rest_positions().copy()
+    for side, sign in (("l", -1.0), ("r", 1.0)):
+        turn = axis_rotation("Z", np.radians(sign * degrees))
+        shoulder = pos[skeleton.index(f"{side}Shldr")]
+        for j, name in enumerate(skeleton.names):
+            chain = j
+            while chain >= 0 and skeleton.names[chain] != f"{side}Shldr":
+                chain = skeleton.parents[chain]
+            if chain >= 0 and name != f"{side}Shldr":
+                pos[j] = shoulder + turn @ (pos[j] - shoulder)
+    for name in ("lShin", "rShin", "lFoot", "rFoot", "lToe", "rToe"):
+        pos[skeleton.index(name), 1] -= 0.05 if "Shin" in name else 0.09
+    pos[:, 1] += 0.09
+    local = np.tile(np.eye(4), (skeleton.joint_count, 1, 1))
+    world_rot = np.tile(np.eye(3), (skeleton.joint_count, 1, 1))
+    for j, p in enumerate(skeleton.parents):
+        if skeleton.names[j] in ("lShldr", "rShldr"):
+            world_rot[j] = axis_rotation("X", np.radians(frame_turn))
+        elif p >= 0:
+            world_rot[j] = world_rot[p]
+        parent_rot = world_rot[p] if p >= 0 else np.eye(3)
+        local[j, :3, :3] = parent_rot.T @ world_rot[j]
+        local[j, :3, 3] = parent_rot.T @ (pos[j] - (pos[p] if p >= 0 else 0.0))
+    return Skeleton(names=skeleton.names, parents=skeleton.parents, rest_local=local)
+
+
+def test_tracks_mean_the_same_motion_on_an_a_pose_figure():
+    canonical = canonical_skeleton()
+    figure = _a_pose(canonical)
+    assert has_canonical_rest(canonical) and not has_canonical_rest(figure)
+    tracks = wave_tracks(seconds=2.0)
+    reference = bake_tracks(canonical, tracks, fps=25)
+    moved, report = bake_motion(figure, tracks, fps=25)
+    assert report is not None and report["synthesized"] == ["BODY"]   # the root: whole-figure channels only
+    a, b = forward_kinematics(figure, moved)[..., :3, 3], forward_kinematics(canonical, reference)[..., :3, 3]
+    for x, y in LIMB_PAIRS:
+        da, db = a[:, figure.index(y)] - a[:, figure.index(x)], b[:, canonical.index(y)] - b[:, canonical.index(x)]
+        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-4, x
+    # The pelvis moves as on the canonical figure, scaled by leg length (0.99 m against 0.90 m).
+    pelvis = canonical.index("hip")
+    scale = report["translation_scale"]
+    assert scale == pytest.approx(0.99 / 0.90, abs=1e-3)
+    shift = a[:, pelvis] - figure.rest_positions()[pelvis]
+    assert np.allclose(shift, scale * (b[:, pelvis] - canonical.rest_positions()[pelvis]), atol=1e-9)
+    # Applied on top of the figure's own rest (a Poser pose's meaning) the arms would point elsewhere.
+    direct = forward_kinematics(figure, bake_motion(figure, tracks, fps=25, relative_to="figure")[0])[..., :3, 3]
+    arm = figure.index("lForeArm"), figure.index("lShldr")
+    d = direct[:, arm[0]] - direct[:, arm[1]]
+    e = b[:, canonical.index("lForeArm")] - b[:, canonical.index("lShldr")]
+    cos = np.sum(d * e, 1) / np.linalg.norm(d, axis=1) / np.linalg.norm(e, axis=1)
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).min() > 30
+    with pytest.raises(ValidationError, match="relative_to"):
+        bake_motion(figure, tracks, relative_to="rest")
+
+
+def test_the_canonical_figure_bakes_tracks_as_they_are(figure):
+    tracks = wave_tracks(seconds=1.0)
+    direct = bake_tracks(figure.skeleton, tracks)
+    moved, report = bake_motion(figure.skeleton, tracks)
+    assert report is None and np.array_equal(moved.rotations, direct.rotations)
+
+
+def test_body_channels_move_the_whole_figure():
+    canonical = canonical_skeleton()
+    figure = _a_pose(canonical)
+    tracks = wave_tracks(seconds=1.0)
+    turned = replace(tracks, columns=tracks.columns + ("BODY.ry", "BODY.tx"),
+                     values=np.hstack([tracks.values, np.full((tracks.times.size, 1), 90.0),
+                                       np.full((tracks.times.size, 1), 0.5)]))
+    still = forward_kinematics(figure, bake_motion(figure, tracks)[0])[..., :3, 3]
+    moved = forward_kinematics(figure, bake_motion(figure, turned)[0])[..., :3, 3]
+    expected = still @ axis_rotation("Y", np.pi / 2).T + np.array([0.5, 0, 0])
+    assert np.allclose(moved, expected, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def turning():
+    """The canonical figure waving while it turns round (0 to 180 degrees about +Y), orthographic views."""
+    tracks = wave_tracks(seconds=4.0)
+    turned = replace(tracks, columns=tracks.columns + ("hip.ry",),
+                     values=np.hstack([tracks.values, 180.0 * tracks.times[:, None] / tracks.times[-1]]))
+    skel = canonical_skeleton()
+    points = keypoint_positions(skel, bake_tracks(skel, turned, fps=25), "body25")
+    return points
+
+
+def test_a_turn_is_a_turn_and_swapped_views_are_still_caught(turning):
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, turning)
+    result = capture_tracks(cams, front, side, "body25", video_fps=25, keyframe_mode="auto")
+    assert "warning" not in result.report
+    facing = result.report["facing"]
+    assert facing["mirrored_keyframes"] == [] and facing["turned_deg"] == pytest.approx(180, abs=3)
+    assert abs(facing["yaw_deg"][0]) < 3 and abs(abs(facing["yaw_deg"][-1]) - 180) < 3
+    swapped = capture_tracks(cams, side, front, "body25", video_fps=25, keyframe_mode="auto")
+    assert "swapped" in swapped.report["warning"]
+    assert len(swapped.report["facing"]["mirrored_keyframes"]) == swapped.report["facing"]["checked_keyframes"]
+
+
+def test_a_detector_left_right_swap_is_reported_at_its_frames(turning):
+    names = LAYOUTS["body25"]
+    points = turning.copy()
+    for a in ("Hip", "Shoulder", "Elbow", "Wrist", "Knee", "Ankle", "BigToe", "SmallToe", "Heel", "Eye", "Ear"):
+        left, right = names.index("L" + a), names.index("R" + a)
+        points[40:43, [left, right]] = points[40:43, [right, left]]
+    report, warnings = check_facing(points, names, np.arange(points.shape[0]))
+    assert report["mirrored_keyframes"] == [40, 41, 42]
+    assert len(warnings) == 1 and "left and right keypoints swapped" in warnings[0]
+
+
+def test_keyframe_modes():
+    assert parse_keyframe_mode("auto") == ("auto", 1.0) and parse_keyframe_mode("auto:2.5") == ("auto", 2.5)
+    assert parse_keyframe_mode("every:4") == ("every", 4.0) and parse_keyframe_mode("all") == ("all", 0.0)
+    for bad in ("auto:0", "auto:-1", "auto:x", "every:0", "every:", "some"):
+        with pytest.raises(UsageError, match="--keyframes"):
+            parse_keyframe_mode(bad)
+    assert select_keyframes(10, "every:4").tolist() == [0, 4, 8, 9]
+    # A rotation at constant rate is reproduced by slerp exactly: its two ends suffice.
+    angles = np.linspace(0, np.radians(150), 40)
+    steady = np.stack([axis_rotation("X", a) for a in angles])[:, None]
+    assert keyframes_within(steady, None, 0.1).tolist() == [0, 39]
+    # A pelvis that stops and goes needs its corner.
+    path = np.zeros((40, 3))
+    path[20:, 0] = np.linspace(0, 1, 20)
+    assert 19 in keyframes_within(steady, path, 1.0).tolist() or 20 in keyframes_within(steady, path, 1.0).tolist()
+
+
+def test_auto_keyframes_bound_the_slerp_error(rng):
+    """Any solved motion: between the kept keyframes slerp stays within the tolerance at every frame."""
+    from toolkit.ops.resample import sample_quaternions
+    from toolkit.transforms import matrix_to_quat
+
+    t = np.linspace(0, 2, 100)
+    freq = rng.uniform(0.2, 1.0, size=(5, 3))
+    angles = np.sin(t[:, None, None] * freq * 2 * np.pi) * np.radians(40)
+    rotations = euler_to_matrix(angles.reshape(-1, 3), "ZYX").reshape(100, 5, 3, 3)
+    for tolerance in (0.5, 2.0, 5.0):
+        keys = keyframes_within(rotations, None, tolerance)
+        assert keys[0] == 0 and keys[-1] == 99 and keys.size < 100
+        back = sample_quaternions(t[keys], matrix_to_quat(rotations[keys]), t)
+        dot = np.abs(np.sum(back * matrix_to_quat(rotations), axis=-1))
+        assert np.degrees(2 * np.arccos(np.clip(dot, -1, 1))).max() <= tolerance + 1e-6
+    assert keyframes_within(rotations, None, 5.0).size < keyframes_within(rotations, None, 0.5).size
+
+
+def test_cli_keyframes_auto_with_a_tolerance(tmp_path, capsys):
+    import json
+
+    from toolkit.capture.calibration import calibration_document
+    from toolkit.capture.keypoints import write_openpose
+    from toolkit.creation import wave_motion
+
+    skel = canonical_skeleton()
+    points = keypoint_positions(skel, wave_motion(seconds=2.0), "body25")
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, points)
+    write_openpose(tmp_path / "front", front)
+    write_openpose(tmp_path / "side", side)
+    (tmp_path / "calib.json").write_text(json.dumps(calibration_document(cams)))
+    base = ["track", "--front", str(tmp_path / "front"), "--side", str(tmp_path / "side"), "--calibration",
+            str(tmp_path / "calib.json"), "-o", str(tmp_path / "wave.csv")]
+    counts = {}
+    for mode in ("auto", "auto:5"):
+        assert main(base + ["--keyframes", mode, "--report", str(tmp_path / "r.json")]) == 0
+        counts[mode] = json.loads((tmp_path / "r.json").read_text())["keyframe_count"]
+    assert counts["auto:5"] < counts["auto"] < 51
+    capsys.readouterr()
+    assert main(base + ["--keyframes", "auto:none"]) == 2
+    assert "--keyframes must be auto[:DEGREES]" in capsys.readouterr().err
