@@ -20,7 +20,7 @@ from ..canonical import canonical_skeleton
 from ..errors import ValidationError
 from ..model import Skeleton
 from ..model.tracks import EulerTracks
-from ..transforms import matrix_to_quat, quat_slerp, quat_to_matrix, rotation_between
+from ..transforms import matrix_to_quat, quat_slerp, quat_to_matrix
 from .sites import rest_target
 
 
@@ -41,6 +41,46 @@ BEND_AXES = {"lShldr": (0.0, 0.0, 1.0), "rShldr": (0.0, 0.0, 1.0), "lThigh": (0.
              "rThigh": (0.0, 0.0, -1.0), "lShin": (0.0, 0.0, 1.0), "rShin": (0.0, 0.0, 1.0)}
 
 
+def _unit(v: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(norm > 1e-12, norm, 1.0)
+
+
+def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotations (F, 3, 3) by ``angle`` (F,) radians about unit ``axis`` (F, 3) (Rodrigues)."""
+    k = np.zeros(axis.shape[:-1] + (3, 3))
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -axis[..., 2], axis[..., 1], -axis[..., 0]
+    k = k - np.swapaxes(k, -1, -2)
+    s, c = np.sin(angle)[..., None, None], np.cos(angle)[..., None, None]
+    return np.eye(3) + s * k + (1 - c) * (k @ k)
+
+
+def _rotations_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per row the smallest rotation (F, 3, 3) taking direction ``a`` (F, 3) or (3,) onto ``b`` (F, 3).
+
+    Rows with a zero or non-finite direction give the identity; opposite directions a half turn
+    about an axis perpendicular to ``a``.
+    """
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    good = np.all(np.isfinite(a) & np.isfinite(b), axis=-1) & (np.linalg.norm(a, axis=-1) > 1e-12) \
+        & (np.linalg.norm(b, axis=-1) > 1e-12)
+    a = _unit(np.where(good[..., None], a, [0.0, 1.0, 0.0]))
+    b = _unit(np.where(good[..., None], b, [0.0, 1.0, 0.0]))
+    v = np.cross(a, b)
+    c = np.sum(a * b, axis=-1)
+    opposite = c < -1 + 1e-9
+    vx = np.zeros(v.shape[:-1] + (3, 3))
+    vx[..., 0, 1], vx[..., 0, 2], vx[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    vx = vx - np.swapaxes(vx, -1, -2)
+    out = np.eye(3) + vx + (vx @ vx) / np.where(opposite, 1.0, 1 + c)[..., None, None]
+    if opposite.any():
+        other = np.where(np.abs(a[opposite, 0:1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+        axis = _unit(np.cross(a[opposite], other))
+        out[opposite] = 2 * axis[:, :, None] * axis[:, None, :] - np.eye(3)
+    out[~good] = np.eye(3)
+    return out
+
+
 def _twist_to(local: np.ndarray, parent_world: np.ndarray, joint_pos: np.ndarray, child_pos: np.ndarray,
               beyond: np.ndarray, bend_rest: np.ndarray, bone_rest: np.ndarray) -> np.ndarray:
     """Turn a swung joint about its bone so the limb's bend faces the observed point beyond the child.
@@ -48,27 +88,20 @@ def _twist_to(local: np.ndarray, parent_world: np.ndarray, joint_pos: np.ndarray
     Only when the limb is bent (more than 10 degrees) is the bend plane defined; straight
     limbs keep the minimal-twist swing.
     """
+    u, l = _unit(child_pos - joint_pos), _unit(beyond - child_pos)
+    world = parent_world @ local
+    axis = world @ _unit(np.asarray(bone_rest, dtype=np.float64))
+    want = l - np.sum(l * axis, axis=-1, keepdims=True) * axis
+    have = world @ np.asarray(bend_rest, dtype=np.float64)
+    have = have - np.sum(have * axis, axis=-1, keepdims=True) * axis
+    with np.errstate(invalid="ignore"):
+        bent = np.sum(u * l, axis=-1) < np.cos(np.radians(10))
+    ok = (np.all(np.isfinite(u) & np.isfinite(l), axis=-1) & bent & (np.linalg.norm(want, axis=-1) > 1e-9)
+          & (np.linalg.norm(have, axis=-1) > 1e-9))
+    want, have = _unit(want), _unit(have)
+    angle = np.arctan2(np.sum(np.cross(have, want) * axis, axis=-1), np.sum(have * want, axis=-1))
     out = local.copy()
-    for f in range(local.shape[0]):
-        upper = child_pos[f] - joint_pos[f]
-        lower = beyond[f] - child_pos[f]
-        if not (np.all(np.isfinite(upper)) and np.all(np.isfinite(lower))):
-            continue
-        u, l = upper / np.linalg.norm(upper), lower / np.linalg.norm(lower)
-        if np.degrees(np.arccos(np.clip(u @ l, -1, 1))) < 10:
-            continue
-        world = parent_world[f] @ local[f]
-        axis = world @ (bone_rest / np.linalg.norm(bone_rest))
-        want = l - (l @ axis) * axis
-        have = world @ np.asarray(bend_rest)
-        have = have - (have @ axis) * axis
-        if np.linalg.norm(want) < 1e-9 or np.linalg.norm(have) < 1e-9:
-            continue
-        want, have = want / np.linalg.norm(want), have / np.linalg.norm(have)
-        angle = np.arctan2(np.cross(have, want) @ axis, have @ want)
-        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-        turn = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
-        out[f] = parent_world[f].T @ turn @ world
+    out[ok] = np.swapaxes(parent_world[ok], -1, -2) @ _axis_angle(axis[ok], angle[ok]) @ world[ok]
     return out
 
 
@@ -105,15 +138,7 @@ def _along(direction: np.ndarray, before: np.ndarray, after: np.ndarray, length:
 
 def _swing_frames(rest_dir: np.ndarray, in_parent: np.ndarray) -> np.ndarray:
     """Per frame the smallest rotation (F, 3, 3) from ``rest_dir`` onto ``in_parent`` (identity where unknown)."""
-    out = np.tile(np.eye(3), (in_parent.shape[0], 1, 1))
-    for f in np.nonzero(np.all(np.isfinite(in_parent), axis=1))[0]:
-        out[f] = rotation_between(rest_dir, in_parent[f])
-    return out
-
-
-def _swing_frames_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Per row the smallest rotation (F, 3, 3) taking direction ``a[f]`` onto ``b[f]``."""
-    return np.stack([rotation_between(x, y) for x, y in zip(a, b)]) if len(a) else np.zeros((0, 3, 3))
+    return _rotations_between(np.broadcast_to(rest_dir, in_parent.shape), in_parent)
 
 
 def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skeleton | None = None,
@@ -187,7 +212,7 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
             wanted = _along(neck - hip, before, np.zeros_like(before), np.linalg.norm(above, axis=-1))
             ok = np.all(np.isfinite(above) & np.isfinite(wanted), axis=1)
             turn = np.tile(np.eye(3), (frames, 1, 1))
-            turn[ok] = _swing_frames_between(above[ok], wanted[ok])
+            turn[ok] = _rotations_between(above[ok], wanted[ok])
             local[:, j] = np.swapaxes(parent_world, -1, -2) @ turn @ abdomen_world
             chest_world = turn @ chest_world
             solved.append(name)
