@@ -4,9 +4,14 @@
   front and side, 6 frames over 8 s.
 - ``phf-lShldr-weights.png``: PHF-LoRes's weights on lShldr (needs ../shared/real-assets).
 - ``walk-feet.png``: walk.bvh retargeted onto the bundled figure, ankle paths and contacts.
+- ``phf-captured-walk.png``: walk.bvh as seen by a side camera (OpenPose keypoints, 2 px
+  noise) and PHF-LoRes doing what ``toolkit track`` made of it (needs ../shared/real-assets).
 """
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -19,7 +24,59 @@ from toolkit.inspector import Inspector
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
 FIGURE = REPO / "fixtures" / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
-SHARED = REPO.parent / "shared" / "real-assets"
+SHARED = Path(os.environ.get("TOOLKIT_SHARED_ASSETS", REPO.parent / "shared" / "real-assets"))
+#: BODY_25 keypoint pairs drawn as the stick figure of the keypoints.
+BODY25_EDGES = [("Nose", "Neck"), ("Neck", "RShoulder"), ("RShoulder", "RElbow"), ("RElbow", "RWrist"),
+                ("Neck", "LShoulder"), ("LShoulder", "LElbow"), ("LElbow", "LWrist"), ("Neck", "MidHip"),
+                ("MidHip", "RHip"), ("RHip", "RKnee"), ("RKnee", "RAnkle"), ("RAnkle", "RBigToe"),
+                ("MidHip", "LHip"), ("LHip", "LKnee"), ("LKnee", "LAnkle"), ("LAnkle", "LBigToe"),
+                ("Nose", "REar"), ("Nose", "LEar")]
+
+
+def captured_walk(path: Path, tile: tuple[int, int] = (384, 216), count: int = 5) -> None:
+    """Top: the side camera's keypoints of walk.bvh (2 px noise); bottom: PHF doing the captured tracks."""
+    import cv2
+
+    sys.path.insert(0, str(REPO / "tests"))
+    from mocap_views import pinhole_pair, read_subject, render, subject_keypoints
+    from toolkit.capture.pipeline import capture_tracks
+    from toolkit.io.tracks import write_tracks
+    from toolkit.model.keypoints import LAYOUTS
+
+    subject, motion = read_subject(SHARED / "bvh" / "walk.bvh", fps=50)
+    points = subject_keypoints(subject, motion)
+    cams = pinhole_pair(points)
+    front, side = render(cams, points, noise=2.0)
+    result = capture_tracks(cams, front, side, "body25", video_fps=50, fps=25, keyframe_mode="auto")
+    with tempfile.TemporaryDirectory() as folder:
+        tracks = Path(folder) / "walk.csv"
+        write_tracks(result.tracks, tracks)
+        posed, _ = apply_motion(io.read(SHARED / "poser" / "PHF-LoRes.cr2"), tracks, fps=25,
+                                compensation="foot-lock")
+    names = LAYOUTS["body25"]
+    inspector = Inspector(posed)
+    times = np.linspace(0.0, inspector.duration, count)
+    top, bottom = [], []
+    for t in times:
+        canvas = np.full((720, 1280, 3), 255, np.uint8)
+        px = side[min(int(round(t * 50)), side.shape[0] - 1)]
+        for a, b in BODY25_EDGES:
+            pa, pb = px[names.index(a), :2], px[names.index(b), :2]
+            left = a[0] == "L" or b[0] == "L"
+            cv2.line(canvas, tuple(int(v) for v in pa), tuple(int(v) for v in pb),
+                     (40, 140, 40) if left else (30, 90, 220), 5, cv2.LINE_AA)
+        for p in px[:, :2]:
+            cv2.circle(canvas, tuple(int(v) for v in p), 6, (20, 20, 20), -1, cv2.LINE_AA)
+        image = np.ascontiguousarray(cv2.resize(canvas, tile, interpolation=cv2.INTER_AREA))
+        cv2.putText(image, f"keypoints t={t:.2f}s", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (40, 40, 40), 1,
+                    cv2.LINE_AA)
+        top.append(image)
+        render_ = np.ascontiguousarray(inspector.image(float(t), camera="side", window_size=tile)[..., ::-1])
+        cv2.putText(render_, f"PHF t={t:.2f}s", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (40, 40, 40), 1,
+                    cv2.LINE_AA)
+        bottom.append(render_)
+    if not cv2.imwrite(str(path), np.vstack([np.hstack(top), np.hstack(bottom)])):
+        raise OSError(f"could not write {path}")
 
 
 def main() -> None:
@@ -39,6 +96,9 @@ def main() -> None:
         Inspector(walking).screenshot(HERE / "walk-feet.png", time=1.4, feet=True, camera="iso",
                                       window_size=(480, 400))
         print("wrote walk-feet.png")
+    if walk.is_file() and phf.is_file():
+        captured_walk(HERE / "phf-captured-walk.png")
+        print("wrote phf-captured-walk.png")
 
 
 if __name__ == "__main__":

@@ -27,8 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
     p.add_argument("--motion", type=Path, metavar="TRACKS",
-                   help="joint-angle tracks (.csv, .json), a Poser pose (.pz2) or a BVH (retargeted by bone directions) to bake "
-                        "onto the figure as its animation")
+                   help="joint-angle tracks (.csv, .json; rotations from the canonical T-pose, retargeted by bone "
+                        "directions onto other rest poses), a Poser pose (.pz2, on the figure's own rest) or a BVH "
+                        "(retargeted by bone directions) to bake onto the figure as its animation")
     p.add_argument("--fps", type=float,
                    help="output frame rate; with --motion 24 to 30 (default: the tracks' own, else 25)")
     p.add_argument("--compensation", choices=("none", "paper", "foot-lock"),
@@ -52,7 +53,8 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
     poser.add_argument("--require-canonical", action="store_true",
                        help="fail when the figure does not map onto the canonical skeleton")
     poser.add_argument("--rest", choices=("figure", "t-pose"), default="figure",
-                       help="rest pose: the figure's own (default), or re-posed onto the canonical T-pose")
+                       help="rest pose of the output: the figure's own (default), or re-posed onto the canonical "
+                            "T-pose (a --motion moves the limbs the same way in both)")
 
 
 def import_options(args: argparse.Namespace) -> dict:

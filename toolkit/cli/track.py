@@ -15,8 +15,9 @@ VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".webm")
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("track", help="two orthogonal views (front, side) -> joint-angle tracks",
                        description="Triangulate the 2D joints of a front and a side view with a calibration, solve "
-                                   "the canonical joints' Euler angles at keyframes, slerp them to --rate fps and "
-                                   "write a track file for `toolkit convert --motion`.")
+                                   "the canonical joints' Euler angles (from the canonical T-pose) at every frame, "
+                                   "keep the keyframes, slerp them to --rate fps and write a track file for "
+                                   "`toolkit convert --motion`.")
     p.add_argument("--front", type=Path, required=True,
                    help="front view: an OpenPose folder, a COCO-17 JSON file, or a marker video")
     p.add_argument("--side", type=Path, required=True, help="side view, the same kind")
@@ -26,7 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--markers", type=Path, help="marker configuration for videos (schemas/markers.schema.json)")
     p.add_argument("--fps", type=float, help="frame rate of keypoint folders (videos carry their own; default 25)")
     p.add_argument("--rate", type=float, default=DEFAULT_FPS, help="output rate v, 24-30 (default 25)")
-    p.add_argument("--keyframes", default="auto", help="auto, all, or every:N")
+    p.add_argument("--keyframes", default="auto",
+                   help="auto[:DEGREES] (default auto = 1 degree: the fewest frames that slerp back within "
+                        "DEGREES of every solved rotation), all, or every:N")
     p.add_argument("--smooth", choices=("none", "savgol", "one-euro"), default="none",
                    help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro)")
     p.add_argument("--keyframe-dir", type=Path, help="with videos: write the keyframes (front | side) as PNGs here")
