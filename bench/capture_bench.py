@@ -142,7 +142,8 @@ def walk_on_phf() -> dict:
                 key = f"walk {video_fps:g} fps, {noise:g} px, {mode}"
                 rows[key] = row
                 print(f"{key:28s} keys {row['keyframes']:3d}/{row['frames']}  PHF limbs {row['phf_limbs_deg']} "
-                      f"abdomen {row['phf_abdomen_deg']} chest {row['phf_chest_deg']}  pelvis {row['phf_pelvis_frame0_cm']:+.1f} cm"
+                      f"abdomen {row['phf_abdomen_deg']} chest {row['phf_chest_deg']}  "
+                      f"pelvis {row['phf_pelvis_frame0_cm']:+.1f} cm"
                       f"  canonical limbs {row['canonical_limbs_deg']}  ({row['frame_pairs_per_s']:.0f} frame pairs/s)")
             angles = []
             for x, y in (("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
@@ -155,7 +156,8 @@ def walk_on_phf() -> dict:
             gap = np.concatenate(angles)
             rows[f"walk {video_fps:g} fps, {noise:g} px, auto vs all"] = {
                 "median_deg": round(float(np.median(gap)), 3), "p95_deg": round(float(np.percentile(gap, 95)), 3)}
-            print(f"{'':28s} auto against all on PHF: median {np.median(gap):.3f} deg, p95 {np.percentile(gap, 95):.3f} deg")
+            print(f"{'':28s} auto against all on PHF: median {np.median(gap):.3f} deg, "
+                  f"p95 {np.percentile(gap, 95):.3f} deg")
     return rows
 
 

@@ -318,3 +318,22 @@ def test_cli_keyframes_auto_with_a_tolerance(tmp_path, capsys):
     capsys.readouterr()
     assert main(base + ["--keyframes", "auto:none"]) == 2
     assert "--keyframes must be auto[:DEGREES]" in capsys.readouterr().err
+
+
+def test_rest_only_decides_the_output_rest_pose(walk, tmp_path):
+    """PHF read with --rest t-pose moves its limbs exactly as with its own rest pose."""
+    from conftest import SHARED_ASSETS
+    from toolkit.io.tracks import write_tracks
+
+    path = tmp_path / "walk.csv"
+    write_tracks(captured(walk, 0.0, "auto").tracks, path)
+    poses = []
+    for rest in ("figure", "t-pose"):
+        figure = walk["phf"] if rest == "figure" else io.read(SHARED_ASSETS / "poser" / "PHF-LoRes.cr2", rest=rest)
+        posed, _ = apply_motion(figure, path, fps=25, compensation="none")
+        poses.append((posed.skeleton, forward_kinematics(posed.skeleton, posed.animations[0])[..., :3, 3]))
+    (sa, a), (sb, b) = poses
+    for x, y in LIMB_PAIRS:
+        da, db = a[:, sa.index(y)] - a[:, sa.index(x)], b[:, sb.index(y)] - b[:, sb.index(x)]
+        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, x

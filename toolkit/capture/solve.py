@@ -5,7 +5,10 @@ keypoints come from a detector (or markers), are triangulated with the calibrati
 each limb's rotation is solved from the observed bone directions:
 
 - the pelvis orientation from the two hip points (its X axis) and the spine (its Y axis);
-- the chest from the spine and the shoulder line; the neck toward the nose;
+- the chest from the spine and the shoulder line; the abdomen between them, turned so the
+  neck lies on the seen spine line; the head from the ears and nose, the neck toward it;
+- directions only: the subject's segment lengths never enter, the canonical figure's
+  proportions fill in (the angles are the same for a subject of any size or build);
 - each limb's *swing* from its rest direction to the observed direction in its parent's
   frame (minimal twist), so bone directions are exactly the observed ones;
 - angles as ``R = Rz Ry Rx`` in degrees, interpolated to v fps by slerp.
@@ -116,8 +119,9 @@ SWINGS = {"neck": ("Nose", "Neck"), "lShldr": ("LElbow", "LShoulder"), "lForeArm
 IDENTITY_QUAT = np.array([0.0, 0.0, 0.0, 1.0])
 
 
-def _along(direction: np.ndarray, before: np.ndarray, after: np.ndarray, length: float | np.ndarray) -> np.ndarray:
-    """Unit directions (F, 3) of a bone of ``length`` (meters, or per frame (F,)) so that ``before + bone + after`` points along ``direction``.
+def _along(direction: np.ndarray, before: np.ndarray, after: np.ndarray,
+           length: float | np.ndarray) -> np.ndarray:
+    """Unit bone directions (F, 3), ``length`` m (or (F,)), so that ``before + bone + after`` is along ``direction``.
 
     ``before`` and ``after`` (F, 3) are the figure's own segments on either side of the
     bone (already oriented); the bone is the one free segment of the chain. Solves
