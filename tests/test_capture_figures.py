@@ -337,3 +337,22 @@ def test_rest_only_decides_the_output_rest_pose(walk, tmp_path):
         da, db = a[:, sa.index(y)] - a[:, sa.index(x)], b[:, sb.index(y)] - b[:, sb.index(x)]
         cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
         assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, x
+
+
+@pytest.mark.parametrize("size", [0.8, 1.25])
+def test_root_is_scaled_to_the_figure_and_a_jump_leaves_the_floor(size):
+    """A smaller or larger subject jumping 30 cm: the tracks' pelvis path is the canonical figure's own."""
+    tracks = wave_tracks(seconds=4.0)
+    jump = np.clip(np.sin((tracks.times - 1.5) * np.pi / 0.8), 0, None) * (np.abs(tracks.times - 1.9) < 0.4)
+    jumping = replace(tracks, columns=tracks.columns + ("hip.ty",),
+                      values=np.hstack([tracks.values, 0.3 * jump[:, None]]))
+    skel = canonical_skeleton()
+    truth = bake_tracks(skel, jumping, fps=25)
+    points = keypoint_positions(skel, truth, "body25") * size   # the subject, on the floor y = 0
+    cams = CAMERAS["orthographic"]
+    front, side = views(cams, points)
+    result = capture_tracks(cams, front, side, "body25", video_fps=25, fps=25, keyframe_mode="all")
+    assert result.report["body"]["root_scale"] == pytest.approx(1 / size, rel=1e-3)
+    height = truth.translations[:, skel.index("hip"), 1] - skel.rest_local[skel.index("hip"), 1, 3]
+    assert np.max(np.abs(result.tracks.channel("hip", "ty") - height)) < 0.005
+    assert np.max(np.abs(result.tracks.channel("hip", "tx"))) < 0.005
