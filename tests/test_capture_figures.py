@@ -21,7 +21,7 @@ from toolkit.cli import main
 from toolkit.cli.convert import apply_motion
 from toolkit.creation import wave_tracks
 from toolkit.errors import UsageError, ValidationError
-from toolkit.model import Asset, Skeleton
+from toolkit.model import Skeleton
 from toolkit.model.keypoints import LAYOUTS
 from toolkit.ops.bake import bake_motion, bake_tracks, has_canonical_rest
 from toolkit.ops.fk import forward_kinematics

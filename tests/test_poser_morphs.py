@@ -25,7 +25,6 @@ def morphed_figure(tmp_path: Path, morphs: str) -> Path:
     head = text.index("actor head:1", text.index("actor head:1") + 1)
     channels = text.index("channels", head)
     opening = text.index("{", channels) + 1
-    out = CR2.parent / "morphed-test.cr2"
     path = tmp_path / "morphed.cr2"
     path.write_text(text[:opening] + "\n" + morphs + text[opening:])
     return path
@@ -88,7 +87,6 @@ def test_phf_with_two_dialled_morphs_and_a_track_driving_a_third(shared_assets, 
     from usd_reference import baked_points, validation_errors
     from toolkit.io.usd import time_codes
     from toolkit.model.tracks import EulerTracks
-    from toolkit.ops.bake import bake_tracks
 
     poser = shared_assets / "poser"
     text = (poser / "PHF-LoRes.cr2").read_text(errors="replace")
@@ -107,7 +105,10 @@ def test_phf_with_two_dialled_morphs_and_a_track_driving_a_third(shared_assets, 
     assert third in shapes
     tracks = EulerTracks(times=np.array([0.0, 0.5, 1.0]), columns=("lForeArm.ry", f"shape:{third}"),
                          values=np.array([[0.0, 0.0], [40.0, 1.0], [80.0, 0.3]]), fps=25)
-    clip = bake_tracks(asset.skeleton, tracks)
+    from toolkit.ops.bake import bake_motion
+
+    clip, _ = bake_motion(asset.skeleton, tracks)  # a track on PHF goes through the rest-pose retarget
+    assert clip.blend_shape_names == (third,)
     from dataclasses import replace
 
     asset = replace(asset, animations=(clip,))
@@ -118,12 +119,38 @@ def test_phf_with_two_dialled_morphs_and_a_track_driving_a_third(shared_assets, 
     assert validation_errors(usdc) == []
     ours = skin_asset(asset, 0)[0]
     theirs = baked_points(usdc, [float(c) for c in time_codes(clip.times, clip.fps)])
-    body = next(v for k, v in theirs.items() if "body" in k)
-    source = asset.meshes[0].source_vertex
-    # USD keeps one point per OBJ vertex; our split copies all land on it
-    assert np.abs(body[:, source] - ours).max() < 1e-5
+    body = theirs["body"]
+    assert np.abs(body - ours).max() < 1e-5
     back = io.read(glb)
     np.testing.assert_allclose(skin_asset(back, 0)[0], ours, atol=1e-5)
     moved = np.abs(ours[12] - skin_asset(replace(asset, meshes=(replace(asset.meshes[0], blend_shapes=()),)
                                                  + asset.meshes[1:]), 0)[0][12]).max()
     assert moved > 1e-4  # the morphs move the face
+
+
+def test_pose_saved_applies_the_cr2s_own_keys(tmp_path):
+    """--pose saved: the figure as its CR2 was saved (keys at frame 0), not the geometry's rest."""
+    import json
+    import re
+
+    from toolkit.cli import main
+    from toolkit.ops.fk import forward_kinematics
+
+    text = CR2.read_text()
+    fore = text.index("actor lForeArm:1", text.index("actor lForeArm:1") + 1)
+    rotate = text.index("rotateY", fore)
+    k = re.compile(r"k\s+0\s+0\b").search(text, rotate)
+    saved = tmp_path / "posed.cr2"
+    saved.write_text(text[:k.start()] + "k  0  60" + text[k.end():])
+    geometry = FIXTURES / "poser" / "Runtime" / "Geometries" / "toolkit" / "humanoid.obj"
+    out = tmp_path / "posed.glb"
+    assert main(["convert", str(saved), "--geometry", str(geometry), "--pose", "saved", "-o", str(out),
+                 "--json"]) == 0
+    asset = io.read(out)
+    assert len(asset.animations) == 1 and asset.animations[0].frame_count == 1
+    world = forward_kinematics(asset.skeleton, asset.animations[0])[0]
+    rest = forward_kinematics(asset.skeleton)[0]
+    hand = asset.skeleton.index("lHand")
+    assert np.linalg.norm(world[hand, :3, 3] - rest[hand, :3, 3]) > 0.1  # the forearm turned 60 degrees
+    assert main(["convert", str(saved), "--geometry", str(geometry), "--pose", "saved", "--motion",
+                 str(FIXTURES / "motions" / "wave.csv"), "-o", str(tmp_path / "x.glb")]) == 2

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 from .. import io
 from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
-from ..errors import UsageError, ValidationError
+from ..errors import ReadError, UsageError, ValidationError
 from ..io.poser import pose_onto
 from ..io.tracks import POSE_EXTENSIONS, read_tracks
 from ..model import Asset
@@ -53,6 +53,12 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
     poser.add_argument("--canonical-only", action="store_true", help="drop joints beyond the canonical 56")
     poser.add_argument("--require-canonical", action="store_true",
                        help="fail when the figure does not map onto the canonical skeleton")
+    poser.add_argument("--morphs", default="all", metavar="all|none|NAME,...",
+                       help="morph targets (targetGeom) to keep as blend shapes, weighted by their dials: all "
+                            "(default), none, or names such as head.Frown (or just Frown)")
+    poser.add_argument("--pose", choices=("rest", "saved"), default="rest",
+                       help="saved: pose the figure as its CR2 was saved (the actors' keys at frame 0), as a "
+                            "one-frame clip; rest (default): the geometry's rest pose")
     poser.add_argument("--rest", choices=("figure", "t-pose"), default="figure",
                        help="rest pose of the output: the figure's own (default), or re-posed onto the canonical "
                             "T-pose (a --motion moves the limbs the same way in both)")
@@ -61,7 +67,8 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
 def import_options(args: argparse.Namespace) -> dict:
     """Reader keyword arguments from the parsed command line."""
     options = {"geometry": args.geometry, "canonical_only": args.canonical_only,
-               "require_canonical": args.require_canonical, "rest": args.rest}
+               "require_canonical": args.require_canonical, "rest": args.rest,
+               "morphs": getattr(args, "morphs", "all")}
     if args.scale is not None:
         options["scale"] = args.scale
     if getattr(args, "max_influences", None):
@@ -99,6 +106,23 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
     return replace(asset, animations=(clip,)), report
 
 
+def apply_saved_pose(asset: Asset, figure: Path) -> tuple[Asset, dict]:
+    """Pose a Poser figure as its file was saved: its actors' keys at frame 0 as a one-frame clip."""
+    from ..io.poser import read_pose
+
+    if figure.suffix.lower() not in (".cr2", ".crz"):
+        raise UsageError("--pose saved needs a Poser figure (.cr2, .crz) as input", path=figure)
+    try:
+        tracks = read_pose(figure)
+    except ReadError as exc:
+        if "no rotate/translate channels" not in exc.message:
+            raise
+        return asset, {"pose": {"applied": [], "note": "the figure was saved in its rest pose"}}
+    tracks, report = pose_onto(asset.skeleton, tracks)
+    clip, _ = bake_motion(asset.skeleton, tracks, name="saved pose", relative_to="figure")
+    return replace(asset, animations=(clip,)), {"pose": report}
+
+
 def _check_rate(rate: float) -> None:
     if not MIN_VIDEO_FPS <= rate <= MAX_VIDEO_FPS:
         raise UsageError(f"--fps {rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}, the paper's playback range")
@@ -111,6 +135,10 @@ def run(args: argparse.Namespace) -> int:
     asset = io.read(args.input, fps=None if args.motion else args.fps, strict=args.strict,
                     **import_options(args))
     drift = None
+    if getattr(args, "pose", "rest") == "saved":
+        if args.motion is not None:
+            raise UsageError("--pose saved and --motion both pose the figure; give one of them")
+        asset, drift = apply_saved_pose(asset, args.input)
     if args.motion is not None:
         asset, drift = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock")
     elif args.compensation is not None:

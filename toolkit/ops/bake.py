@@ -128,6 +128,7 @@ def bake_motion(skeleton: Skeleton, tracks: EulerTracks, *, fps: float | None = 
         j = skeleton.index(ROOT_JOINT)
         rotations[:, j], translations[:, j] = root.rotations[:, j], root.translations[:, j]
     moved = Animation(name=name, fps=moved.fps, times=moved.times, rotations=rotations,
-                      translations=translations, scales=moved.scales,
+                      translations=translations, scales=moved.scales, blend_shape_names=clip.blend_shape_names,
+                      blend_shape_weights=clip.blend_shape_weights,
                       metadata={**clip.metadata, "relative_to": "canonical"})
     return moved, report.as_dict()
