@@ -259,12 +259,18 @@ MIN_CANONICAL_MATCHES = 20
 def canonicalize_names(skeleton: Skeleton) -> tuple[Skeleton, str | None]:
     """Rename a human rig's joints to canonical names (keeping the old ones as ``source_names``).
 
-    Returns the skeleton unchanged, and ``None``, when fewer than
-    :data:`MIN_CANONICAL_MATCHES` joints map or nothing would change;
-    otherwise the renamed skeleton and a one-line report.
+    The mapping comes from the skeleton itself (topology and rest geometry,
+    with the names as evidence: :func:`toolkit.ops.mapping.map_skeleton`).
+    Returns the skeleton unchanged, and ``None``, when the rig is not
+    recognized as a human (fewer than :data:`MIN_CANONICAL_MATCHES` joints
+    map and a limb chain is missing) or nothing would change; otherwise the
+    renamed skeleton and a one-line report (with any contradicting names).
     """
-    match = match_joint_names(skeleton.names)
-    if len(match.mapping) < MIN_CANONICAL_MATCHES:
+    from .ops.mapping import map_skeleton  # the mapping module builds on this one
+
+    match = map_skeleton(skeleton)
+    complete = match.structural and not match.unmapped_chains
+    if len(match.mapping) < MIN_CANONICAL_MATCHES and not complete:
         return skeleton, None
     names = [match.mapping.get(n, n) for n in skeleton.names]
     if names == list(skeleton.names) or len(set(names)) != len(names):
@@ -273,8 +279,13 @@ def canonicalize_names(skeleton: Skeleton) -> tuple[Skeleton, str | None]:
     renamed = Skeleton(names=names, parents=skeleton.parents, rest_local=skeleton.rest_local,
                        bind_world=skeleton.bind_world, source_names=source, metadata=dict(skeleton.metadata))
     changed = sum(a != b for a, b in zip(names, skeleton.names))
-    return renamed, (f"joint names mapped onto the canonical skeleton ({match.scheme}): {len(match.mapping)} "
-                     f"matched, {changed} renamed, {len(match.unmatched)} kept as extra joints")
+    extra = len(skeleton.names) - len(match.mapping)
+    line = (f"joint names mapped onto the canonical skeleton ({match.scheme}): {len(match.mapping)} "
+            f"matched, {changed} renamed, {extra} kept as extra joints"
+            f"{' (by topology and rest geometry, names as evidence)' if match.structural else ''}")
+    if match.warnings:
+        line += "; " + "; ".join(match.warnings)
+    return renamed, line
 
 
 def suggest_joint_names(name: str, choices: Sequence[str] = CANONICAL_JOINT_NAMES,

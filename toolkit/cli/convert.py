@@ -11,12 +11,13 @@ from dataclasses import replace
 from .. import io
 from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
 from ..errors import UsageError, ValidationError
-from ..io.tracks import read_tracks
+from ..io.tracks import POSE_EXTENSIONS, TRACK_EXTENSIONS, read_tracks
 from ..model import Asset
 from ..ops.bake import bake_tracks
-from ..ops.compensate import compensate
+from ..ops.compensate import clip_has_root_height, compensate, tracks_have_root_height
+from ..ops.mapping import check_mapping, map_skeleton, read_mapping_file, restrict
 from ..ops.resample import resample
-from ..ops.retarget import retarget
+from ..ops.retarget import motion_clip, retarget
 from ..ops.validate import validate_asset
 from .summary import asset_summary
 
@@ -26,9 +27,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        description="Convert a rigged asset; formats are chosen by extension.")
     p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
-    p.add_argument("--motion", type=Path, metavar="TRACKS",
-                   help="joint-angle tracks (.csv, .json), a Poser pose (.pz2) or a BVH (retargeted by bone directions) to bake "
-                        "onto the figure as its animation")
+    p.add_argument("--motion", type=Path, metavar="FILE",
+                   help="a motion to put on the figure: joint-angle tracks (.csv, .json), a Poser pose (.pz2), or a clip "
+                        "from any rig the toolkit reads (.bvh, .glb, .gltf, .usd*), retargeted by bone directions")
+    p.add_argument("--clip", metavar="NAME",
+                   help="with --motion: which clip of the file (name or 0-based index; default the first)")
+    p.add_argument("--map", type=Path, metavar="FILE", dest="joint_map",
+                   help="with --motion: JSON {source_joint: canonical_joint} over the automatic joint mapping")
     p.add_argument("--fps", type=float,
                    help="output frame rate; with --motion 24 to 30 (default: the tracks' own, else 25)")
     p.add_argument("--compensation", choices=("none", "paper", "foot-lock"),
@@ -37,7 +42,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="influences per vertex written to glTF (default 4)")
     p.add_argument("--embed", action="store_true", help=".gltf: embed the buffer as a data URI")
     p.add_argument("--strict", action="store_true",
-                   help="fail on weights that do not sum to 1 instead of normalizing them")
+                   help="fail on weights that do not sum to 1 instead of normalizing them, and on a motion whose "
+                        "joint mapping has warnings (contradicting names, an unmapped limb chain)")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     add_import_options(p)
     p.set_defaults(run=run)
@@ -66,27 +72,45 @@ def import_options(args: argparse.Namespace) -> dict:
     return options
 
 
-def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str) -> tuple[Asset, dict]:
-    """Put a motion (track file or BVH) on ``asset``'s skeleton, compensate the pelvis; returns a report."""
+def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str, clip: str | None = None,
+                 joint_map: Path | None = None, strict: bool = False) -> tuple[Asset, dict]:
+    """Put a motion (track file, pose, or a clip of any rig) on ``asset``'s skeleton, compensate the pelvis.
+
+    Returns the asset with that one clip, and a report (the joint mapping and
+    its warnings, the retarget, the drift before and after).
+    """
     if asset.skeleton is None:
         raise UsageError("the input has no skeleton to put a motion on", path=motion)
     report: dict = {}
-    if motion.suffix.lower() == ".bvh":
-        source = io.read(motion)
-        rate = fps or DEFAULT_FPS
-        _check_rate(rate)
-        clip, retargeted = retarget(source.skeleton, source.animations[0], asset.skeleton)
-        clip = resample(clip, rate)
-        clip = replace(clip, name=motion.stem)
-        report["retarget"] = retargeted.as_dict()
-    else:
+    if motion.suffix.lower() in TRACK_EXTENSIONS + POSE_EXTENSIONS:
+        if clip is not None or joint_map is not None:
+            raise UsageError("--clip and --map apply to a motion on a rig (.bvh, .glb, .gltf, .usd*), "
+                             "not to track files", path=motion)
         tracks = read_tracks(motion)
         rate = fps or tracks.fps
         _check_rate(rate)
-        clip = bake_tracks(asset.skeleton, tracks, fps=rate, name=motion.stem)
-    clip, before, after = compensate(asset.skeleton, clip, compensation)
-    report.update({"compensation": compensation, "before": before.as_dict(), "after": after.as_dict()})
-    return replace(asset, animations=(clip,)), report
+        baked = bake_tracks(asset.skeleton, tracks, fps=rate, name=motion.stem)
+        own_height = tracks_have_root_height(tracks)
+    else:
+        source_asset = io.read(motion)
+        source, source_clip = motion_clip(source_asset, clip, path=motion)
+        rate = fps or DEFAULT_FPS
+        _check_rate(rate)
+        overrides = None if joint_map is None else read_mapping_file(joint_map)
+        found = map_skeleton(source, overrides)
+        check_mapping(found, strict=strict, where=str(motion))
+        baked, retargeted = retarget(source, source_clip, asset.skeleton,
+                                     mapping=restrict(found, asset.skeleton.names))
+        baked = resample(baked, rate)
+        baked = replace(baked, name=source_clip.name if clip is not None else motion.stem)
+        report["mapping"] = {"scheme": found.scheme, "structural": found.structural,
+                             "warnings": found.warnings, "unmapped_chains": list(found.unmapped_chains)}
+        report["retarget"] = replace(retargeted, warnings=tuple(found.warnings)).as_dict()
+        own_height = clip_has_root_height(source, source_clip)
+    baked, before, after = compensate(asset.skeleton, baked, compensation, root_height=own_height)
+    report.update({"compensation": compensation, "root_height": "motion's own" if own_height else "foot-lock",
+                   "before": before.as_dict(), "after": after.as_dict()})
+    return replace(asset, animations=(baked,)), report
 
 
 def _check_rate(rate: float) -> None:
@@ -102,9 +126,13 @@ def run(args: argparse.Namespace) -> int:
                     **import_options(args))
     drift = None
     if args.motion is not None:
-        asset, drift = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock")
-    elif args.compensation is not None:
-        raise UsageError("--compensation needs --motion")
+        asset, drift = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock",
+                                    clip=args.clip, joint_map=args.joint_map, strict=args.strict)
+    else:
+        for given, option in ((args.compensation, "--compensation"), (args.clip, "--clip"),
+                              (args.joint_map, "--map")):
+            if given is not None:
+                raise UsageError(f"{option} needs --motion")
     if args.strict:
         report = validate_asset(asset)
         if not report.ok:
@@ -123,4 +151,6 @@ def run(args: argparse.Namespace) -> int:
         meshes = ", ".join(f"{m['name']} ({m['vertices']} vertices)" for m in summary["meshes"])
         print(f"wrote {args.output} ({summary['bytes']} bytes) in {seconds:.2f} s: "
               f"{summary['joints']} joints; meshes: {meshes or 'none'}; clips: {clips or 'none'}")
+        for line in (drift or {}).get("mapping", {}).get("warnings", []):
+            print(f"  warning: {line}")
     return 0

@@ -16,11 +16,14 @@ methods (see ``docs/motion.md``):
   body (switching only when the other foot is lower by more than a
   hysteresis); the root is translated horizontally so the supporting ankle
   stays where it was; when support changes, the new foot is anchored where it
-  is, so the offset carries over without a jump. Vertically the root moves
-  only as much as needed to hold the lower foot at ground height while it is
-  in contact (fading out smoothly between 3 and 7 cm above the ground, so a
-  foot lifting off never makes the body jump) and to keep both feet above
-  the ground.
+  is, so the offset carries over without a jump. Vertically, frame by frame,
+  the root moves so the lower foot's ankle is at the height it has at rest
+  (the floor); the other foot keeps its height above it, so a foot the motion
+  lifts (a step) lifts. A motion with a root height of its own (BVH, a clip
+  of another rig) keeps it where it leaves the ground: frames whose lower
+  ankle is more than 8 cm above the lowest it is within half a second
+  (a jump) take the correction interpolated from the grounded frames around
+  them, so jumps stay jumps.
 """
 from __future__ import annotations
 
@@ -41,7 +44,7 @@ CONTACT_HEIGHT = 0.05
 #: Speed above which a foot in contact is skating (m/s).
 SKATE_SPEED = 0.5
 #: Support switches to the other foot only when it is lower by more than this (m).
-SUPPORT_HYSTERESIS = 0.01
+SUPPORT_HYSTERESIS = 0.015
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,11 @@ class DriftReport:
         Path length of the pelvis joint, meters.
     contact_frames : int
     frames : int
+    vertical_skate_m : float
+        Total vertical travel of the lower ankle (the one on the ground) over consecutive
+        frames in contact (less than 5 cm above its rest height), meters.
+    float_m : float
+        Highest the lower ankle is above its rest height over frames in contact, meters.
     """
 
     foot_skate_m: float
@@ -68,6 +76,10 @@ class DriftReport:
     root_path_m: float
     contact_frames: int
     frames: int
+    #: Total vertical travel of the lower ankle over consecutive frames in contact, meters.
+    vertical_skate_m: float = 0.0
+    #: Highest the lower ankle is above its rest (ground) height over frames in contact, meters.
+    float_m: float = 0.0
 
     def as_dict(self) -> dict:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
@@ -117,10 +129,16 @@ def drift_report(skeleton: Skeleton, animation: Animation) -> DriftReport:
     speed = step / np.where(dt > 0, dt, 1.0)
     skating = int(np.sum(steady & (speed > SKATE_SPEED)))
     root = world[:, pelvis, :3, 3]
+    # Vertically the foot on the ground is the lower one (no hysteresis: that is where the weight is).
+    lower = heights.min(axis=1)
+    grounded = lower < CONTACT_HEIGHT
+    vertical = float(np.abs(np.diff(lower))[grounded[1:] & grounded[:-1]].sum())
+    floating = float(max(0.0, lower[grounded].max(initial=0.0)))
     return DriftReport(foot_skate_m=skate, skating_ratio=skating / max(int(contact.sum()), 1),
                        penetration_m=float(max(0.0, -heights.min())),
                        root_path_m=float(np.linalg.norm(np.diff(root, axis=0), axis=1).sum()),
-                       contact_frames=int(contact.sum()), frames=animation.frame_count)
+                       contact_frames=int(contact.sum()), frames=animation.frame_count,
+                       vertical_skate_m=vertical, float_m=floating)
 
 
 def _with_pelvis_offsets(skeleton: Skeleton, animation: Animation, offsets: np.ndarray) -> Animation:
@@ -150,14 +168,31 @@ def paper_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
     return below - relative @ below
 
 
-def _contact_weight(height: float) -> float:
-    """1 for a foot on the ground, 0 above 7 cm, smoothstep between 3 and 7 cm."""
-    x = min(max((height - 0.03) / 0.04, 0.0), 1.0)
-    return 1.0 - x * x * (3.0 - 2.0 * x)
+#: A motion with its own root height is airborne where its lower ankle is this far above the lowest
+#: it gets within :data:`GROUND_WINDOW` seconds either side (m).
+AIRBORNE_HEIGHT = 0.08
+GROUND_WINDOW = 0.5
 
 
-def foot_lock_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
-    """Per-frame world offsets of the root that keep the supporting ankle in place, shape (F, 3)."""
+def grounded_frames(lower: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Frames whose lower ankle height ``lower`` (F,) is within 8 cm of the lowest within 0.5 s (bool, F)."""
+    lower = np.asarray(lower, dtype=float)
+    times = np.asarray(times, dtype=float)
+    start = np.searchsorted(times, times - GROUND_WINDOW, side="left")
+    stop = np.searchsorted(times, times + GROUND_WINDOW, side="right")
+    nearby = np.array([lower[a:b].min() for a, b in zip(start, stop)])
+    return lower - nearby <= AIRBORNE_HEIGHT
+
+
+def foot_lock_offsets(skeleton: Skeleton, animation: Animation, *, root_height: bool = False) -> np.ndarray:
+    """Per-frame world offsets of the root that keep the supporting ankle in place, shape (F, 3).
+
+    Horizontally the supporting ankle stays where it was (re-anchored at each
+    change of support); vertically the lower ankle is put at its rest height.
+    With ``root_height`` (the motion has a root height of its own) frames in
+    the air keep the motion's height: their vertical offset is interpolated
+    from the grounded frames around them.
+    """
     _, feet = _indices(skeleton)
     ankles = forward_kinematics(skeleton, animation)[:, feet][..., :3, 3]
     rest = skeleton.rest_positions()[feet, 1]
@@ -171,16 +206,39 @@ def foot_lock_offsets(skeleton: Skeleton, animation: Animation) -> np.ndarray:
         if f > 0 and s != support[f - 1]:
             anchor = ankles[f, s, [0, 2]] + horizontal  # anchor the new foot where it is now: no jump
         horizontal = anchor - ankles[f, s, [0, 2]]
-        # Vertically: hold the lower foot on the ground while it is in contact, fading out between 3 and
-        # 7 cm so lifting off never jumps; and never leave a foot below the ground.
-        lowest = heights[f].min()
-        vertical = -lowest * _contact_weight(lowest)
-        offsets[f] = (horizontal[0], vertical, horizontal[1])
+        offsets[f, [0, 2]] = horizontal
+    lower = heights.min(axis=1)
+    vertical = -lower
+    if root_height:
+        grounded = grounded_frames(lower, animation.times)
+        if not grounded.any():
+            vertical[:] = 0.0
+        elif not grounded.all():
+            frames = np.arange(animation.frame_count)
+            vertical = np.interp(frames, frames[grounded], vertical[grounded])
+    offsets[:, 1] = vertical
     return offsets
 
 
-def compensate(skeleton: Skeleton, animation: Animation, method: str = "foot-lock"
-               ) -> tuple[Animation, DriftReport, DriftReport]:
+def clip_has_root_height(skeleton: Skeleton, animation: Animation) -> bool:
+    """Whether a clip moves its root joints up and down by itself (more than 1 mm), as BVH and mocap do."""
+    roots = [i for i, p in enumerate(skeleton.parents) if p < 0]
+    world = forward_kinematics(skeleton, animation)
+    movers = list(roots) + [c for r in roots for c in skeleton.children(r)]
+    return bool(np.ptp(world[:, movers, 1, 3], axis=0).max(initial=0.0) > 1e-3)
+
+
+def tracks_have_root_height(tracks) -> bool:
+    """Whether Euler tracks carry a vertical root translation (``hip.ty`` or ``BODY.ty`` varying by over 1 mm)."""
+    for joint in ("BODY", PELVIS_JOINT):
+        values = tracks.channel(joint, "ty")
+        if values is not None and np.ptp(values) > 1e-3:
+            return True
+    return False
+
+
+def compensate(skeleton: Skeleton, animation: Animation, method: str = "foot-lock", *,
+               root_height: bool = False) -> tuple[Animation, DriftReport, DriftReport]:
     """Apply a pelvis translation compensation.
 
     Parameters
@@ -189,6 +247,10 @@ def compensate(skeleton: Skeleton, animation: Animation, method: str = "foot-loc
         Needs the canonical ``hip``, ``lFoot`` and ``rFoot`` joints.
     animation : Animation
     method : {"none", "paper", "foot-lock"}, default: ``"foot-lock"``
+    root_height : bool, default: False
+        The clip carries a root height of its own (BVH, mocap): ``foot-lock``
+        keeps it in the air (jumps stay jumps); without one (Euler tracks) the
+        lower ankle is held at its rest height every frame.
 
     Returns
     -------
@@ -203,6 +265,7 @@ def compensate(skeleton: Skeleton, animation: Animation, method: str = "foot-loc
     if method == "paper":
         offsets = paper_offsets(skeleton, animation)
     else:
-        offsets = _world_to_pelvis_parent(skeleton, animation, foot_lock_offsets(skeleton, animation))
+        offsets = _world_to_pelvis_parent(skeleton, animation,
+                                          foot_lock_offsets(skeleton, animation, root_height=root_height))
     result = _with_pelvis_offsets(skeleton, animation, offsets)
     return result, before, drift_report(skeleton, result)

@@ -1,7 +1,8 @@
 """Retarget a clip from one skeleton onto another (usually the canonical one) by bone directions.
 
-1. Names: the source joints are mapped through the alias tables
-   (:func:`toolkit.canonical.match_joint_names`).
+1. Joints: the source skeleton is mapped onto the canonical one from its
+   topology and rest geometry, names as evidence
+   (:func:`toolkit.ops.mapping.map_skeleton`; ``mapping=`` overrides it).
 2. Rest-pose correction: for each mapped joint, ``C`` is the smallest rotation
    taking the target's rest bone direction (joint to its mapped child) onto
    the source's. The target joint's world rotation at frame f is
@@ -21,11 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..canonical import PELVIS_JOINT, match_joint_names
-from ..errors import ValidationError
-from ..model import Animation, Skeleton
+from ..canonical import PELVIS_JOINT
+from ..errors import UsageError, ValidationError
+from ..model import Animation, Asset, Skeleton
 from ..transforms import decompose_trs, rotation_between, matrix_to_quat, make_sign_continuous, quat_to_matrix
 from .fk import forward_kinematics
+from .mapping import map_skeleton, restrict, with_source_names
 
 
 @dataclass(frozen=True)
@@ -37,11 +39,13 @@ class RetargetReport:
     unmatched_source: tuple[str, ...]
     synthesized: tuple[str, ...]
     translation_scale: float
+    #: Warnings of the joint mapping (contradicting names, unmapped limb chains).
+    warnings: tuple[str, ...] = ()
 
     def as_dict(self) -> dict:
         return {"scheme": self.scheme, "matched": len(self.mapping), "mapping": dict(self.mapping),
                 "unmatched_source": list(self.unmatched_source), "synthesized": list(self.synthesized),
-                "translation_scale": round(self.translation_scale, 6)}
+                "translation_scale": round(self.translation_scale, 6), "warnings": list(self.warnings)}
 
 
 def _leg_length(skeleton: Skeleton, names: dict[str, int]) -> float | None:
@@ -65,18 +69,25 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
     target : Skeleton
         Usually canonical (or a figure mapped onto it).
     mapping : dict, optional
-        Source name -> target name; default: through the alias tables.
+        Source name -> target name; default: :func:`~toolkit.ops.mapping.map_skeleton`
+        of ``source``, limited to the joints ``target`` has.
 
     Returns
     -------
     (Animation, RetargetReport)
     """
+    warnings: tuple[str, ...] = ()
     if mapping is None:
-        match = match_joint_names(source.names)
+        match = map_skeleton(source)
         scheme = match.scheme
-        mapping = {s: t for s, t in match.mapping.items() if t in target.names}
+        mapping = restrict(match, target.names)
+        warnings = tuple(match.warnings)
     else:
         scheme = "explicit"
+    bad = [f"{s!r}" for s in mapping if s not in source.names] + [
+        f"{t!r}" for t in mapping.values() if t not in target.names]
+    if bad:
+        raise ValidationError(f"the joint mapping names joints the skeletons do not have: {', '.join(bad[:5])}")
     if not mapping:
         raise ValidationError("no source joint maps onto the target skeleton")
     src_index = {n: i for i, n in enumerate(source.names)}
@@ -154,4 +165,27 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
                           metadata={"retargeted_from": clip.name})
     unmatched = tuple(n for n in source.names if n not in mapping)
     return animation, RetargetReport(scheme=scheme, mapping=dict(mapping), unmatched_source=unmatched,
-                                     synthesized=tuple(synthesized), translation_scale=scale)
+                                     synthesized=tuple(synthesized), translation_scale=scale,
+                                     warnings=warnings)
+
+
+def motion_clip(source: Asset, clip: str | None = None, *, path: object = None) -> tuple[Skeleton, Animation]:
+    """The rig (with the joint names of its file) and one clip of an asset read as a motion source.
+
+    ``clip`` is a clip name or a 0-based index; default the first clip.
+    """
+    if source.skeleton is None:
+        raise UsageError("the motion file has no skeleton to take a clip from", path=path)
+    if not source.animations:
+        raise UsageError("the motion file has no animation clip", path=path)
+    names = [c.name for c in source.animations]
+    chosen = 0
+    if clip is not None:
+        if clip in names:
+            chosen = names.index(clip)
+        elif clip.isdigit() and int(clip) < len(names):
+            chosen = int(clip)
+        else:
+            raise UsageError(f"--clip {clip!r}: the file's clips are "
+                             f"{', '.join(f'{i}: {n!r}' for i, n in enumerate(names))}", path=path)
+    return with_source_names(source.skeleton), source.animations[chosen]
