@@ -6,6 +6,9 @@ import json
 from pathlib import Path
 
 from .. import io
+from ..errors import UsageError, ValidationError
+from ..io._atomic import write_files_atomically
+from ..ops.mapping import map_skeleton, mapping_document, read_mapping_file, with_source_names
 from .convert import add_import_options, import_options
 from .summary import asset_summary
 
@@ -16,6 +19,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "influence statistics, animation clips and import warnings.")
     p.add_argument("input", type=Path)
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    mapping = p.add_argument_group("joint mapping (how the rig maps onto the canonical skeleton)")
+    mapping.add_argument("--mapping", action="store_true",
+                         help="print each joint's canonical counterpart and the evidence for it (topology, "
+                              "rest geometry, names), and the mapping's warnings")
+    mapping.add_argument("--map", type=Path, metavar="FILE", dest="joint_map",
+                         help="JSON {source_joint: canonical_joint} applied over the automatic mapping")
+    mapping.add_argument("--write-map", type=Path, metavar="OUT.json",
+                         help="save the mapping (with its evidence) as JSON, to edit and pass back with --map")
+    mapping.add_argument("--strict", action="store_true",
+                         help="exit 1 when the mapping has warnings (contradicting names, unmapped limb chains)")
     add_import_options(p)
     p.set_defaults(run=run)
 
@@ -23,9 +36,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     asset = io.read(args.input, **import_options(args))
     summary = {"input": str(args.input), **asset_summary(asset)}
+    found = None
+    if args.mapping or args.joint_map or args.write_map or args.strict:
+        if asset.skeleton is None:
+            raise UsageError("the file has no skeleton to map", path=args.input)
+        overrides = None if args.joint_map is None else read_mapping_file(args.joint_map)
+        found = map_skeleton(with_source_names(asset.skeleton), overrides)
+        summary["mapping"] = found.as_dict()
+        if args.write_map is not None:
+            write_files_atomically({args.write_map: (json.dumps(mapping_document(found), indent=2) + "\n").encode()})
     if args.json:
         print(json.dumps(summary, indent=2))
-        return 0
+        return _mapping_status(found, args)
+    if found is not None and args.mapping:
+        print_mapping(found, asset.skeleton)
     print(f"{args.input}")
     print(f"  joints: {summary['joints']}")
     if "canonical" in summary:
@@ -45,4 +69,25 @@ def run(args: argparse.Namespace) -> int:
         print(f"  clip {a['name']}: {a['frames']} frames at {a['fps']:g} fps, {a['duration']:.3f} s")
     for line in summary["report"]:
         print(f"  warning: {line}")
+    return _mapping_status(found, args)
+
+
+def _mapping_status(found, args: argparse.Namespace) -> int:
+    if found is not None and args.strict and found.warnings:
+        raise ValidationError("joint mapping: " + "; ".join(found.warnings), path=args.input)
     return 0
+
+
+def print_mapping(found, skeleton) -> None:
+    """The mapping, one joint a line with its evidence, then its findings."""
+    names = list(skeleton.source_names or skeleton.names)
+    how = "topology and rest geometry, names as evidence" if found.structural else "names only"
+    print(f"joint mapping ({how}; names best match {found.scheme}): {len(found.mapping)} of "
+          f"{len(names)} joints mapped")
+    width = max((len(n) for n in names), default=0)
+    for name in names:
+        target = found.mapping.get(name, "-")
+        why = "; ".join(found.evidence.get(name, [])) or "no canonical counterpart (extra joint)"
+        print(f"  {name:<{width}}  {target:<9}  {why}")
+    for issue in found.issues:
+        print(f"  {issue.severity}: {issue.message}")

@@ -351,7 +351,12 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
     spine = tree.path(hip, root_path[-1]) + st.spine if hip != st.pelvis else st.spine
     b = spine.index(st.arm_branch) if st.arm_branch in spine else None
     if b is not None:
-        neck_base = pos[spine[b + 1], 1] if b + 1 < len(spine) else pos[spine[b], 1]
+        # The head is the top of the spine, unless that is an end marker: a long bone up from the head
+        # (Mixamo's HeadTop_End, Biped's HeadNub) or one that is not vertical (an eye, the jaw).
+        top = len(spine) - 1
+        bone = pos[spine[top]] - pos[spine[top - 1]]
+        if top - 1 > b and (bone[1] >= 0.12 * L or np.linalg.norm(_horizontal(bone)) > 0.5 * abs(bone[1])):
+            top -= 1
 
         def spine_cost(a):
             ch, ne, he = a["chest"], a["neck"], a["head"]
@@ -359,7 +364,7 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
                 return np.inf
             c = 0.3 * (b - ch)
             c += 0.0 if ne == b + 1 else (0.3 if ne == b else 0.3 + 0.3 * abs(ne - b - 1))
-            c += 2.0 * abs((pos[spine[he], 1] - pos[spine[ne], 1]) / L - 0.09)
+            c += 0.0 if he == top else 0.3 + 0.2 * abs(he - top)
             if "abdomen" in a:
                 c += 0.2 * a["abdomen"]
             elif ch > 0:
@@ -368,10 +373,10 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
 
         chosen, _ = _assign(spine, ["abdomen", "chest", "neck", "head"], {"abdomen"}, spine_cost, proposals)
         why = {"abdomen": "topology: first joint above the pelvis", "chest": "topology: where the arms branch",
-               "neck": "topology: first joint above the arm branch", "head": "geometry: head joint above the neck"}
+               "neck": "topology: first joint above the arm branch",
+               "head": "geometry: top of the spine (below any end marker)"}
         for lab, j in chosen.items():
             out[j] = (lab, why[lab] if lab != "chest" or j == st.arm_branch else "topology: below the arm branch")
-        del neck_base
 
     # Arms: shoulder and elbow by position between the arm's root and the wrist.
     for side, chain in st.arms.items():
@@ -633,7 +638,7 @@ def read_mapping_file(path: str | Path) -> dict[str, str | None]:
 
 def mapping_document(result: JointMapping) -> dict:
     """What ``--write-map`` saves: the mapping, and the evidence beside it for reading."""
-    return {"$schema": "https://toolkit.invalid/schemas/joint-map.schema.json", "mapping": dict(result.mapping),
+    return {"$schema": "joint-map.schema.json", "mapping": dict(result.mapping),
             "evidence": {k: list(v) for k, v in result.evidence.items()},
             "issues": [i.message for i in result.issues]}
 

@@ -1,0 +1,209 @@
+"""Joint mapping from the skeleton itself: topology, rest geometry, names as evidence."""
+import json
+
+import numpy as np
+import pytest
+
+from conftest import FIXTURES
+from human_rigs import NAMINGS, UNITS, bone_directions, human_rig, walk_clip
+from toolkit import io
+from toolkit.canonical import canonical_skeleton
+from toolkit.cli import main
+from toolkit.errors import ReadError, UsageError, ValidationError
+from toolkit.model import Animation, Asset, Skeleton
+from toolkit.ops.fk import forward_kinematics
+from toolkit.ops.mapping import check_mapping, map_skeleton, read_mapping_file, with_source_names
+from toolkit.ops.retarget import retarget
+
+FIGURE = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
+#: Body joints geometry alone must place (the spine's subdivisions and fingers lean on names).
+LIMBS = {f"{c}{part}" for c in "lr" for part in ("Collar", "Shldr", "ForeArm", "Hand", "Thigh", "Shin", "Foot", "Toe")}
+#: Bones whose directions are compared: (joint, child) by canonical name.
+BONES = [(f"{c}{a}", f"{c}{b}") for c in "lr" for a, b in (("Collar", "Shldr"), ("Shldr", "ForeArm"),
+                                                            ("ForeArm", "Hand"), ("Thigh", "Shin"), ("Shin", "Foot"))]
+BONES += [("chest", "neck"), ("neck", "head")]
+
+
+def direction_errors(source: Skeleton, clip: Animation, target: Skeleton, out: Animation, mapping: dict) -> np.ndarray:
+    """Angles (degrees) between the source's and the target's bone directions, every frame and bone of BONES."""
+    to_source = {t: source.names.index(s) for s, t in mapping.items()}
+    rest = source.rest_positions()
+    pairs = [(a, b) for a, b in BONES if a in to_source and b in to_source
+             and np.linalg.norm(rest[to_source[b]] - rest[to_source[a]]) > 1e-6]  # CMU's neck sits on the chest
+    src = bone_directions(forward_kinematics(source, clip), [(to_source[a], to_source[b]) for a, b in pairs])
+    tgt = bone_directions(forward_kinematics(target, out), [(target.index(a), target.index(b)) for a, b in pairs])
+    return np.degrees(np.arccos(np.clip(np.sum(src * tgt, axis=-1), -1, 1)))
+
+
+@pytest.mark.parametrize("pose", ["T", "A"])
+@pytest.mark.parametrize("naming", sorted(NAMINGS))
+def test_six_namings_in_two_rest_poses_map_completely_and_retarget(naming, pose):
+    rig, expected = human_rig(naming, pose)
+    found = map_skeleton(rig)
+    assert found.structural and found.warnings == [] and found.unmapped_chains == ()
+    assert {k: v for k, v in expected.items() if v is not None} == found.mapping
+    assert found.scheme == naming
+    clip = walk_clip(rig, expected, units=UNITS[naming])
+    target = canonical_skeleton()
+    out, report = retarget(rig, clip, target)
+    assert report.warnings == ()
+    errors = direction_errors(rig, clip, target, out, found.mapping)
+    assert np.median(errors) < 2.0 and np.percentile(errors, 95) < 10.0, (np.median(errors), errors.max())
+    # The figure walks forward as the rig does (1.2 m/s for 2 s, scaled by leg length).
+    hip = forward_kinematics(target, out)[:, target.index("hip"), :3, 3]
+    assert 2.0 < hip[-1, 2] - hip[0, 2] < 2.8
+
+
+@pytest.mark.parametrize("naming", ["cmu", "mocapbank", "mixamo", "unreal", "vrm"])
+def test_limbs_and_spine_come_from_geometry_without_any_names(naming):
+    rig, expected = human_rig(naming, "A")
+    anonymous = Skeleton(names=[f"j{i}" for i in range(rig.joint_count)], parents=rig.parents,
+                         rest_local=rig.rest_local)
+    found = map_skeleton(anonymous)
+    got = {rig.names[int(k[1:])]: v for k, v in found.mapping.items()}
+    body = LIMBS | {"hip", "abdomen", "chest", "neck", "head"}
+    assert {k: v for k, v in expected.items() if v in body} == {k: v for k, v in got.items() if v in body}
+    assert "facing from toes" in " ".join(i.message for i in found.issues) or naming == "mocapbank"
+
+
+@pytest.mark.parametrize("naming", ["cmu", "mixamo", "unreal"])
+def test_shuffled_names_are_caught_from_geometry(naming, rng):
+    rig, expected = human_rig(naming, "T")
+    limbs = [i for i, n in enumerate(rig.names) if expected[n] in LIMBS]
+    names = list(rig.names)
+    for a, b in zip(limbs, rng.permutation(limbs)):
+        names[a] = rig.names[b]
+    shuffled = Skeleton(names=names, parents=rig.parents, rest_local=rig.rest_local)
+    found = map_skeleton(shuffled)
+    moved = sum(names[i] != rig.names[i] for i in limbs)
+    contradictions = [i for i in found.issues if i.kind == "contradiction"]
+    assert moved >= 8 and len(contradictions) >= moved - 2
+    # The limbs are mapped where the skeleton has them, not where the names say.
+    got = {rig.names[i]: found.mapping.get(names[i]) for i in limbs}
+    assert got == {rig.names[i]: expected[rig.names[i]] for i in limbs}
+    with pytest.raises(ValidationError, match="is named as"):
+        check_mapping(found, strict=True)
+    check_mapping(found, strict=False)
+
+
+def test_a_mirrored_rig_is_mapped_by_side_of_the_body():
+    rig, expected = human_rig("mixamo", "T")
+    mirror = np.diag([-1.0, 1, 1, 1])
+    local = mirror @ rig.rest_local @ mirror  # Left* joints now on the body's right
+    found = map_skeleton(Skeleton(names=rig.names, parents=rig.parents, rest_local=local))
+    assert found.mapping["mixamorig:LeftArm"] == "rShldr" and found.mapping["mixamorig:RightUpLeg"] == "lThigh"
+    assert any("mixamorig:LeftArm" in w and "lShldr" in w for w in found.warnings)
+    # Turned to face -Z (a rotation keeps handedness): the same mapping, no warnings.
+    turn = np.diag([-1.0, 1, -1, 1])
+    turned = map_skeleton(Skeleton(names=rig.names, parents=rig.parents, rest_local=turn @ rig.rest_local @ turn))
+    assert turned.mapping == map_skeleton(rig).mapping and turned.warnings == []
+
+
+def test_unmapped_limb_chain_is_a_warning_and_an_error_under_strict(tmp_path, capsys):
+    rig, expected = human_rig("mocapbank", "T")
+    keep = [i for i, n in enumerate(rig.names) if not n.startswith("Right") or "Hip" in n or "Knee" in n
+            or "Ankle" in n]  # no right arm
+    index = {old: new for new, old in enumerate(keep)}
+    one_armed = Skeleton(names=[rig.names[i] for i in keep], parents=[index.get(int(rig.parents[i]), -1) for i in keep],
+                         rest_local=rig.rest_local[keep])
+    found = map_skeleton(one_armed)
+    assert "right arm" in found.unmapped_chains
+    assert any("right arm chain is not mapped" in w for w in found.warnings)
+    bvh = tmp_path / "one-armed.bvh"
+    io.write(Asset(skeleton=one_armed, animations=(walk_clip(one_armed, expected, units=0.01),)), bvh)
+    out = tmp_path / "x.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(bvh), "-o", str(out)]) == 0
+    assert "right arm chain is not mapped" in capsys.readouterr().out
+    strict = tmp_path / "strict.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(bvh), "--strict", "-o", str(strict)]) == 1
+    assert "right arm chain is not mapped" in capsys.readouterr().err and not strict.exists()
+
+
+def mocapbank_bvh(path, pose="A"):
+    """A MocapBank-named BVH (19 joints, its own rest pose, in cm) with a 2 s walk at 25 fps."""
+    rig, expected = human_rig("mocapbank", pose)
+    io.write(Asset(skeleton=rig, animations=(walk_clip(rig, expected, units=UNITS["mocapbank"]),)), path)
+    return expected
+
+
+def test_mocapbank_bvh_maps_all_19_joints_by_geometry(tmp_path):
+    expected = mocapbank_bvh(tmp_path / "mocapbank.bvh")
+    read = io.read(tmp_path / "mocapbank.bvh")
+    source = with_source_names(read.skeleton)
+    found = map_skeleton(source)
+    assert len(source.names) == 19 and found.mapping == expected
+    assert found.mapping["LeftShoulder"] == "lShldr" and found.mapping["LeftCollar"] == "lCollar"
+    # The clash with CMU (where LeftShoulder is the collar) is resolved by the skeleton, and said so.
+    assert "geometry: shoulder" in found.evidence["LeftShoulder"][0]
+    assert any(i.kind == "ambiguous name" and "'LeftShoulder' is lShldr" in i.message for i in found.issues)
+    # The reader renames the joints to canonical by the same mapping.
+    assert read.skeleton.names[read.skeleton.source_names.index("LeftShoulder")] == "lShldr"
+
+
+def test_cmu_left_shoulder_stays_the_collar(shared_assets):
+    found = map_skeleton(with_source_names(io.read(shared_assets / "bvh" / "walk.bvh").skeleton))
+    assert found.mapping["LeftShoulder"] == "lCollar" and found.mapping["LeftArm"] == "lShldr"
+    assert found.warnings == [] and len(found.mapping) == 29
+    mixamo = map_skeleton(with_source_names(io.read(shared_assets / "bvh" / "bvhpython_test_freebvh.bvh").skeleton))
+    assert mixamo.warnings == [] and mixamo.mapping["mixamorig:LeftShoulder"] == "lCollar"
+    assert mixamo.mapping["mixamorig:Spine2"] == "chest" and len(mixamo.mapping) == 53
+
+
+def test_overrides_and_map_files(tmp_path):
+    rig, expected = human_rig("cmu", "T")
+    found = map_skeleton(rig, {"Spine": "abdomen", "LowerBack": None, "LThumb": None})
+    assert found.mapping["Spine"] == "abdomen" and "LowerBack" not in found.mapping and "LThumb" not in found.mapping
+    assert found.evidence["Spine"] == ["override: --map"]
+    with pytest.raises(UsageError, match="does not have.*'Spine1'"):
+        map_skeleton(rig, {"Spine11": "chest"})
+    with pytest.raises(UsageError, match="not a canonical joint.*'lForeArm'"):
+        map_skeleton(rig, {"LeftArm": "lForarm"})
+    with pytest.raises(UsageError, match="several joints"):
+        map_skeleton(rig, {"LeftArm": "lHand", "LeftHand": "lHand"})
+    good = tmp_path / "map.json"
+    good.write_text(json.dumps({"LowerBack": None, "Spine": "abdomen"}))
+    assert read_mapping_file(good) == {"LowerBack": None, "Spine": "abdomen"}
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"Spine": "Abdomen"}')
+    with pytest.raises(ReadError, match="bad.json: key 'Spine': 'Abdomen' is not a canonical joint"):
+        read_mapping_file(bad)
+    bad.write_text('{"Spine": ')
+    with pytest.raises(ReadError, match="invalid JSON"):
+        read_mapping_file(bad)
+
+
+def test_info_prints_and_writes_the_mapping_and_convert_reads_it_back(tmp_path, capsys):
+    expected = mocapbank_bvh(tmp_path / "mb.bvh")
+    written = tmp_path / "map.json"
+    assert main(["info", str(tmp_path / "mb.bvh"), "--mapping", "--write-map", str(written)]) == 0
+    text = capsys.readouterr().out
+    assert "19 of 19 joints mapped" in text and "LeftShoulder" in text and "geometry: elbow" in text
+    saved = json.loads(written.read_text())
+    assert saved["mapping"] == expected and saved["$schema"] == "joint-map.schema.json"
+    # Edit it: leave the neck unmapped; convert honors it.
+    saved["mapping"]["Neck"] = None
+    written.write_text(json.dumps(saved))
+    out = tmp_path / "mb.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(tmp_path / "mb.bvh"), "--map", str(written), "-o", str(out),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert "Neck" not in summary["drift"]["retarget"]["mapping"] and summary["drift"]["retarget"]["matched"] == 18
+    assert main(["info", str(tmp_path / "mb.bvh"), "--json", "--map", str(written)]) == 0
+    assert json.loads(capsys.readouterr().out)["mapping"]["mapped"] == 18
+
+
+def test_motion_from_a_gltf_clip_with_clip_choice(tmp_path, capsys):
+    rig, expected = human_rig("vrm", "A")
+    walk = walk_clip(rig, expected)
+    still = Animation.rest(rig, times=np.arange(26) / 25, name="still")
+    source = tmp_path / "vrm.glb"
+    io.write(Asset(skeleton=rig, animations=(still, walk)), source)
+    out = tmp_path / "out.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(source), "--clip", "walk", "-o", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["animations"][0]["name"] == "walk" and summary["animations"][0]["frames"] == 51
+    assert summary["drift"]["mapping"]["warnings"] == [] and summary["drift"]["retarget"]["matched"] >= 19
+    assert main(["convert", str(FIGURE), "--motion", str(source), "--clip", "run", "-o", str(out)]) == 2
+    assert "the file's clips are 0: 'still', 1: 'walk'" in capsys.readouterr().err
+    assert main(["convert", str(FIGURE), "--clip", "walk", "-o", str(out)]) == 2
+    assert "--clip needs --motion" in capsys.readouterr().err
