@@ -67,3 +67,27 @@ def test_bvh_motion_is_retargeted_onto_the_figure(shared_assets, tmp_path, capsy
     assert summary["animations"][0]["fps"] == 25 and summary["animations"][0]["frames"] == 72
     assert summary["drift"]["after"]["foot_skate_m"] <= 0.2 * summary["drift"]["before"]["foot_skate_m"]
     assert_valid(out)
+
+
+def test_walk_bvh_on_phf_keeps_the_supporting_foot_planted(shared_assets, tmp_path, capsys):
+    """walk.bvh (CMU) on PHF with foot-lock: skate and float of the supporting foot under 1 cm, no root jump over 2 cm."""
+    figure = shared_assets / "poser" / "PHF-LoRes.cr2"
+    clips = {}
+    for method in ("none", "foot-lock"):
+        out = tmp_path / f"{method}.glb"
+        assert main(["convert", str(figure), "--motion", str(shared_assets / "bvh" / "walk.bvh"), "--compensation",
+                     method, "-o", str(out), "--json"]) == 0
+        summary = json.loads(capsys.readouterr().out)
+        clips[method] = io.read(out)
+    drift = summary["drift"]
+    assert drift["mapping"]["warnings"] == [] and drift["retarget"]["matched"] == 29
+    assert drift["root_height"] == "motion's own"
+    after = drift["after"]
+    assert after["foot_skate_m"] < 0.01 and after["vertical_skate_m"] < 0.01 and after["float_m"] < 0.01
+    assert after["penetration_m"] < 0.01 and after["contact_frames"] >= 0.9 * after["frames"]
+    assert drift["before"]["float_m"] > 0.02  # CMU's floor is not the figure's
+    skel = clips["none"].skeleton
+    hip = skel.index("hip")
+    offsets = clips["foot-lock"].animations[0].translations[:, hip] - clips["none"].animations[0].translations[:, hip]
+    jumps = np.linalg.norm(np.diff(offsets, axis=0), axis=1)
+    assert jumps[1:].max() < 0.02  # frame 0 of the CMU file is a T-pose reference frame

@@ -84,3 +84,75 @@ def test_drift_report_of_the_rest_pose_is_zero():
     skel = canonical_skeleton()
     report = drift_report(skel, Animation.rest(skel, times=np.arange(10) / 25))
     assert report.foot_skate_m == 0 and report.root_path_m == 0 and report.contact_frames == 10
+
+
+def pelvis_bow(skeleton, degrees=20.0):
+    """hip.rx 0 -> 20 -> 0 degrees over 2 s, nothing else (Euler tracks: no root height of their own)."""
+    from toolkit.model.tracks import EulerTracks
+    from toolkit.ops.bake import bake_tracks
+
+    times = np.arange(51) / 25  # a key every frame: the baked angle is the track's
+    values = degrees * np.sin(np.pi * times / 2)[:, None]
+    tracks = EulerTracks(times=times, columns=("hip.rx",), values=values, fps=25)
+    clip = bake_tracks(skeleton, tracks, fps=25)
+    theta = np.radians(degrees * np.sin(np.pi * clip.times / 2))
+    return clip, theta
+
+
+def bow_checks(skel):
+    clip, theta = pelvis_bow(skel)
+    feet = [skel.index("lFoot"), skel.index("rFoot")]
+    rest = skel.rest_positions()[feet]
+    L = leg_length(skel)
+    # none: the ankles swing around the pelvis joint's X axis by 2 r |sin(theta / 2)|, r about L.
+    moved = np.linalg.norm(ankles(skel, clip) - rest, axis=-1)
+    hip = skel.rest_positions()[skel.index("hip")]
+    r = np.linalg.norm((rest - hip)[:, 1:], axis=1)
+    assert np.allclose(moved, 2 * r[None] * np.abs(np.sin(theta / 2))[:, None], atol=1e-6)
+    assert np.allclose(r, L, rtol=0.03)
+    # paper: eq. 9 exactly.
+    out, _, _ = compensate(skel, clip, "paper")
+    offset = out.translations[:, skel.index("hip")] - clip.translations[:, skel.index("hip")]
+    rest_rot = skel.rest_world()[skel.index("hip"), :3, :3]
+    if np.allclose(rest_rot, np.eye(3)):
+        assert np.allclose(offset[:, 2], L * np.sin(theta), atol=1e-9)
+        assert np.allclose(offset[:, 1], -2 * L * np.sin(theta / 2) ** 2, atol=1e-9)
+    # foot-lock: both ankles within 1 mm of where they stand, horizontally and vertically.
+    locked, before, after = compensate(skel, clip, "foot-lock")
+    error = np.abs(ankles(skel, locked) - rest)
+    assert error[..., [0, 2]].max() < 1e-3 and error[..., 1].max() < 1e-3
+    assert before.float_m > 0.04 and after.float_m < 1e-3 and after.vertical_skate_m < 1e-3
+    return moved.max(), error.max()
+
+
+def test_pelvis_bow_on_the_canonical_skeleton():
+    moved, error = bow_checks(canonical_skeleton())
+    assert moved > 0.3 and error < 1e-9
+
+
+def test_pelvis_bow_on_phf(shared_assets):
+    from toolkit import io
+
+    figure = io.read(shared_assets / "poser" / "PHF-LoRes.cr2")
+    moved, error = bow_checks(figure.skeleton)
+    assert moved > 0.25
+
+
+def test_foot_lock_keeps_a_jump_of_a_motion_with_its_own_root_height():
+    """Root heights of their own (BVH) stay in the air: a 30 cm jump stays a 30 cm jump."""
+    from toolkit.model import Animation
+
+    skel = canonical_skeleton()
+    times = np.arange(76) / 25
+    clip = Animation.rest(skel, times=times)
+    hip = skel.index("hip")
+    translations = clip.translations.copy()
+    up = np.where((times > 1) & (times < 1.6), 0.3 * np.sin(np.pi * (times - 1) / 0.6), 0.0)
+    translations[:, hip, 1] += 0.02 + up  # a 2 cm float overall, and the jump
+    clip = Animation(name="jump", fps=25, times=times, rotations=clip.rotations, translations=translations)
+    kept, _, after = compensate(skel, clip, "foot-lock", root_height=True)
+    y = kept.translations[:, hip, 1] - skel.rest_local[hip, 1, 3]
+    assert np.allclose(y, up, atol=1e-9)  # the float is gone, the jump is kept
+    flat, _, _ = compensate(skel, clip, "foot-lock")  # without a root height of its own: feet on the floor
+    assert np.allclose(flat.translations[:, hip, 1], skel.rest_local[hip, 1, 3], atol=1e-9)
+    assert after.float_m < 1e-9

@@ -181,7 +181,22 @@ def grounded_frames(lower: np.ndarray, times: np.ndarray) -> np.ndarray:
     start = np.searchsorted(times, times - GROUND_WINDOW, side="left")
     stop = np.searchsorted(times, times + GROUND_WINDOW, side="right")
     nearby = np.array([lower[a:b].min() for a, b in zip(start, stop)])
-    return lower - nearby <= AIRBORNE_HEIGHT
+    grounded = lower - nearby <= AIRBORNE_HEIGHT
+    # Widen each airborne run to the lowest frames around it (take-off and landing), so the whole jump
+    # keeps the motion's height, not just its part above the threshold.
+    air = ~grounded
+    count = lower.size
+    for f in np.nonzero(air & ~np.roll(air, 1) | (air & (np.arange(count) == 0)))[0]:
+        a = f
+        while a - 1 > 0 and lower[a - 2] < lower[a - 1]:
+            a -= 1
+        air[a:f] = True
+    for f in np.nonzero(air & ~np.roll(air, -1) | (air & (np.arange(count) == count - 1)))[0]:
+        b = f
+        while b + 2 < count and lower[b + 2] < lower[b + 1]:
+            b += 1
+        air[f:b + 1] = True
+    return ~air
 
 
 def foot_lock_offsets(skeleton: Skeleton, animation: Animation, *, root_height: bool = False) -> np.ndarray:
