@@ -12,7 +12,8 @@ from toolkit.cli import main
 from toolkit.errors import ReadError, UsageError, ValidationError
 from toolkit.model import Animation, Asset, Skeleton
 from toolkit.ops.fk import forward_kinematics
-from toolkit.ops.mapping import check_mapping, map_skeleton, read_mapping_file, with_source_names
+from toolkit.io.joint_map import read_mapping_file
+from toolkit.ops.mapping import check_mapping, map_skeleton, with_source_names
 from toolkit.ops.retarget import retarget
 
 FIGURE = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"

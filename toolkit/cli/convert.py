@@ -14,10 +14,9 @@ from ..errors import UsageError, ValidationError
 from ..io.tracks import POSE_EXTENSIONS, TRACK_EXTENSIONS, read_tracks
 from ..model import Asset
 from ..ops.bake import bake_tracks
-from ..ops.compensate import clip_has_root_height, compensate, tracks_have_root_height
-from ..ops.mapping import check_mapping, map_skeleton, read_mapping_file, restrict
-from ..ops.resample import resample
-from ..ops.retarget import motion_clip, retarget
+from ..io.joint_map import read_mapping_file
+from ..ops.compensate import compensate, tracks_have_root_height
+from ..ops.retarget import retarget_motion
 from ..ops.validate import validate_asset
 from .summary import asset_summary
 
@@ -92,21 +91,13 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
         baked = bake_tracks(asset.skeleton, tracks, fps=rate, name=motion.stem)
         own_height = tracks_have_root_height(tracks)
     else:
-        source_asset = io.read(motion)
-        source, source_clip = motion_clip(source_asset, clip, path=motion)
         rate = fps or DEFAULT_FPS
         _check_rate(rate)
         overrides = None if joint_map is None else read_mapping_file(joint_map)
-        found = map_skeleton(source, overrides)
-        check_mapping(found, strict=strict, where=str(motion))
-        baked, retargeted = retarget(source, source_clip, asset.skeleton,
-                                     mapping=restrict(found, asset.skeleton.names))
-        baked = resample(baked, rate)
-        baked = replace(baked, name=source_clip.name if clip is not None else motion.stem)
-        report["mapping"] = {"scheme": found.scheme, "structural": found.structural,
-                             "warnings": found.warnings, "unmapped_chains": list(found.unmapped_chains)}
-        report["retarget"] = replace(retargeted, warnings=tuple(found.warnings)).as_dict()
-        own_height = clip_has_root_height(source, source_clip)
+        baked, retargeted, own_height = retarget_motion(io.read(motion), asset.skeleton, fps=rate, clip=clip,
+                                                        overrides=overrides, strict=strict, path=motion)
+        baked = baked if clip is not None else replace(baked, name=motion.stem)
+        report.update(retargeted)
     baked, before, after = compensate(asset.skeleton, baked, compensation, root_height=own_height)
     report.update({"compensation": compensation, "root_height": "motion's own" if own_height else "foot-lock",
                    "before": before.as_dict(), "after": after.as_dict()})

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from .. import io
 from ..errors import UsageError, ValidationError
-from ..io._atomic import write_files_atomically
-from ..ops.mapping import map_skeleton, mapping_document, read_mapping_file, with_source_names
+from ..io.joint_map import read_mapping_file, write_mapping_file
+from ..ops.mapping import map_skeleton, mapping_document, with_source_names
 from .convert import add_import_options, import_options
 from .summary import asset_summary
 
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
         found = map_skeleton(with_source_names(asset.skeleton), overrides)
         summary["mapping"] = found.as_dict()
         if args.write_map is not None:
-            write_files_atomically({args.write_map: (json.dumps(mapping_document(found), indent=2) + "\n").encode()})
+            write_mapping_file(mapping_document(found), args.write_map)
     if args.json:
         print(json.dumps(summary, indent=2))
         return _mapping_status(found, args)

@@ -25,16 +25,14 @@ canonical limb chains left unmapped, are reported as warnings.
 from __future__ import annotations
 
 import itertools
-import json
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
 from ..canonical import (CANONICAL_JOINT_NAMES, alias_schemes, canonical_joints, match_joint_names,
                          side_of, suggest_joint_names)
-from ..errors import ReadError, UsageError
+from ..errors import UsageError
 from ..model import Skeleton
 
 #: Canonical chains a human rig must have; a missing one is a warning (an error under --strict).
@@ -600,40 +598,7 @@ def _apply_overrides(names, mapping, evidence, overrides, issues):
 
 
 # ----------------------------------------------------------------------------------------------
-# Mapping files (--map FILE, --write-map OUT.json)
-
-
-def read_mapping_file(path: str | Path) -> dict[str, str | None]:
-    """A ``{source_joint: canonical_joint}`` JSON file (``schemas/joint-map.schema.json``).
-
-    Either the object itself or ``{"mapping": {...}}`` (as ``--write-map`` writes it); a value
-    of ``null`` leaves that joint unmapped.
-    """
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ReadError(f"cannot read the joint map: {exc.strerror}", path=path) from exc
-    except json.JSONDecodeError as exc:
-        raise ReadError(f"invalid JSON: {exc.msg}", path=path, where=f"line {exc.lineno}") from exc
-    if isinstance(doc, dict) and isinstance(doc.get("mapping"), dict):
-        doc = doc["mapping"]
-    if not isinstance(doc, dict):
-        raise ReadError("expected an object {source_joint: canonical_joint}", path=path)
-    out: dict[str, str | None] = {}
-    for key, value in doc.items():
-        if key.startswith("$"):
-            continue
-        if value is not None and not isinstance(value, str):
-            raise ReadError(f"the value of {key!r} must be a canonical joint name or null", path=path,
-                            where=f"key {key!r}")
-        if value is not None and value not in CANONICAL_JOINT_NAMES:
-            hint = suggest_joint_names(value)
-            raise ReadError(f"{value!r} is not a canonical joint"
-                            + (f" (did you mean {', '.join(map(repr, hint))}?)" if hint else ""),
-                            path=path, where=f"key {key!r}")
-        out[key] = value
-    return out
+# Mapping documents (--write-map OUT.json; toolkit.io.joint_map reads them back)
 
 
 def mapping_document(result: JointMapping) -> dict:

@@ -18,7 +18,7 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -26,8 +26,10 @@ from ..canonical import PELVIS_JOINT
 from ..errors import UsageError, ValidationError
 from ..model import Animation, Asset, Skeleton
 from ..transforms import decompose_trs, rotation_between, matrix_to_quat, make_sign_continuous, quat_to_matrix
+from .compensate import clip_has_root_height
 from .fk import forward_kinematics
-from .mapping import map_skeleton, restrict, with_source_names
+from .mapping import check_mapping, map_skeleton, restrict, with_source_names
+from .resample import resample
 
 
 @dataclass(frozen=True)
@@ -189,3 +191,24 @@ def motion_clip(source: Asset, clip: str | None = None, *, path: object = None) 
             raise UsageError(f"--clip {clip!r}: the file's clips are "
                              f"{', '.join(f'{i}: {n!r}' for i, n in enumerate(names))}", path=path)
     return with_source_names(source.skeleton), source.animations[chosen]
+
+
+def retarget_motion(source: Asset, target: Skeleton, *, fps: float, clip: str | None = None,
+                    overrides: dict[str, str | None] | None = None, strict: bool = False,
+                    path: object = None) -> tuple[Animation, dict, bool]:
+    """One clip of a rig read from a file, retargeted onto ``target`` and resampled to ``fps``.
+
+    The joints are mapped by :func:`~toolkit.ops.mapping.map_skeleton` (``overrides``
+    over it; under ``strict`` its warnings are an error). Returns the clip, a
+    report (``{"mapping": ..., "retarget": ...}``) and whether the clip has a
+    root height of its own (for :func:`~toolkit.ops.compensate.compensate`).
+    """
+    rig, chosen = motion_clip(source, clip, path=path)
+    found = map_skeleton(rig, overrides)
+    check_mapping(found, strict=strict, where=None if path is None else str(path))
+    baked, report = retarget(rig, chosen, target, mapping=restrict(found, target.names))
+    baked = resample(baked, fps)
+    summary = {"mapping": {"scheme": found.scheme, "structural": found.structural, "warnings": found.warnings,
+                           "unmapped_chains": list(found.unmapped_chains)},
+               "retarget": {**report.as_dict(), "warnings": list(found.warnings)}}
+    return replace(baked, name=chosen.name), summary, clip_has_root_height(rig, chosen)
