@@ -3,6 +3,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import FIXTURES
 from human_rigs import NAMINGS, UNITS, bone_directions, human_rig, walk_clip
@@ -208,3 +210,21 @@ def test_motion_from_a_gltf_clip_with_clip_choice(tmp_path, capsys):
     assert "the file's clips are 0: 'still', 1: 'walk'" in capsys.readouterr().err
     assert main(["convert", str(FIGURE), "--clip", "walk", "-o", str(out)]) == 2
     assert "--clip needs --motion" in capsys.readouterr().err
+
+
+@settings(max_examples=25)
+@given(naming=st.sampled_from(sorted(NAMINGS)), pose=st.sampled_from("TA"), yaw=st.floats(-np.pi, np.pi),
+       scale=st.floats(0.01, 100.0), shift=st.tuples(*[st.floats(-10, 10)] * 3))
+def test_mapping_ignores_where_the_rig_stands_faces_and_its_units(naming, pose, yaw, scale, shift):
+    rig, expected = human_rig(naming, pose)
+    c, s = np.cos(yaw), np.sin(yaw)
+    turn = np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1]])
+    local = rig.rest_local.copy()
+    local[:, :3, 3] *= scale
+    local[:, :3, :3] = turn[:3, :3] @ local[:, :3, :3] @ turn[:3, :3].T
+    local[:, :3, 3] = local[:, :3, 3] @ turn[:3, :3].T
+    root = rig.roots()[0]
+    local[root, :3, 3] += shift
+    found = map_skeleton(Skeleton(names=rig.names, parents=rig.parents, rest_local=local))
+    assert found.mapping == {k: v for k, v in expected.items() if v is not None} and found.warnings == []
+    assert len(set(found.mapping.values())) == len(found.mapping)

@@ -262,15 +262,18 @@ def canonicalize_names(skeleton: Skeleton) -> tuple[Skeleton, str | None]:
     The mapping comes from the skeleton itself (topology and rest geometry,
     with the names as evidence: :func:`toolkit.ops.mapping.map_skeleton`).
     Returns the skeleton unchanged, and ``None``, when the rig is not
-    recognized as a human (fewer than :data:`MIN_CANONICAL_MATCHES` joints
-    map and a limb chain is missing) or nothing would change; otherwise the
-    renamed skeleton and a one-line report (with any contradicting names).
+    recognized as a named human (fewer than :data:`MIN_CANONICAL_MATCHES`
+    mapped joints whose names agree, unless the structure is complete and
+    10 names agree) or nothing would change; otherwise the renamed skeleton
+    and a one-line report (with any contradicting names).
     """
     from .ops.mapping import map_skeleton  # the mapping module builds on this one
 
     match = map_skeleton(skeleton)
-    complete = match.structural and not match.unmapped_chains
-    if len(match.mapping) < MIN_CANONICAL_MATCHES and not complete:
+    # Renaming needs the names' word too: a complete human structure with at least half of the 19
+    # joints of a minimal rig named so (MocapBank), or MIN_CANONICAL_MATCHES names that agree.
+    complete = match.structural and not match.unmapped_chains and match.names_agreeing >= 10
+    if match.names_agreeing < MIN_CANONICAL_MATCHES and not complete:
         return skeleton, None
     names = [match.mapping.get(n, n) for n in skeleton.names]
     if names == list(skeleton.names) or len(set(names)) != len(names):

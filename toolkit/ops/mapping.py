@@ -46,6 +46,8 @@ LIMB_CHAINS: dict[str, tuple[str, ...]] = {
 #: Score given to a label that one of the joint's names proposes (geometry costs are about 1 per
 #: 25 % off the canonical proportions, so names settle near ties but never overrule clear geometry).
 NAME_BONUS = 0.4
+#: Longest spine, arm or leg chain (joints) taken for a human's.
+MAX_CHAIN = 14
 #: Forearm length over shoulder-to-wrist distance on the canonical skeleton (0.26 / 0.55).
 FOREARM_RATIO = 0.47
 #: Shin over hip-to-ankle drop on the canonical skeleton (0.42 / 0.84).
@@ -82,6 +84,8 @@ class JointMapping:
         Whether the skeleton's topology was recognized as a human (else names only).
     unmapped_chains : tuple of str
         Keys of :data:`LIMB_CHAINS` with a joint missing.
+    names_agreeing : int
+        Mapped joints whose name (in some alias table) says the same label.
     """
 
     mapping: dict[str, str]
@@ -90,6 +94,8 @@ class JointMapping:
     scheme: str = "canonical"
     structural: bool = False
     unmapped_chains: tuple[str, ...] = ()
+    #: How many mapped joints have a name that says the same.
+    names_agreeing: int = 0
 
     @property
     def warnings(self) -> list[str]:
@@ -289,6 +295,8 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
         hands[side] = hand
     if set(arms) != {"left", "right"}:
         return None
+    if max(len(c) for c in (*legs.values(), *arms.values(), spine)) > MAX_CHAIN:
+        return None  # not a human's chain lengths (and too many orderings to score)
     floor = float(pos[[j for chain in legs.values() for j in chain], 1].min())
     root_path = list(reversed(tree.path_to_root(pelvis)))
     notes.append(f"facing from {facing}")
@@ -483,12 +491,15 @@ def map_skeleton(skeleton: Skeleton, overrides: Mapping[str, str | None] | None 
     names = list(skeleton.names)
     tree = _Tree(skeleton)
     scheme, proposals = name_proposals(names)
-    structure = _find_structure(tree, proposals)
+    with np.errstate(all="ignore"):  # hostile rest poses (huge offsets) mean no structure, not warnings
+        structure = _find_structure(tree, proposals)
     issues: list[MappingIssue] = []
     evidence: dict[str, list[str]] = {}
     labels: dict[int, str] = {}
     if structure is not None:
-        for j, (label, why) in _label_structure(tree, structure, proposals).items():
+        with np.errstate(all="ignore"):
+            labeled = _label_structure(tree, structure, proposals)
+        for j, (label, why) in labeled.items():
             labels[j] = label
             evidence[names[j]] = [why]
         for note in structure.notes:
@@ -559,8 +570,10 @@ def map_skeleton(skeleton: Skeleton, overrides: Mapping[str, str | None] | None 
         missing = [n for n in LIMB_CHAINS[chain] if n not in mapped]
         issues.append(MappingIssue("warning", "unmapped chain",
                                    f"canonical {chain} chain is not mapped ({', '.join(missing)} missing)"))
+    index = {n: j for j, n in enumerate(names)}
+    agreed = sum(1 for n, lab in mapping.items() if lab in proposals[index[n]])
     return JointMapping(mapping=mapping, evidence=evidence, issues=tuple(issues), scheme=scheme,
-                        structural=structure is not None, unmapped_chains=unmapped)
+                        structural=structure is not None, unmapped_chains=unmapped, names_agreeing=agreed)
 
 
 def _apply_overrides(names, mapping, evidence, overrides, issues):
