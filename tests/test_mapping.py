@@ -89,6 +89,24 @@ def test_shuffled_names_are_caught_from_geometry(naming, rng):
     check_mapping(found, strict=False)
 
 
+def test_info_reports_shuffled_names_and_fails_under_strict(tmp_path, capsys, rng):
+    rig, expected = human_rig("mocapbank", "T")
+    names = list(rig.names)
+    a, b = names.index("LeftElbow"), names.index("RightKnee")
+    names[a], names[b] = names[b], names[a]
+    shuffled = Skeleton(names=names, parents=rig.parents, rest_local=rig.rest_local)
+    bvh = tmp_path / "swapped.bvh"
+    io.write(Asset(skeleton=shuffled, animations=(Animation.rest(shuffled, times=np.arange(3) / 25),)), bvh)
+    assert main(["info", str(bvh)]) == 0
+    out = capsys.readouterr().out
+    assert "warning: joint mapping: joint 'RightKnee' is named as rShin (mocapbank)" in out
+    assert main(["info", str(bvh), "--strict"]) == 1
+    assert "'LeftElbow' is named as lForeArm" in capsys.readouterr().err
+    assert main(["info", str(bvh), "--json"]) == 0
+    found = json.loads(capsys.readouterr().out)["mapping"]
+    assert found["mapping"]["RightKnee"] == "lForeArm" and found["mapping"]["LeftElbow"] == "rShin"
+
+
 def test_a_mirrored_rig_is_mapped_by_side_of_the_body():
     rig, expected = human_rig("mixamo", "T")
     mirror = np.diag([-1.0, 1, 1, 1])

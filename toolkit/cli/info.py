@@ -37,9 +37,9 @@ def run(args: argparse.Namespace) -> int:
     asset = io.read(args.input, **import_options(args))
     summary = {"input": str(args.input), **asset_summary(asset)}
     found = None
-    if args.mapping or args.joint_map or args.write_map or args.strict:
-        if asset.skeleton is None:
-            raise UsageError("the file has no skeleton to map", path=args.input)
+    if (args.mapping or args.joint_map or args.write_map or args.strict) and asset.skeleton is None:
+        raise UsageError("the file has no skeleton to map", path=args.input)
+    if asset.skeleton is not None:
         overrides = None if args.joint_map is None else read_mapping_file(args.joint_map)
         found = map_skeleton(with_source_names(asset.skeleton), overrides)
         summary["mapping"] = found.as_dict()
@@ -69,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  clip {a['name']}: {a['frames']} frames at {a['fps']:g} fps, {a['duration']:.3f} s")
     for line in summary["report"]:
         print(f"  warning: {line}")
+    if found is not None and not args.mapping:
+        for line in found.warnings:
+            print(f"  warning: joint mapping: {line}")
     return _mapping_status(found, args)
 
 
