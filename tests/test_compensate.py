@@ -114,9 +114,9 @@ def bow_checks(skel):
     out, _, _ = compensate(skel, clip, "paper")
     offset = out.translations[:, skel.index("hip")] - clip.translations[:, skel.index("hip")]
     rest_rot = skel.rest_world()[skel.index("hip"), :3, :3]
-    if np.allclose(rest_rot, np.eye(3)):
-        assert np.allclose(offset[:, 2], L * np.sin(theta), atol=1e-9)
-        assert np.allclose(offset[:, 1], -2 * L * np.sin(theta / 2) ** 2, atol=1e-9)
+    assert np.allclose(rest_rot, np.eye(3))  # PHF's pelvis too: offsets are in world axes
+    assert np.allclose(offset[:, 2], L * np.sin(theta), atol=1e-9)
+    assert np.allclose(offset[:, 1], -2 * L * np.sin(theta / 2) ** 2, atol=1e-9)
     # foot-lock: both ankles within 1 mm of where they stand, horizontally and vertically.
     locked, before, after = compensate(skel, clip, "foot-lock")
     error = np.abs(ankles(skel, locked) - rest)

@@ -96,3 +96,26 @@ def test_real_files_round_trip(shared_assets, name, tmp_path):
 def test_bad_bvh_files(text, message):
     with pytest.raises(ReadError, match=message):
         parse_bvh("bad.bvh", text)
+
+
+def test_motion_columns_follow_the_written_hierarchy(tmp_path):
+    """A parents-first skeleton that lists a sibling's subtree in between (not depth first) round trips."""
+    from toolkit.model import Animation, Asset, Skeleton
+    from toolkit.ops.fk import forward_kinematics
+    from toolkit.transforms import euler_to_quat
+
+    local = np.tile(np.eye(4), (5, 1, 1))
+    local[:, :3, 3] = [[0, 1, 0], [0.2, 0, 0], [-0.2, 0, 0], [0.3, 0, 0], [-0.3, 0, 0]]
+    skel = Skeleton(names=["root", "a", "b", "a2", "b2"], parents=[-1, 0, 0, 1, 2], rest_local=local)
+    times = np.arange(4) / 25
+    angles = np.radians(np.arange(4 * 5 * 3).reshape(4, 5, 3) * 3.0)
+    clip = Animation(name="c", fps=25, times=times, rotations=euler_to_quat(angles, "ZYX"),
+                     translations=np.broadcast_to(local[:, :3, 3], (4, 5, 3)).copy())
+    path = tmp_path / "order.bvh"
+    io.write(Asset(skeleton=skel, animations=(clip,)), path)
+    back = io.read(path)
+    assert list(back.skeleton.names) == ["root", "a", "a2", "b", "b2"]
+    order = [back.skeleton.names.index(n) for n in skel.names]
+    ours = forward_kinematics(skel, clip)[..., :3, :]
+    theirs = forward_kinematics(back.skeleton, back.animations[0])[:, order][..., :3, :]
+    assert np.max(np.abs(ours - theirs)) < 1e-7

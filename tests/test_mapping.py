@@ -213,6 +213,25 @@ def test_info_prints_and_writes_the_mapping_and_convert_reads_it_back(tmp_path, 
     assert json.loads(capsys.readouterr().out)["mapping"]["mapped"] == 18
 
 
+@pytest.mark.parametrize("ext", [".usda", ".bvh"])
+def test_motion_from_usd_and_bvh_rigs(tmp_path, capsys, ext):
+    rig, expected = human_rig("unreal", "A")
+    source = tmp_path / f"unreal{ext}"
+    clip = walk_clip(rig, expected, units=UNITS["unreal"])
+    io.write(Asset(skeleton=rig, animations=(clip,)), source)
+    out = tmp_path / "out.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(source), "-o", str(out), "--json"]) == 0
+    drift = json.loads(capsys.readouterr().out)["drift"]
+    assert drift["mapping"]["warnings"] == [] and drift["mapping"]["structural"]
+    assert drift["retarget"]["mapping"]["lowerarm_l"] == "lForeArm" and drift["root_height"] == "motion's own"
+    assert drift["after"]["foot_skate_m"] < 1e-6
+    # The figure's limbs point where the rig's do.
+    figure = io.read(out)
+    to_target = {s: t for s, t in drift["retarget"]["mapping"].items()}
+    errors = direction_errors(rig, clip, figure.skeleton, figure.animations[0], to_target)
+    assert np.percentile(errors, 95) < 0.01
+
+
 def test_motion_from_a_gltf_clip_with_clip_choice(tmp_path, capsys):
     rig, expected = human_rig("vrm", "A")
     walk = walk_clip(rig, expected)

@@ -200,8 +200,18 @@ def bvh_text(data: BvhData, *, precision: int = 9) -> str:
 
     for root in [i for i, j in enumerate(data.joints) if j.parent < 0]:
         emit(root, 0)
+    # The motion's columns follow the hierarchy as written (depth first), which need not be the
+    # joints' order (a parents-first skeleton can list a sibling's subtree in between).
+    order: list[int] = []
+    stack = [i for i, j in enumerate(data.joints) if j.parent < 0][::-1]
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(children[i][::-1])
+    starts = np.cumsum([0] + [len(j.channels) for j in data.joints])
+    motion = np.hstack([data.motion[:, starts[i]:starts[i + 1]] for i in order]) if order else data.motion
     out += ["MOTION", f"Frames: {data.motion.shape[0]}", f"Frame Time: {data.frame_time:.9g}"]
-    out += [fmt(row) for row in data.motion]
+    out += [fmt(row) for row in motion]
     return "\n".join(out) + "\n"
 
 
