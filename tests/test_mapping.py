@@ -107,6 +107,17 @@ def test_info_reports_shuffled_names_and_fails_under_strict(tmp_path, capsys, rn
     assert found["mapping"]["RightKnee"] == "lForeArm" and found["mapping"]["LeftElbow"] == "rShin"
 
 
+def test_a_z_up_rig_is_mapped_by_names_with_a_warning():
+    rig, expected = human_rig("mixamo", "T")
+    lay = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # +Y up becomes +Z up
+    found = map_skeleton(Skeleton(names=rig.names, parents=rig.parents, rest_local=lay @ rig.rest_local @ lay.T))
+    assert not found.structural and found.mapping == {k: v for k, v in expected.items() if v is not None}
+    assert any("not a standing human's" in w for w in found.warnings)
+    anonymous = Skeleton(names=[f"j{i}" for i in range(rig.joint_count)], parents=rig.parents,
+                         rest_local=lay @ rig.rest_local @ lay.T)
+    assert map_skeleton(anonymous).mapping == {} and "structure" in map_skeleton(anonymous).issues[0].kind
+
+
 def test_a_mirrored_rig_is_mapped_by_side_of_the_body():
     rig, expected = human_rig("mixamo", "T")
     mirror = np.diag([-1.0, 1, 1, 1])

@@ -505,9 +505,14 @@ def map_skeleton(skeleton: Skeleton, overrides: Mapping[str, str | None] | None 
         for note in structure.notes:
             issues.append(MappingIssue("info", "facing", note))
     else:
-        issues.append(MappingIssue("info", "structure",
-                                   "the skeleton's topology is not a recognizable human: mapped by names only"))
-        for name, lab in match_joint_names(names).mapping.items():
+        by_name = match_joint_names(names).mapping
+        human = sum(1 for lab in by_name.values() if any(lab in chain for chain in LIMB_CHAINS.values())) >= 8
+        # A rig named as a human whose skeleton does not stand as one (Z up, lying, arms down) is
+        # mapped by its names, but not silently.
+        issues.append(MappingIssue("warning" if human else "info", "structure",
+                                   "the skeleton's topology and rest pose are not a standing human's (+Y up, "
+                                   "legs below, arms out): mapped by names only"))
+        for name, lab in by_name.items():
             labels[names.index(name)] = lab
             evidence[name] = [f"name: {scheme}"]
     # Names: label joints the structure left open, when consistent with the hierarchy.
