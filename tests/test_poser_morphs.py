@@ -130,7 +130,6 @@ def test_phf_with_two_dialled_morphs_and_a_track_driving_a_third(shared_assets, 
 
 def test_pose_saved_applies_the_cr2s_own_keys(tmp_path):
     """--pose saved: the figure as its CR2 was saved (keys at frame 0), not the geometry's rest."""
-    import json
     import re
 
     from toolkit.cli import main
