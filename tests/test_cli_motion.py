@@ -91,3 +91,30 @@ def test_walk_bvh_on_phf_keeps_the_supporting_foot_planted(shared_assets, tmp_pa
     offsets = clips["foot-lock"].animations[0].translations[:, hip] - clips["none"].animations[0].translations[:, hip]
     jumps = np.linalg.norm(np.diff(offsets, axis=0), axis=1)
     assert jumps[1:].max() < 0.02  # frame 0 of the CMU file is a T-pose reference frame
+
+
+def test_clip_picks_the_clip_to_bind_and_to_bake(figure, tmp_path):
+    """--clip without --motion: convert binds that clip first (UsdSkel), bake-points bakes it; errors list clips."""
+    from dataclasses import replace
+
+    from pxr import Usd, UsdSkel
+
+    from toolkit import io
+    from toolkit.cli import main
+    from toolkit.creation import wave_motion
+
+    source = tmp_path / "two.glb"
+    io.write(replace(figure, animations=(figure.animations[0], wave_motion(seconds=0.4, name="short"))), source)
+    out = tmp_path / "two.usda"
+    assert main(["convert", str(source), "-o", str(out), "--clip", "short"]) == 0
+    stage = Usd.Stage.Open(str(out))
+    skel = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    bound = UsdSkel.BindingAPI(skel).GetAnimationSourceRel().GetTargets()[0]
+    assert stage.GetPrimAtPath(bound).GetCustomDataByKey("toolkit:name") == "short"
+    assert [c.name for c in io.read(out).animations] == ["short", figure.animations[0].name]
+    cache = tmp_path / "short.npz"
+    assert main(["bake-points", str(source), "-o", str(cache), "--clip", "1"]) == 0
+    import numpy as np
+
+    assert np.load(cache)["times"].size == 11  # 0.4 s at 25 fps
+    assert main(["convert", str(source), "-o", str(tmp_path / "x.usda"), "--clip", "nope"]) == 2

@@ -23,6 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("input", type=Path)
     p.add_argument("-o", "--output", type=Path, required=True, help=".usd, .usda, .usdc, .usdz or .npz")
     p.add_argument("--frames", metavar="START:STOP[:STEP]", help="frame numbers of the clip, as a Python slice")
+    p.add_argument("--clip", metavar="NAME", help="the input's clip to bake (name or 0-based index; default the first)")
     p.add_argument("--motion", type=Path, help="tracks, pose or BVH to put on the figure first")
     p.add_argument("--fps", type=float, help="with --motion: the bake rate (24-30)")
     add_import_options(p)
@@ -49,8 +50,9 @@ def run(args: argparse.Namespace) -> int:
     asset = io.read(args.input, **import_options(args))
     if args.motion is not None:
         asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation="foot-lock")
-    times, points = bake_points(asset, frames=_frames(args.frames))
-    fps = asset.animations[0].fps
+    clip = asset.clip_index(args.clip, path=args.input) if args.clip is not None and args.motion is None else 0
+    times, points = bake_points(asset, clip=clip, frames=_frames(args.frames))
+    fps = asset.animations[clip].fps
     if ext == ".npz":
         buffer = _io.BytesIO()
         arrays = {"times": times}

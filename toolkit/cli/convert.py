@@ -33,7 +33,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "figure's own rest), or a clip from any rig the toolkit reads (.bvh, .glb, .gltf, .usd*), "
                         "retargeted by bone directions")
     p.add_argument("--clip", metavar="NAME",
-                   help="with --motion: which clip of the file (name or 0-based index; default the first)")
+                   help="which clip (name or 0-based index; default the first): with --motion, of the motion "
+                        "file; else the input's clip to bind first (UsdSkel's animationSource; all clips are kept)")
     p.add_argument("--map", type=Path, metavar="FILE", dest="joint_map",
                    help="with --motion: JSON {source_joint: canonical_joint} over the automatic joint mapping")
     p.add_argument("--fps", type=float,
@@ -139,6 +140,13 @@ def apply_saved_pose(asset: Asset, figure: Path) -> tuple[Asset, dict]:
     return replace(asset, animations=(clip,)), {"pose": report}
 
 
+def clip_first(asset: Asset, clip: str, *, path: Path | None = None) -> Asset:
+    """``asset`` with the chosen clip first (the one UsdSkel binds), the others after it in their order."""
+    k = asset.clip_index(clip, path=path)
+    clips = list(asset.animations)
+    return replace(asset, animations=(clips[k], *clips[:k], *clips[k + 1:]))
+
+
 def _check_rate(rate: float) -> None:
     if not MIN_VIDEO_FPS <= rate <= MAX_VIDEO_FPS:
         raise UsageError(f"--fps {rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}, the paper's playback range")
@@ -159,7 +167,9 @@ def run(args: argparse.Namespace) -> int:
         asset, drift = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock",
                                     clip=args.clip, joint_map=args.joint_map, strict=args.strict)
     else:
-        for given, option in ((args.compensation, "--compensation"), (args.clip, "--clip"),
+        if args.clip is not None:
+            asset = clip_first(asset, args.clip, path=args.input)
+        for given, option in ((args.compensation, "--compensation"),
                               (args.joint_map, "--map")):
             if given is not None:
                 raise UsageError(f"{option} needs --motion")

@@ -19,6 +19,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "written next to the current folder.")
     p.add_argument("input", type=Path)
     p.add_argument("--motion", type=Path, help="tracks, pose or BVH to put on the figure first")
+    p.add_argument("--clip", metavar="NAME", help="the input's clip to show (name or 0-based index; default the first)")
     when = p.add_mutually_exclusive_group()
     when.add_argument("--time", type=float, help="seconds into the clip (default 0)")
     when.add_argument("--frames", metavar="START:STOP:STEP", help="frame numbers, as a Python slice")
@@ -66,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     asset = io.read(args.input, **import_options(args))
     if args.motion is not None:
         asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock")
-    ins = Inspector(asset)
+    ins = Inspector(asset, clip=asset.clip_index(args.clip, path=args.input) if args.clip is not None and
+                    args.motion is None else 0)
     size = _size(args.window_size)
     options = dict(color=args.color, joint=args.joint, skeleton=args.skeleton, labels=args.labels, feet=args.feet)
     times = _times(ins, args.frames)

@@ -4,7 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..errors import ValidationError
+from ..errors import UsageError, ValidationError
 from .animation import Animation
 from .mesh import Mesh
 from .skeleton import Skeleton
@@ -62,3 +62,22 @@ class Asset:
         object.__setattr__(self, "meshes", meshes)
         object.__setattr__(self, "skins", skins)
         object.__setattr__(self, "animations", animations)
+
+    def clip_index(self, clip: str | int | None, *, path: object = None) -> int:
+        """Index into :attr:`animations` of a clip given by name or 0-based index (``None``: the first).
+
+        Raises
+        ------
+        UsageError
+            Listing the clips, when there is no such clip.
+        """
+        names = [c.name for c in self.animations]
+        if clip is None and names:
+            return 0
+        if isinstance(clip, str) and clip in names:
+            return names.index(clip)
+        text = str(clip)
+        if text.isdigit() and int(text) < len(names):
+            return int(text)
+        listed = ", ".join(f"{i}: {n!r}" for i, n in enumerate(names)) or "none"
+        raise UsageError(f"--clip {clip!r}: the clips are {listed}", path=path)

@@ -189,17 +189,7 @@ def motion_clip(source: Asset, clip: str | None = None, *, path: object = None) 
         raise UsageError("the motion file has no skeleton to take a clip from", path=path)
     if not source.animations:
         raise UsageError("the motion file has no animation clip", path=path)
-    names = [c.name for c in source.animations]
-    chosen = 0
-    if clip is not None:
-        if clip in names:
-            chosen = names.index(clip)
-        elif clip.isdigit() and int(clip) < len(names):
-            chosen = int(clip)
-        else:
-            raise UsageError(f"--clip {clip!r}: the file's clips are "
-                             f"{', '.join(f'{i}: {n!r}' for i, n in enumerate(names))}", path=path)
-    return with_source_names(source.skeleton), source.animations[chosen]
+    return with_source_names(source.skeleton), source.animations[source.clip_index(clip, path=path)]
 
 
 def retarget_motion(source: Asset, target: Skeleton, *, fps: float, clip: str | None = None,
