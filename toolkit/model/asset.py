@@ -80,4 +80,4 @@ class Asset:
         if text.isdigit() and int(text) < len(names):
             return int(text)
         listed = ", ".join(f"{i}: {n!r}" for i, n in enumerate(names)) or "none"
-        raise UsageError(f"--clip {clip!r}: the clips are {listed}", path=path)
+        raise UsageError(f"--clip {clip!r}: the file's clips are {listed}", path=path)
