@@ -142,6 +142,8 @@ def apply_saved_pose(asset: Asset, figure: Path) -> tuple[Asset, dict]:
 
 def clip_first(asset: Asset, clip: str, *, path: Path | None = None) -> Asset:
     """``asset`` with the chosen clip first (the one UsdSkel binds), the others after it in their order."""
+    if not asset.animations:
+        raise UsageError("--clip needs --motion (the input has no clips of its own to pick from)", path=path)
     k = asset.clip_index(clip, path=path)
     clips = list(asset.animations)
     return replace(asset, animations=(clips[k], *clips[:k], *clips[k + 1:]))
