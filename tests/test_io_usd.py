@@ -3,7 +3,8 @@ import pytest
 
 from assets_compare import assert_same_asset
 from toolkit import io
-from toolkit.errors import ReadError
+from toolkit.errors import ReadError, ToolkitError
+from toolkit.io import usd
 from toolkit.ops.lbs import skin_asset
 from usd_reference import baked_points, skeleton_topology_ok, validation_errors
 
@@ -179,18 +180,36 @@ def test_blend_shapes_of_a_foreign_stage_are_read(figure, tmp_path):
     np.testing.assert_allclose(shapes[0].offsets[:, 1], 0.01, atol=1e-7)  # point 0, wherever it was split
 
 
-def test_a_second_skeleton_is_reported_as_not_read(figure, tmp_path):
+def test_a_second_skeleton_is_reported_and_can_be_picked(figure, tmp_path):
+    from dataclasses import replace
+
     from pxr import Sdf, Usd
+
+    from toolkit.cli import main
+    from toolkit.creation import wave_motion
 
     path = tmp_path / "two.usda"
     io.write(figure, path)
+    other = tmp_path / "other.usda"
+    io.write(replace(figure, animations=(wave_motion(seconds=0.4, name="other"),)), other)
     stage = Usd.Stage.Open(str(path))
-    skel = next(p for p in stage.Traverse() if p.GetTypeName() == "Skeleton")
-    Sdf.CopySpec(stage.GetRootLayer(), skel.GetPath(), stage.GetRootLayer(), Sdf.Path("/Second"))
+    theirs = Usd.Stage.Open(str(other))
+    root = stage.GetDefaultPrim().GetPath()
+    Sdf.CopySpec(theirs.GetRootLayer(), theirs.GetDefaultPrim().GetPath(), stage.GetRootLayer(),
+                 Sdf.Path("/Second"))
     stage.Save()
+    assert usd.figures(path) == [f"{root}/Skel", "/Second/Skel"]
     asset = io.read(path)
     assert asset.skeleton.joint_count == figure.skeleton.joint_count
-    assert any("1 other skeletons are not read" in r and "/Second" in r for r in asset.metadata["report"])
+    assert any("1 other skeletons are not read" in r and "/Second/Skel" in r and "--figure" in r
+               for r in asset.metadata["report"])
+    second = io.read(path, figure="/Second/Skel")
+    assert second.animations[0].name == "other" and second.animations[0].frame_count == 11
+    assert io.read(path, figure=1).animations[0].name == "other"
+    with pytest.raises(ToolkitError, match="/Second/Skel"):
+        io.read(path, figure="nobody")
+    assert main(["convert", str(path), "--figure", "1", "-o", str(tmp_path / "second.glb")]) == 0
+    assert io.read(tmp_path / "second.glb").animations[0].name == "other"
 
 
 def test_non_finite_normals_become_up_without_numpy_warnings(figure, tmp_path):

@@ -53,7 +53,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def add_import_options(p: argparse.ArgumentParser) -> None:
-    """Options of the Poser importer, shared by ``convert`` and ``info``."""
+    """Options of the importers, shared by ``convert``, ``info``, ``inspect`` and ``bake-points``."""
+    p.add_argument("--figure", metavar="NAME",
+                   help="a stage with several skeletons (.usd*): the one to read (prim path, name or 0-based "
+                        "index; default the first bound one); the report lists the others")
     poser = p.add_argument_group("Poser figures (.cr2, .crz)")
     poser.add_argument("--geometry", type=Path, help="the figure's OBJ, when figureResFile cannot be found")
     poser.add_argument("--scale", type=float, help="meters per Poser unit (default 2.62128: 1 PNU = 8.6 ft)")
@@ -75,6 +78,7 @@ def import_options(args: argparse.Namespace) -> dict:
     """Reader keyword arguments from the parsed command line."""
     options = {"geometry": args.geometry, "canonical_only": args.canonical_only,
                "require_canonical": args.require_canonical, "rest": args.rest,
+               "figure": getattr(args, "figure", None),
                "morphs": getattr(args, "morphs", "all")}
     if args.scale is not None:
         options["scale"] = args.scale

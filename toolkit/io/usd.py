@@ -31,7 +31,7 @@ import numpy as np
 
 from ..canonical import canonicalize_names
 from ..conventions import DUAL_QUATERNION_SKINNING, LINEAR_BLEND_SKINNING
-from ..errors import ReadError, WriteError
+from ..errors import ReadError, UsageError, WriteError
 from ..model import Animation, Asset, BlendShape, Inbetween, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
@@ -461,18 +461,69 @@ def _conversion(stage) -> np.ndarray:
 
 
 def read(path: str | Path, *, fps: float | None = None, strict: bool = False, raw: bool = False,
-         **_: Any) -> Asset:
-    """Read a UsdSkel stage (see :func:`_read`); OpenUSD's own errors become :class:`ReadError`."""
+         figure: str | int | None = None, **_: Any) -> Asset:
+    """Read a UsdSkel stage (see :func:`_read`); OpenUSD's own errors become :class:`ReadError`.
+
+    ``figure`` picks the skeleton of a stage that holds several (its prim path, its name or a
+    0-based index in :func:`figures` order); default the first bound one.
+    """
     from pxr import Tf
 
     try:
-        return _read(path, fps=fps, strict=strict, raw=raw)
+        return _read(path, fps=fps, strict=strict, raw=raw, figure=figure)
     except Tf.ErrorException as exc:
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
         raise ReadError(f"OpenUSD: {lines[-1] if lines else 'error'}", path=path) from exc
 
 
-def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> Asset:
+def _pick_figure(skeletons: list, figure: str | int | None, path: Path):
+    """The skeleton prim ``figure`` names (path, name or index) among a stage's skeletons."""
+    if figure is None:
+        return skeletons[0] if skeletons else None
+    paths = [str(s.GetPath()) for s in skeletons]
+    names = [s.GetPrim().GetName() for s in skeletons]
+    text = str(figure)
+    if text in paths:
+        return skeletons[paths.index(text)]
+    if names.count(text) == 1:
+        return skeletons[names.index(text)]
+    if text.isdigit() and int(text) < len(skeletons):
+        return skeletons[int(text)]
+    listed = ", ".join(f"{i}: {p}" for i, p in enumerate(paths)) or "none"
+    raise UsageError(f"--figure {figure!r}: the stage's skeletons are {listed}", path=path)
+
+
+def figures(path: str | Path) -> list[str]:
+    """Prim paths of a stage's skeletons, bound ones first: the choices of ``read(..., figure=)``."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    stage = Usd.Stage.Open(str(path))
+    return [str(s.GetPath()) for s in _stage_skeletons(stage, UsdSkel.Cache())[0]]
+
+
+def _stage_skeletons(stage, cache) -> tuple[list, dict]:
+    """Every skeleton of a stage (those bound under a SkelRoot first) and each one's bindings."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    skel_roots = [p for p in stage.Traverse() if p.IsA(UsdSkel.Root)]
+    for r in skel_roots:
+        cache.Populate(UsdSkel.Root(r), Usd.TraverseInstanceProxies())
+    skeletons: list = []
+    bindings: dict[str, list] = {}
+    for r in skel_roots:
+        for binding in cache.ComputeSkelBindings(UsdSkel.Root(r), Usd.TraverseInstanceProxies()):
+            key = str(binding.GetSkeleton().GetPath())
+            if key not in bindings:
+                skeletons.append(binding.GetSkeleton())
+                bindings[key] = []
+            bindings[key].append(binding)
+    for prim in stage.Traverse():
+        if prim.IsA(UsdSkel.Skeleton) and str(prim.GetPath()) not in bindings:
+            skeletons.append(UsdSkel.Skeleton(prim))
+            bindings[str(prim.GetPath())] = []
+    return skeletons, bindings
+
+
+def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool,
+          figure: str | int | None = None) -> Asset:
     """Read the first skeleton of a UsdSkel stage, the meshes bound to it, and its animation.
 
     ``raw=True`` (for validation) keeps the weights as authored and records
@@ -496,27 +547,14 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool) -> As
     tcps = stage.GetTimeCodesPerSecond() or 24.0
     cache = UsdSkel.Cache()
     report: list[str] = []
-    roots = [p for p in stage.Traverse() if p.IsA(UsdSkel.Root)]
-    for r in roots:
-        cache.Populate(UsdSkel.Root(r), Usd.TraverseInstanceProxies())
-    skel_prim = None
-    bindings = []
-    for r in roots:
-        for binding in cache.ComputeSkelBindings(UsdSkel.Root(r), Usd.TraverseInstanceProxies()):
-            if skel_prim is None:
-                skel_prim = binding.GetSkeleton()
-            if binding.GetSkeleton().GetPrim() == skel_prim.GetPrim():
-                bindings.append(binding)
-    if skel_prim is None:
-        skels = [p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)]
-        if skels:
-            skel_prim = UsdSkel.Skeleton(skels[0])
+    skeletons, all_bindings = _stage_skeletons(stage, cache)
+    skel_prim = _pick_figure(skeletons, figure, path)
+    bindings = all_bindings[str(skel_prim.GetPath())] if skel_prim is not None else []
     if skel_prim is not None:
-        others = sorted({str(p.GetPath()) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)}
-                        - {str(skel_prim.GetPath())})
+        others = [str(s.GetPath()) for s in skeletons if s.GetPath() != skel_prim.GetPath()]
         if others:
-            report.append(f"{len(others)} other skeletons are not read (one skeleton per asset): "
-                          f"{', '.join(others[:5])}{' ...' if len(others) > 5 else ''}")
+            report.append(f"{len(others)} other skeletons are not read (one figure per asset; pick one with "
+                          f"--figure): {', '.join(others[:5])}{' ...' if len(others) > 5 else ''}")
             log.warning("%s: %s", path, report[-1])
     skeleton = None
     animations: list[Animation] = []
