@@ -3,19 +3,27 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# BlazePose for `toolkit detect` / `toolkit track` on videos; --no-deps: see docs/capture.md.
+MEDIAPIPE := mediapipe==0.10.14
 NODE_STAMP := tests/node/node_modules/.installed
 
-.PHONY: demo test bench interop clean
+.PHONY: demo test bench interop clean install-video
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test]"
+	$(PY) -m pip install --quiet -e ".[test,video]"
+	$(PY) -m pip install --quiet --no-deps "$(MEDIAPIPE)"
 	touch $(STAMP)
 
 $(NODE_STAMP): tests/node/package.json tests/node/package-lock.json
 	cd tests/node && npm ci --no-audit --no-fund --loglevel=error
 	touch $(NODE_STAMP)
+
+# The detector alone into the venv (`make install-video PY=other/python` for another Python).
+install-video:
+	$(PY) -m pip install --quiet -e ".[video]"
+	$(PY) -m pip install --quiet --no-deps "$(MEDIAPIPE)"
 
 test: $(STAMP) $(NODE_STAMP)
 	$(PY) -m pytest -q

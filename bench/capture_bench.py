@@ -40,7 +40,13 @@ def main() -> int:
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="toolkit-capture-")))
+    parser.add_argument("--real-only", action="store_true", help="only the real footage (../shared)")
     args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    real = real_footage(args.out)
+    if args.real_only:
+        print(json.dumps({"benchmark": "capture-real", **real}))
+        return 0
     skel, clip = canonical_skeleton(), wave_motion()
     points = keypoint_positions(skel, clip, "body25")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -85,7 +91,8 @@ def main() -> int:
           f"detect, triangulate, solve); "
           f"markers found: front {found['front']:.0%}, side {found['side']:.0%} (left and right overlap in the side view)")
     rows.update(walk_on_phf())
-    print(json.dumps({"benchmark": "capture", "data": str(args.out), **rows}))
+    rows.update(four_synthetic_views())
+    print(json.dumps({"benchmark": "capture", "data": str(args.out), **rows, "real": real}))
     return 0
 
 
@@ -158,6 +165,167 @@ def walk_on_phf() -> dict:
                 "median_deg": round(float(np.median(gap)), 3), "p95_deg": round(float(np.percentile(gap, 95)), 3)}
             print(f"{'':28s} auto against all on PHF: median {np.median(gap):.3f} deg, "
                   f"p95 {np.percentile(gap, 95):.3f} deg")
+    return rows
+
+
+DEMO = Path(os.environ.get("TOOLKIT_SHARED_ASSETS", Path(__file__).resolve().parents[2] / "shared" / "real-assets")
+            ) / "video" / "pose2sim-demo-single"
+
+
+def four_synthetic_views() -> dict:
+    """The wave seen by 2 and 4 pinhole cameras around the subject (as the demo's), exact and with 2 px noise."""
+    from test_capture import limb_errors
+    from test_capture_real import observe, ring_cameras
+    from toolkit.canonical import canonical_skeleton
+    from toolkit.capture.pipeline import capture_views
+    from toolkit.capture.sites import keypoint_positions
+    from toolkit.creation import wave_motion
+
+    skel, clip = canonical_skeleton(), wave_motion()
+    points = keypoint_positions(skel, clip, "body25")
+    ring = ring_cameras()
+    rows = {}
+    for label, cams in (("2 views", [ring[0], ring[3]]), ("4 views", ring)):
+        for noise in (0.0, 2.0):
+            result = capture_views(cams, observe(cams, points, noise=noise), "body25", video_fps=25, fps=25,
+                                   fix_mirrors=True)
+            errors = limb_errors(skel, clip, result.tracks)
+            key = f"ring, {label}, {noise:g} px"
+            rows[key] = {"median_deg": round(float(np.median(errors)), 3),
+                         "p95_deg": round(float(np.percentile(errors, 95)), 3)}
+            print(f"{key:24s} median {rows[key]['median_deg']:6.3f} deg  p95 {rows[key]['p95_deg']:6.3f} deg")
+    return rows
+
+
+def _flexion(points: np.ndarray, a: str, b: str, c: str) -> np.ndarray:
+    from toolkit.model.keypoints import LAYOUTS
+
+    n = LAYOUTS["body25"]
+    u = points[:, n.index(a)] - points[:, n.index(b)]
+    v = points[:, n.index(c)] - points[:, n.index(b)]
+    cos = np.sum(u * v, -1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
+    return 180 - np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+
+def real_footage(out: Path) -> dict:
+    """The Pose2Sim demo (4 real cameras, 100 frames at 60 fps): speed, held-out views, refinement, lifting."""
+    import resource
+
+    from toolkit.capture.calibration import read_calibration
+    from toolkit.capture.detect import detect_video, detect_videos, to_layout
+    from toolkit.capture.lift import lifted_points
+    from toolkit.capture.mirror import fix_mirrored_views
+    from toolkit.capture.pipeline import capture_views
+    from toolkit.capture.refine import refine_rotations
+    from toolkit.capture.triangulate import triangulate_views
+    from toolkit.cli import main as cli
+    from toolkit.model.keypoints import LAYOUTS
+
+    if not DEMO.is_dir():
+        print(f"real footage skipped: {DEMO} not found")
+        return {}
+    names = LAYOUTS["body25"]
+    videos = DEMO / "videos"
+    calib = DEMO / "calibration" / "Calib.qca.txt"
+    rows: dict = {"load_average_at_start": round(__import__("os").getloadavg()[0], 2)}
+
+    def cpu() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+
+    # 1. The two-video run, end to end (decode, detect, triangulate, solve, write), as a user runs it.
+    for label, extra in (("default (60 fps detected at 30)", []), ("every frame", ["--detect-fps", "0"])):
+        wall, c0 = time.perf_counter(), cpu()
+        code = cli(["-q", "track", "--view", str(videos / "cam01.mp4"), "--view", str(videos / "cam04.mp4"),
+                    "--calibration", str(calib), "-o", str(out / "tracks.csv"), "--points", str(out / "points.trc"),
+                    "--report", str(out / "report.json"), *extra])
+        wall, used = time.perf_counter() - wall, cpu() - c0
+        assert code == 0
+        rows[f"two-video run, {label}"] = {"seconds": round(wall, 2), "frame_pairs_per_s": round(100 / wall, 1),
+                                           "cpu_seconds": round(used, 2),
+                                           "frame_pairs_per_cpu_s": round(100 / used, 1)}
+        print(f"two-video run, {label}: {wall:.1f} s = {100 / wall:.1f} frame pairs/s ({used:.1f} CPU s, "
+              f"{100 / used:.1f} pairs per CPU second; load {rows['load_average_at_start']})")
+    # 2. The detector alone, one video on one thread.
+    c0 = cpu()
+    one = detect_video(videos / "cam01.mp4")
+    rows["detector alone"] = {"frames_per_s": round(100 / one.seconds, 1),
+                              "frames_per_cpu_s": round(100 / (cpu() - c0), 1)}
+    print(f"detector alone (cam01, 1080x1920): {100 / one.seconds:.1f} frames/s, "
+          f"{rows['detector alone']['frames_per_cpu_s']} frames per CPU second")
+    # 3. All four views, every frame.
+    detections = detect_videos([videos / f"cam0{k}.mp4" for k in range(1, 5)])
+    cams = read_calibration(calib)
+    order = ["cam01", "cam02", "cam03", "cam04"]
+    raw = {n: to_layout(d.keypoints) for n, d in zip(order, detections)}
+    rows["frames_with_person"] = {n: int(d.found.sum()) for n, d in zip(order, detections)}
+    fixed4, swapped = fix_mirrored_views([cams[n] for n in order], [raw[n] for n in order], "body25")
+    fixed = dict(zip(order, fixed4))
+    rows["mirrored_frames_fixed"] = {n: int(swapped[:, k].sum()) for k, n in enumerate(order)}
+    frames_m = np.nonzero(swapped[:, 1])[0]
+    print(f"mirror fixing (4 views): {rows['mirrored_frames_fixed']}; cam02 frames {frames_m.min()}-{frames_m.max()}")
+
+    def held_out(c: dict, points: np.ndarray) -> dict:
+        out_ = {}
+        for against, label in ((raw, "vs_detector"), (fixed, "vs_detector_unmirrored")):
+            errs = []
+            for n in ("cam02", "cam03"):
+                e = np.linalg.norm(c[n].project(points) - against[n][..., :2], axis=-1)
+                errs.append(e[(against[n][..., 2] > 0.05) & np.isfinite(e)])
+            out_[label] = {"median_px": round(float(np.median(np.concatenate(errs))), 2),
+                           "cam02": round(float(np.median(errs[0])), 2), "cam03": round(float(np.median(errs[1])), 2)}
+        return out_
+
+    def four(c: dict) -> tuple[np.ndarray, dict]:
+        tri = triangulate_views([c[n] for n in order], fixed4, names)
+        obs = tri.view_error[tri.used]
+        plain = triangulate_views([c[n] for n in order], fixed4, names, outlier_px=np.inf)
+        return tri.points, {"median_px_per_point": round(float(np.nanmedian(tri.error)), 2),
+                            "median_px_per_observation": round(float(np.median(obs[np.isfinite(obs)])), 2),
+                            "observations_dropped_as_outliers": tri.outliers,
+                            "plain_dlt_median_px_per_point": round(float(np.nanmedian(plain.error)), 2)}
+
+    def lengths(points: np.ndarray) -> dict:
+        spreads = {}
+        for a, b in (("LShoulder", "LElbow"), ("RShoulder", "RElbow"), ("LElbow", "LWrist"), ("RElbow", "RWrist"),
+                     ("LHip", "LKnee"), ("RHip", "RKnee"), ("LKnee", "LAnkle"), ("RKnee", "RAnkle")):
+            d = np.linalg.norm(points[:, names.index(a)] - points[:, names.index(b)], axis=-1)
+            d = d[np.isfinite(d)]
+            spreads[f"{a}-{b}"] = round(float(np.std(d) / np.mean(d) * 100), 2)
+        return spreads
+
+    for label, c in (("calibration as given", cams), ("refined (4 views)", None)):
+        if c is None:
+            refined, info = refine_rotations([cams[n] for n in order], [raw[n] for n in order], "body25")
+            c = dict(zip(order, refined))
+            rows["refinement"] = info
+        X4, rep4 = four(c)
+        plain = triangulate_views([c["cam01"], c["cam04"]], [raw["cam01"], raw["cam04"]], names)
+        two = capture_views([c["cam01"], c["cam04"]], [raw["cam01"], raw["cam04"]], "body25", video_fps=60, fps=25,
+                            fix_mirrors=True)
+        entry = {"four_view_reprojection": rep4,
+                 "plain_dlt_cam01_cam04_held_out": held_out(c, plain.points),
+                 "toolkit_cam01_cam04_held_out": held_out(c, two.points),
+                 "two_view_vs_four_view_mm": round(float(np.nanmedian(np.linalg.norm(two.points - X4, axis=-1)))
+                                                   * 1000, 1),
+                 "limb_length_spread_pct_two_views": lengths(two.points),
+                 "limb_length_spread_pct_four_views": lengths(X4)}
+        rows[label] = entry
+        print(f"{label}: 4-view reprojection {rep4}; held-out cam02+cam03 from cam01+cam04: plain DLT "
+              f"{entry['plain_dlt_cam01_cam04_held_out']}, toolkit {entry['toolkit_cam01_cam04_held_out']}; "
+              f"2-view vs 4-view {entry['two_view_vs_four_view_mm']} mm")
+        print(f"  limb length spread (std/mean %), two views: {entry['limb_length_spread_pct_two_views']}")
+    # 4. One camera: BlazePose's own 3D, flexion against the (refined) four-view reconstruction.
+    lift = {}
+    for n, d in zip(order, detections):
+        P = lifted_points(d, c[n])
+        diffs = []
+        for joint in (("LShoulder", "LElbow", "LWrist"), ("RShoulder", "RElbow", "RWrist"), ("LHip", "LKnee", "LAnkle"),
+                      ("RHip", "RKnee", "RAnkle")):
+            diffs.append(np.abs(_flexion(P, *joint) - _flexion(X4, *joint)))
+        lift[n] = round(float(np.nanmedian(np.concatenate(diffs))), 2)
+    rows["one_view_flexion_vs_four_views_median_deg"] = lift
+    print(f"one view lifted: elbow and knee flexion vs four views, median |diff| deg: {lift}")
     return rows
 
 

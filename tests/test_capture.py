@@ -140,8 +140,12 @@ def test_bad_inputs(truth, tmp_path, capsys):
     bad["views"]["side"]["R"] = [[1, 0, 0], [0, 1, 0]]
     (tmp_path / "bad.json").write_text(json.dumps(bad))
     base = ["track", "--front", str(tmp_path / "front"), "-o", str(tmp_path / "o.csv")]
-    assert main(base + ["--side", str(tmp_path / "short"), "--calibration", str(tmp_path / "calib.json")]) == 2
-    assert "synchronized" in capsys.readouterr().err
+    # Views of different lengths: their common span, said in the report.
+    assert main(base + ["--side", str(tmp_path / "short"), "--calibration", str(tmp_path / "calib.json"),
+                        "--report", str(tmp_path / "span.json")]) == 0
+    assert "common span" in json.loads((tmp_path / "span.json").read_text())["notes"][0]
+    (tmp_path / "o.csv").unlink()
+    capsys.readouterr()
     assert main(base + ["--side", str(tmp_path / "front"), "--calibration", str(tmp_path / "bad.json")]) == 2
     assert "views.side.R" in capsys.readouterr().err
     assert main(base + ["--side", str(tmp_path / "nobody"), "--calibration", str(tmp_path / "calib.json")]) == 2

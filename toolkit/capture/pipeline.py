@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
@@ -16,16 +17,19 @@ from ..transforms import matrix_to_euler, matrix_to_quat, quat_to_matrix
 from .filters import fill_gaps, one_euro
 from .keyframes import parse_keyframe_mode, select_keyframes
 from .solve import apply_limits, solve_angles
-from .triangulate import complete_one_view, triangulate
+from .triangulate import complete_from_one_view, triangulate_views
 
 
 @dataclass
 class CaptureResult:
-    """Euler tracks recovered from two views, with a quality report."""
+    """Euler tracks recovered from the views, with a quality report."""
 
     tracks: EulerTracks
     keyframes: np.ndarray
     report: dict = field(default_factory=dict)
+    points: np.ndarray | None = None      # (F, K, 3) the triangulated (and completed) keypoints, meters; NaN: missing
+    names: tuple[str, ...] = ()            # their keypoint names
+    points_fps: float | None = None        # their rate, the views' (frame f at f / points_fps)
 
 
 
@@ -33,27 +37,58 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
                    video_fps: float, fps: float = DEFAULT_FPS, keyframe_mode: str = "auto",
                    smooth: str | None = None,
                    limits: dict[str, dict[str, tuple[float, float]]] | None = None) -> CaptureResult:
-    """Euler tracks at ``fps`` from two synchronized views of keypoints.
+    """Euler tracks at ``fps`` from the paper's two synchronized views (``cameras["front"]``, ``cameras["side"]``),
+    see :func:`capture_views`."""
+    return capture_views([cameras["front"], cameras["side"]], [front, side], layout, video_fps=video_fps, fps=fps,
+                         keyframe_mode=keyframe_mode, smooth=smooth, limits=limits)
 
-    Triangulates every frame, fills short gaps, solves the joint rotations at every frame
-    (from directions, on the canonical figure's proportions), keeps the keyframes
+
+def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout: str, *,
+                  video_fps: float, fps: float = DEFAULT_FPS, keyframe_mode: str = "auto",
+                  smooth: str | None = None,
+                  limits: dict[str, dict[str, tuple[float, float]]] | None = None,
+                  fix_mirrors: bool = False) -> CaptureResult:
+    """Euler tracks at ``fps`` from two or more synchronized views of keypoints, each with its camera.
+
+    Optionally swaps back views the detector mirrored (left <-> right, :mod:`.mirror`),
+    triangulates every frame over all views that see a joint (outlier views dropped,
+    :func:`.triangulate.triangulate_views`), completes joints seen in one view only, fills
+    short gaps, solves the joint rotations at every frame (from directions, on the
+    canonical figure's proportions), keeps the keyframes
     ``keyframe_mode`` asks for (``auto[:DEGREES]``: the fewest that slerp back within the
     tolerance, see :mod:`.keyframes`), slerps them to frames ``j / fps`` and returns the
     tracks (degrees, order ZYX, rotations from the canonical T-pose; hip translation
     offsets from its rest, scaled to the canonical figure by leg length, see
     :func:`body_scale`). The report checks the facing at every keyframe (:func:`check_facing`).
+
+    Parameters
+    ----------
+    views : sequence of (F, K, 3) arrays
+        Pixel x, y and confidence per keypoint of ``layout``, one array per camera.
+    video_fps : float
+        The views' frame rate (any; the tracks come out at ``fps``).
     """
+    views = [np.asarray(v, dtype=np.float64) for v in views]
+    cameras = list(cameras)
+    front = views[0]
+    mirrored = np.zeros((views[0].shape[0], len(views)), bool)
+    if fix_mirrors:
+        from .mirror import fix_mirrored_views
+
+        views, mirrored = fix_mirrored_views(cameras, views, layout)
     parse_keyframe_mode(keyframe_mode)
     names = LAYOUTS[layout]
-    tri = triangulate(cameras, front, side, names)
+    tri = triangulate_views(cameras, views, names)
     if smooth not in (None, "none", "savgol", "one-euro"):
         raise ValidationError(f"--smooth must be none, savgol or one-euro, not {smooth!r}")
-    points, completed = complete_one_view(tri, cameras, front, side)
+    points, completed = complete_from_one_view(tri, cameras, views)
+    triangulated = points.copy()
     points = fill_gaps(points)
     if smooth == "savgol" and points.shape[0] >= 7:
         from scipy.signal import savgol_filter
 
-        points = savgol_filter(points, 7, 2, axis=0, mode="interp")
+        whole = np.all(np.isfinite(points), axis=(0, 2))   # keypoints never seen (BlazePose has no small toes) stay NaN
+        points[:, whole] = savgol_filter(points[:, whole], 7, 2, axis=0, mode="interp")
     elif smooth == "one-euro":
         points = one_euro(points, video_fps)
     skel = canonical_skeleton()
@@ -87,7 +122,8 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
                 lengths[f"{a}-{b}"] = {"median_m": round(float(np.median(d)), 4),
                                        "spread_m": round(float(np.percentile(d, 95) - np.percentile(d, 5)), 4)}
     finite = tri.error[np.isfinite(tri.error)]
-    report = {"frames": int(front.shape[0]), "keyframes": keys.tolist(), "keyframe_count": int(keys.size),
+    report = {"frames": int(front.shape[0]), "views": len(views), "keyframes": keys.tolist(),
+              "keyframe_count": int(keys.size),
               "solved_joints": solved,
               "body": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in body.items()},
               "completed_from_one_view": completed, "clamped_to_limits": clamped,
@@ -95,7 +131,11 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
                                   "p95": round(float(np.percentile(finite, 95)), 3) if finite.size else None},
               "missing": {n: int(np.sum(~np.isfinite(tri.points[:, k, 0]))) for k, n in enumerate(names)
                           if np.any(~np.isfinite(tri.points[:, k, 0]))},
-              "bone_lengths": lengths}
+              "bone_lengths": lengths,
+              "per_view": [{"reprojection_px": _median(tri.view_error[..., v][tri.used[..., v]]),
+                            "dropped_as_outlier": int(np.sum(~tri.used[..., v] & np.isfinite(tri.view_error[..., v])
+                                                             & np.isfinite(tri.points[..., 0]))),
+                            "mirrored_frames": int(mirrored[:, v].sum())} for v in range(len(views))]}
     warnings = []
     if finite.size and np.median(finite) > 20:
         warnings.append(f"median reprojection error {np.median(finite):.1f} px: the calibration does not match "
@@ -105,7 +145,13 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
     warnings += facing_warnings
     if warnings:
         report["warning"] = "; ".join(warnings)
-    return CaptureResult(tracks=tracks, keyframes=keys, report=report)
+    return CaptureResult(tracks=tracks, keyframes=keys, report=report, points=triangulated, names=names,
+                         points_fps=video_fps)
+
+
+def _median(values: np.ndarray) -> float | None:
+    values = values[np.isfinite(values)]
+    return round(float(np.median(values)), 3) if values.size else None
 
 
 def body_scale(points: np.ndarray, names: tuple[str, ...], skeleton) -> dict:

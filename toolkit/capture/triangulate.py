@@ -1,7 +1,9 @@
 """3D keypoints from calibrated views: linear (DLT) triangulation and one-view completion."""
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -11,21 +13,114 @@ from ..model.camera import Camera
 
 @dataclass
 class Triangulation:
-    """3D keypoints and how well they agree with the two views."""
+    """3D keypoints and how well they agree with the views."""
 
-    points: np.ndarray        # (F, K, 3), NaN where not seen in both views
-    error: np.ndarray         # (F, K) reprojection error in pixels (mean of the views), NaN where missing
+    points: np.ndarray        # (F, K, 3) meters, NaN where seen in fewer than two views
+    error: np.ndarray         # (F, K) reprojection error in pixels (mean over the views used), NaN where missing
     names: tuple[str, ...]
+    used: np.ndarray | None = None          # (F, K, V) the views each point was triangulated from
+    view_error: np.ndarray | None = None    # (F, K, V) reprojection error in each view, pixels (NaN: not seen)
+
+    @property
+    def outliers(self) -> int:
+        """Joint-frame-views seen (confidence above the threshold) but dropped as outliers."""
+        return 0 if self.used is None else int(np.sum(np.isfinite(self.view_error) & ~self.used
+                                                      & np.isfinite(self.points[..., :1])))
+
+
+def _solve(rows: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted DLT: rows (F, K, V, 2, 4), weights (F, K, V) -> points (F, K, 3) and a validity mask."""
+    scale = np.linalg.norm(rows[..., :3], axis=-1, keepdims=True)
+    scale[scale == 0] = 1.0
+    a = (rows / scale) * weights[..., None, None]
+    a = a.reshape(a.shape[:-3] + (-1, 4))
+    _, _, vt = np.linalg.svd(a)
+    homogeneous = vt[..., -1, :]
+    w = homogeneous[..., 3]
+    ok = (np.sum(weights > 0, axis=-1) >= 2) & (np.abs(w) > 1e-12)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        points = homogeneous[..., :3] / w[..., None]
+    points[~ok] = np.nan
+    return points, ok
+
+
+def triangulate_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], names: tuple[str, ...], *,
+                      min_confidence: float = 0.05, outlier_px: float = 25.0,
+                      outlier_ratio: float = 2.5) -> Triangulation:
+    """Confidence-weighted linear (DLT) triangulation over every view that sees a joint, dropping outlier views.
+
+    Each view adds two equations per keypoint, normalized and weighted by the keypoint's
+    confidence. Where three or more views see a joint, the view with the largest
+    reprojection error is dropped for that joint and frame while that error exceeds both
+    ``outlier_px`` pixels and ``outlier_ratio`` times the median of the other views', then
+    the point is solved again (down to two views). Works for pinhole and orthographic cameras.
+
+    Parameters
+    ----------
+    cameras : sequence of Camera
+        One per view, in the order of ``views``.
+    views : sequence of array_like, each (F, K, 3)
+        Pixel x, y and confidence per keypoint; all of the same shape (synchronized).
+    """
+    views = [np.asarray(v, dtype=np.float64) for v in views]
+    if len(views) != len(cameras) or len(views) < 2:
+        raise ValidationError(f"triangulation needs two or more views, each with its camera; got {len(views)} views "
+                              f"and {len(cameras)} cameras")
+    shapes = {v.shape for v in views}
+    if len(shapes) != 1:
+        frames = ", ".join(str(v.shape[0]) for v in views)
+        raise ValidationError(f"the views have {frames} frames (or different layouts); they must be synchronized")
+    stack = np.stack(views, axis=2)                                                  # (F, K, V, 3)
+    rows = np.stack([cam.equations(v[..., :2]) for cam, v in zip(cameras, views)], axis=2)  # (F, K, V, 2, 4)
+    seen = (stack[..., 2] > min_confidence) & np.all(np.isfinite(stack[..., :2]), axis=-1)
+    weights = np.where(seen, stack[..., 2], 0.0)
+    rows = np.where(seen[..., None, None], rows, 0.0)
+    def errors_of(points: np.ndarray) -> np.ndarray:
+        return np.stack([np.linalg.norm(cam.project(np.nan_to_num(points)) - v[..., :2], axis=-1)
+                         for cam, v in zip(cameras, views)], axis=-1)                 # (F, K, V)
+
+    points, ok = _solve(rows, weights)
+    view_error = errors_of(points)
+    for _ in range(max(len(views) - 2, 0)):
+        used = weights > 0
+        candidates = (used.sum(axis=-1) >= 3) & ok
+        if not candidates.any():
+            break
+        # Leave each view out in turn: the one whose absence leaves the others agreeing best is the suspect.
+        best_rest = np.full(ok.shape, np.inf)
+        best_view = np.zeros(ok.shape, int)
+        best_held = np.zeros(ok.shape)
+        for v in range(len(views)):
+            trial = weights.copy()
+            trial[..., v] = 0.0
+            p_v, ok_v = _solve(rows, trial)
+            e_v = errors_of(p_v)
+            rest = np.sum(np.where(trial > 0, e_v, 0.0), axis=-1) / np.maximum((trial > 0).sum(-1), 1)
+            better = used[..., v] & ok_v & (rest < best_rest)
+            best_rest = np.where(better, rest, best_rest)
+            best_view = np.where(better, v, best_view)
+            best_held = np.where(better, e_v[..., v], best_held)
+        drop = candidates & (best_held > outlier_px) & (best_held > outlier_ratio * np.maximum(best_rest, 1.0))
+        if not drop.any():
+            break
+        f, k = np.nonzero(drop)
+        weights[f, k, best_view[f, k]] = 0.0
+        points, ok = _solve(rows, weights)
+        view_error = errors_of(points)
+    used = weights > 0
+    view_error = np.where(seen, view_error, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        error = np.where(ok, np.sum(np.where(used, view_error, 0.0), axis=-1) / np.maximum(used.sum(-1), 1), np.nan)
+    return Triangulation(points=points, error=error, names=tuple(names), used=used & ok[..., None],
+                         view_error=view_error)
 
 
 def triangulate(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarray, names: tuple[str, ...],
                 *, min_confidence: float = 0.05) -> Triangulation:
-    """Linear (DLT) triangulation of keypoints seen in both views; works for pinhole and orthographic.
+    """:func:`triangulate_views` of the paper's two views (``cameras["front"]``, ``cameras["side"]``).
 
     Parameters
     ----------
-    cameras : dict
-        With ``front`` and ``side``.
     front, side : array_like, shape (F, K, 3)
         Pixel x, y and confidence per keypoint.
     """
@@ -34,21 +129,8 @@ def triangulate(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarray,
     if front.shape != side.shape:
         raise ValidationError(f"the views have {front.shape[0]} and {side.shape[0]} frames (or different layouts); "
                               f"they must be synchronized")
-    rows = np.concatenate([cameras["front"].equations(front[..., :2]), cameras["side"].equations(side[..., :2])],
-                          axis=-2)                                                  # (F, K, 4, 4)
-    _, _, vt = np.linalg.svd(rows)
-    homogeneous = vt[..., -1, :]
-    w = homogeneous[..., 3:4]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        points = homogeneous[..., :3] / w
-    seen = (front[..., 2] > min_confidence) & (side[..., 2] > min_confidence) & (np.abs(w[..., 0]) > 1e-12)
-    points[~seen] = np.nan
-    errors = []
-    for cam, view in (("front", front), ("side", side)):
-        reprojected = cameras[cam].project(np.nan_to_num(points))
-        errors.append(np.linalg.norm(reprojected - view[..., :2], axis=-1))
-    error = np.where(seen, (errors[0] + errors[1]) / 2, np.nan)
-    return Triangulation(points=points, error=error, names=tuple(names))
+    return triangulate_views([cameras["front"], cameras["side"]], [front, side], names,
+                             min_confidence=min_confidence)
 
 
 #: Keypoint -> the keypoint it hangs from, for completing a joint seen in one view only (parents first).
@@ -74,6 +156,13 @@ def _ray(camera: Camera, pixel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def complete_one_view(tri: Triangulation, cameras: dict[str, Camera], front: np.ndarray, side: np.ndarray,
                       *, min_confidence: float = 0.05) -> tuple[np.ndarray, int]:
+    """:func:`complete_from_one_view` of the paper's front and side views."""
+    return complete_from_one_view(tri, [cameras["front"], cameras["side"]], [front, side],
+                                  min_confidence=min_confidence)
+
+
+def complete_from_one_view(tri: Triangulation, cameras: Sequence[Camera], views: Sequence[np.ndarray], *,
+                           min_confidence: float = 0.05) -> tuple[np.ndarray, int]:
     """Joints seen in one view only, placed on that view's ray at their bone length from their parent.
 
     Bone lengths are the median over frames where both ends were triangulated (else the
@@ -111,11 +200,10 @@ def complete_one_view(tri: Triangulation, cameras: dict[str, Camera], front: np.
                 continue
             length = lengths.get(name, lengths.get(_MIRROR[name]))
             base = position(parent, f) if (parent in index or parent in ("MidHip", "Neck")) else None
-            views = [(cameras[v], arr[f, k]) for v, arr in (("front", front), ("side", side))
-                     if arr[f, k, 2] > min_confidence]
-            if base is None or not np.all(np.isfinite(base)) or len(views) != 1:
+            seen = [(cam, arr[f, k]) for cam, arr in zip(cameras, views) if arr[f, k, 2] > min_confidence]
+            if base is None or not np.all(np.isfinite(base)) or len(seen) != 1:
                 continue
-            origin, direction = _ray(views[0][0], views[0][1][:2])
+            origin, direction = _ray(seen[0][0], seen[0][1][:2])
             if length is None:  # never seen whole (a far-side hip): as deep along the ray as its partner
                 along = float((base - origin) @ direction)
                 points[f, k] = previous[name] = origin + along * direction

@@ -16,7 +16,7 @@ from .. import __version__
 from ..errors import ToolkitError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("bake-points", "batch", "calibrate", "convert", "info", "inspect", "skeleton", "track",
+SUBCOMMANDS = ("bake-points", "batch", "calibrate", "convert", "detect", "info", "inspect", "skeleton", "track",
                "validate")
 
 EXIT_OK = 0

@@ -1,4 +1,4 @@
-"""``toolkit track``: two synchronized views (keypoints or marker videos) -> Euler tracks."""
+"""``toolkit track``: synchronized calibrated views (videos or keypoints) -> Euler tracks."""
 from __future__ import annotations
 
 import argparse
@@ -9,30 +9,44 @@ from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
 from ..errors import UsageError
 from ..io._atomic import write_files_atomically
 
-VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".webm")
-
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("track", help="two orthogonal views (front, side) -> joint-angle tracks",
-                       description="Triangulate the 2D joints of a front and a side view with a calibration, solve "
-                                   "the canonical joints' Euler angles (from the canonical T-pose) at every frame, "
-                                   "keep the keyframes, slerp them to --rate fps and write a track file for "
-                                   "`toolkit convert --motion`.")
-    p.add_argument("--front", type=Path, required=True,
-                   help="front view: an OpenPose folder, a COCO-17 JSON file, or a marker video")
-    p.add_argument("--side", type=Path, required=True, help="side view, the same kind")
-    p.add_argument("--calibration", type=Path, required=True, help="schemas/calibration.schema.json")
+    p = sub.add_parser("track", help="calibrated views (videos or keypoints of a person) -> joint-angle tracks",
+                       description="Detect (videos) or read (keypoint files) the 2D joints of two or more "
+                                   "synchronized calibrated views, triangulate them, solve the canonical joints' "
+                                   "Euler angles (from the canonical T-pose) at every frame, keep the keyframes, "
+                                   "slerp them to --rate fps and write a track file for `toolkit convert --motion`. One video alone is lifted from the detector's own "
+                                   "3D landmarks.")
+    p.add_argument("--front", type=Path, help="front view: a video, an OpenPose folder or a COCO-17 JSON file")
+    p.add_argument("--side", type=Path, help="side view, the same kind")
+    p.add_argument("--view", action="append", default=[], metavar="[CAMERA=]FILE_OR_DIR",
+                   help="a view (repeat for each camera); named after its file (cam01.mp4, cam01_json/) to match "
+                        "its calibration camera, else in order")
+    p.add_argument("--calibration", type=Path,
+                   help="the cameras: the toolkit's JSON (schemas/calibration.schema.json), a Pose2Sim/AniPose "
+                        ".toml or a Qualisys .qca.txt")
     p.add_argument("-o", "--output", type=Path, required=True, help="tracks .csv or .json")
+    p.add_argument("--points", type=Path, help="also write the triangulated keypoints as an OpenSim .trc file")
     p.add_argument("--keypoint-layout", choices=("body25", "coco18", "coco17"), default="body25")
-    p.add_argument("--markers", type=Path, help="marker configuration for videos (schemas/markers.schema.json)")
+    p.add_argument("--markers", type=Path,
+                   help="videos show markers, not a plain person: a marker configuration "
+                        "(schemas/markers.schema.json), or 'aruco' for the default ArUco markers")
     p.add_argument("--fps", type=float, help="frame rate of keypoint folders (videos carry their own; default 25)")
+    p.add_argument("--detect-fps", type=float, default=30.0,
+                   help="detect faster videos at every k-th frame, k = floor(fps / this) (default 30; 0: every frame)")
     p.add_argument("--rate", type=float, default=DEFAULT_FPS, help="output rate v, 24-30 (default 25)")
     p.add_argument("--keyframes", default="auto",
                    help="auto[:DEGREES] (default auto = 1 degree: the fewest frames that slerp back within "
                         "DEGREES of every solved rotation), all, or every:N")
     p.add_argument("--smooth", choices=("none", "savgol", "one-euro"), default="none",
                    help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro)")
-    p.add_argument("--keyframe-dir", type=Path, help="with videos: write the keyframes (front | side) as PNGs here")
+    p.add_argument("--refine-calibration", action="store_true",
+                   help="refine the camera rotations from the subject's own keypoints over the clip")
+    p.add_argument("--write-calibration", type=Path, metavar="OUT",
+                   help="write the views' cameras (refined, with --refine-calibration) as .json or .toml")
+    p.add_argument("--no-mirror-fix", action="store_true",
+                   help="do not swap back views whose left and right the detector mirrored")
+    p.add_argument("--keyframe-dir", type=Path, help="with videos: write the keyframes (views side by side) as PNGs")
     p.add_argument("--limits", type=Path,
                    help="joint limits to respect: a JSON {joint: {rx: [min, max], ...}} (degrees) or a Poser "
                         "figure (.cr2) whose channel limits apply")
@@ -40,49 +54,152 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from ..capture.calibration import read_calibration
-    from ..io.tracks import write_tracks
-    from ..capture.pipeline import capture_tracks
-    from ..capture.solve import read_limits
+def _tracks_bytes(tracks, path: Path) -> bytes:
+    from ..io.tracks import TRACK_EXTENSIONS, csv_text, json_text
 
+    if path.suffix.lower() not in TRACK_EXTENSIONS:
+        raise UsageError(f"unknown track format {path.suffix!r}; expected {', '.join(TRACK_EXTENSIONS)}", path=path)
+    if tracks is None:
+        return b""
+    return (json_text(tracks) if path.suffix.lower() == ".json" else csv_text(tracks)).encode("utf-8")
+
+
+def _specs(args: argparse.Namespace) -> list[tuple[str | None, Path]]:
+    from ..capture.views import parse_view_spec
+
+    specs: list[tuple[str | None, Path]] = []
+    if args.front or args.side:
+        if not (args.front and args.side):
+            raise UsageError("--front and --side go together (or give each camera with --view)")
+        specs += [("front", args.front), ("side", args.side)]
+    specs += [parse_view_spec(v) for v in args.view]
+    if not specs:
+        raise UsageError("no views: give --front and --side, or --view for each camera")
+    return specs
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..capture.calibration import read_calibration, write_calibration
+    from ..capture.pipeline import capture_views
+    from ..capture.solve import read_limits
+    from ..capture.views import (bind_cameras, check_rates, check_video_rates, common_span, fit_camera, is_video,
+                                 load_views, match_cameras, view_name)
     if not MIN_VIDEO_FPS <= args.rate <= MAX_VIDEO_FPS:
         raise UsageError(f"--rate {args.rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}")
-    cameras = read_calibration(args.calibration)
-    layout = args.keypoint_layout
-    video_inputs = args.front.suffix.lower() in VIDEO_EXTENSIONS or args.side.suffix.lower() in VIDEO_EXTENSIONS
-    if video_inputs:
-        from ..capture.markers import read_marker_video, read_marker_config
+    specs = _specs(args)
+    _tracks_bytes(None, args.output)   # a wrong output name before any work
+    cameras = read_calibration(args.calibration) if args.calibration else None
+    if cameras is None and len(specs) > 1:
+        raise UsageError("two or more views need --calibration (their cameras)")
+    if cameras is not None and [n for n, _ in specs[:2]] == ["front", "side"] and not {"front", "side"} <= set(cameras):
+        specs[:2] = [(None, specs[0][1]), (None, specs[1][1])]      # --front/--side named after their files then
+    markers = None
+    if args.markers:
+        from ..capture.markers import default_marker_config, read_marker_config
 
-        config = read_marker_config(args.markers) if args.markers else None
-        front, fps_front, layout = read_marker_video(args.front, config)
-        side, fps_side, _ = read_marker_video(args.side, config)
-        if abs(fps_front - fps_side) > 1e-3:
-            raise UsageError(f"the views run at {fps_front:g} and {fps_side:g} fps; they must be synchronized")
-        video_fps = fps_front
-    else:
-        from ..capture.keypoints import read_keypoints
-
-        front = read_keypoints(args.front, layout)
-        side = read_keypoints(args.side, layout)
-        video_fps = args.fps or DEFAULT_FPS
-    if front.shape[0] != side.shape[0]:
-        raise UsageError(f"the front view has {front.shape[0]} frames and the side view {side.shape[0]}; "
-                         f"they must be synchronized")
+        markers = default_marker_config() if str(args.markers) == "aruco" else read_marker_config(args.markers)
     limits = read_limits(args.limits) if args.limits else None
-    result = capture_tracks(cameras, front, side, layout, video_fps=video_fps, fps=args.rate,
-                            keyframe_mode=args.keyframes, smooth=args.smooth, limits=limits)
-    write_tracks(result.tracks, args.output)
-    if args.keyframe_dir and video_inputs:
+    # Every input error before the detector's work: videos that cannot be opened, rates that differ, views
+    # without a camera.
+    check_video_rates([p for _, p in specs if is_video(p)])
+    if cameras is not None and len(specs) > 1:
+        match_cameras([n or view_name(p) for n, p in specs], cameras, args.calibration, [p for _, p in specs])
+    if args.detect_fps < 0:
+        raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {args.detect_fps:g}")
+    views = load_views(specs, layout=args.keypoint_layout, markers=markers, keypoint_fps=args.fps,
+                        detect_fps=args.detect_fps or None)
+    video_fps = check_rates(views) or DEFAULT_FPS      # the keypoints' rate (a detected video's may be decimated)
+    if len(views) == 1:
+        return _run_one_view(args, views[0], cameras, video_fps, limits)
+    view_cameras = bind_cameras(views, cameras, args.calibration)
+    notes = []
+    for k, view in enumerate(views):
+        view_cameras[k], note = fit_camera(view_cameras[k], view.size, str(view.path))
+        if note:
+            view.notes.append(note)
+    keypoints, span_note = common_span(views)
+    if span_note:
+        notes.append(span_note)
+    layout = views[0].layout
+    refined = None
+    if args.refine_calibration:
+        from ..capture.refine import refine_rotations
+
+        view_cameras, refined = refine_rotations(view_cameras, keypoints, layout,
+                                                 fix_mirrors=not args.no_mirror_fix)
+    result = capture_views(view_cameras, keypoints, layout, video_fps=video_fps, fps=args.rate,
+                           keyframe_mode=args.keyframes, smooth=args.smooth, limits=limits,
+                           fix_mirrors=not args.no_mirror_fix)
+    report = result.report
+    for k, view in enumerate(views):
+        entry = report["per_view"][k]
+        entry.update(name=view.name, source=str(view.path), frames=int(view.keypoints.shape[0]))
+        if view.size:
+            entry["size"] = list(view.size)
+        if view.detection is not None:
+            entry.update(detector="BlazePose (mediapipe 0.10.14, full)",
+                         frames_with_person=int(view.detection.found.sum()),
+                         detector_fps=round(view.keypoints.shape[0] / max(view.detection.seconds, 1e-9), 1),
+                         other_person_dropped=view.detection.dropped)
+        if view.notes:
+            entry["notes"] = view.notes
+        if refined is not None:
+            entry["rotation_refined_deg"] = refined["rotation_deg"][k]
+    report["video_fps"] = video_fps
+    if refined is not None:
+        report["refine_calibration"] = {k: v for k, v in refined.items() if k != "rotation_deg"}
+    if notes:
+        report["notes"] = notes
+    files = {args.output: _tracks_bytes(result.tracks, args.output)}
+    if args.points:
+        from ..io.trc import MarkerTrajectories, trc_bytes
+
+        files[args.points] = trc_bytes(MarkerTrajectories(result.names, result.points, result.points_fps),
+                                       args.points.name)
+    if args.write_calibration:
+        files[args.write_calibration] = write_calibration(args.write_calibration,
+                                                          {v.name: c for v, c in zip(views, view_cameras)})
+    if args.report:
+        files[args.report] = (json.dumps(report, indent=2) + "\n").encode()
+    write_files_atomically(files)
+    if args.keyframe_dir and all(v.size for v in views):
         from ..capture.markers import write_keyframe_thumbnails
 
-        write_keyframe_thumbnails(args.front, args.side, result.keyframes, args.keyframe_dir)
-    if args.report:
-        write_files_atomically({args.report: (json.dumps(result.report, indent=2) + "\n").encode()})
-    rep = result.report["reprojection_px"]
+        stride = views[0].detection.stride if views[0].detection is not None else 1   # keypoint -> video frame
+        write_keyframe_thumbnails(views[0].path, views[1].path, result.keyframes * stride, args.keyframe_dir)
+    rep = report["reprojection_px"]
     print(f"wrote {args.output}: {result.tracks.times.size} frames at {args.rate:g} fps from "
-          f"{len(result.keyframes)} keyframes of {front.shape[0]}; reprojection median {rep['median']} px, "
-          f"p95 {rep['p95']} px")
-    if "warning" in result.report:
-        print(f"warning: {result.report['warning']}")
+          f"{len(result.keyframes)} keyframes of {keypoints[0].shape[0]} ({len(views)} views at {video_fps:g} fps); "
+          f"reprojection median {rep['median']} px, p95 {rep['p95']} px")
+    if "warning" in report:
+        print(f"warning: {report['warning']}")
+    return 0
+
+
+def _run_one_view(args, view, cameras, video_fps, limits) -> int:
+    """One video: BlazePose's own metric 3D landmarks lifted into tracks."""
+    from ..capture.lift import lift_one_view
+
+    if view.detection is None:
+        raise UsageError("one view alone must be a video of a person (its detector gives the 3D landmarks); "
+                         "keypoint files need two or more calibrated views")
+    camera = None
+    if cameras is not None:
+        camera = cameras.get(view.name) or (next(iter(cameras.values())) if len(cameras) == 1 else None)
+        if camera is None:
+            raise UsageError(f"view {view.name!r} has no camera of that name in the calibration (cameras: "
+                             f"{', '.join(cameras)})", path=args.calibration)
+    result = lift_one_view(view.detection, camera, video_fps=video_fps, fps=args.rate, keyframe_mode=args.keyframes,
+                           smooth=args.smooth, limits=limits)
+    files = {args.output: _tracks_bytes(result.tracks, args.output)}
+    if args.points:
+        from ..io.trc import MarkerTrajectories, trc_bytes
+
+        files[args.points] = trc_bytes(MarkerTrajectories(result.names, result.points, result.points_fps),
+                                       args.points.name)
+    if args.report:
+        files[args.report] = (json.dumps(result.report, indent=2) + "\n").encode()
+    write_files_atomically(files)
+    print(f"wrote {args.output}: {result.tracks.times.size} frames at {args.rate:g} fps lifted from one view "
+          f"({view.name}, {video_fps:g} fps); {result.report['limitation']}")
     return 0

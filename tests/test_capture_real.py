@@ -1,0 +1,368 @@
+"""Capture from real footage: the BlazePose detector on a real clip, calibration formats, N-view triangulation
+with outlier views, mirror fixing, rotation refinement, TRC points and the bad-input cases."""
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import FIXTURES
+from toolkit.capture.calibration import (calibration_document, pose2sim_toml, read_calibration,
+                                         write_calibration)
+from toolkit.capture.mirror import fix_mirrored_views
+from toolkit.capture.pipeline import capture_views
+from toolkit.capture.sites import keypoint_positions
+from toolkit.capture.triangulate import triangulate_views
+from toolkit.canonical import canonical_skeleton
+from toolkit.cli import main
+from toolkit.creation import wave_motion
+from toolkit.errors import ReadError
+from toolkit.io.trc import MarkerTrajectories, read_trc, write_trc
+from toolkit.model.camera import Camera
+from toolkit.model.keypoints import LAYOUTS, mirror_order
+
+CLIP = FIXTURES / "video" / "pose2sim-demo"
+BODY25 = LAYOUTS["body25"]
+
+
+def ring_cameras(azimuths=(-53, 15, 145, -159), distance=4.0, f=1400.0) -> list[Camera]:
+    """Pinhole cameras 1088x1920 around the origin at 1.2 m height, looking at (0, 1, 0), like the demo's."""
+    K = np.array([[f, 0, 544], [0, f, 960], [0, 0, 1]])
+    cams = []
+    for k, az in enumerate(azimuths):
+        a = np.radians(az)
+        centre = np.array([distance * np.sin(a), 1.2, distance * np.cos(a)])
+        forward = np.array([0, 1.0, 0]) - centre
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, [0, 1.0, 0])
+        right /= np.linalg.norm(right)
+        down = np.cross(forward, right)
+        R = np.stack([right, down, forward])
+        cams.append(Camera(f"cam{k + 1:02d}", "pinhole", (1088, 1920), R, -R @ centre, K=K, dist=np.zeros(5)))
+    return cams
+
+
+@pytest.fixture(scope="module")
+def wave_points():
+    skel, clip = canonical_skeleton(), wave_motion()
+    return skel, clip, keypoint_positions(skel, clip, "body25")
+
+
+def observe(cams, points, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for cam in cams:
+        px = cam.project(points)
+        if noise:
+            px = px + rng.normal(scale=noise, size=px.shape)
+        out.append(np.concatenate([px, np.ones(px.shape[:2] + (1,))], axis=-1))
+    return out
+
+
+# --- N-view triangulation -------------------------------------------------------------------------------------
+
+def test_n_view_triangulation_is_exact_and_drops_an_outlier_view(wave_points):
+    points = wave_points[2][:20]
+    cams = ring_cameras()
+    views = observe(cams, points)
+    tri = triangulate_views(cams, views, BODY25)
+    assert np.nanmax(np.abs(tri.points - points)) < 1e-6 and tri.outliers == 0
+    # One view's wrists are 80 px off in every frame: dropped there, the rest untouched.
+    bad = [v.copy() for v in views]
+    wrists = [BODY25.index("LWrist"), BODY25.index("RWrist")]
+    bad[1][:, wrists, 1] += 80
+    tri = triangulate_views(cams, bad, BODY25)
+    assert np.nanmax(np.abs(tri.points - points)) < 1e-6
+    assert not tri.used[:, wrists, 1].any() and tri.used[:, wrists][..., [0, 2, 3]].all()
+    assert tri.outliers == 40
+    # With only two views nothing can be told apart: kept, and the error shows.
+    two = triangulate_views(cams[:2], bad[:2], BODY25)
+    assert two.used[:, wrists].all() and np.nanmedian(two.error[:, wrists]) > 10
+
+
+def test_confidence_weights_and_missing_views(wave_points):
+    points = wave_points[2][:10]
+    cams = ring_cameras()
+    views = observe(cams, points, noise=1.0)
+    views[3][..., 2] = 0.0                   # an empty view adds nothing
+    tri3 = triangulate_views(cams, views, BODY25)
+    ref = triangulate_views(cams[:3], views[:3], BODY25)
+    assert np.allclose(tri3.points, ref.points, equal_nan=True)
+    one = [v.copy() for v in views]
+    for v in one[1:]:
+        v[:, 0, 2] = 0.0                     # the nose seen by one view only: not triangulated
+    assert np.isnan(triangulate_views(cams, one, BODY25).points[:, 0]).all()
+
+
+@pytest.mark.parametrize("count", [2, 4])
+@pytest.mark.parametrize("noise", [0.0, 2.0])
+def test_synthetic_accuracy_for_two_and_four_views(wave_points, count, noise):
+    from test_capture import limb_errors
+
+    skel, clip, points = wave_points
+    cams = ring_cameras()[:count] if count == 4 else [ring_cameras()[0], ring_cameras()[3]]
+    result = capture_views(cams, observe(cams, points, noise=noise), "body25", video_fps=25, fps=25,
+                           fix_mirrors=True)
+    errors = limb_errors(skel, clip, result.tracks)
+    assert np.median(errors) < (1.0 if noise == 0 else 3.0)
+    assert all(v["mirrored_frames"] == 0 for v in result.report["per_view"])
+
+
+# --- mirror fixing --------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("count", [2, 3])
+def test_a_mirrored_stretch_in_one_view_is_swapped_back(wave_points, count):
+    points = wave_points[2][:60]
+    cams = ring_cameras()[:count]
+    views = observe(cams, points, noise=1.0)
+    mirrored = [v.copy() for v in views]
+    order = list(mirror_order("body25"))
+    mirrored[1][20:45] = views[1][20:45][:, order]
+    fixed, swapped = fix_mirrored_views(cams, mirrored, "body25")
+    assert swapped[:, 1].sum() == 25 and swapped[20:45, 1].all() and not swapped[:, [0] + list(range(2, count))].any()
+    assert all(np.array_equal(a, b) for a, b in zip(fixed, views))
+
+
+# --- calibration formats --------------------------------------------------------------------------------------
+
+def _qualisys_xml(cams: list[Camera]) -> str:
+    """A Qualisys .qca.txt for OpenCV cameras of the toolkit's Y-up world (positions in mm, Z up, 1/64 px)."""
+    to_z_up = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])            # (x, y, z)_Y-up -> Z-up
+    parts = ['<?xml version="1.0"?>', "<calibration>", "<cameras>"]
+    for cam in cams:
+        R_z = cam.R @ to_z_up.T                                          # world Z-up -> OpenCV camera
+        rows = np.diag([1.0, -1, -1]) @ R_z                              # Qualisys camera axes
+        pos = to_z_up @ (-cam.R.T @ cam.t) * 1000
+        r = {f"r{i + 1}{j + 1}": float(rows[i, j]) for i in range(3) for j in range(3)}
+        pos = [float(p) for p in pos]
+        w, h = cam.size
+        parts += [f'<camera serial="{cam.name}">',
+                  f'<fov_video left="0" top="0" right="{w - 1}" bottom="{h - 1}"/>',
+                  "<transform " + " ".join(f'{k}="{v!r}"' for k, v in r.items()) +
+                  f' x="{pos[0]!r}" y="{pos[1]!r}" z="{pos[2]!r}"/>',
+                  f'<intrinsic focalLengthU="{cam.K[0, 0] * 64}" focalLengthV="{cam.K[1, 1] * 64}" '
+                  f'centerPointU="{cam.K[0, 2] * 64}" centerPointV="{cam.K[1, 2] * 64}" radialDistortion1="0" '
+                  f'radialDistortion2="0" radialDistortion3="0" tangentalDistortion1="0" '
+                  f'tangentalDistortion2="0"/>', "</camera>"]
+    return "\n".join(parts + ["</cameras>", "</calibration>"])
+
+
+def _same_cameras(a: dict, b: dict) -> None:
+    assert list(a) == list(b)
+    for name in a:
+        assert a[name].size == b[name].size
+        assert np.allclose(a[name].R, b[name].R, atol=1e-9) and np.allclose(a[name].t, b[name].t, atol=1e-9)
+        assert np.allclose(a[name].K, b[name].K) and np.allclose(a[name].dist, b[name].dist)
+
+
+def test_qualisys_toml_and_json_give_the_same_cameras(tmp_path, wave_points):
+    cams = ring_cameras()
+    (tmp_path / "Calib.qca.txt").write_text(_qualisys_xml(cams))
+    qca = read_calibration(tmp_path / "Calib.qca.txt")
+    points = wave_points[2][:5]
+    for cam in cams:          # Z-up millimeters became the toolkit's Y-up meters: the same projections
+        assert np.allclose(qca[cam.name].project(points), cam.project(points), atol=1e-6)
+    (tmp_path / "c.toml").write_bytes(write_calibration(tmp_path / "c.toml", qca))
+    (tmp_path / "c.json").write_bytes(write_calibration(tmp_path / "c.json", qca))
+    _same_cameras(qca, read_calibration(tmp_path / "c.toml"))
+    _same_cameras(qca, read_calibration(tmp_path / "c.json"))
+    assert "rotation = [" in pose2sim_toml(qca) and "[cam01]" in pose2sim_toml(qca)
+
+
+def test_the_demo_calibration_in_three_formats(shared_assets, tmp_path):
+    demo = shared_assets / "video" / "pose2sim-demo-single" / "calibration" / "Calib.qca.txt"
+    qca = read_calibration(demo)
+    assert list(qca) == ["cam01", "cam02", "cam03", "cam04"] and qca["cam01"].size == (1088, 1920)
+    # Cameras stand about 1.9 m above the floor (Z-up 1896 mm became Y), looking at the subject near the origin.
+    centres = {n: -c.R.T @ c.t for n, c in qca.items()}
+    assert all(1.6 < c[1] < 2.2 for c in centres.values())
+    assert all((c.R @ np.array([0, 1.0, 0]) + c.t)[2] > 2 for c in qca.values())
+    for kind in ("json", "toml"):
+        (tmp_path / f"c.{kind}").write_bytes(write_calibration(tmp_path / f"c.{kind}", qca))
+        _same_cameras(qca, read_calibration(tmp_path / f"c.{kind}"))
+
+
+@pytest.mark.parametrize("text, suffix, message", [
+    ("hello", ".txt", "unknown kind of calibration"),
+    ("<svg></svg>", ".qca.txt", "unknown kind of calibration"),
+    ('[cam]\nname = "a"\nsize = [1, 1]\n', ".toml", "missing matrix, rotation, translation"),
+    ("[cam", ".toml", "invalid TOML"),
+])
+def test_calibration_errors(tmp_path, text, suffix, message):
+    (tmp_path / f"c{suffix}").write_text(text)
+    with pytest.raises(ReadError, match=message):
+        read_calibration(tmp_path / f"c{suffix}")
+
+
+def test_a_singular_rotation_is_an_error(tmp_path):
+    xml = _qualisys_xml(ring_cameras()[:1]).replace('r11="', 'r11="0" r11x="')
+    (tmp_path / "c.qca.txt").write_text(xml)
+    with pytest.raises(ReadError, match="camera 'cam01': transform: the rotation must be orthonormal"):
+        read_calibration(tmp_path / "c.qca.txt")
+
+
+# --- TRC ------------------------------------------------------------------------------------------------------
+
+def test_trc_round_trip(tmp_path, wave_points):
+    points = wave_points[2][:12].copy()
+    points[3, 5] = np.nan
+    markers = MarkerTrajectories(BODY25, points, 60.0)
+    write_trc(tmp_path / "p.trc", markers)
+    back = read_trc(tmp_path / "p.trc")
+    assert back.names == BODY25 and back.rate == 60.0 and back.units == "m"
+    assert np.allclose(back.points, points, atol=1e-6, equal_nan=True) and np.isnan(back.points[3, 5]).all()
+    lines = (tmp_path / "p.trc").read_text().splitlines()
+    assert lines[0].startswith("PathFileType\t4\t(X/Y/Z)") and lines[3].startswith("Frame#\tTime\tNose\t\t\tNeck")
+    assert lines[4].startswith("\t\tX1\tY1\tZ1\tX2")
+
+
+# --- the detector on real frames ------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def clip_detections():
+    from toolkit.capture.detect import detect_videos
+
+    return detect_videos([CLIP / f"{c}.mp4" for c in ("cam01", "cam02", "cam04")])
+
+
+def test_detector_on_a_real_clip(clip_detections):
+    from toolkit.capture.detect import to_layout
+
+    cams = read_calibration(CLIP / "calibration.json")
+    assert [d.size for d in clip_detections] == [(540, 960), (540, 960), (544, 960)]
+    assert all(d.fps == 60 and d.found.all() and d.keypoints.shape == (16, 33, 3) for d in clip_detections)
+    views = [to_layout(d.keypoints, "body25") for d in clip_detections]
+    cam_list = [cams[c] for c in ("cam01", "cam02", "cam04")]
+    fixed, swapped = fix_mirrored_views(cam_list, views, "body25")
+    assert swapped[:, [0, 2]].sum() == 0 and swapped[5:, 1].all() and not swapped[:5, 1].any()   # frame 41 on
+    tri = triangulate_views([cam_list[0], cam_list[2]], [fixed[0], fixed[2]], BODY25)
+    assert np.nanmedian(tri.error) < 6                      # half-size frames
+    held_out = np.linalg.norm(cam_list[1].project(tri.points) - fixed[1][..., :2], axis=-1)
+    assert np.nanmedian(held_out) < 12
+    # BlazePose's metric landmarks: an adult's thighs and shins (the subject crouches in these frames).
+    world = clip_detections[0].world
+    thigh = np.linalg.norm(world[:, 23] - world[:, 25], axis=-1)
+    shin = np.linalg.norm(world[:, 25] - world[:, 27], axis=-1)
+    assert 0.3 < np.median(thigh) < 0.55 and 0.3 < np.median(shin) < 0.55
+
+
+def test_detect_command_writes_openpose_json_that_track_reads(tmp_path, capsys):
+    out = tmp_path / "kp"
+    assert main(["detect", str(CLIP / "cam01.mp4"), str(CLIP / "cam04.mp4"), "-o", str(out)]) == 0
+    assert "a person in 16 of 16 frames" in capsys.readouterr().out
+    files = sorted((out / "cam01").glob("*.json"))
+    assert len(files) == 16 and files[0].name == "cam01_000000000000_keypoints.json"
+    person = json.loads(files[0].read_text())["people"][0]
+    assert len(person["pose_keypoints_2d"]) == 75
+    assert main(["track", "--view", str(out / "cam01"), "--view", str(out / "cam04"), "--calibration",
+                 str(CLIP / "calibration.json"), "--fps", "60", "-o", str(tmp_path / "t.csv")]) == 0
+    assert main(["detect", str(CLIP / "cam01.mp4"), "-o", str(tmp_path / "b"), "--layout", "blazepose33"]) == 0
+    first = json.loads(sorted((tmp_path / "b" / "cam01").glob("*.json"))[0].read_text())
+    assert len(first["people"][0]["pose_keypoints_2d"]) == 99
+
+
+def test_track_from_videos_with_points_and_report(tmp_path, capsys):
+    from toolkit.io.tracks import read_tracks
+
+    out = tmp_path / "t.csv"
+    assert main(["track", "--detect-fps", "0", "--view", str(CLIP / "cam01.mp4"), "--view", str(CLIP / "cam04.mp4"), "--view",
+                 str(CLIP / "cam02.mp4"), "--calibration", str(CLIP / "calibration.json"), "-o", str(out),
+                 "--points", str(tmp_path / "p.trc"), "--report", str(tmp_path / "r.json"), "--refine-calibration",
+                 "--write-calibration", str(tmp_path / "refined.toml")]) == 0
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["video_fps"] == 60 and report["views"] == 3
+    names = [v["name"] for v in report["per_view"]]
+    assert names == ["cam01", "cam04", "cam02"] and report["per_view"][2]["mirrored_frames"] == 11
+    assert "the calibration 544x960" in report["per_view"][0]["notes"][0]
+    assert report["refine_calibration"]["reprojection_px_after"] < report["refine_calibration"][
+        "reprojection_px_before"]
+    tracks = read_tracks(out)
+    assert tracks.fps == 25 and tracks.times[-1] == pytest.approx(15 / 60, abs=1 / 25)    # 60 fps -> 25 fps
+    points = read_trc(tmp_path / "p.trc")
+    assert points.rate == 60 and points.points.shape == (16, 25, 3) and "LShoulder" in points.names
+    assert set(read_calibration(tmp_path / "refined.toml")) == {"cam01", "cam04", "cam02"}
+
+
+def test_one_video_is_lifted(tmp_path, capsys):
+    out = tmp_path / "one.csv"
+    assert main(["track", "--view", str(CLIP / "cam04.mp4"), "--calibration", str(CLIP / "calibration.json"),
+                 "-o", str(out), "--points", str(tmp_path / "one.trc"), "--report", str(tmp_path / "r.json")]) == 0
+    assert "lifted from one view" in capsys.readouterr().out
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["views"] == 1 and "depth" in report["limitation"]
+    points = read_trc(tmp_path / "one.trc").points
+    legs = np.linalg.norm(points[:, BODY25.index("LHip")] - points[:, BODY25.index("LAnkle")], axis=-1)
+    assert 0.6 < np.median(legs) < 1.1
+
+
+# --- bad input: exit 2, one line, no output -------------------------------------------------------------------
+
+def _blank_video(path, fps, frames=4, size=(160, 120)):
+    import cv2
+
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
+    for _ in range(frames):
+        writer.write(np.full((size[1], size[0], 3), 128, np.uint8))
+    writer.release()
+
+
+def test_bad_video_inputs(tmp_path, capsys):
+    calib = str(CLIP / "calibration.json")
+    out = tmp_path / "o.csv"
+
+    def track(*views, calibration=calib):
+        code = main(["track", *sum((["--view", str(v)] for v in views), []), "--calibration", calibration,
+                     "-o", str(out), "--points", str(tmp_path / "p.trc")])
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and len(err.splitlines()) == 1 and not out.exists() and not (tmp_path / "p.trc").exists()
+        return err
+
+    (tmp_path / "cam01.mp4").write_bytes(b"not a video")
+    assert "cannot open this video" in track(tmp_path / "cam01.mp4", CLIP / "cam04.mp4")
+    assert "no camera of that name" in track(CLIP / "cam01.mp4", CLIP / "cam04.mp4", f"cam09={CLIP / 'cam02.mp4'}")
+    (tmp_path / "c.yaml").write_text("a: 1\n")
+    assert "unknown kind of calibration" in track(CLIP / "cam01.mp4", CLIP / "cam04.mp4",
+                                                  calibration=str(tmp_path / "c.yaml"))
+    bad = json.loads((CLIP / "calibration.json").read_text())
+    bad["views"]["cam04"]["R"] = [[1, 0, 0], [0, 1, 0], [0, 0, 0]]
+    (tmp_path / "singular.json").write_text(json.dumps(bad))
+    assert "views.cam04.R" in track(CLIP / "cam01.mp4", CLIP / "cam04.mp4", calibration=str(tmp_path / "singular.json"))
+    (tmp_path / "blank").mkdir()
+    _blank_video(tmp_path / "blank" / "cam02.mp4", 60)
+    assert "no person found" in track(CLIP / "cam01.mp4", tmp_path / "blank" / "cam02.mp4")
+    _blank_video(tmp_path / "blank" / "cam04.mp4", 30)
+    assert "frame rates differ" in track(CLIP / "cam01.mp4", tmp_path / "blank" / "cam04.mp4")
+
+
+def test_without_mediapipe_a_video_says_how_to_install_it(tmp_path, capsys, monkeypatch):
+    for name in [m for m in sys.modules if m == "mediapipe" or m.startswith("mediapipe.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "mediapipe", None)       # what `import mediapipe` meets when it is absent
+    code = main(["detect", str(CLIP / "cam01.mp4"), "-o", str(tmp_path / "kp")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "pip install --no-deps mediapipe==0.10.14" in err
+    assert not (tmp_path / "kp").exists()
+
+
+def test_views_match_cameras_by_name_else_in_order_and_fit_their_frames():
+    from toolkit.capture.views import fit_camera, match_cameras, view_name
+    from toolkit.errors import UsageError
+
+    cams = {c.name: c for c in ring_cameras()[:2]}
+    assert match_cameras(["cam02", "cam01"], cams, "c.json")[0] == ["cam02", "cam01"]
+    names, notes = match_cameras(["left", "right"], cams, "c.json")
+    assert names == ["cam01", "cam02"] and "by order" in notes[0]
+    with pytest.raises(UsageError, match="view 'cam09'.*cameras: cam01, cam02"):
+        match_cameras(["cam01", "cam09"], cams, "c.json")
+    with pytest.raises(UsageError, match="two views are of camera 'cam01'"):
+        match_cameras(["cam01", "cam01"], cams, "c.json")
+    cam = cams["cam01"]
+    same, note = fit_camera(cam, (1080, 1920), "v.mp4")
+    assert same is cam and "1080x1920" in note
+    half, note = fit_camera(cam, (544, 960), "v.mp4")
+    assert np.allclose(half.K[:2], cam.K[:2] / 2) and "scaled by 0.5" in note
+    points = np.array([[0.1, 1.0, 0.2]])
+    assert np.allclose(half.project(points), cam.project(points) / 2)
+    with pytest.raises(UsageError, match="calibrated for 1088x1920"):
+        fit_camera(cam, (1920, 1080), "v.mp4")
+    assert view_name(CLIP / "cam01.mp4") == "cam01"
