@@ -15,6 +15,7 @@ auto against all.
 from __future__ import annotations
 
 import argparse
+import os
 import json
 import sys
 import tempfile
