@@ -101,11 +101,14 @@ def open_video(path: str | Path):
 
 
 def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence: float = 0.5,
-                 max_fps: float | None = None) -> Detection:
+                 max_fps: float | None = None, max_side: int = 960) -> Detection:
     """BlazePose keypoints of the one person in every frame of a video.
 
     With ``max_fps``, a faster video is detected every ``floor(fps / max_fps)``-th frame
     (a 60 fps video at 30 fps for tracks at 24-30 fps); the detection's ``fps`` says the rate.
+    Frames larger than ``max_side`` pixels are scaled down for the detector (the keypoints are
+    in the video's own pixels): on the demo's 1088x1920 views this changes the reprojection
+    errors by a few tenths of a pixel and saves a sixth of the time.
 
     Raises
     ------
@@ -138,8 +141,11 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
             ok, image = capture.read()
             if not ok:
                 break
-            result = pose.process(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
             h, w = image.shape[:2]
+            if max(h, w) > max_side:   # BlazePose looks at 224-256 px crops: a smaller frame is as good, and cheaper
+                f = max_side / max(h, w)
+                image = cv2.resize(image, (round(w * f), round(h * f)), interpolation=cv2.INTER_AREA)
+            result = pose.process(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
             if result.pose_landmarks is None:
                 keypoints.append(np.zeros((33, 3)))
                 world.append(np.full((33, 3), np.nan))
