@@ -1,4 +1,4 @@
-"""Import a .glb or .usd* in Blender (bpy) and write its evaluated skinned mesh at several times.
+"""Import a .glb, .usd* or .fbx in Blender (bpy) and write its evaluated skinned mesh at several times.
 
 Runs in the interop venv (bpy pins its own numpy), not in the toolkit's:
 
@@ -46,6 +46,10 @@ def main(argv):
     scene.render.fps_base = scene.render.fps / fps
     if source.lower().endswith((".glb", ".gltf")):
         result = bpy.ops.import_scene.gltf(filepath=source)
+    elif source.lower().endswith(".fbx"):
+        result = bpy.ops.import_scene.fbx(filepath=source)
+        scene.render.fps = int(round(fps))  # the importer takes the file's rate; sample at the caller's
+        scene.render.fps_base = scene.render.fps / fps
     else:
         result = bpy.ops.wm.usd_import(filepath=source)
     if "FINISHED" not in result:
@@ -63,9 +67,15 @@ def main(argv):
     for arm in armatures:
         arm.data.pose_position = "POSE"
     bpy.context.view_layer.update()
+    # Blender's FBX importer puts the take's first key on the scene's start frame (1), not on frame 0.
+    offset = 0.0
+    if source.lower().endswith(".fbx"):
+        actions = [a.animation_data.action for a in armatures if a.animation_data and a.animation_data.action]
+        offset = min((act.frame_range[0] for act in actions), default=0.0)
     posed = []
     for t in times:
-        scene.frame_set(int(np.floor(t * fps + 1e-6)), subframe=float(t * fps - np.floor(t * fps + 1e-6)))
+        frame = t * fps + offset
+        scene.frame_set(int(np.floor(frame + 1e-6)), subframe=float(frame - np.floor(frame + 1e-6)))
         depsgraph = bpy.context.evaluated_depsgraph_get()
         frame_points = []
         for obj in skinned:

@@ -24,7 +24,7 @@ from ..model import Asset
 
 #: Modules that register the built-in formats.
 BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd", "toolkit.io.obj", "toolkit.io.poser",
-                          "toolkit.io.bvh")
+                          "toolkit.io.bvh", "toolkit.io.fbx")
 
 
 @dataclass(frozen=True)
