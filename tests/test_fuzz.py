@@ -62,6 +62,7 @@ SEEDS = {
     "glb": lambda: _seed(FIXTURES / "fuzz" / "tiny.glb"),
     "gltf": lambda: _seed(FIXTURES / "fuzz" / "tiny.gltf"),
     "usda": lambda: _seed(FIXTURES / "fuzz" / "tiny.usda"),
+    "fbx": lambda: _seed(FIXTURES / "fbx" / "tiny-rig.fbx"),
     "calibration": lambda: _seed(FIXTURES / "fuzz" / "calibration.json"),
     "keypoints": lambda: _seed(FIXTURES / "fuzz" / "frame_000000_keypoints.json"),
 }

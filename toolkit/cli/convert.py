@@ -25,15 +25,16 @@ from .summary import asset_summary
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("convert", help="convert an asset between formats (by file extension)",
                        description="Convert a rigged asset; formats are chosen by extension.")
-    p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
+    p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz, .fbx)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
     p.add_argument("--motion", type=Path, metavar="FILE",
                    help="a motion to put on the figure: joint-angle tracks (.csv, .json; rotations from the canonical "
                         "T-pose, retargeted by bone directions onto other rest poses), a Poser pose (.pz2, on the "
-                        "figure's own rest), or a clip from any rig the toolkit reads (.bvh, .glb, .gltf, .usd*), "
+                        "figure's own rest), or a clip from any rig the toolkit reads (.bvh, .glb, .gltf, .usd*, .fbx), "
                         "retargeted by bone directions")
     p.add_argument("--clip", metavar="NAME",
-                   help="with --motion: which clip of the file (name or 0-based index; default the first)")
+                   help="with --motion: which clip of the file (name or 0-based index; default the first); "
+                        "for an .fbx input without --motion: the one take to convert (default: every one)")
     p.add_argument("--map", type=Path, metavar="FILE", dest="joint_map",
                    help="with --motion: JSON {source_joint: canonical_joint} over the automatic joint mapping")
     p.add_argument("--fps", type=float,
@@ -124,14 +125,16 @@ def run(args: argparse.Namespace) -> int:
     if args.input.resolve() == args.output.resolve():
         raise UsageError("input and output are the same file", path=args.output)
     start = time.perf_counter()
+    # An FBX input holds takes (animation stacks); --clip without --motion picks the one to convert.
+    take = args.clip if args.motion is None and args.input.suffix.lower() == ".fbx" else None
     asset = io.read(args.input, fps=None if args.motion else args.fps, strict=args.strict,
-                    **import_options(args))
+                    **import_options(args), **({} if take is None else {"clip": take}))
     drift = None
     if args.motion is not None:
         asset, drift = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock",
                                     clip=args.clip, joint_map=args.joint_map, strict=args.strict)
     else:
-        for given, option in ((args.compensation, "--compensation"), (args.clip, "--clip"),
+        for given, option in ((args.compensation, "--compensation"), (None if take else args.clip, "--clip"),
                               (args.joint_map, "--map")):
             if given is not None:
                 raise UsageError(f"{option} needs --motion")

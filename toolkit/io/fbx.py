@@ -30,16 +30,20 @@ What the model gets:
 Bindings note: ufbx 0.0.5 (the release on PyPI) returns its cached element
 wrappers as borrowed references from some accessors (list items among them),
 so a wrapper fetched twice is freed while the cache still points at it, and
-the process crashes later. :class:`_Elements` takes one extra reference on
-every element this module fetches; the wrappers (a few dozen bytes each) then
-live until the process ends, which is harmless, while ``Scene.free`` releases
-the scene's memory before :func:`read` returns. Every value is copied into
+the process crashes later (in the garbage collector, which walks that cache).
+:class:`_Elements` takes extra references on every element this module
+fetches; the wrappers (a few dozen bytes each) then live until the process
+ends, which is harmless, while ``Scene.free`` releases the scene's memory
+before :func:`read` returns. Every value is copied into
 numpy/Python objects first, and no element is touched after the free.
 """
 from __future__ import annotations
 
 import ctypes
+import gc
 import logging
+import os
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +51,7 @@ import numpy as np
 
 from ..canonical import canonicalize_names
 from ..conventions import DEFAULT_FPS
-from ..errors import MissingDependencyError, ReadError, UsageError
+from ..errors import MissingDependencyError, ReadError, ToolkitError, UsageError, ValidationError
 from ..limits import limit
 from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons, unit_normals, vertex_normals
@@ -85,6 +89,9 @@ class _Elements:
 
     def __call__(self, obj):
         if obj is not None:
+            # One reference for the fetch the bindings did not count, one so that no wrapper is ever
+            # freed while the scene's cache (which the garbage collector walks) still points at it.
+            _incref(obj)
             _incref(obj)
         return obj
 
@@ -563,6 +570,11 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
          **_: Any) -> Asset:
     """Read a binary or ASCII ``.fbx`` into an :class:`Asset` (meters, +Y up, every take as a clip).
 
+    Where the platform can fork, ufbx runs in a child process that sends the
+    asset back, so a fault in the native bindings on a hostile file is a
+    :class:`ReadError`, never a crash of the caller (set
+    ``TOOLKIT_FBX_IN_PROCESS=1`` to read in the calling process).
+
     Parameters
     ----------
     path : str or Path
@@ -584,6 +596,13 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
         raise ReadError(f"file is larger than {MAX_FBX_BYTES} bytes", path=path)
     if size == 0:
         raise ReadError("empty file, not FBX", path=path)
+    _ufbx()
+    if hasattr(os, "fork") and os.environ.get("TOOLKIT_FBX_IN_PROCESS") != "1":
+        return _read_in_child(path, fps, clip, strict)
+    return _read_here(path, fps, clip, strict)
+
+
+def _read_here(path: Path, fps: float | None, clip: str | int | None, strict: bool) -> Asset:
     ufbx = _ufbx()
     scene = _load(path, ufbx)
     try:
@@ -593,6 +612,66 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
             scene.free()
         except ufbx.UfbxError:  # pragma: no cover - every array above is a copy
             pass
+
+
+def _read_in_child(path: Path, fps: float | None, clip: str | int | None, strict: bool) -> Asset:
+    """Run :func:`_read_here` in a forked child; the asset (or the error) comes back pickled."""
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - runs in the child, which never returns
+        status = 0
+        try:
+            os.close(read_end)
+            gc.disable()  # the bindings' element cache must never be walked by the collector
+            try:
+                result: tuple = ("ok", _read_here(path, fps, clip, strict))
+            except ToolkitError as exc:
+                result = ("error", type(exc).__name__, exc.message, exc.path, exc.where)
+            except Exception as exc:  # noqa: BLE001 - sent to the parent, which raises a ReadError
+                result = ("error", "ReadError", f"malformed FBX file ({type(exc).__name__}: {exc})",
+                          str(path), None)
+            data = pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
+            view = memoryview(data)
+            while view:
+                view = view[os.write(write_end, view):]
+        except BaseException:  # noqa: BLE001
+            status = 1
+        finally:
+            os._exit(status)  # no finalizers, no atexit handlers, no flushing the parent's buffers
+    os.close(write_end)
+    chunks = []
+    with os.fdopen(read_end, "rb") as pipe:
+        while chunk := pipe.read(1 << 20):
+            chunks.append(chunk)
+    _, status = os.waitpid(pid, 0)
+    if not chunks:
+        cause = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
+                 else f"exit status {os.WEXITSTATUS(status)}")
+        raise ReadError(f"the FBX reader (ufbx) failed on this file ({cause}); it is malformed or not FBX",
+                        path=path)
+    result = pickle.loads(b"".join(chunks))
+    if result[0] == "error":
+        _, kind, message, where_path, where = result
+        error = {"UsageError": UsageError, "ValidationError": ValidationError,
+                 "MissingDependencyError": MissingDependencyError}.get(kind, ReadError)
+        raise error(message, path=where_path or path, where=where)
+    return _refrozen(result[1])
+
+
+def _refrozen(asset: Asset) -> Asset:
+    """The model's arrays are read-only; pickling does not keep that flag, so build the objects again."""
+    skeleton = asset.skeleton
+    if skeleton is not None:
+        skeleton = Skeleton(names=skeleton.names, parents=skeleton.parents, rest_local=skeleton.rest_local,
+                            bind_world=skeleton.bind_world, source_names=skeleton.source_names,
+                            metadata=skeleton.metadata)
+    meshes = tuple(Mesh(**m.__dict__) for m in asset.meshes)
+    skins = tuple(None if s is None else Skin(joint_indices=s.joint_indices, weights=s.weights,
+                                              geom_bind=s.geom_bind) for s in asset.skins)
+    clips = tuple(Animation(name=c.name, fps=c.fps, times=c.times, rotations=c.rotations,
+                            translations=c.translations, scales=c.scales, metadata=c.metadata)
+                  for c in asset.animations)
+    return Asset(skeleton=skeleton, meshes=meshes, skins=skins, animations=clips, metadata=asset.metadata)
 
 
 register_format("fbx", (".fbx",), reader=read)

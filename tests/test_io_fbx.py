@@ -1,0 +1,162 @@
+"""FBX through ufbx: the small files Blender wrote (fixtures/fbx/make_fbx_fixtures.py --small) read back."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from conftest import FIXTURES
+from gltf_validator import assert_valid
+from toolkit import io
+from toolkit.cli import main
+from toolkit.errors import ReadError, ToolkitError, UsageError
+from toolkit.model import local_to_world
+from toolkit.ops.lbs import skin_asset
+from toolkit.transforms import compose_trs
+from usd_reference import baked_points, validation_errors
+
+FBX = FIXTURES / "fbx"
+TINY = FBX / "tiny-rig.fbx"
+MIXAMO = FBX / "mixamo-wave.fbx"
+FIGURE = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
+
+
+def test_tiny_rig_reads_with_skin_uvs_material_and_both_takes():
+    asset = io.read(TINY)
+    assert asset.metadata["source_format"] == "fbx"
+    assert asset.skeleton.names == ("root", "mid", "tip")
+    assert asset.skeleton.parents.tolist() == [-1, 0, 1]
+    (mesh,), (skin,) = asset.meshes, asset.skins
+    assert mesh.name == "tube" and mesh.faces.shape == (96, 3)
+    assert mesh.uvs is not None and mesh.normals is not None
+    assert np.allclose(np.linalg.norm(mesh.normals, axis=1), 1.0)
+    assert np.allclose(skin.weights.sum(axis=1), 1.0)
+    # Blender's Z-up 3 m tube stands along +Y in meters; the shape key "bulge" (1.3x radius) at 0.25.
+    points = mesh.points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
+    assert np.allclose([points[:, 1].min(), points[:, 1].max()], [0.0, 3.0], atol=1e-6)
+    radius = np.hypot(points[:, 0], points[:, 2])
+    assert np.allclose(radius, 0.3 * (1 + 0.25 * 0.3), atol=1e-6)
+    assert any("bulge" in line and "0.25" in line for line in asset.metadata["report"])
+    assert [c.name for c in asset.animations] == ["rig|bend", "rig|twist"]
+    assert all(c.fps == 24.0 and c.frame_count == 24 for c in asset.animations)
+    (material,) = mesh.materials
+    assert material.name == "tube_skin" and material.base_color_texture == "tiny-texture.png"
+    assert material.image_bytes(FBX)[1] == ".png"
+
+
+def test_embedded_texture_comes_back_as_png_bytes():
+    (material,) = io.read(FBX / "tiny-rig-embedded.fbx").meshes[0].materials
+    assert material.base_color_image[:8] == b"\x89PNG\r\n\x1a\n"
+    assert material.base_color_image == (FBX / "tiny-texture.png").read_bytes()
+
+
+def test_missing_external_texture_is_reported_and_never_looked_for_outside_the_folder(tmp_path):
+    shutil.copy(TINY, tmp_path / "rig.fbx")
+    (tmp_path.parent / "tiny-texture.png").write_bytes((FBX / "tiny-texture.png").read_bytes())
+    asset = io.read(tmp_path / "rig.fbx")
+    (material,) = asset.meshes[0].materials
+    assert material.base_color_texture is None and material.base_color_image is None
+    assert any("tiny-texture.png" in line and "not found" in line for line in asset.metadata["report"])
+
+
+def test_clip_option_picks_one_take_by_name_or_index():
+    assert [c.name for c in io.read(TINY, clip="rig|twist").animations] == ["rig|twist"]
+    assert [c.name for c in io.read(TINY, clip=1).animations] == ["rig|twist"]
+    assert [c.name for c in io.read(TINY, clip="0").animations] == ["rig|bend"]
+    with pytest.raises(UsageError, match="rig\\|bend, rig\\|twist"):
+        io.read(TINY, clip="dance")
+    with pytest.raises(UsageError, match="2 animation stacks"):
+        io.read(TINY, clip=5)
+
+
+def test_fps_option_resamples_every_take():
+    clip = io.read(TINY, fps=48.0).animations[0]
+    assert clip.fps == 48.0 and clip.frame_count == 47
+    ref = io.read(TINY).animations[0]
+    assert np.allclose(clip.rotations[::2], ref.rotations, atol=1e-9) or \
+        np.allclose(np.abs(np.sum(clip.rotations[::2] * ref.rotations, axis=-1)), 1.0, atol=1e-9)
+
+
+def test_mixamo_names_map_onto_the_canonical_skeleton_and_the_motion_matches_its_source():
+    asset = io.read(MIXAMO)
+    sk = asset.skeleton
+    assert "hip" in sk.names and "lForeArm" in sk.names and "mixamorig:LeftForeArm" in sk.source_names
+    assert any("mixamo" in line for line in asset.metadata["report"])
+    # The same wave as the glTF figure it was made from: keys every second frame, the same joint positions.
+    source = io.read(FIXTURES / "humanoid-wave.glb")
+    clip, ref = asset.animations[0], source.animations[0]
+    world = local_to_world(sk.parents, compose_trs(clip.translations, clip.rotations, clip.scales))
+    ref_world = local_to_world(source.skeleton.parents, compose_trs(ref.translations, ref.rotations, ref.scales))
+    index = [source.skeleton.names.index(n) for n in sk.names]
+    frames = np.arange(0, clip.frame_count, 2)
+    error = np.abs(world[frames][:, :, :3, 3] - ref_world[frames][:, index][:, :, :3, 3]).max()
+    assert error < 1e-5
+
+
+def test_convert_fbx_character_to_glb_and_usdc(tmp_path, capsys):
+    glb, usdc = tmp_path / "tiny.glb", tmp_path / "tiny.usdc"
+    assert main(["convert", str(TINY), "-o", str(glb)]) == 0
+    assert main(["convert", str(TINY), "-o", str(usdc), "--clip", "rig|bend"]) == 0
+    assert_valid(glb)
+    assert validation_errors(usdc) == []
+    ours = io.read(TINY, clip="rig|bend")
+    posed = skin_asset(ours)[0]
+    clip = ours.animations[0]
+    times = [float(t) for t in clip.times[[0, 6, 12, 18, 23]] * clip.fps]
+    baked = np.concatenate(list(baked_points(usdc, times).values()), axis=1)
+    assert np.abs(baked - posed[[0, 6, 12, 18, 23]]).max() < 1e-5
+    back = io.read(glb)
+    assert [c.name for c in back.animations] == ["rig|bend", "rig|twist"]
+    assert np.abs(skin_asset(back)[0] - posed).max() < 1e-5
+
+
+def test_fbx_motion_is_retargeted_onto_the_poser_figure(tmp_path, capsys):
+    out = tmp_path / "wave.glb"
+    assert main(["convert", str(FIGURE), "--motion", str(MIXAMO), "-o", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["drift"]["retarget"]["matched"] >= 20
+    assert summary["animations"][0]["frames"] == 26
+    assert_valid(out)
+
+
+def test_info_and_validate_accept_fbx(capsys):
+    assert main(["info", str(TINY), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["joints"] == 3 and len(info["animations"]) == 2
+    assert main(["validate", str(FBX)]) == 0
+    assert "3 file(s): 0 error(s)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("data", [b"", b"Kaydara FBX Binary  \x00\x1a\x00", b"; FBX 7.4.0 project file\n{{{{",
+                                  b"\x00" * 64, b"not an fbx at all\n" * 10])
+def test_broken_files_are_one_line_read_errors(tmp_path, data):
+    path = tmp_path / "bad.fbx"
+    path.write_bytes(data)
+    with pytest.raises(ReadError) as info:
+        io.read(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_truncated_file_is_a_read_error_in_the_cli(tmp_path, capsys):
+    bad = tmp_path / "cut.fbx"
+    bad.write_bytes(TINY.read_bytes()[:5000])
+    assert main(["convert", str(bad), "-o", str(tmp_path / "out.glb")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1 and not (tmp_path / "out.glb").exists()
+
+
+def test_in_process_reading_gives_the_same_asset(monkeypatch):
+    forked = io.read(TINY)
+    monkeypatch.setenv("TOOLKIT_FBX_IN_PROCESS", "1")
+    here = io.read(TINY)
+    assert np.array_equal(forked.meshes[0].points, here.meshes[0].points)
+    assert np.array_equal(forked.animations[1].rotations, here.animations[1].rotations)
+    assert not forked.meshes[0].points.flags.writeable
+
+
+def test_count_limits_apply(monkeypatch):
+    monkeypatch.setenv("TOOLKIT_MAX_VERTICES", "10")
+    with pytest.raises(ToolkitError, match="limit"):
+        io.read(TINY)
