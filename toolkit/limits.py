@@ -8,6 +8,7 @@
 | decompressed Poser file (``.crz``) | 256 MiB | ``TOOLKIT_MAX_DECOMPRESSED_BYTES`` |
 | glTF file and buffers | 2 GiB | (``toolkit.io.gltf.MAX_BUFFER_BYTES``) |
 | OBJ file | 1 GiB | (``toolkit.io.obj.MAX_OBJ_BYTES``) |
+| FBX file, nodes, samples | 2 GiB, 200,000, 50,000,000 | (``toolkit.io.fbx.MAX_FBX_*``) |
 """
 from __future__ import annotations
 
