@@ -226,8 +226,17 @@ class _Reader:
         if mesh.vertex_uv.exists:
             uvs = _array(mesh.vertex_uv.values, np.float64, 2)
             columns.append(_array(mesh.vertex_uv.indices, np.int64)[corner_ids])
-        keys = np.stack(columns, axis=1)
-        unique, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        # One integer per distinct (position, normal, UV) corner: np.unique on scalars, not rows.
+        radix = [int(c.max(initial=0)) + 1 for c in columns]
+        if float(np.prod(radix, dtype=np.float64)) < 2.0 ** 62:
+            key = columns[0].copy()
+            for column, base in zip(columns[1:], radix[1:]):
+                key = key * base + column
+            _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+            unique = np.stack([c[first] for c in columns], axis=1)
+        else:
+            unique, first, inverse = np.unique(np.stack(columns, axis=1), axis=0, return_index=True,
+                                               return_inverse=True)
         inverse = inverse.reshape(-1)
         tris, corners, polygon = triangulate_polygons(counts, inverse)
         src = unique[:, 0]
@@ -659,19 +668,15 @@ def _read_in_child(path: Path, fps: float | None, clip: str | int | None, strict
 
 
 def _refrozen(asset: Asset) -> Asset:
-    """The model's arrays are read-only; pickling does not keep that flag, so build the objects again."""
-    skeleton = asset.skeleton
-    if skeleton is not None:
-        skeleton = Skeleton(names=skeleton.names, parents=skeleton.parents, rest_local=skeleton.rest_local,
-                            bind_world=skeleton.bind_world, source_names=skeleton.source_names,
-                            metadata=skeleton.metadata)
-    meshes = tuple(Mesh(**m.__dict__) for m in asset.meshes)
-    skins = tuple(None if s is None else Skin(joint_indices=s.joint_indices, weights=s.weights,
-                                              geom_bind=s.geom_bind) for s in asset.skins)
-    clips = tuple(Animation(name=c.name, fps=c.fps, times=c.times, rotations=c.rotations,
-                            translations=c.translations, scales=c.scales, metadata=c.metadata)
-                  for c in asset.animations)
-    return Asset(skeleton=skeleton, meshes=meshes, skins=skins, animations=clips, metadata=asset.metadata)
+    """The model's arrays are read-only; pickling does not keep that flag, so set it again."""
+    parts = [asset.skeleton, *asset.meshes, *asset.skins, *asset.animations]
+    for part in parts:
+        if part is None:
+            continue
+        for value in vars(part).values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+    return asset
 
 
 register_format("fbx", (".fbx",), reader=read)
