@@ -582,7 +582,8 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
     Where the platform can fork, ufbx runs in a child process that sends the
     asset back, so a fault in the native bindings on a hostile file is a
     :class:`ReadError`, never a crash of the caller (set
-    ``TOOLKIT_FBX_IN_PROCESS=1`` to read in the calling process).
+    ``TOOLKIT_FBX_IN_PROCESS=1`` to read in the calling process, which then calls
+    :func:`gc.freeze` once per file so the collector never walks the bindings' objects).
 
     Parameters
     ----------
@@ -613,14 +614,24 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
 
 def _read_here(path: Path, fps: float | None, clip: str | int | None, strict: bool) -> Asset:
     ufbx = _ufbx()
-    scene = _load(path, ufbx)
+    enabled = gc.isenabled()
+    gc.disable()  # the collector must not walk the bindings' element cache (see the module's note)
     try:
-        return _build(_Reader(scene, path, fps, clip, strict), ufbx)
-    finally:
+        scene = _load(path, ufbx)
         try:
-            scene.free()
-        except ufbx.UfbxError:  # pragma: no cover - every array above is a copy
-            pass
+            return _build(_Reader(scene, path, fps, clip, strict), ufbx)
+        finally:
+            try:
+                scene.free()
+            except ufbx.UfbxError:  # pragma: no cover - every array above is a copy
+                pass
+            del scene
+    finally:
+        if enabled:
+            # The pinned wrappers stay alive: move them (and everything else alive now) out of the
+            # collector's reach for good, then collect again as before.
+            gc.freeze()
+            gc.enable()
 
 
 def _read_in_child(path: Path, fps: float | None, clip: str | int | None, strict: bool) -> Asset:
