@@ -30,7 +30,9 @@ What the model gets:
 Bindings note: ufbx 0.0.5 (the release on PyPI) returns its cached element
 wrappers as borrowed references from some accessors (list items among them),
 so a wrapper fetched twice is freed while the cache still points at it, and
-the process crashes later (in the garbage collector, which walks that cache).
+the process crashes later (in the garbage collector, which walks that cache);
+releasing a buffer (a numpy copy of a vertex list) also drops one reference
+too many on the list, which :func:`_array` makes up for.
 :class:`_Elements` takes extra references on every element this module
 fetches; the wrappers (a few dozen bytes each) then live until the process
 ends, which is harmless, while ``Scene.free`` releases the scene's memory
@@ -110,7 +112,16 @@ def _array(values, dtype, width: int | None = None) -> np.ndarray:
     """A copy of a ufbx list (buffer protocol) as a numpy array, so nothing points into the scene."""
     if len(values) == 0:
         return np.zeros((0,) if width is None else (0, width), dtype=dtype)
-    out = np.array(values, dtype=dtype, copy=True)
+    try:
+        view = memoryview(values)
+    except TypeError:  # a list without the buffer protocol: numpy reads it item by item
+        out = np.array(values, dtype=dtype)
+        return out.reshape(-1) if width is None else out.reshape(-1, width)
+    try:
+        out = np.array(view, dtype=dtype, copy=True)
+    finally:
+        _incref(values)  # releasing a ufbx 0.0.5 buffer drops one reference too many on its list
+        view.release()
     return out.reshape(-1) if width is None else out.reshape(-1, width)
 
 
