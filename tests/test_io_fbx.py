@@ -33,13 +33,17 @@ def test_tiny_rig_reads_with_skin_uvs_material_and_both_takes():
     assert mesh.uvs is not None and mesh.normals is not None
     assert np.allclose(np.linalg.norm(mesh.normals, axis=1), 1.0)
     assert np.allclose(skin.weights.sum(axis=1), 1.0)
-    # Blender's Z-up 3 m tube stands along +Y in meters; the shape key "bulge" (1.3x radius) at 0.25.
+    # Blender's Z-up 3 m tube stands along +Y in meters; the shape key "bulge" (1.3x radius) sits at 0.25.
     points = mesh.points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
     assert np.allclose([points[:, 1].min(), points[:, 1].max()], [0.0, 3.0], atol=1e-6)
-    radius = np.hypot(points[:, 0], points[:, 2])
-    assert np.allclose(radius, 0.3 * (1 + 0.25 * 0.3), atol=1e-6)
-    assert any("bulge" in line and "0.25" in line for line in asset.metadata["report"])
+    assert np.allclose(np.hypot(points[:, 0], points[:, 2]), 0.3, atol=1e-6)
+    (shape,) = mesh.blend_shapes
+    assert shape.name == "bulge" and shape.default_weight == 0.25 and not shape.inbetweens
+    bulged = points + shape.offsets_at([1.0])[0] @ skin.geom_bind[:3, :3].T
+    assert np.allclose(np.hypot(bulged[:, 0], bulged[:, 2]), 0.39, atol=1e-6)
     assert [c.name for c in asset.animations] == ["rig|bend", "rig|twist"]
+    assert all(c.blend_shape_names == ("bulge",) and np.allclose(c.blend_shape_weights, 0.25)
+               for c in asset.animations)
     assert all(c.fps == 24.0 and c.frame_count == 24 for c in asset.animations)
     (material,) = mesh.materials
     assert material.name == "tube_skin" and material.base_color_texture == "tiny-texture.png"

@@ -22,9 +22,10 @@ What the model gets:
   or a file resolved inside the FBX file's folder only);
 - skins: clusters' weights and bind matrices (``bind_world`` from each
   cluster's link matrix at bind time, ``geom_bind`` from its mesh matrix);
-- blend shapes: the model has none; each channel's static weight (with
-  in-betweens, as ufbx resolves them) is applied to the base mesh, and the
-  channels are reported and dropped;
+- blend shapes: each blend channel becomes a :class:`~toolkit.model.BlendShape`
+  (its last keyframe the full shape, earlier ones in-betweens at their target
+  weights, the channel's static weight its default), and every clip carries the
+  channels' weights sampled like the joints;
 - every animation stack (take) becomes a clip, or only ``clip`` (name or index).
 
 Bindings note: ufbx 0.0.5 (the release on PyPI) returns its cached element
@@ -55,7 +56,8 @@ from ..canonical import canonicalize_names
 from ..conventions import DEFAULT_FPS
 from ..errors import MissingDependencyError, ReadError, ToolkitError, UsageError, ValidationError
 from ..limits import limit
-from ..model import Animation, Asset, Material, Mesh, Skeleton, Skin
+from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
+from ..model.blendshape import Inbetween
 from ..ops.geometry import triangulate_polygons, unit_normals, vertex_normals
 from ..ops.weights import compact_influences, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
@@ -227,8 +229,6 @@ class _Reader:
         corner_ids = np.repeat(starts - np.cumsum(np.concatenate([[0], counts[:-1]])), counts) + np.arange(counts.sum())
         if corner_ids.size and (corner_ids.max() >= corner_vertex.size):
             raise ReadError("faces reach past the index list", path=self.path, where=where)
-        # Offsets applied to the base shape: each blend channel at its static weight.
-        positions = positions + self.blend_offsets(mesh, positions.shape[0], where)
         columns = [corner_vertex[corner_ids]]
         normals = uvs = None
         if mesh.vertex_normal.exists:
@@ -261,40 +261,49 @@ class _Reader:
             per_face = _array(mesh.face_material, np.int64)
             per_face = per_face[keep] if per_face.size == faces.shape[0] else np.zeros(counts.size, np.int64)
             face_mat = np.clip(per_face[polygon], 0, len(materials) - 1)
+        shapes = self.blend_shapes(mesh, src, where)
         return {"node": node_index, "name": mesh.name or node.name or f"mesh_{mesh_number}", "points": points,
+                "blend_shapes": shapes,
                 "faces": tris, "normals": vn, "uvs": uv, "face_materials": face_mat, "materials": materials,
                 "source_vertex": src, "source_count": positions.shape[0], "skin": self.skin(mesh, where),
                 "where": where}
 
-    def blend_offsets(self, mesh, count: int, where: str) -> np.ndarray:
-        offsets = np.zeros((count, 3))
-        channels, inbetweens, applied = [], 0, []
+    def blend_shapes(self, mesh, src: np.ndarray, where: str) -> list[dict]:
+        """Each blend channel as the model's shape on the split vertices: its full shape (the last
+        keyframe), the in-between shapes before it, and its static weight; the channel element is kept
+        for sampling its weight animation."""
+        count = int(src.max(initial=-1)) + 1
+        shapes, names = [], set()
         for deformer in self.el.each(mesh.blend_deformers):
             for channel in self.el.each(deformer.channels):
-                channels.append(channel.name)
-                keyframes = list(channel.keyframes)
-                inbetweens += max(len(keyframes) - 1, 0)
-                for key in keyframes:
-                    w = float(key.effective_weight)
-                    if w == 0.0:
-                        continue
+                keys = []
+                for key in list(channel.keyframes):
                     shape = self.el(key.shape)
                     verts = _array(shape.offset_vertices, np.int64)
                     delta = _array(shape.position_offsets, np.float64, 3)
                     weights = _array(shape.offset_weights, np.float64)
                     if weights.size == verts.size:
                         delta = delta * weights[:, None]
+                    dense = np.zeros((count, 3))
                     ok = (verts >= 0) & (verts < count)
-                    np.add.at(offsets, verts[ok], w * delta[ok])
-                    applied.append(f"{shape.name}={w:g}")
-        if channels:
-            text = (f"{where}: {len(channels)} blend shape channels ({', '.join(channels[:8])}"
-                    f"{', ...' if len(channels) > 8 else ''}) with {inbetweens} in-between shapes are not "
-                    f"supported by the model; dropped")
-            text += f", their static weights applied to the base shape ({', '.join(applied)})" if applied else \
-                " (the base shape is kept)"
-            self.warn(text)
-        return offsets
+                    np.add.at(dense, verts[ok], delta[ok])
+                    keys.append((float(key.target_weight), dense[src]))
+                if not keys:
+                    continue
+                keys.sort(key=lambda k: k[0])
+                full_weight, full = keys[-1]
+                if not np.isfinite(full_weight) or full_weight <= 0:
+                    self.warn(f"{where}: blend channel {channel.name!r} has no positive target weight; skipped")
+                    continue
+                touched = np.nonzero(np.any(np.stack([k[1] for k in keys]) != 0, axis=(0, 2)))[0]
+                name = channel.name or f"shape_{len(shapes)}"
+                while name in names:
+                    name += "_"
+                names.add(name)
+                shapes.append({"name": name, "channel": channel, "indices": touched, "offsets": full[touched],
+                               "inbetweens": [(w / full_weight, d[touched]) for w, d in keys[:-1]],
+                               "default_weight": float(channel.weight)})
+        return shapes
 
     def material(self, mat) -> Material:
         name = mat.name or "material"
@@ -456,17 +465,23 @@ def _build(rd: _Reader, ufbx) -> Asset:
     for d in mesh_data:
         skin = None
         points, normals = d["points"], d["normals"]
+        linear = np.eye(3)
         if d["skin"] is not None and skeleton is not None:
             skin = _skin(rd, d, node_to_joint)
         if skin is None:
             m = rd.geometry_to_world[d["node"]]
+            linear = m[:3, :3]
             points = points @ m[:3, :3].T + m[:3, 3]
             if normals is not None:
                 normals = unit_normals(normals @ np.linalg.inv(m[:3, :3]))
             skin = _rigid_skin(rd, d["node"], node_to_joint, skeleton, points.shape[0])
         if normals is None:
             normals = vertex_normals(points, d["faces"])
+        shapes = tuple(BlendShape(name=b["name"], indices=b["indices"], offsets=b["offsets"] @ linear.T,
+                                  inbetweens=tuple(Inbetween(w, o @ linear.T) for w, o in b["inbetweens"]),
+                                  default_weight=b["default_weight"]) for b in d["blend_shapes"])
         meshes.append(Mesh(name=d["name"], points=points, faces=d["faces"], normals=normals, uvs=d["uvs"],
+                           blend_shapes=shapes,
                            face_materials=d["face_materials"], materials=tuple(d["materials"]),
                            source_vertex=d["source_vertex"]))
         skins.append(skin)
@@ -487,6 +502,10 @@ def _build(rd: _Reader, ufbx) -> Asset:
                 ancestors[k] = chain[::-1]  # top first
         extra = sorted({p for chain in ancestors.values() for p in chain})
         evaluated = list(joints) + extra
+        channels: dict[str, Any] = {}
+        for d in mesh_data:
+            for b in d["blend_shapes"]:
+                channels.setdefault(b["name"], b["channel"])
         column = {n: i for i, n in enumerate(evaluated)}
         for name, anim, begin, end in stacks:
             times = _frame_times(begin, max(end, begin), fps)
@@ -498,8 +517,10 @@ def _build(rd: _Reader, ufbx) -> Asset:
                     world = world @ local[:, column[p]]
                 mats[:, k] = world @ mats[:, k]
             t, r, s = decompose_trs(mats)
+            shape_names, shape_weights = _blend_weights(ufbx, anim, channels, times)
             animations.append(Animation(name=name, fps=fps, times=times - times[0],
                                         rotations=make_sign_continuous(r, axis=0), translations=t, scales=s,
+                                        blend_shape_names=shape_names, blend_shape_weights=shape_weights,
                                         metadata={"start": float(times[0])}))
     elif stacks:
         rd.warn(f"{len(stacks)} animation stacks, but no skeleton to carry them; dropped")
@@ -511,6 +532,16 @@ def _build(rd: _Reader, ufbx) -> Asset:
                            "units": f"{source_units:g} m", "up_axis": up.replace("POSITIVE_", "+").replace("NEGATIVE_", "-"),
                            "fps": file_fps, "report": rd.report,
                            "clips": [s[0] for s in stacks]})
+
+
+def _blend_weights(ufbx, anim, channels: dict[str, Any], times: np.ndarray) -> tuple[tuple[str, ...], np.ndarray | None]:
+    """Each blend channel's weight (0..1) at ``times`` through ufbx's evaluator, shape (F, S)."""
+    if not channels:
+        return (), None
+    evaluate = ufbx.evaluate_blend_weight
+    weights = np.array([[evaluate(anim, channel, t) for channel in channels.values()] for t in times.tolist()],
+                       dtype=np.float64).reshape(times.size, len(channels))
+    return tuple(channels), weights
 
 
 def _skin(rd: _Reader, d: dict, node_to_joint: dict[int, int]) -> Skin | None:
