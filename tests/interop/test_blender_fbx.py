@@ -61,11 +61,12 @@ def test_our_fbx_deformation_equals_blenders_fbx_import(blender_fbx, tmp_path, n
     assert error < 1e-4 * size
 
 
-def test_converted_glb_and_usdc_agree_with_blender_and_usdskel_and_validate(blender_fbx, tmp_path):
+@pytest.mark.parametrize("name", ["figure-wave.fbx", "figure-shapekey.fbx"])
+def test_converted_glb_and_usdc_agree_with_blender_and_usdskel_and_validate(blender_fbx, tmp_path, name):
     from gltf_validator import assert_valid
     from usd_reference import baked_points, validation_errors
 
-    source = blender_fbx / "figure-wave.fbx"
+    source = blender_fbx / name
     asset = io.read(source)
     glb, usdc = tmp_path / "figure.glb", tmp_path / "figure.usdc"
     io.write(asset, glb)
@@ -84,7 +85,7 @@ def test_converted_glb_and_usdc_agree_with_blender_and_usdskel_and_validate(blen
     distance, match = cKDTree(ours[0]).query(fbx_posed[0])
     error_usd = float(np.abs(usd_posed - ours).max())
     error_usd_vs_blender = float(np.abs(usd_posed[:, match] - fbx_posed).max())
-    print(f"Blender on our .glb {error_glb:.3g} m, UsdSkel on our .usdc {error_usd:.3g} m, UsdSkel vs Blender's FBX "
+    print(f"{name}: Blender on our .glb {error_glb:.3g} m, UsdSkel on our .usdc {error_usd:.3g} m, UsdSkel vs Blender's FBX "
           f"import {error_usd_vs_blender:.3g} m")
     assert error_glb < 1e-4 * size and error_usd < 1e-4 * size and error_usd_vs_blender < 1e-4 * size
 
