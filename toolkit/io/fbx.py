@@ -650,8 +650,19 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
         raise ReadError("empty file, not FBX", path=path)
     _ufbx()
     if hasattr(os, "fork") and os.environ.get("TOOLKIT_FBX_IN_PROCESS") != "1":
+        _warm()
         return _read_in_child(path, fps, clip, strict)
     return _read_here(path, fps, clip, strict)
+
+
+def _warm() -> None:
+    """Load in the parent what a child would otherwise load afresh for every file (lazy imports, tables)."""
+    import scipy.sparse  # noqa: F401  (compact_influences imports it on first use)
+
+    from ..canonical import alias_schemes, canonical_joints
+
+    alias_schemes()
+    canonical_joints()
 
 
 def _read_here(path: Path, fps: float | None, clip: str | int | None, strict: bool) -> Asset:
