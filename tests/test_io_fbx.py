@@ -164,3 +164,12 @@ def test_count_limits_apply(monkeypatch):
     monkeypatch.setenv("TOOLKIT_MAX_VERTICES", "10")
     with pytest.raises(ToolkitError, match="limit"):
         io.read(TINY)
+
+
+def test_ascii_fbx_in_centimeters_and_z_up_becomes_meters_and_y_up():
+    asset = io.read(FBX / "quad-ascii.fbx")
+    assert asset.skeleton is None and asset.metadata["up_axis"] == "+Z" and asset.metadata["units"] == "0.01 m"
+    (mesh,) = asset.meshes
+    # Z-up (x, y, z) cm is (x, z, -y) / 100 m with Y up; the node stands 50 cm above the origin.
+    assert np.allclose(mesh.points, [[0, 0.5, 0], [1, 0.5, 0], [1, 0.5, -1], [0, 0.5, -1]], atol=1e-9)
+    assert mesh.faces.shape == (2, 3) and np.allclose(mesh.normals, [0, 1, 0])
