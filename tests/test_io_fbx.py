@@ -130,7 +130,7 @@ def test_info_and_validate_accept_fbx(capsys):
     info = json.loads(capsys.readouterr().out)
     assert info["joints"] == 3 and len(info["animations"]) == 2
     assert main(["validate", str(FBX)]) == 0
-    assert "3 file(s): 0 error(s)" in capsys.readouterr().out
+    assert "4 file(s): 0 error(s), 0 warning(s), 0 unreadable" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("data", [b"", b"Kaydara FBX Binary  \x00\x1a\x00", b"; FBX 7.4.0 project file\n{{{{",
