@@ -130,7 +130,7 @@ def test_info_and_validate_accept_fbx(capsys):
     info = json.loads(capsys.readouterr().out)
     assert info["joints"] == 3 and len(info["animations"]) == 2
     assert main(["validate", str(FBX)]) == 0
-    assert "4 file(s): 0 error(s), 0 warning(s), 0 unreadable" in capsys.readouterr().out
+    assert "5 file(s): 0 error(s), 0 warning(s), 0 unreadable" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("data", [b"", b"Kaydara FBX Binary  \x00\x1a\x00", b"; FBX 7.4.0 project file\n{{{{",
@@ -173,3 +173,24 @@ def test_ascii_fbx_in_centimeters_and_z_up_becomes_meters_and_y_up():
     # Z-up (x, y, z) cm is (x, z, -y) / 100 m with Y up; the node stands 50 cm above the origin.
     assert np.allclose(mesh.points, [[0, 0.5, 0], [1, 0.5, 0], [1, 0.5, -1], [0, 0.5, -1]], atol=1e-9)
     assert mesh.faces.shape == (2, 3) and np.allclose(mesh.normals, [0, 1, 0])
+
+
+def test_blend_channel_with_an_inbetween_and_a_texture_outside_the_folder(tmp_path):
+    inner = tmp_path / "inner"
+    inner.mkdir()
+    shutil.copy(FBX / "quad-blend-ascii.fbx", inner / "quad.fbx")
+    (tmp_path / "outside.png").write_bytes((FBX / "tiny-texture.png").read_bytes())  # exists, but outside
+    asset = io.read(inner / "quad.fbx")
+    (mesh,) = asset.meshes
+    (material,) = mesh.materials
+    assert material.base_color[:3] == pytest.approx((0.2, 0.4, 0.6))
+    assert material.base_color_texture is None and material.base_color_image is None
+    assert any("../outside.png" in line for line in asset.metadata["report"])
+    (shape,) = mesh.blend_shapes
+    assert shape.name == "lift" and shape.default_weight == pytest.approx(0.25)
+    assert shape.indices.tolist() == [2, 3]
+    assert np.allclose(shape.offsets, [[0, 1, 0], [0, 0.5, 0]])
+    (between,) = shape.inbetweens
+    assert between.weight == pytest.approx(0.5) and np.allclose(between.offsets, [[0, 0.3, 0], [0, 0, 0]])
+    # Piecewise linear through (0, 0), the in-between at 0.5 and the full shape at 1.
+    assert np.allclose(shape.offsets_at([0.25, 0.75])[:, 0], [[0, 0.15, 0], [0, 0.65, 0]])
