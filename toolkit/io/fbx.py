@@ -71,6 +71,8 @@ MAX_FBX_BYTES = 2 * 1024 ** 3
 MAX_FBX_NODES = 200_000
 #: Largest number of samples (frames x animated nodes) taken from one file.
 MAX_FBX_SAMPLES = 50_000_000
+#: Set in a forked reading child (see :func:`_read_in_child`).
+_CHILD: dict[str, Any] = {"active": False, "warnings": []}
 #: Image files a texture may name (others are ignored: the writers embed PNG/JPEG only).
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
@@ -159,7 +161,10 @@ class _Reader:
 
     def warn(self, message: str) -> None:
         self.report.append(message)
-        log.warning("%s: %s", self.path, message)
+        if _CHILD["active"]:
+            _CHILD["warnings"].append(message)  # logged by the parent: a forked child takes no locks
+        else:
+            log.warning("%s: %s", self.path, message)
 
     # -- hierarchy ---------------------------------------------------------------------------------
     def nodes(self) -> None:
@@ -696,8 +701,9 @@ def _read_in_child(path: Path, fps: float | None, clip: str | int | None, strict
         try:
             os.close(read_end)
             gc.disable()  # the bindings' element cache must never be walked by the collector
+            _CHILD["active"] = True
             try:
-                result: tuple = ("ok", _read_here(path, fps, clip, strict))
+                result: tuple = ("ok", _read_here(path, fps, clip, strict), _CHILD["warnings"])
             except ToolkitError as exc:
                 result = ("error", type(exc).__name__, exc.message, exc.path, exc.where)
             except Exception as exc:  # noqa: BLE001 - sent to the parent, which raises a ReadError
@@ -728,6 +734,8 @@ def _read_in_child(path: Path, fps: float | None, clip: str | int | None, strict
         error = {"UsageError": UsageError, "ValidationError": ValidationError,
                  "MissingDependencyError": MissingDependencyError}.get(kind, ReadError)
         raise error(message, path=where_path or path, where=where)
+    for message in result[2]:
+        log.warning("%s: %s", path, message)
     return _refrozen(result[1])
 
 
