@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import FIXTURES
-from toolkit.capture.calibration import (calibration_document, pose2sim_toml, read_calibration,
+from toolkit.capture.calibration import (pose2sim_toml, read_calibration,
                                          write_calibration)
 from toolkit.capture.mirror import fix_mirrored_views
 from toolkit.capture.pipeline import capture_views
