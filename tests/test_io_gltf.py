@@ -400,3 +400,30 @@ def test_a_second_life_bvh_round_trips_every_joint_through_glb(shared_assets, tm
     back = io.read(path)
     assert back.skeleton.joint_count == bvh.skeleton.joint_count
     assert set(back.skeleton.names) == set(bvh.skeleton.names)
+
+
+def test_two_figures_with_separate_skins_survive_glb_and_usd(figure, tmp_path):
+    """Two skins over separate hierarchies: both figures read, one glTF skin each on writing, UsdSkel agrees."""
+    from rigs import two_figure_glb
+
+    source = tmp_path / "two.glb"
+    two_figure_glb(figure, source)
+    asset = io.read(source)
+    assert len(asset.skeleton.roots()) == 2 and len(asset.meshes) == 2
+    out = tmp_path / "back.glb"
+    io.write(asset, out)
+    assert_valid(out)
+    doc = pygltflib.GLTF2().load(str(out))
+    assert len(doc.skins) == 2 and {n.skin for n in doc.nodes if n.mesh is not None} == {0, 1}
+    ours = skin_asset(asset, 0)
+    np.testing.assert_allclose(np.concatenate(skin_asset(io.read(out), 0), axis=1),
+                               np.concatenate(ours, axis=1), atol=1e-6)
+    first, second = ours
+    assert np.abs((second - first)[..., 0] - 1.0).max() < 1e-6  # side by side, the same motion
+    usd_path = tmp_path / "two.usda"
+    io.write(asset, usd_path)
+    assert validation_errors(usd_path) == []
+    clip = asset.animations[0]
+    baked = baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)])
+    np.testing.assert_allclose(np.concatenate(list(baked.values()), axis=1), np.concatenate(ours, axis=1),
+                               atol=1e-5)

@@ -137,3 +137,16 @@ def test_blender_deforms_phf_with_its_angles_zones_like_our_lbs(tmp_path):
         error = compare(asset, path, tmp_path, [0, 50, 100, 150])
         print(f"Blender PHF-LoRes {ext}: max |difference| {error:.3g} m")
         assert error < TOLERANCE
+
+
+@pytest.mark.parametrize("ext", [".glb", ".usdc"])
+def test_blender_deforms_two_figures_like_we_do(figure, tmp_path, ext):
+    """Two skins over separate hierarchies (two characters in one file): both move in Blender as in ours."""
+    from rigs import two_figure_asset
+
+    asset = two_figure_asset(figure)
+    path = tmp_path / ("two-out" + ext)
+    io.write(asset, path)
+    error = compare(asset, path, tmp_path, [0, 12, 25])
+    print(f"Blender, two figures {ext}: max |difference| {error:.3g} m")
+    assert error < TOLERANCE

@@ -143,8 +143,29 @@ def _material(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, material: Material
     return len(gltf.materials) - 1
 
 
+def _root_of_joints(parents: np.ndarray) -> np.ndarray:
+    """The root joint (J,) each joint hangs from (parents first)."""
+    root = np.arange(len(parents))
+    for j, p in enumerate(parents):
+        if p >= 0:
+            root[j] = root[p]
+    return root
+
+
+def _skin_of_mesh(skin: Skin, tables: list[np.ndarray], figure_of: np.ndarray, roots: list[int],
+                  name: str) -> int:
+    """The glTF skin (one per joint hierarchy) whose joints a mesh's influences use."""
+    used = np.unique(skin.joint_indices[skin.weights > 0])
+    figures = sorted({int(figure_of[j]) for j in used}) or [int(figure_of[0])]
+    if len(figures) > 1:
+        raise UsageError(f"mesh {name!r} is skinned to joints of {len(figures)} separate hierarchies "
+                         f"(roots {figures}); a glTF skin's joints need one common root")
+    return roots.index(figures[0])
+
+
 def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin: Skin | None,
-                joint_count: int, options: GltfWriteOptions, material_ids: list[int]) -> int:
+                joint_count: int, options: GltfWriteOptions, material_ids: list[int],
+                joint_table: np.ndarray | None = None) -> int:
     points = mesh.points
     normals = mesh.normals
     if skin is not None and not np.allclose(skin.geom_bind, np.eye(4)):
@@ -176,6 +197,9 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
         w = np.zeros((mesh.vertex_count, slots))
         idx[:, :compact.influences] = compact.joint_indices
         w[:, :compact.influences] = compact.weights
+        if joint_table is not None:  # skeleton joints -> the indices of this mesh's glTF skin
+            idx = np.where(w > 0, joint_table[idx], 0)
+            joint_count = int(np.count_nonzero(joint_table >= 0))
         w32 = float32_unit_rows(w)
         idx_type = np.uint8 if joint_count <= 256 else np.uint16
         for set_index in range(slots // 4):
@@ -329,6 +353,9 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
     scene_nodes: list[int] = []
     skeleton = asset.skeleton
     joint_nodes: list[int] = []
+    skin_tables: list[np.ndarray] = []  # per glTF skin: skeleton joint -> index in its joints (-1: not in it)
+    figure_of = np.zeros(0, dtype=np.int64)
+    roots: list[int] = []
     if skeleton is not None:
         t, r, s = decompose_trs(skeleton.rest_local)
         recomposed = compose_trs(t, r, s)
@@ -349,10 +376,21 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
             else:
                 scene_nodes.append(j)
         skinned = any(skin is not None for skin in asset.skins)
+        # One glTF skin per joint hierarchy: a skeleton with several roots is several figures, and a
+        # skin's joints must share a root (its ``skeleton``).
+        figure_of = _root_of_joints(skeleton.parents)
+        roots = skeleton.roots()
         if skinned:
-            ibm = buffers.accessor(_column_major(invert_affine(skeleton.bind_world)), "MAT4")
-            gltf.skins.append(pygltflib.Skin(name="skeleton", inverseBindMatrices=ibm,
-                                             skeleton=skeleton.roots()[0], joints=joint_nodes))
+            inverse_bind = _column_major(invert_affine(skeleton.bind_world))
+            for k, root in enumerate(roots):
+                members = np.nonzero(figure_of == root)[0]
+                ibm = buffers.accessor(np.ascontiguousarray(inverse_bind[members]), "MAT4")
+                gltf.skins.append(pygltflib.Skin(name="skeleton" if len(roots) == 1 else f"skeleton_{k}",
+                                                 inverseBindMatrices=ibm, skeleton=int(root),
+                                                 joints=[joint_nodes[j] for j in members]))
+                local = np.full(skeleton.joint_count, -1, dtype=np.int64)
+                local[members] = np.arange(members.size)
+                skin_tables.append(local)
     material_cache: dict[int, int] = {}
     shape_nodes: list[tuple[int, Mesh]] = []
     for mesh, skin in zip(asset.meshes, asset.skins):
@@ -361,11 +399,13 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
             if id(material) not in material_cache:
                 material_cache[id(material)] = _material(gltf, buffers, material, base_dir)
             ids.append(material_cache[id(material)])
+        skin_index = _skin_of_mesh(skin, skin_tables, figure_of, roots, mesh.name) if skin is not None else None
         mesh_index = _write_mesh(gltf, buffers, mesh, skin,
-                                 skeleton.joint_count if skeleton else 0, options, ids)
+                                 skeleton.joint_count if skeleton else 0, options, ids,
+                                 skin_tables[skin_index] if skin_index is not None else None)
         node = pygltflib.Node(name=mesh.name, mesh=mesh_index)
         if skin is not None:
-            node.skin = 0
+            node.skin = skin_index
         gltf.nodes.append(node)
         scene_nodes.append(len(gltf.nodes) - 1)
         if mesh.blend_shapes:
