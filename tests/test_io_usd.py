@@ -180,7 +180,7 @@ def test_blend_shapes_of_a_foreign_stage_are_read(figure, tmp_path):
     np.testing.assert_allclose(shapes[0].offsets[:, 1], 0.01, atol=1e-7)  # point 0, wherever it was split
 
 
-def test_a_second_skeleton_is_reported_and_can_be_picked(figure, tmp_path):
+def test_every_skeleton_of_a_stage_is_read_or_one_is_picked(figure, tmp_path):
     from dataclasses import replace
 
     from pxr import Sdf, Usd
@@ -191,7 +191,11 @@ def test_a_second_skeleton_is_reported_and_can_be_picked(figure, tmp_path):
     path = tmp_path / "two.usda"
     io.write(figure, path)
     other = tmp_path / "other.usda"
-    io.write(replace(figure, animations=(wave_motion(seconds=0.4, name="other"),)), other)
+    slower = wave_motion(seconds=2.0, name="other")  # the other character waves at half speed
+    slower = replace(slower, times=slower.times[:26], rotations=slower.rotations[:26],
+                     translations=slower.translations[:26], scales=slower.scales[:26],
+                     blend_shape_weights=slower.blend_shape_weights[:26])
+    io.write(replace(figure, animations=(slower,)), other)
     stage = Usd.Stage.Open(str(path))
     theirs = Usd.Stage.Open(str(other))
     root = stage.GetDefaultPrim().GetPath()
@@ -199,12 +203,23 @@ def test_a_second_skeleton_is_reported_and_can_be_picked(figure, tmp_path):
                  Sdf.Path("/Second"))
     stage.Save()
     assert usd.figures(path) == [f"{root}/Skel", "/Second/Skel"]
-    asset = io.read(path)
-    assert asset.skeleton.joint_count == figure.skeleton.joint_count
-    assert any("1 other skeletons are not read" in r and "/Second/Skel" in r and "--figure" in r
-               for r in asset.metadata["report"])
+    asset = io.read(path)  # every figure, one root hierarchy each
+    assert asset.skeleton.joint_count == 2 * figure.skeleton.joint_count
+    assert len(asset.skeleton.roots()) == 2 and len(asset.meshes) == 2 * len(figure.meshes)
+    assert any("2 figures (skeletons) read into one asset" in r for r in asset.metadata["report"])
+    ours = skin_asset(asset, 0)
+    clip = asset.animations[0]
+    baked = baked_points(path, [float(c) for c in usd.time_codes(clip.times, clip.fps)])
+    np.testing.assert_allclose(np.concatenate(list(baked.values()), axis=1), np.concatenate(ours, axis=1),
+                               atol=1e-5)  # UsdSkel poses both characters as we do
+    again = tmp_path / "again.usda"
+    io.write(asset, again)
+    assert io.read(again).skeleton.joint_count == 2 * figure.skeleton.joint_count
+    one = io.read(path, figure=0)
+    assert one.skeleton.joint_count == figure.skeleton.joint_count
+    assert any("1 other skeletons are not read" in r and "/Second/Skel" in r for r in one.metadata["report"])
     second = io.read(path, figure="/Second/Skel")
-    assert second.animations[0].name == "other" and second.animations[0].frame_count == 11
+    assert second.animations[0].name == "other" and second.animations[0].frame_count == 26
     assert io.read(path, figure=1).animations[0].name == "other"
     with pytest.raises(ToolkitError, match="/Second/Skel"):
         io.read(path, figure="nobody")

@@ -464,13 +464,30 @@ def read(path: str | Path, *, fps: float | None = None, strict: bool = False, ra
          figure: str | int | None = None, **_: Any) -> Asset:
     """Read a UsdSkel stage (see :func:`_read`); OpenUSD's own errors become :class:`ReadError`.
 
-    ``figure`` picks the skeleton of a stage that holds several (its prim path, its name or a
-    0-based index in :func:`figures` order); default the first bound one.
+    A stage with several skeletons (several characters) gives one asset holding every figure
+    (:func:`toolkit.ops.scene.merge_figures`: one root hierarchy each); ``figure`` picks one
+    instead (its prim path, its name or a 0-based index in :func:`figures` order).
     """
     from pxr import Tf
 
     try:
-        return _read(path, fps=fps, strict=strict, raw=raw, figure=figure)
+        first = _read(path, fps=fps, strict=strict, raw=raw, figure=figure)
+        count = first.metadata.pop("skeleton_count", 1)
+        if figure is not None or count <= 1:
+            return first
+        from ..ops.scene import merge_figures
+
+        others = []
+        for k in range(1, count):
+            part = _read(path, fps=fps, strict=strict, raw=raw, figure=k)
+            keep = [i for i, s in enumerate(part.skins) if s is not None]  # unbound meshes came with the first
+            others.append(replace(part, meshes=tuple(part.meshes[i] for i in keep),
+                                  skins=tuple(part.skins[i] for i in keep),
+                                  metadata={**part.metadata, "report": []}))
+        merged = merge_figures([first, *others])
+        merged.metadata["report"].append(f"{count} figures (skeletons) read into one asset, one root each: "
+                                         f"{', '.join(figures(path)[:5])}{' ...' if count > 5 else ''}")
+        return merged
     except Tf.ErrorException as exc:
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
         raise ReadError(f"OpenUSD: {lines[-1] if lines else 'error'}", path=path) from exc
@@ -550,12 +567,11 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool,
     skeletons, all_bindings = _stage_skeletons(stage, cache)
     skel_prim = _pick_figure(skeletons, figure, path)
     bindings = all_bindings[str(skel_prim.GetPath())] if skel_prim is not None else []
-    if skel_prim is not None:
+    if skel_prim is not None and figure is not None:
         others = [str(s.GetPath()) for s in skeletons if s.GetPath() != skel_prim.GetPath()]
         if others:
-            report.append(f"{len(others)} other skeletons are not read (one figure per asset; pick one with "
-                          f"--figure): {', '.join(others[:5])}{' ...' if len(others) > 5 else ''}")
-            log.warning("%s: %s", path, report[-1])
+            report.append(f"{len(others)} other skeletons are not read (--figure picked "
+                          f"{skel_prim.GetPath()}): {', '.join(others[:5])}{' ...' if len(others) > 5 else ''}")
     skeleton = None
     animations: list[Animation] = []
     skel_world = np.eye(4)
@@ -676,8 +692,12 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool,
             meshes.append(mesh)
             skins.append(skin)
             bound_paths.add(prim.GetPath())
+    # Meshes another figure's skeleton skins belong to that figure (read with it), not static geometry here.
+    other_figures = {q.GetPrim().GetPath() for key, found in all_bindings.items()
+                     if skel_prim is None or key != str(skel_prim.GetPath())
+                     for binding in found for q in binding.GetSkinningTargets()}
     for prim in stage.Traverse():
-        if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound_paths:
+        if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
             world = conv @ _to_numpy_matrices([xcache.GetLocalToWorldTransform(prim)])[0]
             mesh = _read_mesh_geometry(prim, world, path)
             if mesh is not None:
@@ -685,7 +705,7 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool,
                 skins.append(None)
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(animations),
                  metadata={"source": str(path), "source_format": "usd", "units": "m", "up_axis": "Y",
-                           "report": report, "findings": findings})
+                           "report": report, "findings": findings, "skeleton_count": len(skeletons)})
 
 
 
@@ -1143,11 +1163,12 @@ def bake_points(path: str | Path, time_codes: list[float]) -> dict[str, np.ndarr
     Returns
     -------
     dict
-        Mesh prim name -> array of shape (len(time_codes), P, 3), in the
-        stage's own units and axes.
+        Mesh prim name (its path when another mesh has that name) -> array of shape
+        (len(time_codes), P, 3), in the stage's own units and axes, in stage order.
     """
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     out: dict[str, list[np.ndarray]] = {}
+    owner: dict[str, str] = {}  # mesh name -> the first prim path that has it
     for t in time_codes:
         stage = Usd.Stage.Open(str(path))
         if stage is None:
@@ -1159,8 +1180,9 @@ def bake_points(path: str | Path, time_codes: list[float]) -> dict[str, np.ndarr
                                 where=str(prim.GetPath()))
         for prim in stage.Traverse():
             if prim.IsA(UsdGeom.Mesh) and prim.HasAPI(UsdSkel.BindingAPI):
-                out.setdefault(prim.GetName(), []).append(
-                    np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get(t), dtype=np.float64))
+                name = owner.setdefault(prim.GetName(), str(prim.GetPath()))
+                key = prim.GetName() if name == str(prim.GetPath()) else str(prim.GetPath())
+                out.setdefault(key, []).append(np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get(t), dtype=np.float64))
     return {k: np.stack(v) for k, v in out.items()}
 
 
