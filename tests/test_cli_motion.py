@@ -118,3 +118,23 @@ def test_clip_picks_the_clip_to_bind_and_to_bake(figure, tmp_path):
 
     assert np.load(cache)["times"].size == 11  # 0.4 s at 25 fps
     assert main(["convert", str(source), "-o", str(tmp_path / "x.usda"), "--clip", "nope"]) == 2
+
+
+def test_a_motion_onto_a_file_of_several_figures_needs_figure(figure, tmp_path, capsys):
+    from rigs import two_figure_asset
+
+    from toolkit import io
+    from toolkit.cli import main
+
+    source = tmp_path / "two.glb"
+    io.write(two_figure_asset(figure), source)
+    wave = str(FIXTURES / "motions" / "wave.csv")
+    assert main(["convert", str(source), "--motion", wave, "-o", str(tmp_path / "x.glb")]) == 2
+    err = capsys.readouterr().err
+    assert "2 figures" in err and "--figure" in err and "0: BODY" in err and "1: BODY_b" in err
+    out = tmp_path / "second.glb"
+    assert main(["convert", str(source), "--figure", "BODY_b", "--motion", wave, "-o", str(out)]) == 0
+    moved = io.read(out)
+    assert len(moved.skeleton.roots()) == 1 and moved.skeleton.joint_count == figure.skeleton.joint_count
+    assert moved.meshes[0].points[:, 0].mean() > 0.5  # the copy standing 1 m to the side
+    assert main(["convert", str(source), "--figure", "7", "-o", str(tmp_path / "y.glb")]) == 2

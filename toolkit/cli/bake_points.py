@@ -8,11 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import io
 from ..errors import UsageError
 from ..io._atomic import write_files_atomically
 from ..ops.lbs import bake_points
-from .convert import add_import_options, apply_motion, import_options
+from .convert import add_import_options, apply_motion, read_figure
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -47,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     if ext not in (".usd", ".usda", ".usdc", ".usdz", ".npz"):
         raise UsageError(f"point caches are .usd, .usda, .usdc, .usdz or .npz, not {ext!r}", path=args.output)
     start = time.perf_counter()
-    asset = io.read(args.input, **import_options(args))
+    asset = read_figure(args)
     if args.motion is not None:
         asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation="foot-lock")
     clip = asset.clip_index(args.clip, path=args.input) if args.clip is not None and args.motion is None else 0

@@ -18,6 +18,7 @@ from ..model import Asset
 from ..ops.bake import bake_motion
 from ..ops.compensate import compensate, tracks_have_root_height
 from ..ops.retarget import retarget_motion
+from ..ops.scene import figure_roots, pick_figure
 from ..ops.validate import validate_asset
 from .summary import asset_summary
 
@@ -96,6 +97,10 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
     """
     if asset.skeleton is None:
         raise UsageError("the input has no skeleton to put a motion on", path=motion)
+    roots = figure_roots(asset)
+    if len(roots) > 1:
+        raise UsageError(f"the input holds {len(roots)} figures; pick the one to put the motion on with --figure "
+                         f"({', '.join(f'{i}: {n}' for i, n in enumerate(roots))})", path=motion)
     report: dict = {}
     if motion.suffix.lower() in TRACK_EXTENSIONS + POSE_EXTENSIONS:
         if clip is not None or joint_map is not None:
@@ -158,12 +163,27 @@ def _check_rate(rate: float) -> None:
         raise UsageError(f"--fps {rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}, the paper's playback range")
 
 
+def read_figure(args: argparse.Namespace) -> Asset:
+    """The input, narrowed to ``--figure`` when given: a USD skeleton at reading time (path, name or
+    index), any other format's root hierarchy afterwards (root joint name or index)."""
+    options = import_options(args)
+    figure = options.pop("figure", None)
+    is_usd = args.input.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz")
+    asset = io.read(args.input, fps=None if getattr(args, "motion", None) else getattr(args, "fps", None),
+                    strict=getattr(args, "strict", False), **options, **({"figure": figure} if is_usd else {}))
+    if figure is not None and not is_usd:
+        try:
+            asset = pick_figure(asset, figure)
+        except UsageError as exc:
+            raise UsageError(exc.message, path=args.input) from None
+    return asset
+
+
 def run(args: argparse.Namespace) -> int:
     if args.input.resolve() == args.output.resolve():
         raise UsageError("input and output are the same file", path=args.output)
     start = time.perf_counter()
-    asset = io.read(args.input, fps=None if args.motion else args.fps, strict=args.strict,
-                    **import_options(args))
+    asset = read_figure(args)
     drift = None
     if getattr(args, "pose", "rest") == "saved":
         if args.motion is not None:

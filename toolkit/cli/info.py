@@ -5,11 +5,10 @@ import argparse
 import json
 from pathlib import Path
 
-from .. import io
 from ..errors import UsageError, ValidationError
 from ..io.joint_map import read_mapping_file, write_mapping_file
 from ..ops.mapping import map_skeleton, mapping_document, with_source_names
-from .convert import add_import_options, import_options
+from .convert import add_import_options, read_figure
 from .summary import asset_summary
 
 
@@ -34,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    asset = io.read(args.input, **import_options(args))
+    asset = read_figure(args)
     summary = {"input": str(args.input), **asset_summary(asset)}
     found = None
     if (args.mapping or args.joint_map or args.write_map or args.strict) and asset.skeleton is None:

@@ -6,10 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import io
 from ..errors import UsageError
 from ..inspector import CAMERAS, COLORS, Inspector, has_display
-from .convert import add_import_options, apply_motion, import_options
+from .convert import add_import_options, apply_motion, read_figure
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -64,7 +63,7 @@ def _times(ins: Inspector, frames: str | None) -> np.ndarray | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    asset = io.read(args.input, **import_options(args))
+    asset = read_figure(args)
     if args.motion is not None:
         asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock")
     ins = Inspector(asset, clip=asset.clip_index(args.clip, path=args.input) if args.clip is not None and

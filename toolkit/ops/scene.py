@@ -87,3 +87,77 @@ def merge_figures(figures: list[Asset]) -> Asset:
     metadata["figures"] = len(rigged)
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(clips),
                  metadata=metadata)
+
+
+def figure_roots(asset: Asset) -> list[str]:
+    """The root joint of each figure (each root hierarchy of the skeleton), in skeleton order."""
+    if asset.skeleton is None:
+        return []
+    return [asset.skeleton.names[r] for r in asset.skeleton.roots()]
+
+
+def pick_figure(asset: Asset, figure: str | int) -> Asset:
+    """One figure of a multi-figure asset: its joint hierarchy, the meshes it skins, its clips.
+
+    ``figure`` is a root joint's name or a 0-based index into :func:`figure_roots`.
+    Unskinned meshes stay with every figure.
+
+    Raises
+    ------
+    UsageError
+        Listing the figures, when there is no such one.
+    """
+    from ..errors import UsageError
+
+    roots = figure_roots(asset)
+    text = str(figure)
+    if text in roots:
+        k = roots.index(text)
+    elif text.isdigit() and int(text) < len(roots):
+        k = int(text)
+    else:
+        listed = ", ".join(f"{i}: {n}" for i, n in enumerate(roots)) or "none"
+        raise UsageError(f"--figure {figure!r}: the figures (root joints) are {listed}")
+    skel = asset.skeleton
+    assert skel is not None
+    root = skel.roots()[k]
+    top = np.arange(skel.joint_count)
+    for j, p in enumerate(skel.parents):
+        if p >= 0:
+            top[j] = top[p]
+    members = np.nonzero(top == root)[0]
+    new_index = np.full(skel.joint_count, -1)
+    new_index[members] = np.arange(members.size)
+    one = Skeleton(names=[skel.names[j] for j in members],
+                   parents=[int(new_index[skel.parents[j]]) if skel.parents[j] >= 0 else -1 for j in members],
+                   rest_local=skel.rest_local[members], bind_world=skel.bind_world[members],
+                   source_names=[skel.source_names[j] for j in members] if skel.source_names else None)
+    # A second character's joints were renamed apart (hip_1, ...): alone, it takes its names back, and maps
+    # onto canonical names again.
+    names = list(one.names)
+    others = {n for n in skel.names} - set(names)
+    suffix = names[0][names[0].rfind("_"):] if "_" in names[0] else ""
+    if suffix and all(n.endswith(suffix) and n[:-len(suffix)] in others for n in names):
+        stripped = [n[:-len(suffix)] for n in names]
+        one = Skeleton(names=stripped, parents=one.parents, rest_local=one.rest_local, bind_world=one.bind_world,
+                       source_names=stripped if one.source_names == names else one.source_names)
+    from ..canonical import canonicalize_names
+
+    one, _ = canonicalize_names(one)
+    meshes, skins = [], []
+    for mesh, skin in zip(asset.meshes, asset.skins):
+        if skin is None:
+            meshes.append(mesh)
+            skins.append(None)
+            continue
+        used = np.unique(skin.joint_indices[skin.weights > 0])
+        if used.size and np.all(top[used] == root):
+            meshes.append(mesh)
+            skins.append(Skin(joint_indices=np.where(skin.weights > 0, new_index[skin.joint_indices], 0),
+                              weights=skin.weights, geom_bind=skin.geom_bind, method=skin.method))
+    clips = [Animation(name=c.name, fps=c.fps, times=c.times, rotations=c.rotations[:, members],
+                       translations=c.translations[:, members], scales=c.scales[:, members],
+                       blend_shape_names=c.blend_shape_names, blend_shape_weights=c.blend_shape_weights,
+                       metadata=dict(c.metadata)) for c in asset.animations]
+    return Asset(skeleton=one, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(clips),
+                 metadata={**asset.metadata, "figures": 1, "figure": roots[k]})
