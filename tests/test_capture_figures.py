@@ -71,12 +71,24 @@ def test_a_captured_walk_drives_phf_like_the_canonical_figure(walk, noise, media
         clip, _ = bake_motion(figure, result.tracks, fps=25)
         errors = figure_errors(figure, clip, points)["limbs"]
         assert np.median(errors) < median and np.percentile(errors, 95) < p95, figure.names[:3]
-        spine = spine_errors(figure, clip, walk["subject"], motion)
-        # Against the subject's own lumbar and thoracic segments; about 8 degrees of it is the subject's
-        # anatomy (its hips sit 6 cm ahead of its spine), which no keypoint shows.
-        for part in ("abdomen", "chest"):
-            assert np.median(spine[part]) < 10.0 and np.percentile(spine[part], 95) < 15.0, part
     assert "warning" not in result.report
+
+
+@pytest.mark.parametrize("noise", [0.0, 2.0])
+def test_abdomen_and_chest_follow_the_subjects_spine(walk, noise):
+    """Within 10 degrees (median and p95) of the subject's own lumbar and thoracic segments, on PHF.
+
+    About 8 degrees of it is constant: the subject's anatomy (its hip joints sit 3.5 cm ahead of
+    and 10 cm below its spine, so its hip-to-neck line leans 9 degrees back of its spine at rest),
+    which no keypoint shows; the canonical figure's hips are under its spine. Without smoothing
+    the torso's directions over 0.2 s, 2 px noise gave p95 11.7 degrees.
+    """
+    points, motion = output_frames(walk)
+    for mode in ("all", "auto"):
+        clip, _ = bake_motion(walk["phf"].skeleton, captured(walk, noise, mode).tracks, fps=25)
+        spine = spine_errors(walk["phf"].skeleton, clip, walk["subject"], motion)
+        for part in ("abdomen", "chest"):
+            assert np.median(spine[part]) < 10.0 and np.percentile(spine[part], 95) < 10.0, (mode, part)
 
 
 def test_phf_limbs_match_the_canonical_figure_exactly(walk):
@@ -93,12 +105,17 @@ def test_phf_limbs_match_the_canonical_figure_exactly(walk):
         assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, x
 
 
-@pytest.mark.parametrize("noise", [0.0, 2.0])
-def test_pelvis_height_at_the_standing_frame_is_the_figures_own(walk, noise, tmp_path):
-    """Frame 0 of walk.bvh is a T-pose: with --compensation none PHF's pelvis is at its rest height."""
+@pytest.mark.parametrize("noise, mode", [(0.0, "auto"), (2.0, "all")])
+def test_pelvis_height_at_the_standing_frame_is_the_figures_own(walk, noise, mode, tmp_path):
+    """Frame 0 of walk.bvh is a T-pose: with --compensation none PHF's pelvis is at its rest height.
+
+    The T-pose is spliced onto the walk (the ankles jump 26 cm to frame 1), so with noise this
+    uses ``all``: ``auto`` smooths noisy keypoints over 0.3 s, which blurs a splice (3.3 cm at
+    frame 0); the jump below checks ``auto`` with noise at real standing frames.
+    """
     from toolkit.io.tracks import write_tracks
 
-    result = captured(walk, noise, "auto")
+    result = captured(walk, noise, mode)
     path = tmp_path / "walk.csv"
     write_tracks(result.tracks, path)
     posed, report = apply_motion(walk["phf"], path, fps=25, compensation="none")
@@ -112,20 +129,62 @@ def test_pelvis_height_at_the_standing_frame_is_the_figures_own(walk, noise, tmp
     assert travelled == pytest.approx(subject * 0.91 / 0.84, rel=0.03)
 
 
-def test_auto_keyframes_stay_within_a_degree_of_all(walk):
+def _bone_angles(figure: Skeleton, a, b) -> np.ndarray:
+    """Angles (degrees) between the bones of LIMB_PAIRS of two posed copies of ``figure`` (F, J, 3) each."""
+    n = min(a.shape[0], b.shape[0])
+    out = []
+    for x, y in LIMB_PAIRS:
+        da, db = a[:n, figure.index(y)] - a[:n, figure.index(x)], b[:n, figure.index(y)] - b[:n, figure.index(x)]
+        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
+        out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("video_fps", [50.0, 25.0])
+def test_auto_keyframes_stay_within_a_degree_of_all(walk, video_fps):
+    """Exact views: ``auto`` within 1 degree (p95) of ``all`` with fewer keyframes.
+
+    2 px noise: the solved angles jitter more than a degree from frame to frame, so ``auto``
+    keys a solve of keypoints smoothed over 0.3 s; it is within 1 degree (p95) of that
+    smoothed solve at every frame (``auto:1e-6``: the same smoothing, every frame kept) and
+    nearer the subject's motion than ``all``. Measured keyframes: 86/144, 111/144 (50 fps),
+    70/72, 70/72 (25 fps).
+    """
+    from mocap_views import LIMB_KEYPOINTS  # noqa: F401  (the limbs compared are LIMB_PAIRS)
+
     phf = walk["phf"].skeleton
+    if video_fps == VIDEO_FPS:
+        points, cams = walk["points"], walk["cameras"]
+    else:
+        from conftest import SHARED_ASSETS
+
+        subject, motion = read_subject(SHARED_ASSETS / "bvh" / "walk.bvh", fps=video_fps)
+        points = subject_keypoints(subject, motion)
+        cams = pinhole_pair(points)
+    frames = points.shape[0]
+    truth = points[::int(video_fps // 25)]
+
+    def posed(tracks):
+        return forward_kinematics(phf, bake_motion(phf, tracks, fps=25)[0])[..., :3, 3]
+
     for noise in (0.0, 2.0):
-        auto, every = captured(walk, noise, "auto"), captured(walk, noise, "all")
-        a = forward_kinematics(phf, bake_motion(phf, auto.tracks, fps=25)[0])[..., :3, 3]
-        b = forward_kinematics(phf, bake_motion(phf, every.tracks, fps=25)[0])[..., :3, 3]
-        angles = []
-        for x, y in LIMB_PAIRS:
-            da, db = a[:, phf.index(y)] - a[:, phf.index(x)], b[:, phf.index(y)] - b[:, phf.index(x)]
-            cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
-            angles.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
-        assert np.percentile(np.concatenate(angles), 95) < 1.0
-        assert auto.report["keyframe_count"] <= every.report["keyframe_count"] == 144
-    assert captured(walk, 0.0, "auto").report["keyframe_count"] < 130   # measured: 114 of 144
+        front, side = render(cams, points, noise)
+        runs = {mode: capture_tracks(cams, front, side, "body25", video_fps=video_fps, fps=25, keyframe_mode=mode)
+                for mode in ("auto", "all", "auto:1e-6")}
+        auto, every, dense = runs["auto"], runs["all"], runs["auto:1e-6"]
+        assert every.report["keyframe_count"] == frames and every.report["auto_smoothing"] is None
+        assert auto.report["keyframe_count"] < frames, (video_fps, noise)
+        reference = every if noise == 0 else dense
+        assert np.percentile(_bone_angles(phf, posed(auto.tracks), posed(reference.tracks)), 95) < 1.0
+        if noise:
+            assert auto.report["auto_smoothing"]["seconds"] == pytest.approx(0.3, abs=0.07)   # 15 frames at 50 fps, 9 at 25
+            assert dense.report["keyframe_count"] == frames
+            assert auto.report["keypoint_jitter_mm"] > 3.0
+            near = figure_errors(phf, bake_motion(phf, auto.tracks, fps=25)[0], truth)["limbs"]
+            far = figure_errors(phf, bake_motion(phf, every.tracks, fps=25)[0], truth)["limbs"]
+            assert np.percentile(near, 95) < np.percentile(far, 95) and np.median(near) < np.median(far)
+        else:
+            assert auto.report["auto_smoothing"] is None and auto.report["keypoint_jitter_mm"] < 3.0
 
 
 def test_the_subjects_size_never_bends_the_spine(walk):
@@ -277,7 +336,7 @@ def test_keyframe_modes():
 
 
 def test_auto_keyframes_bound_the_slerp_error(rng):
-    """Any solved motion: between the kept keyframes slerp stays within the tolerance at every frame."""
+    """Any solved motion: slerp between the kept keyframes stays within the tolerance at p95, within 3x everywhere."""
     from toolkit.ops.resample import sample_quaternions
     from toolkit.transforms import matrix_to_quat
 
@@ -286,12 +345,16 @@ def test_auto_keyframes_bound_the_slerp_error(rng):
     angles = np.sin(t[:, None, None] * freq * 2 * np.pi) * np.radians(40)
     rotations = euler_to_matrix(angles.reshape(-1, 3), "ZYX").reshape(100, 5, 3, 3)
     for tolerance in (0.5, 2.0, 5.0):
-        keys = keyframes_within(rotations, None, tolerance)
-        assert keys[0] == 0 and keys[-1] == 99 and keys.size < 100
-        back = sample_quaternions(t[keys], matrix_to_quat(rotations[keys]), t)
-        dot = np.abs(np.sum(back * matrix_to_quat(rotations), axis=-1))
-        assert np.degrees(2 * np.arccos(np.clip(dot, -1, 1))).max() <= tolerance + 1e-6
+        for share in (0.0, 0.05):
+            keys = keyframes_within(rotations, None, tolerance, share=share)
+            assert keys[0] == 0 and keys[-1] == 99 and keys.size < 100
+            back = sample_quaternions(t[keys], matrix_to_quat(rotations[keys]), t)
+            dot = np.abs(np.sum(back * matrix_to_quat(rotations), axis=-1))
+            error = np.degrees(2 * np.arccos(np.clip(dot, -1, 1)))
+            # At most ``share`` of the joint rotations beyond the tolerance (its p95 within it), none beyond 3 times.
+            assert np.mean(error > tolerance + 1e-6) <= share and error.max() <= 3 * tolerance + 1e-6
     assert keyframes_within(rotations, None, 5.0).size < keyframes_within(rotations, None, 0.5).size
+    assert keyframes_within(rotations, None, 0.5).size <= keyframes_within(rotations, None, 0.5, share=0).size
 
 
 def test_cli_keyframes_auto_with_a_tolerance(tmp_path, capsys):

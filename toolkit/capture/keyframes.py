@@ -17,6 +17,10 @@ from ..transforms import matrix_to_quat, make_sign_continuous, quat_slerp
 AUTO_TOLERANCE_DEG = 1.0
 #: Length (m) turning the angular tolerance into one for the pelvis path: the canonical leg.
 PELVIS_LEVER_M = 0.90
+#: Share of the joint rotations in each span allowed beyond the tolerance (so its 95th percentile is within it).
+SHARE_BEYOND = 0.05
+#: No joint rotation beyond this many times the tolerance.
+CAP = 3.0
 
 
 def parse_keyframe_mode(mode: str) -> tuple[str, float]:
@@ -40,7 +44,7 @@ def parse_keyframe_mode(mode: str) -> tuple[str, float]:
 
 
 def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees: float,
-                     meters: float | None = None) -> np.ndarray:
+                     meters: float | None = None, *, share: float = SHARE_BEYOND, cap: float = CAP) -> np.ndarray:
     """The fewest frames such that interpolating between them reproduces every frame within a tolerance.
 
     Parameters
@@ -66,6 +70,7 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
         return np.arange(count)
     quats = make_sign_continuous(matrix_to_quat(np.asarray(rotations, dtype=np.float64)), axis=0)
     limit = np.cos(np.radians(degrees) / 2)
+    hard = np.cos(min(np.radians(cap * degrees) / 2, np.pi / 2))
     meters = np.radians(degrees) * PELVIS_LEVER_M if meters is None else meters
     offsets = None if offsets is None else np.asarray(offsets, dtype=np.float64)
 
@@ -74,7 +79,10 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
         t = ((inner - a) / (b - a))[:, None]
         q = quat_slerp(np.broadcast_to(quats[a], quats[inner].shape), np.broadcast_to(quats[b], quats[inner].shape),
                        np.broadcast_to(t, quats[inner].shape[:-1]))
-        if np.any(np.abs(np.sum(q * quats[inner], axis=-1)) < limit):
+        cos = np.abs(np.sum(q * quats[inner], axis=-1))
+        # Frames a .. b-1 (the key itself is exact): at most ``share`` of their joint rotations beyond the
+        # tolerance, none beyond ``cap`` times it.
+        if np.count_nonzero(cos < limit) > share * (b - a) * quats.shape[1] or np.any(cos < hard):
             return False
         if offsets is not None:
             path = offsets[a] + t * (offsets[b] - offsets[a])

@@ -17,6 +17,48 @@ from ..transforms import matrix_to_euler, matrix_to_quat, quat_to_matrix
 from .filters import fill_gaps, one_euro
 from .keyframes import parse_keyframe_mode, select_keyframes
 from .solve import apply_limits, solve_angles
+
+#: How long (seconds) the torso's directions are smoothed over before the spine is solved (see
+#: :func:`.solve.smooth_directions`); limbs are not smoothed.
+TORSO_SMOOTHING_S = 0.2
+#: ``--keyframes auto`` on keypoints that jitter more than ``AUTO_JITTER_M`` (meters, see
+#: :func:`keypoint_jitter`; 3 mm is about 0.7 degrees on a 25 cm bone, frame to frame) keys a solve
+#: of keypoints smoothed over ``AUTO_SMOOTHING_S`` seconds (:func:`smooth_points`): no interpolation
+#: follows noise within a degree, and the smoothed solve is nearer the motion.
+AUTO_SMOOTHING_S = 0.3
+AUTO_JITTER_M = 0.003
+
+
+def keypoint_jitter(points: np.ndarray) -> float:
+    """The keypoints' frame-to-frame noise (meters, a standard deviation) from (F, K, 3) 3D points.
+
+    The median over keypoints and axes of the robust spread (1.4826 MAD) of the second
+    differences, over sqrt(6) (white noise of deviation s has second differences of deviation
+    s sqrt(6)); smooth motion's second differences are its acceleration times the frame
+    time squared, small for the many slow keypoints. NaN when fewer than 3 frames.
+    """
+    second = np.diff(points, n=2, axis=0)
+    spread = []
+    for k in range(second.shape[1]):
+        for c in range(3):
+            v = second[:, k, c]
+            v = v[np.isfinite(v)]
+            if v.size:
+                spread.append(1.4826 * np.median(np.abs(v - np.median(v))))
+    return float(np.median(spread) / np.sqrt(6)) if spread else float("nan")
+
+
+def smooth_points(points: np.ndarray, window: int) -> np.ndarray:
+    """3D keypoints (F, K, 3) smoothed over time: Savitzky-Golay (order 2) over ``window`` frames (odd);
+    keypoints never seen stay NaN; fewer frames than the window: as they are."""
+    points = points.copy()
+    if window < 5 or points.shape[0] < window:
+        return points
+    from scipy.signal import savgol_filter
+
+    whole = np.all(np.isfinite(points), axis=(0, 2))
+    points[:, whole] = savgol_filter(points[:, whole], window, 2, axis=0, mode="interp")
+    return points
 from .triangulate import complete_from_one_view, triangulate_views
 
 
@@ -91,10 +133,19 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
         points[:, whole] = savgol_filter(points[:, whole], 7, 2, axis=0, mode="interp")
     elif smooth == "one-euro":
         points = one_euro(points, video_fps)
+    jitter = keypoint_jitter(points)
+    auto_smoothing = None
+    if parse_keyframe_mode(keyframe_mode)[0] == "auto" and smooth in (None, "none") and jitter > AUTO_JITTER_M:
+        # Keypoints that jitter more than any interpolation can follow: auto keys a smoothed solve.
+        window = int(round(AUTO_SMOOTHING_S * video_fps)) // 2 * 2 + 1
+        if window >= 5 and points.shape[0] >= window:
+            points = smooth_points(points, window)
+            auto_smoothing = {"savgol_frames": window, "seconds": round(window / video_fps, 3)}
     skel = canonical_skeleton()
     body = body_scale(points, names, skel)
+    torso_window = int(round(TORSO_SMOOTHING_S * video_fps)) // 2 * 2 + 1
     local, offsets, solved = solve_angles(points, names, skeleton=skel, root_scale=body["root_scale"],
-                                          floor=body["floor_m"])
+                                          floor=body["floor_m"], torso_window=torso_window)
     solved_index = [skel.index(joint) for joint in solved]
     keys = select_keyframes(points.shape[0], keyframe_mode, local[:, solved_index], offsets)
     key_times = keys / video_fps
@@ -124,6 +175,8 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
     finite = tri.error[np.isfinite(tri.error)]
     report = {"frames": int(front.shape[0]), "views": len(views), "keyframes": keys.tolist(),
               "keyframe_count": int(keys.size),
+              "keypoint_jitter_mm": round(1000 * jitter, 2) if np.isfinite(jitter) else None,
+              "auto_smoothing": auto_smoothing,
               "solved_joints": solved,
               "body": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in body.items()},
               "completed_from_one_view": completed, "clamped_to_limits": clamped,

@@ -145,8 +145,23 @@ def _swing_frames(rest_dir: np.ndarray, in_parent: np.ndarray) -> np.ndarray:
     return _rotations_between(np.broadcast_to(rest_dir, in_parent.shape), in_parent)
 
 
+def smooth_directions(vectors: np.ndarray, window: int) -> np.ndarray:
+    """Vectors (F, 3) smoothed over time: Savitzky-Golay (order 2) over ``window`` frames of their unit directions.
+
+    Linear in the directions, so the result does not depend on the vectors' lengths (the
+    subject's size). ``window`` < 5 or longer than the clip, or NaN rows: returned as they are.
+    """
+    window = int(window)
+    if window < 5 or vectors.shape[0] < window or not np.all(np.isfinite(vectors)):
+        return vectors
+    from scipy.signal import savgol_filter
+
+    window -= 1 - window % 2
+    return savgol_filter(_unit(vectors), window, 2, axis=0, mode="interp")
+
+
 def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skeleton | None = None,
-                 root_scale: float = 1.0, floor: float | None = None
+                 root_scale: float = 1.0, floor: float | None = None, torso_window: int = 0
                  ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Local rotations (F, J, 3, 3) and pelvis offsets (F, 3) of the canonical skeleton from 3D keypoints.
 
@@ -157,6 +172,12 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
     ``root_scale`` times the height above ``floor`` (the subject's ankle height on the
     ground, meters; default the figure's own rest ankle height) on top of the figure's
     rest ankle height, so the feet are on the floor where the subject's are.
+
+    ``torso_window`` (odd number of frames, 0: off) smooths the torso's directions only
+    (hips line, hip-to-neck line, shoulder line) over time before the pelvis, abdomen and
+    chest are solved from them (:func:`smooth_directions`); limbs keep every frame's
+    keypoints. The torso's few, close keypoints make its directions the noisiest while
+    its motion is the slowest.
 
     Returns the rotations, the pelvis translation offsets from rest (meters), and the
     names of the joints the keypoints determined (the others stay at rest).
@@ -181,8 +202,10 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
     if lhip is None or rhip is None or neck is None:
         raise ValidationError("the keypoints need both hips and the neck (or both shoulders) to orient the body")
     lsh, rsh = point("LShoulder"), point("RShoulder")
+    across_hips, up = smooth_directions(lhip - rhip, torso_window), smooth_directions(neck - hip, torso_window)
+    across_shoulders = smooth_directions(lsh - rsh, torso_window) if lsh is not None and rsh is not None else None
     mid_rest = (rest[skel.index("lThigh")] + rest[skel.index("rThigh")]) / 2
-    chest_world = _rotation_from_axes(lsh - rsh, neck - hip) if lsh is not None and rsh is not None else None
+    chest_world = _rotation_from_axes(across_shoulders, up) if across_shoulders is not None else None
     # The head's own orientation from the ears (its X axis) and the nose (forward); its joint from the ears.
     lear, rear, nose = point("LEar"), point("REar"), point("Nose")
     head_world = None
@@ -200,7 +223,7 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
         parent_world = world[:, p] if p >= 0 else np.tile(np.eye(3), (frames, 1, 1))
         if name == "hip":
             # X along the hips, Y toward the neck (the rest pose has both along +X and +Y).
-            local[:, j] = np.swapaxes(parent_world, -1, -2) @ _rotation_from_axes(lhip - rhip, neck - hip)
+            local[:, j] = np.swapaxes(parent_world, -1, -2) @ _rotation_from_axes(across_hips, up)
             solved.append(name)
         elif name == "abdomen" and chest_world is not None:
             # The abdomen takes half the turn from the pelvis to the chest (oriented by the shoulders), then the
@@ -213,7 +236,7 @@ def solve_angles(points: np.ndarray, names: tuple[str, ...], *, skeleton: Skelet
             above = (np.einsum("fij,j->fi", abdomen_world, rest_dir)
                      + np.einsum("fij,j->fi", chest_world, rest[skel.index("neck")] - rest[skel.index("chest")]))
             before = np.einsum("fij,j->fi", parent_world, rest[j] - mid_rest)
-            wanted = _along(neck - hip, before, np.zeros_like(before), np.linalg.norm(above, axis=-1))
+            wanted = _along(up, before, np.zeros_like(before), np.linalg.norm(above, axis=-1))
             ok = np.all(np.isfinite(above) & np.isfinite(wanted), axis=1)
             turn = np.tile(np.eye(3), (frames, 1, 1))
             turn[ok] = _rotations_between(above[ok], wanted[ok])
