@@ -30,9 +30,10 @@ LIMB_KEYPOINTS = {("lShldr", "lForeArm"): ("LShoulder", "LElbow"), ("lForeArm", 
                   ("rThigh", "rShin"): ("RHip", "RKnee"), ("rShin", "rFoot"): ("RKnee", "RAnkle")}
 
 
-def read_subject(path: Path, *, fps: float = 25.0, size: float = 1.0) -> tuple[Skeleton, Animation]:
-    """A BVH in meters (CMU units times ``size``), resampled to ``fps``."""
-    asset = io.read(path, scale=CMU_UNIT_M * size)
+def read_subject(path: Path, *, fps: float = 25.0, size: float = 1.0,
+                 unit: float = CMU_UNIT_M) -> tuple[Skeleton, Animation]:
+    """A BVH in meters (``unit``, CMU's by default, times ``size``), resampled to ``fps``."""
+    asset = io.read(path, scale=unit * size)
     return asset.skeleton, resample(asset.animations[0], fps)
 
 
@@ -135,3 +136,92 @@ def spine_errors(figure: Skeleton, clip: Animation, subject: Skeleton, motion: A
     s_up = (sub[:, subject.index("lShldr")] + sub[:, subject.index("rShldr")]) / 2 - sub[:, subject.index("chest")]
     return {"abdomen": _angle(f_low, s_low), "chest": _angle(f_up, s_up),
             "bend": np.abs(_angle(f_low, f_up) - _angle(s_low, s_up))}
+
+
+#: The synthetic jumper's skeleton (centimeters, canonical joint names; its own proportions:
+#: legs 0.78 m, hip to neck 0.33 m, hip joints 2 cm ahead of the spine): joint -> (parent, offset).
+JUMPER = {"hip": (None, (0, 0, 0)),
+          "lThigh": ("hip", (9, -5, 2)), "lShin": ("lThigh", (0, -39, 0)), "lFoot": ("lShin", (0, -39, 0)),
+          "lToe": ("lFoot", (0, -6, 12)),
+          "rThigh": ("hip", (-9, -5, 2)), "rShin": ("rThigh", (0, -39, 0)), "rFoot": ("rShin", (0, -39, 0)),
+          "rToe": ("rFoot", (0, -6, 12)),
+          "abdomen": ("hip", (0, 6, -2)), "chest": ("abdomen", (0, 13, 0)), "neck": ("chest", (0, 17, 0)),
+          "head": ("neck", (0, 9, 0)),
+          "lCollar": ("chest", (3, 13, 0)), "lShldr": ("lCollar", (14, 2, 0)), "lForeArm": ("lShldr", (27, 0, 0)),
+          "lHand": ("lForeArm", (24, 0, 0)),
+          "rCollar": ("chest", (-3, 13, 0)), "rShldr": ("rCollar", (-14, 2, 0)),
+          "rForeArm": ("rShldr", (-27, 0, 0)), "rHand": ("rForeArm", (-24, 0, 0))}
+#: Its pelvis height standing (cm): ankles 6 cm above the floor, legs 78 cm, hip joints 5 cm below the pelvis.
+JUMPER_PELVIS_CM = 89.0
+#: Standing (before the crouch and after the landing), seconds; flight from 1.5 s to 1.95 s.
+JUMP_STANDING_S = ((0.0, 0.75), (2.85, 3.2))
+
+
+def jump_channels(fps: float = 50.0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A synthetic countermovement jump (not motion capture): times (F,) and per joint (F, 3) ZYX degrees.
+
+    Stand, crouch (knees to 100 degrees of flexion, trunk leaning forward, arms swinging back),
+    take off, 0.45 s of flight (the pelvis 25 cm up, toes pointed, arms up front), land into a
+    smaller crouch, stand. The feet stay flat under the hips while on the floor (thigh -a, shin
+    +2a, foot -a with equal thigh and shin), so the pelvis height is exact. Returns the pelvis
+    height in cm on the side as ``channels["hip_y"]`` (F,).
+    """
+    t = np.arange(int(round(3.2 * fps))) / fps
+
+    def ramp(t0: float, t1: float) -> np.ndarray:
+        x = np.clip((t - t0) / (t1 - t0), 0, 1)
+        return (1 - np.cos(np.pi * x)) / 2
+
+    a = np.radians(50) * (ramp(0.8, 1.3) - ramp(1.3, 1.5)) + np.radians(35) * (ramp(1.95, 2.2) - ramp(2.2, 2.8))
+    flight = (t > 1.5) & (t < 1.95)
+    lift = np.where(flight, 0.5 * 981 * (t - 1.5) * (1.95 - t), 0.0)
+    point = np.radians(25) * (ramp(1.45, 1.6) - ramp(1.85, 1.97))
+    swing = np.radians(60) * ramp(0.8, 1.3) - np.radians(150) * ramp(1.3, 1.6) + np.radians(90) * ramp(1.9, 2.6)
+    zero = np.zeros_like(t)
+    deg = np.degrees
+    ch = {"hip": np.stack([zero, zero, zero], 1),
+          "abdomen": np.stack([zero, zero, deg(0.35 * a)], 1), "chest": np.stack([zero, zero, deg(0.2 * a)], 1),
+          "neck": np.stack([zero, zero, deg(-0.3 * a)], 1)}
+    for s in "lr":
+        ch[f"{s}Thigh"] = np.stack([zero, zero, deg(-a)], 1)
+        ch[f"{s}Shin"] = np.stack([zero, zero, deg(2 * a)], 1)
+        ch[f"{s}Foot"] = np.stack([zero, zero, deg(-a + point)], 1)
+        sign = 1 if s == "l" else -1
+        ch[f"{s}Shldr"] = np.stack([np.full_like(t, -72.0 * sign), deg(sign * swing), zero], 1)
+        ch[f"{s}ForeArm"] = np.stack([zero, np.full_like(t, -25.0 * sign), zero], 1)
+    ch["hip_y"] = JUMPER_PELVIS_CM - 78 * (1 - np.cos(a)) + lift
+    return t, ch
+
+
+def write_jump_bvh(path: Path, fps: float = 50.0) -> Path:
+    """Write :func:`jump_channels` as a BVH (centimeters; read it with ``unit=0.01``)."""
+    t, ch = jump_channels(fps)
+    children: dict = {}
+    for name, (parent, _) in JUMPER.items():
+        children.setdefault(parent, []).append(name)
+    lines, order = ["HIERARCHY"], []
+
+    def emit(name: str, depth: int) -> None:
+        pad = "\t" * depth
+        parent, offset = JUMPER[name]
+        lines.append(f"{pad}{'ROOT' if parent is None else 'JOINT'} {name}")
+        lines.append(f"{pad}{{")
+        lines.append(f"{pad}\tOFFSET {offset[0]} {offset[1]} {offset[2]}")
+        lines.append(f"{pad}\tCHANNELS " + ("6 Xposition Yposition Zposition " if parent is None else "3 ")
+                     + "Zrotation Yrotation Xrotation")
+        order.append(name)
+        for child in children.get(name, []):
+            emit(child, depth + 1)
+        if name not in children:
+            lines.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET 0 0 5", f"{pad}\t}}"])
+        lines.append(f"{pad}}}")
+
+    emit("hip", 0)
+    lines += ["MOTION", f"Frames: {t.size}", f"Frame Time: {1 / fps:.6f}"]
+    zero = np.zeros((t.size, 3))
+    cols = [np.stack([zero[:, 0], ch["hip_y"], zero[:, 0]], 1)]
+    cols += [ch.get(name, zero) for name in order]
+    table = np.hstack(cols)
+    lines += [" ".join(f"{v:.5f}" for v in row) for row in table]
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -1,6 +1,6 @@
 """Captured tracks on any figure: rest-pose retarget, direction-only spine, root scaling, facing, auto keyframes.
 
-The acceptance case: walk.bvh (CMU) as the subject, with its own proportions (hip to neck
+The acceptance cases: walk.bvh (CMU), and a synthetic jump written as a BVH here, as the subject, with its own proportions (hip to neck
 38 cm against the canonical 58), filmed at 50 fps by two pinhole cameras 4 m away, exact
 and with 2 px noise, captured, and baked onto PHF, the real Poser figure (A-pose arms,
 its own spine curve and size).
@@ -419,3 +419,79 @@ def test_root_is_scaled_to_the_figure_and_a_jump_leaves_the_floor(size):
     height = truth.translations[:, skel.index("hip"), 1] - skel.rest_local[skel.index("hip"), 1, 3]
     assert np.max(np.abs(result.tracks.channel("hip", "ty") - height)) < 0.005
     assert np.max(np.abs(result.tracks.channel("hip", "tx"))) < 0.005
+
+
+@pytest.fixture(scope="module")
+def jump(tmp_path_factory):
+    """A synthetic countermovement jump (written as a BVH here, not motion capture) by a subject with its own
+    proportions (legs 0.78 m), two pinhole cameras at 50 fps, exact and with 2 px noise, auto and all."""
+    from mocap_views import JUMP_STANDING_S, write_jump_bvh
+
+    subject, motion = read_subject(write_jump_bvh(tmp_path_factory.mktemp("jump") / "jump.bvh", VIDEO_FPS),
+                                   fps=VIDEO_FPS, unit=0.01)
+    points = subject_keypoints(subject, motion)
+    cams = pinhole_pair(points)
+    runs = {}
+    for noise in (0.0, 2.0):
+        front, side = render(cams, points, noise)
+        for mode in ("all", "auto"):
+            runs[noise, mode] = capture_tracks(cams, front, side, "body25", video_fps=VIDEO_FPS, fps=25,
+                                               keyframe_mode=mode)
+    times = np.arange(points[::2].shape[0]) / 25
+    standing = np.zeros(times.size, bool)
+    for a, b in JUMP_STANDING_S:
+        standing |= (times >= a) & (times <= b)
+    from toolkit.ops.resample import resample
+
+    return {"subject": subject, "motion": resample(motion, 25), "points": points[::2], "runs": runs,
+            "standing": standing}
+
+
+def _jump_figures():
+    """The A-pose figure always; PHF when the real assets are there."""
+    from conftest import SHARED_ASSETS
+
+    figures = [("a-pose", _a_pose(canonical_skeleton()))]
+    if SHARED_ASSETS.is_dir():
+        figures.append(("PHF", io.read(SHARED_ASSETS / "poser" / "PHF-LoRes.cr2").skeleton))
+    return figures
+
+
+@pytest.mark.parametrize("noise, median, p95", [(0.0, 2.0, 10.0), (2.0, 4.0, 15.0)])
+def test_a_jump_drives_any_figure_and_lands_it_on_its_feet(jump, noise, median, p95):
+    """Limbs within the bounds, pelvis at the figure's own standing height before the crouch and after the
+    landing (no compensation: the tracks' hip height, scaled by leg length), the flight 25 cm scaled to the figure.
+
+    Measured on PHF (50 fps): limbs 0.00/0.24 deg (all), 0.15/0.74 (auto, 37 of 160 keyframes) exact;
+    2.10/5.14 (all), 1.02/2.75 (auto, 121 of 160) with 2 px; standing pelvis within 0.0 / 2.1 / 0.5 cm.
+    """
+    for label, figure in _jump_figures():
+        rest_hip = figure.rest_positions()[figure.index("hip")]
+        for mode in ("all", "auto"):
+            result = jump["runs"][noise, mode]
+            clip, report = bake_motion(figure, result.tracks, fps=25)
+            errors = figure_errors(figure, clip, jump["points"])["limbs"]
+            assert np.median(errors) < median and np.percentile(errors, 95) < p95, (label, mode)
+            hip = forward_kinematics(figure, clip)[:, figure.index("hip"), :3, 3]
+            n = min(hip.shape[0], jump["standing"].size)
+            assert np.max(np.abs(hip[:n][jump["standing"][:n], 1] - rest_hip[1])) < 0.03, (label, mode)
+            flight = hip[:, 1].max() - rest_hip[1]
+            leg = report["translation_scale"] * 0.84 / 0.78   # the figure's leg over the subject's
+            assert flight == pytest.approx(0.248 * leg, abs=0.03), (label, mode)
+            spine = spine_errors(figure, clip, jump["subject"], jump["motion"])
+            assert np.median(spine["abdomen"]) < 10 and np.percentile(spine["abdomen"], 95) < 10, (label, mode)
+            # The chest: the subject bends its lumbar and thoracic spine 17 and 10 degrees in the crouch; the
+            # figure's split of a bend no keypoint shows is its own (measured p95 15 degrees, median 6).
+            assert np.median(spine["chest"]) < 10 and np.percentile(spine["chest"], 95) < 17, (label, mode)
+            assert "warning" not in result.report
+
+
+def test_auto_keyframes_on_the_jump(jump):
+    """Fewer keyframes than frames (exact and 2 px); within 1 degree (p95) of all on exact views."""
+    frames = 160
+    assert jump["runs"][0.0, "auto"].report["keyframe_count"] < 50       # measured 37 of 160
+    assert jump["runs"][2.0, "auto"].report["keyframe_count"] < frames   # measured 121 of 160
+    canonical = canonical_skeleton()
+    exact = [forward_kinematics(canonical, bake_tracks(canonical, jump["runs"][0.0, m].tracks, fps=25))[..., :3, 3]
+             for m in ("auto", "all")]
+    assert np.percentile(_bone_angles(canonical, *exact), 95) < 1.0
