@@ -5,12 +5,14 @@ calibrations, ground-truth tracks, marker videos) to DIR, then reports the limb-
 error (upper arms, forearms, thighs, shins, spine, neck; degrees, by FK) for exact
 keypoints, 2 px noise, both camera models, and the marker-video detection speed.
 
-With ../shared/real-assets (or ``TOOLKIT_SHARED_ASSETS``): walk.bvh as a subject with its
-own proportions, two pinhole cameras 4 m away at 25 and 50 fps, exact and 2 px noise,
-captured with ``--keyframes all`` and ``auto`` and baked onto PHF and the canonical figure:
-limb errors against the subject's keypoints, abdomen and chest against its own spine, the
-pelvis height at the standing first frame (``--compensation none``), keyframes kept, and
-auto against all.
+With ../shared/real-assets (or ``TOOLKIT_SHARED_ASSETS``): walk.bvh, and a synthetic jump
+(a BVH written by tests/mocap_views.py, not motion capture), as subjects with their own
+proportions, two pinhole cameras 4 m away at 25 and 50 fps, exact and 2 px noise, captured
+with ``--keyframes all``, ``auto`` and ``auto:1e-6`` (auto's smoothing, every frame kept)
+and baked onto PHF and the canonical figure: limb errors against the subject's keypoints,
+abdomen and chest against its own spine, the pelvis height at standing frames (walk: the
+T-pose first frame; jump: before the crouch and after the landing; no compensation),
+keyframes kept, and auto against all and against auto:1e-6.
 """
 from __future__ import annotations
 
@@ -98,10 +100,11 @@ def main() -> int:
 
 
 def walk_on_phf() -> dict:
-    """The acceptance case of the rest-pose retarget (see the module docstring)."""
+    """The acceptance cases of the rest-pose retarget (see the module docstring): walk.bvh and a synthetic jump."""
     import os
 
-    from mocap_views import figure_errors, pinhole_pair, read_subject, render, spine_errors, subject_keypoints
+    from mocap_views import (JUMP_STANDING_S, figure_errors, pinhole_pair, read_subject, render, spine_errors,
+                             subject_keypoints, write_jump_bvh)
     from toolkit import io
     from toolkit.canonical import canonical_skeleton
     from toolkit.capture.pipeline import capture_tracks
@@ -117,55 +120,78 @@ def walk_on_phf() -> dict:
     phf = io.read(shared / "poser" / "PHF-LoRes.cr2").skeleton
     canonical = canonical_skeleton()
     rows = {}
-    for video_fps in (25.0, 50.0):
-        subject, motion = read_subject(shared / "bvh" / "walk.bvh", fps=video_fps)
-        points = subject_keypoints(subject, motion)
-        step = int(round(video_fps / 25))
-        truth_points, truth_motion = points[::step], resample(motion, 25)
-        cams = pinhole_pair(points)
-        for noise in (0.0, 2.0):
-            front, side = render(cams, points, noise)
-            poses = {}
-            for mode in ("all", "auto"):
-                start = time.perf_counter()
-                result = capture_tracks(cams, front, side, "body25", video_fps=video_fps, fps=25, keyframe_mode=mode)
-                seconds = time.perf_counter() - start
-                row = {"keyframes": result.report["keyframe_count"], "frames": result.report["frames"],
-                       "frame_pairs_per_s": round(points.shape[0] / seconds, 1)}
-                for name, figure in (("phf", phf), ("canonical", canonical)):
-                    clip, _ = bake_motion(figure, result.tracks, fps=25)
-                    limbs = figure_errors(figure, clip, truth_points)["limbs"]
-                    spine = spine_errors(figure, clip, subject, truth_motion)
-                    row[f"{name}_limbs_deg"] = [round(float(np.median(limbs)), 2),
-                                                round(float(np.percentile(limbs, 95)), 2)]
-                    for part in ("abdomen", "chest"):
-                        row[f"{name}_{part}_deg"] = [round(float(np.median(spine[part])), 2),
-                                                     round(float(np.percentile(spine[part], 95)), 2)]
-                    world = forward_kinematics(figure, clip)[..., :3, 3]
-                    if name == "phf":
-                        poses[mode] = world
-                        hip = figure.index("hip")
-                        row["phf_pelvis_frame0_cm"] = round(100 * float(world[0, hip, 1]
-                                                                          - figure.rest_positions()[hip, 1]), 2)
-                key = f"walk {video_fps:g} fps, {noise:g} px, {mode}"
-                rows[key] = row
-                print(f"{key:28s} keys {row['keyframes']:3d}/{row['frames']}  PHF limbs {row['phf_limbs_deg']} "
-                      f"abdomen {row['phf_abdomen_deg']} chest {row['phf_chest_deg']}  "
-                      f"pelvis {row['phf_pelvis_frame0_cm']:+.1f} cm"
-                      f"  canonical limbs {row['canonical_limbs_deg']}  ({row['frame_pairs_per_s']:.0f} frame pairs/s)")
-            angles = []
-            for x, y in (("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
-                         ("lThigh", "lShin"), ("lShin", "lFoot"), ("rThigh", "rShin"), ("rShin", "rFoot"),
-                         ("abdomen", "chest"), ("chest", "neck")):
-                da = poses["auto"][:, phf.index(y)] - poses["auto"][:, phf.index(x)]
-                db = poses["all"][:, phf.index(y)] - poses["all"][:, phf.index(x)]
-                cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
-                angles.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
-            gap = np.concatenate(angles)
-            rows[f"walk {video_fps:g} fps, {noise:g} px, auto vs all"] = {
-                "median_deg": round(float(np.median(gap)), 3), "p95_deg": round(float(np.percentile(gap, 95)), 3)}
-            print(f"{'':28s} auto against all on PHF: median {np.median(gap):.3f} deg, "
-                  f"p95 {np.percentile(gap, 95):.3f} deg")
+    scratch = Path(tempfile.mkdtemp())
+    pairs = (("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
+             ("lThigh", "lShin"), ("lShin", "lFoot"), ("rThigh", "rShin"), ("rShin", "rFoot"),
+             ("abdomen", "chest"), ("chest", "neck"))
+
+    def gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        n = min(a.shape[0], b.shape[0])
+        out = []
+        for x, y in pairs:
+            da, db = a[:n, phf.index(y)] - a[:n, phf.index(x)], b[:n, phf.index(y)] - b[:n, phf.index(x)]
+            cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
+            out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+        return np.concatenate(out)
+
+    for label in ("walk", "jump (synthetic)"):
+        for video_fps in (25.0, 50.0):
+            if label == "walk":
+                subject, motion = read_subject(shared / "bvh" / "walk.bvh", fps=video_fps)
+            else:
+                subject, motion = read_subject(write_jump_bvh(scratch / "jump.bvh", video_fps), fps=video_fps,
+                                               unit=0.01)
+            points = subject_keypoints(subject, motion)
+            step = int(round(video_fps / 25))
+            truth_points, truth_motion = points[::step], resample(motion, 25)
+            times = np.arange(truth_points.shape[0]) / 25
+            standing = times < 0.01   # walk.bvh: the T-pose first frame
+            if label != "walk":
+                standing = np.zeros(times.size, bool)
+                for a, b in JUMP_STANDING_S:
+                    standing |= (times >= a) & (times <= b)
+            cams = pinhole_pair(points)
+            for noise in (0.0, 2.0):
+                front, side = render(cams, points, noise)
+                poses = {}
+                for mode in ("all", "auto", "auto:1e-6"):
+                    start = time.perf_counter()
+                    result = capture_tracks(cams, front, side, "body25", video_fps=video_fps, fps=25,
+                                            keyframe_mode=mode)
+                    seconds = time.perf_counter() - start
+                    row = {"keyframes": result.report["keyframe_count"], "frames": result.report["frames"],
+                           "frame_pairs_per_s": round(points.shape[0] / seconds, 1),
+                           "jitter_mm": result.report["keypoint_jitter_mm"],
+                           "auto_smoothing": result.report["auto_smoothing"]}
+                    for name, figure in (("phf", phf), ("canonical", canonical)):
+                        clip, _ = bake_motion(figure, result.tracks, fps=25)
+                        limbs = figure_errors(figure, clip, truth_points)["limbs"]
+                        spine = spine_errors(figure, clip, subject, truth_motion)
+                        row[f"{name}_limbs_deg"] = [round(float(np.median(limbs)), 2),
+                                                    round(float(np.percentile(limbs, 95)), 2)]
+                        for part in ("abdomen", "chest"):
+                            row[f"{name}_{part}_deg"] = [round(float(np.median(spine[part])), 2),
+                                                         round(float(np.percentile(spine[part], 95)), 2)]
+                        world = forward_kinematics(figure, clip)[..., :3, 3]
+                        if name == "phf":
+                            poses[mode] = world
+                            hip = figure.index("hip")
+                            n = min(world.shape[0], standing.size)
+                            dev = world[:n, hip, 1][standing[:n]] - figure.rest_positions()[hip, 1]
+                            row["phf_standing_pelvis_cm"] = round(100 * float(dev[np.argmax(np.abs(dev))]), 2)
+                    key = f"{label} {video_fps:g} fps, {noise:g} px, {mode}"
+                    rows[key] = row
+                    print(f"{key:40s} keys {row['keyframes']:3d}/{row['frames']}  PHF limbs {row['phf_limbs_deg']} "
+                          f"abdomen {row['phf_abdomen_deg']} chest {row['phf_chest_deg']}  "
+                          f"standing pelvis {row['phf_standing_pelvis_cm']:+.1f} cm"
+                          f"  canonical limbs {row['canonical_limbs_deg']}  ({row['frame_pairs_per_s']:.0f} "
+                          f"frame pairs/s)")
+                for other in ("all", "auto:1e-6"):
+                    g = gap(poses["auto"], poses[other])
+                    rows[f"{label} {video_fps:g} fps, {noise:g} px, auto vs {other}"] = {
+                        "median_deg": round(float(np.median(g)), 3), "p95_deg": round(float(np.percentile(g, 95)), 3)}
+                    print(f"{'':40s} auto against {other} on PHF: median {np.median(g):.3f} deg, "
+                          f"p95 {np.percentile(g, 95):.3f} deg")
     return rows
 
 
