@@ -150,8 +150,6 @@ def test_auto_keyframes_stay_within_a_degree_of_all(walk, video_fps):
     nearer the subject's motion than ``all``. Measured keyframes: 86/144, 111/144 (50 fps),
     70/72, 70/72 (25 fps).
     """
-    from mocap_views import LIMB_KEYPOINTS  # noqa: F401  (the limbs compared are LIMB_PAIRS)
-
     phf = walk["phf"].skeleton
     if video_fps == VIDEO_FPS:
         points, cams = walk["points"], walk["cameras"]

@@ -1,10 +1,13 @@
 """Which solved frames to keep as keyframes.
 
 ``--keyframes`` modes: ``all``, ``every:N``, or ``auto[:DEGREES]`` (default 1 degree): the
-fewest keyframes such that slerping between them stays within ``DEGREES`` of every
-joint's solved rotation at every frame (and the pelvis within that angle times the
-canonical leg length, 0.90 m, of its solved position). ``auto`` needs every frame solved
-first: :func:`select_keyframes` takes the solved rotations, not the views.
+fewest keyframes such that, slerping between them, at most 5 % of each span's joint
+rotations are further than ``DEGREES`` from the solved ones (so the 95th percentile over
+the clip is within it) and none further than 3 x ``DEGREES`` (and the pelvis within that
+angle times the canonical leg length, 0.90 m, of its solved position). ``auto`` needs
+every frame solved first: :func:`select_keyframes` takes the solved rotations, not the
+views. (The capture pipeline smooths jittery keypoints before ``auto`` keys them, see
+:func:`toolkit.capture.pipeline.capture_views`.)
 """
 from __future__ import annotations
 
@@ -54,7 +57,12 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
     offsets : array_like, shape (F, 3), optional
         Solved pelvis offsets (meters), interpolated linearly.
     degrees : float
-        Largest angle between a slerped and a solved rotation, any joint, any frame.
+        The tolerance (degrees) between a slerped and a solved rotation.
+    share : float
+        Share of a span's joint rotations (frames from its first key to before its last)
+        allowed beyond ``degrees``; 0: every joint at every frame within it.
+    cap : float
+        No joint rotation beyond ``cap * degrees``.
     meters : float, optional
         Largest distance of the interpolated pelvis; default ``radians(degrees) * 0.90``.
 

@@ -98,7 +98,9 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
     short gaps, solves the joint rotations at every frame (from directions, on the
     canonical figure's proportions), keeps the keyframes
     ``keyframe_mode`` asks for (``auto[:DEGREES]``: the fewest that slerp back within the
-    tolerance, see :mod:`.keyframes`), slerps them to frames ``j / fps`` and returns the
+    tolerance at p95, see :mod:`.keyframes`; when the keypoints jitter by more than
+    ``AUTO_JITTER_M`` and ``smooth`` is not given, of a solve of keypoints smoothed over
+    ``AUTO_SMOOTHING_S``, reported as ``auto_smoothing``), slerps them to frames ``j / fps`` and returns the
     tracks (degrees, order ZYX, rotations from the canonical T-pose; hip translation
     offsets from its rest, scaled to the canonical figure by leg length, see
     :func:`body_scale`). The report checks the facing at every keyframe (:func:`check_facing`).
