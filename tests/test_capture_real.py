@@ -344,6 +344,24 @@ def test_without_mediapipe_a_video_says_how_to_install_it(tmp_path, capsys, monk
     assert not (tmp_path / "kp").exists()
 
 
+def test_the_detector_loads_only_pose_and_mediapipe_stays_whole():
+    """require_mediapipe skips mediapipe/__init__ (matplotlib, Tasks); a later `import mediapipe` still has it all."""
+    import subprocess
+
+    pytest.importorskip("mediapipe.python.solutions.pose")
+    code = ("import sys\n"
+            "from toolkit.capture.detect import require_mediapipe\n"
+            "pose = require_mediapipe().solutions.pose\n"
+            "assert 'matplotlib' not in sys.modules and 'mediapipe.tasks' not in sys.modules\n"
+            "import mediapipe\n"
+            "assert mediapipe.solutions.pose is pose and mediapipe.__version__ == '0.10.14'\n"
+            "assert mediapipe.solutions.drawing_utils.DrawingSpec and mediapipe.tasks.vision.PoseLandmarker\n"
+            "from mediapipe.python.solutions import hands\n"
+            "assert hands.Hands\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
 def test_views_match_cameras_by_name_else_in_order_and_fit_their_frames():
     from toolkit.capture.views import fit_camera, match_cameras, view_name
     from toolkit.errors import UsageError

@@ -21,6 +21,7 @@ import os
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
+from types import SimpleNamespace
 from pathlib import Path
 
 import numpy as np
@@ -75,11 +76,71 @@ def require_mediapipe():
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            import mediapipe
-            from mediapipe.python.solutions import pose  # noqa: F401  (the part we use)
+            pose = _import_pose()
     except ImportError as exc:
         raise MissingDependencyError(f"{INSTALL_HINT} [{exc}]") from None
-    return mediapipe
+    return SimpleNamespace(solutions=SimpleNamespace(pose=pose))
+
+
+def _import_pose():
+    """``mediapipe.python.solutions.pose`` without running ``mediapipe/__init__.py``.
+
+    The package's ``__init__`` imports every solution, their drawing helpers (matplotlib's
+    pyplot) and the Tasks API: about half a CPU second, a tenth of a two-video run, for
+    nothing pose needs. Lazy stand-ins take the places of ``mediapipe`` and its ``solutions``
+    package: they load the submodules asked for (``mediapipe.solutions.hands``,
+    ``mediapipe.tasks``, ``mediapipe.__version__``) on first use, so other code importing
+    mediapipe in the same process still finds everything.
+    """
+    import importlib
+    import importlib.util
+    import sys
+    import types
+
+    if sys.modules.get("mediapipe.python.solutions.pose") is not None:
+        return sys.modules["mediapipe.python.solutions.pose"]
+    if "mediapipe" in sys.modules:                # already imported (or marked absent: None raises ImportError)
+        import mediapipe.python.solutions.pose as pose
+
+        return pose
+    spec = importlib.util.find_spec("mediapipe")
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError("No module named 'mediapipe'")
+    root = list(spec.submodule_search_locations)[0]
+
+    def stand_in(name: str, folder: str, lazy: dict[str, str]) -> types.ModuleType:
+        module = types.ModuleType(name)
+        module.__path__ = [folder]
+        module.__spec__ = importlib.util.spec_from_loader(name, None, is_package=True)
+        module.__spec__.submodule_search_locations = [folder]
+
+        def __getattr__(attribute: str):
+            if attribute == "__version__":
+                from importlib.metadata import version
+
+                return version("mediapipe")
+            if attribute.startswith("__"):
+                raise AttributeError(attribute)
+            try:
+                return importlib.import_module(lazy.get(attribute, f"{name}.{attribute}"))
+            except ModuleNotFoundError:
+                raise AttributeError(f"module {name!r} has no attribute {attribute!r}") from None
+
+        module.__getattr__ = __getattr__
+        return module
+
+    sys.modules["mediapipe"] = stand_in("mediapipe", root, {"solutions": "mediapipe.python.solutions",
+                                                            "tasks": "mediapipe.tasks.python"})
+    try:
+        python = importlib.import_module("mediapipe.python")
+        sys.modules["mediapipe.python.solutions"] = solutions = stand_in(
+            "mediapipe.python.solutions", os.path.join(root, "python", "solutions"), {})
+        python.solutions = solutions
+        return importlib.import_module("mediapipe.python.solutions.pose")
+    except BaseException:
+        for name in ("mediapipe", "mediapipe.python.solutions"):
+            sys.modules.pop(name, None)
+        raise
 
 
 def open_video(path: str | Path):
