@@ -245,7 +245,6 @@ def real_footage(out: Path) -> dict:
     from toolkit.capture.pipeline import capture_views
     from toolkit.capture.refine import refine_rotations
     from toolkit.capture.triangulate import triangulate_views
-    from toolkit.cli import main as cli
     from toolkit.model.keypoints import LAYOUTS
 
     if not DEMO.is_dir():
@@ -254,30 +253,43 @@ def real_footage(out: Path) -> dict:
     names = LAYOUTS["body25"]
     videos = DEMO / "videos"
     calib = DEMO / "calibration" / "Calib.qca.txt"
-    rows: dict = {"load_average_at_start": round(__import__("os").getloadavg()[0], 2)}
+    rows: dict = {"load_average_at_start": round(os.getloadavg()[0], 2)}
 
     def cpu() -> float:
         r = resource.getrusage(resource.RUSAGE_SELF)
         return r.ru_utime + r.ru_stime
 
-    # 1. The two-video run, end to end (decode, detect, triangulate, solve, write), as a user runs it.
+    # 1. The two-video run, end to end (start-up, decode, detect, triangulate, solve, write), as a user runs it:
+    #    a fresh process each time, so the imports count; CPU time is the child's (all its threads).
+    import subprocess
+
+    toolkit_exe = Path(sys.executable).parent / "toolkit"
     for label, extra in (("default (60 fps detected at 30)", []), ("every frame", ["--detect-fps", "0"])):
-        wall, c0 = time.perf_counter(), cpu()
-        code = cli(["-q", "track", "--view", str(videos / "cam01.mp4"), "--view", str(videos / "cam04.mp4"),
-                    "--calibration", str(calib), "-o", str(out / "tracks.csv"), "--points", str(out / "points.trc"),
-                    "--report", str(out / "report.json"), *extra])
-        wall, used = time.perf_counter() - wall, cpu() - c0
-        assert code == 0
+        load = round(os.getloadavg()[0], 2)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        wall = time.perf_counter()
+        done = subprocess.run([str(toolkit_exe), "-q", "track", "--view", str(videos / "cam01.mp4"), "--view",
+                               str(videos / "cam04.mp4"), "--calibration", str(calib), "-o", str(out / "tracks.csv"),
+                               "--points", str(out / "points.trc"), "--report", str(out / "report.json"), *extra],
+                              capture_output=True, text=True)
+        wall = time.perf_counter() - wall
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        used = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        assert done.returncode == 0, done.stderr
+        report = json.loads((out / "report.json").read_text())
         rows[f"two-video run, {label}"] = {"seconds": round(wall, 2), "frame_pairs_per_s": round(100 / wall, 1),
                                            "cpu_seconds": round(used, 2),
-                                           "frame_pairs_per_cpu_s": round(100 / used, 1)}
+                                           "frame_pairs_per_cpu_s": round(100 / used, 1), "load_average_1min": load,
+                                           "detector_fps_per_view": [v.get("detector_fps")
+                                                                     for v in report["per_view"]]}
         print(f"two-video run, {label}: {wall:.1f} s = {100 / wall:.1f} frame pairs/s ({used:.1f} CPU s, "
-              f"{100 / used:.1f} pairs per CPU second; load {rows['load_average_at_start']})")
+              f"{100 / used:.1f} pairs per CPU second; load average {load})")
     # 2. The detector alone, one video on one thread.
     c0 = cpu()
     one = detect_video(videos / "cam01.mp4")
     rows["detector alone"] = {"frames_per_s": round(100 / one.seconds, 1),
-                              "frames_per_cpu_s": round(100 / (cpu() - c0), 1)}
+                              "frames_per_cpu_s": round(100 / (cpu() - c0), 1),
+                              "load_average_1min": round(os.getloadavg()[0], 2)}
     print(f"detector alone (cam01, 1080x1920): {100 / one.seconds:.1f} frames/s, "
           f"{rows['detector alone']['frames_per_cpu_s']} frames per CPU second")
     # 3. All four views, every frame.
