@@ -238,6 +238,7 @@ def real_footage(out: Path) -> dict:
     """The Pose2Sim demo (4 real cameras, 100 frames at 60 fps): speed, held-out views, refinement, lifting."""
     import resource
 
+    from toolkit.capture.bones import constant_limb_lengths
     from toolkit.capture.calibration import read_calibration
     from toolkit.capture.detect import detect_video, detect_videos, to_layout
     from toolkit.capture.lift import lifted_points
@@ -348,12 +349,18 @@ def real_footage(out: Path) -> dict:
                  "two_view_vs_four_view_mm": round(float(np.nanmedian(np.linalg.norm(two.points - X4, axis=-1)))
                                                    * 1000, 1),
                  "limb_length_spread_pct_two_views": lengths(two.points),
+                 # --constant-limbs: the spread after it is zero by construction; what it changed is what counts
+                 "constant_limbs_frames_more_than_10pct_off_two_views": {
+                     k: v["frames_off"] for k, v in constant_limb_lengths(two.points, names)[1].items()},
+                 "limb_length_spread_pct_two_views_constant": lengths(constant_limb_lengths(two.points, names)[0]),
                  "limb_length_spread_pct_four_views": lengths(X4)}
         rows[label] = entry
         print(f"{label}: 4-view reprojection {rep4}; held-out cam02+cam03 from cam01+cam04: plain DLT "
               f"{entry['plain_dlt_cam01_cam04_held_out']}, toolkit {entry['toolkit_cam01_cam04_held_out']}; "
               f"2-view vs 4-view {entry['two_view_vs_four_view_mm']} mm")
-        print(f"  limb length spread (std/mean %), two views: {entry['limb_length_spread_pct_two_views']}")
+        print(f"  limb length spread (std/mean %), two views, as triangulated: "
+              f"{entry['limb_length_spread_pct_two_views']}; frames more than 10 % off the median "
+              f"(what --constant-limbs moves): {entry['constant_limbs_frames_more_than_10pct_off_two_views']}")
     # 4. One camera: BlazePose's own 3D, flexion against the (refined) four-view reconstruction.
     lift = {}
     for n, d in zip(order, detections):

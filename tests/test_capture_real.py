@@ -268,8 +268,9 @@ def test_track_from_videos_with_points_and_report(tmp_path, capsys):
     assert main(["track", "--detect-fps", "0", "--view", str(CLIP / "cam01.mp4"), "--view", str(CLIP / "cam04.mp4"), "--view",
                  str(CLIP / "cam02.mp4"), "--calibration", str(CLIP / "calibration.json"), "-o", str(out),
                  "--points", str(tmp_path / "p.trc"), "--report", str(tmp_path / "r.json"), "--refine-calibration",
-                 "--write-calibration", str(tmp_path / "refined.toml")]) == 0
+                 "--write-calibration", str(tmp_path / "refined.toml"), "--constant-limbs"]) == 0
     report = json.loads((tmp_path / "r.json").read_text())
+    assert report["points_limbs"].startswith("constant") and set(report["limb_lengths"]) >= {"RElbow-RWrist"}
     assert report["video_fps"] == 60 and report["views"] == 3
     names = [v["name"] for v in report["per_view"]]
     assert names == ["cam01", "cam04", "cam02"] and report["per_view"][2]["mirrored_frames"] == 11
@@ -281,6 +282,36 @@ def test_track_from_videos_with_points_and_report(tmp_path, capsys):
     points = read_trc(tmp_path / "p.trc")
     assert points.rate == 60 and points.points.shape == (16, 25, 3) and "LShoulder" in points.names
     assert set(read_calibration(tmp_path / "refined.toml")) == {"cam01", "cam04", "cam02"}
+    forearm = np.linalg.norm(points.points[:, BODY25.index("RWrist")] - points.points[:, BODY25.index("RElbow")],
+                             axis=-1)
+    assert np.nanmax(forearm) - np.nanmin(forearm) < 1e-3 and np.isfinite(forearm).any()   # TRC: 3 decimals
+    assert forearm[0] == pytest.approx(report["limb_lengths"]["RElbow-RWrist"]["median_m"], abs=1e-3)
+
+
+def test_constant_limb_lengths_keep_directions_and_list_the_frames_off(wave_points):
+    from toolkit.capture.bones import constant_limb_lengths, limb_length_spread
+
+    _, _, points = wave_points
+    i = {n: k for k, n in enumerate(BODY25)}
+    held, report = constant_limb_lengths(points, BODY25)
+    assert np.allclose(held, points, atol=1e-9)                 # a rigid figure's limbs are constant already
+    assert all(r["frames_off"] == 0 and r["spread_pct"] < 1e-6 for r in report.values())
+    bad = points.copy()
+    bad[10:14, i["RWrist"]] = bad[10:14, i["RElbow"]] + 0.6 * (bad[10:14, i["RWrist"]] - bad[10:14, i["RElbow"]])
+    bad[20, i["LKnee"]] += [0.0, 0.08, 0.0]
+    bad[5, i["LAnkle"]] = np.nan
+    spread = limb_length_spread(bad, BODY25)
+    assert spread["RElbow-RWrist"]["spread_pct"] > 5 and spread["LShoulder-LElbow"]["spread_pct"] < 1e-6
+    held, report = constant_limb_lengths(bad, BODY25)
+    assert report["RElbow-RWrist"]["off_frames"] == [10, 11, 12, 13] and report["RElbow-RWrist"]["spread_pct"] > 5
+    assert report["LHip-LKnee"]["frames_off"] == 1 and 20 in report["LKnee-LAnkle"]["off_frames"]
+    after = limb_length_spread(held, BODY25)
+    assert all(r["spread_pct"] < 1e-6 for r in after.values())
+    for a, b in (("RElbow", "RWrist"), ("LHip", "LKnee"), ("LKnee", "LAnkle")):
+        u, v = bad[:, i[b]] - bad[:, i[a]], held[:, i[b]] - held[:, i[a]]
+        cos = np.sum(u * v, -1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
+        assert np.allclose(cos[np.isfinite(cos)], 1.0)          # directions kept
+    assert np.isnan(held[5, i["LAnkle"]]).all() and np.allclose(held[:, i["RElbow"]], bad[:, i["RElbow"]])
 
 
 def test_one_video_is_lifted(tmp_path, capsys):

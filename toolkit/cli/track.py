@@ -27,6 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         ".toml or a Qualisys .qca.txt")
     p.add_argument("-o", "--output", type=Path, required=True, help="tracks .csv or .json")
     p.add_argument("--points", type=Path, help="also write the triangulated keypoints as an OpenSim .trc file")
+    p.add_argument("--constant-limbs", action="store_true",
+                   help="write --points with each upper arm, forearm, thigh and shin at its median length over the "
+                        "clip (directions kept; the report lists the frames more than 10%% off)")
     p.add_argument("--keypoint-layout", choices=("body25", "coco18", "coco17"), default="body25")
     p.add_argument("--markers", type=Path,
                    help="videos show markers, not a plain person: a marker configuration "
@@ -150,11 +153,16 @@ def run(args: argparse.Namespace) -> int:
         report["refine_calibration"] = {k: v for k, v in refined.items() if k != "rotation_deg"}
     if notes:
         report["notes"] = notes
+    from ..capture.bones import constant_limb_lengths
+
+    held, report["limb_lengths"] = constant_limb_lengths(result.points, result.names)
+    report["points_limbs"] = "constant (median lengths)" if args.constant_limbs else "as triangulated"
     files = {args.output: _tracks_bytes(result.tracks, args.output)}
     if args.points:
         from ..io.trc import MarkerTrajectories, trc_bytes
 
-        files[args.points] = trc_bytes(MarkerTrajectories(result.names, result.points, result.points_fps),
+        points = held if args.constant_limbs else result.points
+        files[args.points] = trc_bytes(MarkerTrajectories(result.names, points, result.points_fps),
                                        args.points.name)
     if args.write_calibration:
         files[args.write_calibration] = write_calibration(args.write_calibration,
