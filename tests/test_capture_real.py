@@ -321,6 +321,7 @@ def test_one_video_is_lifted(tmp_path, capsys):
     assert "lifted from one view" in capsys.readouterr().out
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["views"] == 1 and "depth" in report["limitation"]
+    assert report["points_limbs"] == "as lifted" and "LKnee-LAnkle" in report["limb_lengths"]
     points = read_trc(tmp_path / "one.trc").points
     legs = np.linalg.norm(points[:, BODY25.index("LHip")] - points[:, BODY25.index("LAnkle")], axis=-1)
     assert 0.6 < np.median(legs) < 1.1

@@ -199,11 +199,16 @@ def _run_one_view(args, view, cameras, video_fps, limits) -> int:
                              f"{', '.join(cameras)})", path=args.calibration)
     result = lift_one_view(view.detection, camera, video_fps=video_fps, fps=args.rate, keyframe_mode=args.keyframes,
                            smooth=args.smooth, limits=limits)
+    from ..capture.bones import constant_limb_lengths
+
+    held, result.report["limb_lengths"] = constant_limb_lengths(result.points, result.names)
+    result.report["points_limbs"] = "constant (median lengths)" if args.constant_limbs else "as lifted"
     files = {args.output: _tracks_bytes(result.tracks, args.output)}
     if args.points:
         from ..io.trc import MarkerTrajectories, trc_bytes
 
-        files[args.points] = trc_bytes(MarkerTrajectories(result.names, result.points, result.points_fps),
+        points = held if args.constant_limbs else result.points
+        files[args.points] = trc_bytes(MarkerTrajectories(result.names, points, result.points_fps),
                                        args.points.name)
     if args.report:
         files[args.report] = (json.dumps(result.report, indent=2) + "\n").encode()
