@@ -1,8 +1,11 @@
 """The ``toolkit`` command line: a thin layer over the library.
 
 Each subcommand lives in its own module with ``add_parser(subparsers)`` and
-``run(args) -> int``. Exit codes: 0 ok, 1 findings (validation errors), 2
-usage error or unreadable input.
+``run(args) -> int``; that module is the one place its options are declared.
+Only the module of the command being run is imported (``toolkit skeleton``
+does not load OpenUSD, pygltflib or scipy); ``toolkit --help`` lists the
+commands from the static :data:`COMMANDS` table. Exit codes: 0 ok, 1 findings
+(validation errors), 2 usage error or unreadable input.
 """
 from __future__ import annotations
 
@@ -15,9 +18,22 @@ from typing import Sequence
 from .. import __version__
 from ..errors import ToolkitError
 
-#: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("bake-points", "batch", "calibrate", "convert", "detect", "info", "inspect", "skeleton", "track",
-               "validate")
+#: Command name -> (module under ``toolkit.cli``, the one-line help ``toolkit --help`` shows), in the order
+#: ``--help`` lists them. The help must be the one the module's ``add_parser`` gives (a test checks it).
+COMMANDS: dict[str, tuple[str, str]] = {
+    "bake-points": ("bake_points", "write the skinned mesh as time-sampled points (.usd*, .npz)"),
+    "batch": ("batch", "convert (and validate) a manifest or a folder of assets"),
+    "calibrate": ("calibrate", "calibrate the front and side cameras from a chessboard"),
+    "convert": ("convert", "convert an asset between formats (by file extension)"),
+    "detect": ("detect", "videos of a person -> OpenPose-style keypoint JSON per frame"),
+    "info": ("info", "print what a file holds once imported"),
+    "inspect": ("inspect", "render a skinned asset: weights, skeleton, motion (pyvista)"),
+    "skeleton": ("skeleton", "print the canonical 56-bone skeleton"),
+    "track": ("track", "two orthogonal views (front, side) -> joint-angle tracks"),
+    "validate": ("validate", "check rigged assets (weights, skeleton, animation, format rules)"),
+}
+#: Subcommand names, in the order ``--help`` lists them.
+SUBCOMMANDS = tuple(COMMANDS)
 
 EXIT_OK = 0
 EXIT_FINDINGS = 1
@@ -39,18 +55,41 @@ class _UsageExit(Exception):
         self.usage = usage
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand registered."""
+def command_module(name: str):
+    """The module of subcommand ``name`` (imported now)."""
+    return importlib.import_module(f".{COMMANDS[name][0]}", __name__)
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; every subcommand registered, or only ``only`` (the others by name and help).
+
+    With ``only``, the other commands are placeholders without options, so that
+    ``--help`` lists them and argparse still names the valid choices; only
+    ``only``'s module is imported.
+    """
     parser = _Parser(prog="toolkit", description="Rigged virtual humans to UsdSkel and glTF 2.0 skins.")
     parser.add_argument("--version", action="version", version=f"toolkit {__version__}")
     verbosity = parser.add_mutually_exclusive_group()
     verbosity.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
     verbosity.add_argument("-q", "--quiet", action="store_true", help="errors only")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in SUBCOMMANDS:
-        module = importlib.import_module(f".{name.replace('-', '_')}", __name__)
-        module.add_parser(sub)
+    for name, (_, help_text) in COMMANDS.items():
+        if only is None or name == only:
+            command_module(name).add_parser(sub)
+        else:
+            sub.add_parser(name, help=help_text, add_help=False)
     return parser
+
+
+def _command_in(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names: its first word that is not a top-level option (None without one)."""
+    for word in argv:
+        if word == "--":
+            return None
+        if word.startswith("-"):
+            continue
+        return word if word in COMMANDS else None
+    return None
 
 
 def _configure_logging(verbose: int, quiet: bool) -> None:
@@ -64,7 +103,8 @@ def _configure_logging(verbose: int, quiet: bool) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI and return its exit code (never raises for bad input)."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(only=_command_in(argv) or "")
     try:
         args = parser.parse_args(argv)
     except _UsageExit as exc:

@@ -2,15 +2,11 @@
 from __future__ import annotations
 
 import argparse
-import io as _io
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import UsageError
-from ..io._atomic import write_files_atomically
-from ..ops.lbs import bake_points
+from ..ops.lbs import bake_skinning, skin_point_chunks
 from .convert import add_import_options, apply_motion, read_figure
 
 
@@ -25,6 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--clip", metavar="NAME", help="the input's clip to bake (name or 0-based index; default the first)")
     p.add_argument("--motion", type=Path, help="tracks, pose or BVH to put on the figure first")
     p.add_argument("--fps", type=float, help="with --motion: the bake rate (24-30)")
+    p.add_argument("--chunk-frames", type=int, metavar="N",
+                   help="frames skinned and written at a time, the bound on memory (default: 64 MiB of points)")
     add_import_options(p)
     p.set_defaults(run=run)
 
@@ -45,25 +43,30 @@ def run(args: argparse.Namespace) -> int:
     ext = args.output.suffix.lower()
     if ext not in (".usd", ".usda", ".usdc", ".usdz", ".npz"):
         raise UsageError(f"point caches are .usd, .usda, .usdc, .usdz or .npz, not {ext!r}", path=args.output)
+    if args.chunk_frames is not None and args.chunk_frames < 1:
+        raise UsageError(f"--chunk-frames must be at least 1, got {args.chunk_frames}")
     start = time.perf_counter()
     asset = read_figure(args)
     if args.motion is not None:
         asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation="foot-lock")
     clip = asset.clip_index(args.clip, path=args.input) if args.clip is not None and args.motion is None else 0
-    times, points = bake_points(asset, clip=clip, frames=_frames(args.frames))
+    times, skinning = bake_skinning(asset, clip=clip, frames=_frames(args.frames))
     fps = asset.animations[clip].fps
-    if ext == ".npz":
-        buffer = _io.BytesIO()
-        arrays = {"times": times}
-        for mesh, posed in zip(asset.meshes, points):
-            if posed is not None:
-                arrays[mesh.name] = np.ascontiguousarray(posed, dtype=np.float32)
-        np.savez(buffer, **arrays)
-        write_files_atomically({args.output: buffer.getvalue()})
-    else:
-        from ..io.usd import write_point_cache
 
-        write_point_cache(asset, args.output, times, points, fps)
-    print(f"wrote {args.output}: {times.size} frames of {sum(p.shape[1] for p in points if p is not None)} points "
+    def chunks(mesh, skin, bounds=False):
+        return skin_point_chunks(mesh.points, skin, skinning, chunk_frames=args.chunk_frames, bounds=bounds)
+
+    skinned = [(mesh, skin) for mesh, skin in zip(asset.meshes, asset.skins) if skin is not None]
+    if ext == ".npz":
+        from ..io.point_cache import write_npz_chunks
+
+        write_npz_chunks(args.output, times, [(m.name, m.vertex_count, chunks(m, s)) for m, s in skinned])
+    else:
+        from ..io.usd import write_point_cache_chunks
+
+        write_point_cache_chunks(asset, args.output, times,
+                                 [None if s is None else chunks(m, s, bounds=True) for m, s in zip(asset.meshes, asset.skins)],
+                                 fps)
+    print(f"wrote {args.output}: {times.size} frames of {sum(m.vertex_count for m, _ in skinned)} points "
           f"in {time.perf_counter() - start:.2f} s")
     return 0

@@ -1,7 +1,9 @@
 """Format IO around the model: one module per format, a registry by file extension.
 
 Each format module ends with a visible ``register_format(...)`` call. Modules
-are imported on first use, so ``import toolkit`` stays light.
+are imported on first use, so ``import toolkit`` stays light: reading or
+writing one file imports only the module of its extension
+(:data:`BUILTIN_EXTENSIONS`); :func:`formats` imports them all.
 
 Example
 -------
@@ -25,6 +27,11 @@ from ..model import Asset
 #: Modules that register the built-in formats.
 BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd", "toolkit.io.obj", "toolkit.io.poser",
                           "toolkit.io.bvh", "toolkit.io.fbx")
+#: Extension -> the built-in module that registers it, so one file's format loads without the others.
+BUILTIN_EXTENSIONS = {".gltf": "toolkit.io.gltf", ".glb": "toolkit.io.gltf", ".usd": "toolkit.io.usd",
+                      ".usda": "toolkit.io.usd", ".usdc": "toolkit.io.usd", ".usdz": "toolkit.io.usd",
+                      ".obj": "toolkit.io.obj", ".cr2": "toolkit.io.poser", ".crz": "toolkit.io.poser",
+                      ".bvh": "toolkit.io.bvh", ".fbx": "toolkit.io.fbx"}
 
 
 @dataclass(frozen=True)
@@ -50,16 +57,26 @@ def register_format(name: str, extensions: tuple[str, ...], *,
         _FORMATS[ext] = fmt
 
 
-def _ensure_loaded() -> None:
+def _import_builtin(module: str) -> None:
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name != module:
+            raise
+
+
+def _ensure_loaded(ext: str | None = None) -> None:
+    """Import the built-in format modules: only the one of ``ext`` when it is a built-in extension."""
     global _loaded
-    if not _loaded:
-        for module in BUILTIN_FORMAT_MODULES:
-            try:
-                importlib.import_module(module)
-            except ModuleNotFoundError as exc:
-                if exc.name != module:
-                    raise
-        _loaded = True
+    if _loaded:
+        return
+    if ext is not None and ext in BUILTIN_EXTENSIONS:
+        if ext not in _FORMATS:
+            _import_builtin(BUILTIN_EXTENSIONS[ext])
+        return
+    for module in BUILTIN_FORMAT_MODULES:
+        _import_builtin(module)
+    _loaded = True
 
 
 def formats() -> dict[str, Format]:
@@ -74,10 +91,12 @@ def _extension(path: Path) -> str:
 
 def format_for(path: str | os.PathLike[str], *, for_writing: bool = False) -> Format:
     """The registered format of ``path`` by extension, or a clear error listing the choices."""
-    _ensure_loaded()
     path = Path(path)
     ext = _extension(path)
+    _ensure_loaded(ext)
     fmt = _FORMATS.get(ext)
+    if fmt is None or (fmt.writer if for_writing else fmt.reader) is None:
+        _ensure_loaded()   # for the list of choices
     usable = sorted(e for e, f in _FORMATS.items() if (f.writer if for_writing else f.reader))
     if fmt is None or (fmt.writer if for_writing else fmt.reader) is None:
         kind = "written" if for_writing else "read"

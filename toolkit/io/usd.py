@@ -25,7 +25,7 @@ import re
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -352,6 +352,33 @@ def write_point_cache(asset: Asset, path: str | Path, times: np.ndarray, points:
         Posed points per mesh (None: the mesh is static).
     fps : float
     """
+    write_point_cache_chunks(asset, path, times, [None if p is None else (p,) for p in points], fps)
+
+
+def write_point_cache_chunks(asset: Asset, path: str | Path, times: np.ndarray,
+                             chunks: list[Iterable[np.ndarray] | None], fps: float) -> None:
+    """:func:`write_point_cache` from consecutive chunks of frames, holding one chunk in memory at a time.
+
+    ``.usdc`` and ``.usd`` (crate) files are saved after every chunk: the crate
+    format appends the new samples to the file and drops them from memory, so
+    peak memory is one chunk (plus OpenUSD), not the whole cache, and the
+    result is one ordinary layer (no value clips; any UsdGeom/UsdSkel consumer
+    reads it as one animation). ``.usda`` and ``.usdz`` are built in memory
+    and written at the end.
+
+    Parameters
+    ----------
+    asset : Asset
+    path : path
+    times : array_like, shape (F,)
+        Seconds of each sample.
+    chunks : list of (iterable of numpy.ndarray of shape (F_chunk, V, 3)) or None
+        Per mesh of ``asset``: its posed points, consecutive chunks covering all F
+        frames (None: the mesh is static). A chunk is consumed before the next is asked for.
+        An item may also be ``(points, box)`` with the frames' bounding boxes, shape
+        (F_chunk, 2, 3), when the producer has them (:func:`toolkit.ops.lbs.skin_point_chunks`).
+    fps : float
+    """
     path = Path(path)
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     static = replace(asset, skeleton=None, skins=(None,) * len(asset.meshes), animations=())
@@ -363,19 +390,81 @@ def write_point_cache(asset: Asset, path: str | Path, times: np.ndarray, points:
     stage.SetStartTimeCode(float(codes[0]))
     stage.SetEndTimeCode(float(codes[-1]))
     meshes = [p for p in stage.GetDefaultPrim().GetChildren() if p.IsA(UsdGeom.Mesh)]
-    for prim, posed in zip(meshes, points):
+    targets = []
+    for prim, posed in zip(meshes, chunks):
         if posed is None:
             continue
-        mesh = UsdGeom.Mesh(prim)
-        attr = mesh.GetPointsAttr()
-        extent = mesh.GetExtentAttr()
-        for f, code in enumerate(codes):
-            frame = np.ascontiguousarray(posed[f], dtype=np.float32)
-            _check(attr.Set(Vt.Vec3fArray.FromNumpy(frame), Usd.TimeCode(float(code))), "author points", path)
-            extent.Set(Vt.Vec3fArray([Gf.Vec3f(*frame.min(0).tolist()), Gf.Vec3f(*frame.max(0).tolist())]),
-                       Usd.TimeCode(float(code)))
-        mesh.GetNormalsAttr().Clear()  # rest normals would be wrong once posed; consumers recompute them
-    _save(stage, path, files)
+        UsdGeom.Mesh(prim).GetNormalsAttr().Clear()  # rest normals would be wrong once posed; consumers recompute
+        targets.append((prim.GetPath(), posed))
+    ext = path.suffix.lower()
+    if ext not in (".usdc", ".usd"):
+        _author_point_samples(stage.GetRootLayer(), targets, codes, path, save=False)
+        _save(stage, path, files)
+        return
+    folder = _output_folder(path)
+    with tempfile.TemporaryDirectory(prefix=".toolkit-usd-", dir=folder) as tmp:
+        layer_path = Path(tmp) / (path.stem + ".usdc")
+        layer = Sdf.Layer.CreateNew(str(layer_path))
+        _check(layer is not None, "create a crate layer", path)
+        layer.TransferContent(stage.GetRootLayer())
+        del stage
+        _author_point_samples(layer, targets, codes, path, save=True)
+        _check(layer.Save(), "save the layer", path)
+        del layer
+        _install(layer_path, path, folder, files)
+
+
+def _author_point_samples(layer, targets, codes: np.ndarray, path: Path, *, save: bool) -> None:
+    """``points`` and ``extent`` time samples per mesh, chunk by chunk (saving ``layer`` after each when ``save``)."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    for prim_path, posed in targets:
+        points_path = prim_path.AppendProperty("points")
+        extent_path = prim_path.AppendProperty("extent")
+        f = 0
+        for item in posed:
+            chunk, bounds = item if isinstance(item, tuple) else (item, None)
+            chunk = np.asarray(chunk)
+            if chunk.dtype != np.float32:
+                chunk = chunk.astype(np.float32)
+            if f + len(chunk) > codes.size:
+                raise WriteError(f"more frames of points than the {codes.size} times", path=path)
+            if bounds is None:
+                bounds = np.stack([chunk.min(axis=1), chunk.max(axis=1)], axis=1)   # (frames, 2, 3)
+            bounds = np.ascontiguousarray(bounds, dtype=np.float32)
+            with Sdf.ChangeBlock():
+                for i in range(len(chunk)):
+                    code = float(codes[f])
+                    layer.SetTimeSample(points_path, code, Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(chunk[i])))
+                    layer.SetTimeSample(extent_path, code, Vt.Vec3fArray.FromNumpy(bounds[i]))
+                    f += 1
+            if save:
+                _check(layer.Save(), "save the layer", path)   # crate appends the chunk and frees it
+        if f != codes.size:
+            raise WriteError(f"{f} frames of points for {codes.size} times", path=path, where=str(prim_path))
+
+
+def _output_folder(path: Path) -> Path:
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise WriteError(f"folder {str(folder)!r} does not exist", path=path)
+    return folder
+
+
+def _install(final: Path, path: Path, folder: Path, files: dict[str, bytes]) -> None:
+    """Move the finished file ``final`` onto ``path`` atomically, then the texture files next to it."""
+    staged = folder / f".{path.name}.{os.getpid()}.tmp"
+    shutil.move(str(final), staged)
+    try:
+        os.replace(staged, path)
+    except OSError as exc:
+        staged.unlink(missing_ok=True)
+        raise WriteError(f"cannot write: {exc.strerror}", path=path) from exc
+    if path.suffix.lower() != ".usdz":
+        for rel, data in files.items():
+            dest = folder / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            if not dest.exists() or dest.read_bytes() != data:
+                write_files_atomically({dest: data})
 
 
 def _save(stage, path: Path, files: dict[str, bytes]) -> None:
@@ -405,19 +494,7 @@ def _save(stage, path: Path, files: dict[str, bytes]) -> None:
             os.replace(layer_path, final)
         else:
             final = layer_path
-        staged = folder / f".{path.name}.{os.getpid()}.tmp"
-        shutil.move(str(final), staged)
-        try:
-            os.replace(staged, path)
-        except OSError as exc:
-            staged.unlink(missing_ok=True)
-            raise WriteError(f"cannot write: {exc.strerror}", path=path) from exc
-        if ext not in (".usdz",):
-            for rel, data in files.items():
-                dest = folder / rel
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                if not dest.exists() or dest.read_bytes() != data:
-                    write_files_atomically({dest: data})
+        _install(final, path, folder, files)
 
 
 def _collect_textures(asset: Asset) -> tuple[dict[str, str], dict[str, bytes]]:

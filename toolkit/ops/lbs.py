@@ -1,7 +1,7 @@
 """Linear blend skinning, the paper's eq. 1: ``V = sum_i w_i M_{i,k} M_{i,0}^-1 V0``."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 
@@ -198,6 +198,27 @@ def pose_points(mesh: Mesh, skin: Skin, skinning: np.ndarray, animation: Animati
     return add_skinned_offsets(posed, mesh, skin, skinning, mesh_blend_weights(mesh, animation, frames))
 
 
+def bake_skinning(asset: Asset, *, clip: int = 0, frames: slice | None = None) -> tuple[Animation, np.ndarray]:
+    """The clip's chosen frames and their skinning matrices (F, J, 4, 4).
+
+    The first half of :func:`bake_points`; feed the matrices to :func:`skin_point_chunks` per mesh
+    (and :func:`with_blend_shapes` for meshes with blend shapes). The returned clip's ``times``
+    are the samples' seconds.
+    """
+    if not asset.animations:
+        raise ValidationError("nothing to bake: the asset has no animation")
+    animation = asset.animations[clip]
+    chosen = np.arange(animation.frame_count)[frames if frames is not None else slice(None)]
+    if chosen.size == 0:
+        raise ValidationError(f"the frame range selects none of the clip's {animation.frame_count} frames")
+    from dataclasses import replace
+
+    sub = replace(animation, times=animation.times[chosen], rotations=animation.rotations[chosen],
+                  translations=animation.translations[chosen], scales=animation.scales[chosen],
+                  blend_shape_weights=animation.blend_shape_weights[chosen])
+    return sub, skinning_matrices(asset.skeleton, forward_kinematics(asset.skeleton, sub))
+
+
 def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
                 dtype: type = np.float32) -> tuple[np.ndarray, list[np.ndarray | None]]:
     """Skinned points of every mesh at a clip's frames: the point cache of consumers that cannot skin.
@@ -230,3 +251,119 @@ def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
     return sub.times, [None if skin is None else
                        pose_points(mesh, skin, skinning, sub, dtype=dtype)
                        for mesh, skin in zip(asset.meshes, asset.skins)]
+
+
+#: Bytes of skinned points one chunk of :func:`skin_point_chunks` holds (the bound on a bake's memory).
+CHUNK_BYTES = 64 * 2**20
+
+
+def frames_per_chunk(vertices: int, *, dtype: type = np.float32, chunk_bytes: int = CHUNK_BYTES) -> int:
+    """How many frames of ``vertices`` points fit in ``chunk_bytes`` (at least 1)."""
+    return max(1, int(chunk_bytes // max(1, vertices * 3 * np.dtype(dtype).itemsize)))
+
+
+def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: type = np.float32,
+                      chunk_frames: int | None = None, chunk_vertices: int = 2048,
+                      bounds: bool = False) -> Iterator[np.ndarray] | Iterator[tuple[np.ndarray, np.ndarray]]:
+    """:func:`skin_points` of every frame, a chunk of frames at a time, each chunk frame-major and contiguous.
+
+    The same product as :func:`skin_points` (eq. 1 as one matrix product per
+    chunk of vertices), but each vertex chunk's result is copied straight into
+    a contiguous ``(frames, V, 3)`` buffer while it is still in cache, so a
+    consumer (a point-cache writer) can hand out ``chunk[f]`` without a
+    transposing copy. Memory is one chunk of frames, whatever the clip length.
+
+    Parameters
+    ----------
+    points : array_like, shape (V, 3)
+        Rest points in the mesh's own space, meters.
+    skin : Skin
+    skinning : array_like, shape (F, J, 4, 4)
+        From :func:`skinning_matrices`.
+    dtype : default: float32
+    chunk_frames : int, optional
+        Frames per chunk; default :func:`frames_per_chunk` (64 MiB of points).
+    chunk_vertices : int, default: 2048
+        Small enough that the transposing copy stays in cache.
+    bounds : bool, default: False
+        Also yield each frame's bounding box (a point cache's ``extent``),
+        reduced from the vertex-major blocks where that is cheap.
+
+    Yields
+    ------
+    numpy.ndarray, shape (F_chunk, V, 3)
+        Consecutive chunks covering all F frames, world-space meters. The
+        buffer is reused for the next chunk (copy a chunk to keep it). With
+        ``bounds``, ``(points, box)`` with ``box`` of shape (F_chunk, 2, 3):
+        per frame the minimum and maximum corner.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    skinning = np.asarray(skinning, dtype=np.float64)
+    if skinning.ndim != 4:
+        raise ValidationError(f"skinning must have shape (F, J, 4, 4), got {skinning.shape}")
+    frames, joints = skinning.shape[:2]
+    vertices = skin.vertex_count
+    if points.shape != (vertices, 3):
+        raise ValidationError(f"points must have shape ({vertices}, 3), got {points.shape}")
+    idx = skin.joint_indices.astype(np.int64)
+    if idx.size and (idx.min() < 0 or idx.max() >= joints):
+        raise ValidationError(f"skin uses joint {int(idx.max())} but only {joints} skinning matrices were given")
+    step = chunk_frames or frames_per_chunk(vertices, dtype=dtype)
+    bound = points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
+    homogeneous = np.hstack([bound, np.ones((vertices, 1))])
+    weights = skin.weights
+    width = joints * 4
+    k = skin.influences
+    cell = np.dtype((np.void, 3 * np.dtype(dtype).itemsize))   # one point as one element: a faster copy
+    for f0 in range(0, frames, step):
+        f1 = min(frames, f0 + step)
+        fc = f1 - f0
+        # S[(j, c), (f, i)] = skinning[f, j, i, c] for the three upper rows i.
+        rows = np.ascontiguousarray(skinning[f0:f1, :, :3, :].transpose(1, 3, 0, 2).reshape(width, fc * 3),
+                                    dtype=dtype)
+        if f0 == 0 or fc != step:
+            buffer = np.empty((fc, vertices, 3), dtype=dtype)
+            cells = buffer.view(cell).reshape(fc, vertices)
+            block = np.empty((min(chunk_vertices, vertices), fc * 3), dtype=dtype)
+        lower = np.full(fc * 3, np.inf, dtype=dtype)
+        upper = np.full(fc * 3, -np.inf, dtype=dtype)
+        for start in range(0, vertices, chunk_vertices):
+            stop = min(vertices, start + chunk_vertices)
+            n = stop - start
+            local = np.arange(n)[:, None, None]
+            cols = idx[start:stop, :, None] * 4 + np.arange(4)[None, None, :]           # (n, K, 4)
+            values = weights[start:stop, :, None] * homogeneous[start:stop, None, :]   # (n, K, 4)
+            a = np.bincount((local * width + cols).reshape(-1), weights=values.reshape(-1),
+                            minlength=n * width).reshape(n, width)
+            np.matmul(a.astype(dtype, copy=False), rows, out=block[:n])
+            # The (n, frames) block of points, transposed into the frame-major chunk while it is in cache.
+            cells[:, start:stop] = block[:n].view(cell).reshape(n, fc).T
+            if bounds:
+                np.minimum(lower, block[:n].min(axis=0), out=lower)
+                np.maximum(upper, block[:n].max(axis=0), out=upper)
+        if bounds:
+            yield buffer, np.stack([lower.reshape(fc, 3), upper.reshape(fc, 3)], axis=1)
+        else:
+            yield buffer
+
+
+def with_blend_shapes(chunks: Iterator[np.ndarray], mesh: Mesh, skin: Skin, skinning: np.ndarray,
+                      animation: Animation) -> Iterator[np.ndarray]:
+    """Chunks of :func:`skin_point_chunks` (without ``bounds``) with ``mesh``'s blend shapes added in place.
+
+    ``skinning`` (F, J, 4, 4) and ``animation`` (F frames, for the shape weights) are the ones the
+    chunks were skinned with; a mesh without blend shapes passes through unchanged.
+    """
+    if not mesh.blend_shapes:
+        yield from chunks
+        return
+    from .blendshapes import add_skinned_offsets, mesh_blend_weights
+
+    weights = mesh_blend_weights(mesh, animation, skinning.shape[0])
+    start = 0
+    for chunk in chunks:
+        stop = start + chunk.shape[0]
+        add_skinned_offsets(chunk, mesh, skin, skinning[start:stop], weights[start:stop])
+        start = stop
+        yield chunk
+

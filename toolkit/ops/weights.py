@@ -30,24 +30,8 @@ def compact_influences(skin: Skin, max_influences: int | None = None, *,
     Skin
         With the same ``geom_bind``.
     """
-    from scipy import sparse
-
     v = skin.vertex_count
-    rows = np.repeat(np.arange(v), skin.influences)
-    w = sparse.csr_matrix((skin.weights.reshape(-1), (rows, skin.joint_indices.reshape(-1))),
-                          shape=(v, int(skin.joint_indices.max(initial=0)) + 1))
-    w.sum_duplicates()
-    w.data[w.data < 0] = 0.0
-    w.eliminate_zeros()
-    counts = np.diff(w.indptr)
-    width = max(int(counts.max(initial=0)), 1)
-    # Padded (V, width) arrays of each row's non-zeros, then a per-row sort.
-    col = np.arange(w.data.size) - np.repeat(w.indptr[:-1], counts)
-    idx = np.zeros((v, width), dtype=np.int64)
-    val = np.zeros((v, width))
-    row_of = np.repeat(np.arange(v), counts)
-    idx[row_of, col] = w.indices
-    val[row_of, col] = w.data
+    idx, val, width = _merged_rows(skin.joint_indices, skin.weights)
     order = np.argsort(-val, axis=1, kind="stable")
     idx = np.take_along_axis(idx, order, 1)
     val = np.take_along_axis(val, order, 1)
@@ -68,6 +52,40 @@ def compact_influences(skin: Skin, max_influences: int | None = None, *,
         val = val / sums
     idx[val <= 0] = 0
     return Skin(joint_indices=idx, weights=val, geom_bind=skin.geom_bind, method=skin.method)
+
+
+def _merged_rows(joint_indices: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Each row's distinct joints (ascending) with their summed weights, negatives as 0 and zeros dropped.
+
+    Returns padded ``(V, width)`` joint indices and weights (left-aligned, zero-filled) and ``width``,
+    the largest number of non-zero entries of a row (at least 1). The sparse-matrix ``sum_duplicates``
+    and ``eliminate_zeros`` of one (V, J) matrix, in numpy alone (no scipy import on the read path).
+    """
+    v, k = joint_indices.shape
+    if joint_indices.size and joint_indices.min() < 0:
+        raise ValueError("negative joint index found")
+    if v == 0 or k == 0:
+        return np.zeros((v, 1), dtype=np.int64), np.zeros((v, 1)), 1
+    order = np.argsort(joint_indices, axis=1, kind="stable")
+    idx = np.take_along_axis(joint_indices.astype(np.int64), order, 1).reshape(-1)
+    w = np.take_along_axis(np.asarray(weights, dtype=np.float64), order, 1).reshape(-1)
+    row = np.repeat(np.arange(v), k)
+    first = np.ones(idx.size, dtype=bool)
+    first[1:] = (idx[1:] != idx[:-1]) | (row[1:] != row[:-1])
+    starts = np.nonzero(first)[0]
+    summed = np.add.reduceat(w, starts)
+    idx, row = idx[starts], row[starts]
+    summed[summed < 0] = 0.0
+    keep = summed != 0
+    idx, row, summed = idx[keep], row[keep], summed[keep]
+    counts = np.bincount(row, minlength=v)
+    width = max(int(counts.max(initial=0)), 1)
+    col = np.arange(idx.size) - np.repeat(np.cumsum(counts) - counts, counts)
+    out_idx = np.zeros((v, width), dtype=np.int64)
+    out_val = np.zeros((v, width))
+    out_idx[row, col] = idx
+    out_val[row, col] = summed
+    return out_idx, out_val, width
 
 
 def float32_unit_rows(weights: np.ndarray) -> np.ndarray:

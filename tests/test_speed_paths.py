@@ -1,0 +1,147 @@
+"""The fast paths of issue 16 give the same results as the plain ones: lazy CLI, lazy formats,
+chunked bakes (USD saved chunk by chunk, streamed .npz), scipy-free weight compaction."""
+import argparse
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from conftest import FIXTURES
+from toolkit import io
+from toolkit.cli import COMMANDS, build_parser, main
+from toolkit.io.usd import bake_points as usd_bake, time_codes
+from toolkit.model import Asset, Skin
+from toolkit.ops.lbs import bake_skinning, skin_asset, skin_point_chunks, skin_points
+from toolkit.ops.resample import sample_animation
+from toolkit.ops.weights import compact_influences
+
+
+def _imports_after(code: str) -> set[str]:
+    probe = code + "\nimport sys; print(' '.join(sorted(sys.modules)))"
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return set(result.stdout.split())
+
+
+@pytest.mark.parametrize("argv", [["skeleton"], ["--help"], ["skeleton", "--json"]])
+def test_light_commands_import_no_heavy_library(argv):
+    loaded = _imports_after(f"from toolkit.cli import main\ntry:\n    main({argv!r})\nexcept SystemExit:\n    pass")
+    heavy = {"pxr", "pygltflib", "scipy", "pyvista", "cv2"} & {m.split(".")[0] for m in loaded}
+    assert not heavy
+    assert "toolkit.cli.convert" not in loaded and "toolkit.cli.validate" not in loaded
+
+
+def test_reading_a_glb_loads_only_the_gltf_module():
+    loaded = _imports_after(f"from toolkit import io\nio.read({str(FIXTURES / 'humanoid-wave.glb')!r})")
+    assert "toolkit.io.gltf" in loaded
+    assert not {"toolkit.io.usd", "toolkit.io.poser", "pxr", "scipy"} & loaded
+
+
+def test_static_help_table_matches_the_modules(capsys):
+    parser = build_parser()   # every module, as before
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {choice.dest: choice.help for choice in sub._choices_actions}
+    assert helps == {name: text for name, (_, text) in COMMANDS.items()}
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in COMMANDS)
+    assert main(["-q", "convert", "--help"]) == 0 and "--max-influences" in capsys.readouterr().out
+
+
+def _short_figure(frames: int = 40):
+    asset = io.read(FIXTURES / "humanoid-wave.glb")
+    clip = asset.animations[0]
+    return Asset(skeleton=asset.skeleton, meshes=asset.meshes, skins=asset.skins,
+                 animations=(sample_animation(clip, clip.times[:frames]),), metadata=asset.metadata)
+
+
+def test_chunked_kernel_equals_the_whole_product():
+    asset = _short_figure(23)
+    times, skinning = bake_skinning(asset)
+    mesh, skin = asset.meshes[0], asset.skins[0]
+    whole = skin_points(mesh.points, skin, skinning, dtype=np.float32)
+    parts = [(p.copy(), b.copy()) for p, b in skin_point_chunks(mesh.points, skin, skinning, chunk_frames=5,
+                                                               chunk_vertices=1000, bounds=True)]
+    assert [p.shape[0] for p, _ in parts] == [5, 5, 5, 5, 3]
+    points = np.concatenate([p for p, _ in parts])
+    assert points.flags.c_contiguous and np.abs(points - whole).max() < 1e-6
+    box = np.concatenate([b for _, b in parts])
+    assert np.array_equal(box[:, 0], points.min(axis=1)) and np.array_equal(box[:, 1], points.max(axis=1))
+
+
+@pytest.mark.parametrize("ext", [".usdc", ".usda"])
+def test_every_frame_of_a_chunked_usd_bake_matches_bakeskinning(tmp_path, ext):
+    asset = _short_figure(40)
+    source = tmp_path / "figure.usdc"
+    io.write(asset, source)
+    out = tmp_path / f"cache{ext}"
+    assert main(["-q", "bake-points", str(source), "-o", str(out), "--chunk-frames", "7"]) == 0
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(out))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(stage.GetDefaultPrim().GetPath().AppendChild("body")))
+    codes = time_codes(asset.animations[0].times, asset.animations[0].fps).tolist()
+    assert mesh.GetPointsAttr().GetTimeSamples() == codes
+    reference = usd_bake(source, codes)["body"]
+    cached = np.array([mesh.GetPointsAttr().Get(c) for c in codes])
+    assert np.max(np.abs(cached - reference), axis=(1, 2)).max() < 1e-5   # every frame
+    extent = np.array([mesh.GetExtentAttr().Get(c) for c in codes])
+    assert np.array_equal(extent[:, 0], cached.min(axis=1).astype(np.float32))
+    assert not mesh.GetNormalsAttr().HasAuthoredValue()
+    assert not list(tmp_path.glob(".*"))   # no temporary left behind
+
+
+def test_streamed_npz_is_what_savez_writes(tmp_path):
+    asset = _short_figure(30)
+    source = tmp_path / "figure.glb"
+    io.write(asset, source)
+    out = tmp_path / "cache.npz"
+    assert main(["-q", "bake-points", str(source), "-o", str(out), "--chunk-frames", "4"]) == 0
+    data = np.load(out)
+    assert sorted(data.files) == ["body", "times"]
+    reread = io.read(source)
+    expected = skin_asset(reread, dtype=np.float32)[0]
+    assert data["body"].dtype == np.float32 and data["body"].shape == expected.shape
+    assert np.abs(data["body"] - expected).max() < 1e-6
+    assert np.allclose(data["times"], reread.animations[0].times)
+    assert main(["-q", "bake-points", str(source), "-o", str(out), "--chunk-frames", "0"]) == 2
+
+
+def _compact_reference(skin: Skin):
+    """compact_influences as it was, on scipy.sparse (the oracle of the numpy version)."""
+    from scipy import sparse
+
+    v = skin.vertex_count
+    rows = np.repeat(np.arange(v), skin.influences)
+    w = sparse.csr_matrix((skin.weights.reshape(-1), (rows, skin.joint_indices.reshape(-1))),
+                          shape=(v, int(skin.joint_indices.max(initial=0)) + 1))
+    w.sum_duplicates()
+    w.data[w.data < 0] = 0.0
+    w.eliminate_zeros()
+    counts = np.diff(w.indptr)
+    width = max(int(counts.max(initial=0)), 1)
+    col = np.arange(w.data.size) - np.repeat(w.indptr[:-1], counts)
+    idx, val = np.zeros((v, width), dtype=np.int64), np.zeros((v, width))
+    row_of = np.repeat(np.arange(v), counts)
+    idx[row_of, col], val[row_of, col] = w.indices, w.data
+    order = np.argsort(-val, axis=1, kind="stable")
+    val = np.take_along_axis(val, order, 1)
+    idx = np.take_along_axis(idx, order, 1)
+    val = val / val.sum(axis=1, keepdims=True)
+    idx[val <= 0] = 0
+    return idx, val
+
+
+@given(st.integers(0, 2**31), st.integers(1, 6), st.integers(1, 9))
+def test_numpy_compaction_equals_the_sparse_one(seed, k, joints):
+    rng = np.random.default_rng(seed)
+    v = int(rng.integers(1, 40))
+    idx = rng.integers(0, joints, (v, k))
+    w = rng.choice([0.0, 0.125, 0.25, 0.5, 1.0, -0.25], (v, k))
+    w[:, 0] = np.abs(w[:, 0]) + 0.5     # every vertex keeps a positive weight
+    skin = Skin(joint_indices=idx, weights=w)
+    got = compact_influences(skin)
+    ref_idx, ref_val = _compact_reference(skin)
+    assert np.array_equal(got.joint_indices, ref_idx)
+    assert np.allclose(got.weights, ref_val, rtol=0, atol=1e-15)
