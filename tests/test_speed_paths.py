@@ -139,7 +139,7 @@ def test_numpy_compaction_equals_the_sparse_one(seed, k, joints):
     v = int(rng.integers(1, 40))
     idx = rng.integers(0, joints, (v, k))
     w = rng.choice([0.0, 0.125, 0.25, 0.5, 1.0, -0.25], (v, k))
-    w[:, 0] = np.abs(w[:, 0]) + 0.5     # every vertex keeps a positive weight
+    w[:, 0] = np.abs(w[:, 0]) + 2.0     # every vertex keeps a positive weight, whatever else its joint has
     skin = Skin(joint_indices=idx, weights=w)
     got = compact_influences(skin)
     ref_idx, ref_val = _compact_reference(skin)

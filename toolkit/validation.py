@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
@@ -53,11 +52,12 @@ def validatable_extensions() -> tuple[str, ...]:
 
 def collect_files(paths: Iterable[str | os.PathLike[str]]) -> list[Path]:
     """Files to validate: the paths given, folders searched recursively for readable extensions."""
-    exts = validatable_extensions()
+    exts: tuple[str, ...] = ()
     out: list[Path] = []
     for raw in paths:
         path = Path(raw)
         if path.is_dir():
+            exts = exts or validatable_extensions()   # loads every format module: only for folders
             out += sorted(p for p in path.rglob("*") if p.is_file() and p.suffix.lower() in exts
                           and not any(part.startswith(".") for part in p.relative_to(path).parts))
         else:
@@ -118,6 +118,8 @@ def validate_files(paths: Sequence[Path], *, workers: int | None = None,
             if progress:
                 progress(k + 1, len(paths), results[-1])
         return results
+    from concurrent.futures import ProcessPoolExecutor   # imported here: one file needs no process pool
+
     results: list[FileResult | None] = [None] * len(paths)
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(validate_file, p, **options): k for k, p in enumerate(paths)}

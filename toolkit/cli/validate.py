@@ -6,7 +6,6 @@ import sys
 from pathlib import Path
 
 from ..errors import UsageError, WriteError
-from ..io._atomic import write_files_atomically
 from ..validation import REPORTERS, collect_files, fix_file, summary, validate_files
 
 
@@ -55,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     reporter = REPORTERS[args.format]
     text = reporter(results, show_info=args.show_info) if args.format == "text" else reporter(results)
     if args.output:
+        from ..io._atomic import write_files_atomically
+
         try:
             write_files_atomically({args.output: text.encode("utf-8")})
         except WriteError:

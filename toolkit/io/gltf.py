@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pygltflib
 
 from .. import __version__
 from ..canonical import canonicalize_names
@@ -41,9 +40,25 @@ log = logging.getLogger(__name__)
 GLB_MAGIC = b"glTF"
 _JSON_CHUNK = 0x4E4F534A
 _BIN_CHUNK = 0x004E4942
-_COMPONENT = {pygltflib.BYTE: np.int8, pygltflib.UNSIGNED_BYTE: np.uint8, pygltflib.SHORT: np.int16,
-              pygltflib.UNSIGNED_SHORT: np.uint16, pygltflib.UNSIGNED_INT: np.uint32,
-              pygltflib.FLOAT: np.float32}
+
+
+class _LazyPygltflib:
+    """``pygltflib``, imported when the writer first uses it (reading needs only ``json``)."""
+
+    def __getattr__(self, name: str) -> Any:
+        import pygltflib as module
+
+        globals()["pygltflib"] = module
+        return getattr(module, name)
+
+
+pygltflib: Any = _LazyPygltflib()
+
+# glTF's enumerations (the values pygltflib names BYTE, ..., TRIANGLES).
+_BYTE, _UNSIGNED_BYTE, _SHORT, _UNSIGNED_SHORT, _UNSIGNED_INT, _FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
+_TRIANGLES = 4
+_COMPONENT = {_BYTE: np.int8, _UNSIGNED_BYTE: np.uint8, _SHORT: np.int16, _UNSIGNED_SHORT: np.uint16,
+              _UNSIGNED_INT: np.uint32, _FLOAT: np.float32}
 _COMPONENT_OF = {np.dtype(v): k for k, v in _COMPONENT.items()}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 #: Largest total size of buffers accepted from one file (bytes).
@@ -497,7 +512,7 @@ class GltfReadOptions:
 
 
 class _Reader:
-    def __init__(self, doc: pygltflib.GLTF2, path: Path, glb_blob: bytes | None,
+    def __init__(self, doc: "_Json", path: Path, glb_blob: bytes | None,
                  options: GltfReadOptions) -> None:
         self.doc = doc
         self.path = path
@@ -572,10 +587,10 @@ class _Reader:
                 values = np.ascontiguousarray(rows).view(dtype).reshape(count, width)
         if acc.sparse is not None and acc.sparse.count:
             sp = acc.sparse
-            idx_acc = pygltflib.Accessor(bufferView=sp.indices.bufferView, byteOffset=sp.indices.byteOffset,
-                                         componentType=sp.indices.componentType, count=sp.count, type="SCALAR")
-            val_acc = pygltflib.Accessor(bufferView=sp.values.bufferView, byteOffset=sp.values.byteOffset,
-                                         componentType=acc.componentType, count=sp.count, type=acc.type)
+            idx_acc = _Json({"bufferView": sp.indices.bufferView, "byteOffset": sp.indices.byteOffset,
+                             "componentType": sp.indices.componentType, "count": sp.count, "type": "SCALAR"})
+            val_acc = _Json({"bufferView": sp.values.bufferView, "byteOffset": sp.values.byteOffset,
+                             "componentType": acc.componentType, "count": sp.count, "type": acc.type})
             self.doc.accessors.extend([idx_acc, val_acc])
             try:
                 idx = self.accessor(len(self.doc.accessors) - 2)[:, 0].astype(np.int64)
@@ -604,7 +619,7 @@ def _int_accessor(rd: "_Reader", index: int, what: str) -> np.ndarray:
         component = rd.doc.accessors[index].componentType
     except (IndexError, TypeError):
         raise rd.error("no such accessor", f"accessors[{index}]") from None
-    if component not in (pygltflib.UNSIGNED_BYTE, pygltflib.UNSIGNED_SHORT, pygltflib.UNSIGNED_INT):
+    if component not in (_UNSIGNED_BYTE, _UNSIGNED_SHORT, _UNSIGNED_INT):
         raise rd.error(f"{what} must be unsigned integers, not componentType {component}", f"accessors[{index}]")
     return rd.accessor(index).astype(np.int64)
 
@@ -665,7 +680,7 @@ def _split_glb(data: bytes, path: Path) -> tuple[bytes, bytes | None]:
     return json_chunk, blob
 
 
-def _parse_json(text: bytes, path: Path) -> pygltflib.GLTF2:
+def _parse_json(text: bytes, path: Path) -> "_Json":
     try:
         raw = json.loads(text.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -673,10 +688,53 @@ def _parse_json(text: bytes, path: Path) -> pygltflib.GLTF2:
         raise ReadError(f"invalid glTF JSON: {exc}", path=path, where=where) from exc
     if not isinstance(raw, dict) or str(raw.get("asset", {}).get("version", "")).split(".")[0] != "2":
         raise ReadError("not a glTF 2.0 document (asset.version must be 2.x)", path=path)
-    try:
-        return pygltflib.GLTF2.gltf_from_json(json.dumps(raw))
-    except Exception as exc:  # pygltflib raises assorted errors on malformed documents
-        raise ReadError(f"malformed glTF document: {exc}", path=path) from exc
+    return _Json(raw)
+
+
+#: pygltflib's defaults for properties a document leaves out, by property name (its dataclasses' fields).
+_LIST_DEFAULTS = frozenset({"accessors", "animations", "bufferViews", "buffers", "cameras", "channels", "children",
+                            "extensionsRequired", "extensionsUsed", "images", "joints", "materials", "max", "min",
+                            "meshes", "nodes", "primitives", "samplers", "scenes", "skins", "targets", "textures",
+                            "weights"})
+_SCALAR_DEFAULTS = {"alphaMode": "OPAQUE", "byteOffset": 0, "doubleSided": False, "interpolation": "LINEAR",
+                    "metallicFactor": 1.0, "mode": _TRIANGLES, "normalized": False, "roughnessFactor": 1.0,
+                    "strength": 1.0, "texCoord": 0, "version": "2.0", "wrapS": 10497, "wrapT": 10497}
+_VECTOR_DEFAULTS = {"baseColorFactor": (1.0, 1.0, 1.0, 1.0), "emissiveFactor": (0.0, 0.0, 0.0)}
+#: Properties whose objects stay plain dicts (free-form).
+_FREE_FORM = frozenset({"extras", "extensions"})
+
+
+class _Json:
+    """A glTF JSON object read as pygltflib's objects are: ``doc.nodes[0].children``, absent properties at
+    pygltflib's defaults (lists ``[]``, ``extras``/``extensions`` ``{}``, ``mode`` 4, others None).
+
+    Decoding the JSON through pygltflib's dataclasses cost more than the rest of reading a
+    50k-vertex file, and importing it a tenth of a second; the reader only reads properties.
+    """
+
+    def __init__(self, data: dict) -> None:
+        self.__dict__.update({k: (v if k in _FREE_FORM else _json_value(v)) for k, v in data.items()})
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        if name in _LIST_DEFAULTS:
+            return []
+        if name in _FREE_FORM:
+            return {}
+        if name in _VECTOR_DEFAULTS:
+            return list(_VECTOR_DEFAULTS[name])
+        if name == "attributes":
+            return _Json({})
+        return _SCALAR_DEFAULTS.get(name)
+
+
+def _json_value(value: Any) -> Any:
+    if isinstance(value, dict):
+        return _Json(value)
+    if isinstance(value, list):
+        return [_json_value(v) for v in value]
+    return value
 
 
 def _unique_names(names: list[str]) -> list[str]:
@@ -990,7 +1048,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     vertex_sets: dict[tuple, dict[str, np.ndarray]] = {}
     for p_index, prim in enumerate(gmesh.primitives):
         mode = 4 if prim.mode is None else prim.mode
-        if mode != pygltflib.TRIANGLES:
+        if mode != _TRIANGLES:
             rd.report.append(f"{where}.primitives[{p_index}]: mode {mode} is not triangles; skipped")
             continue
         attrs = prim.attributes

@@ -160,6 +160,65 @@ def _segment_distance(points: np.ndarray, heads: np.ndarray, tails: np.ndarray) 
     return np.linalg.norm(points - (heads + t[..., None] * axis), axis=-1)
 
 
+#: A vertex's mirror image must land this close (meters) to another vertex for the two to be partners.
+MIRROR_RADIUS = 1e-4
+
+
+def nearest_within(points: np.ndarray, queries: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each query, the nearest of ``points`` if it is closer than ``radius``.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+    queries : array_like, shape (Q, 3)
+    radius : float
+
+    Returns
+    -------
+    (distance, index)
+        Shapes (Q,): the distance to and index of the nearest point where it
+        is under ``radius``; ``inf`` and an arbitrary index elsewhere. A hash
+        grid of cells ``radius`` wide (the 27 cells around a query hold every
+        point that close) replaces a k-d tree, so validation does not import
+        scipy; far-flung or non-finite coordinates fall back to
+        ``scipy.spatial.cKDTree``.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    queries = np.asarray(queries, dtype=np.float64)
+    best = np.full(len(queries), np.inf)
+    index = np.zeros(len(queries), dtype=np.int64)
+    if len(points) == 0 or len(queries) == 0:
+        return best, index
+    both = np.concatenate([points, queries])
+    low = both.min(axis=0) if np.isfinite(both).all() else None
+    span = None if low is None else np.floor((both.max(axis=0) - low) / radius).astype(np.float64) + 3
+    if span is None or float(np.prod(span)) >= 2.0 ** 62:
+        from scipy.spatial import cKDTree
+
+        dist, nearest = cKDTree(points).query(queries)
+        return np.where(dist < radius, dist, np.inf), nearest.astype(np.int64)
+    ny, nz = int(span[1]), int(span[2])
+    cell_p = np.floor((points - low) / radius).astype(np.int64) + 1
+    cell_q = np.floor((queries - low) / radius).astype(np.int64) + 1
+    key_p = (cell_p[:, 0] * ny + cell_p[:, 1]) * nz + cell_p[:, 2]
+    order = np.argsort(key_p, kind="stable")
+    sorted_keys = key_p[order]
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            for dz in (-1, 0, 1):
+                key = ((cell_q[:, 0] + dx) * ny + cell_q[:, 1] + dy) * nz + cell_q[:, 2] + dz
+                lo = np.searchsorted(sorted_keys, key, side="left")
+                hi = np.searchsorted(sorted_keys, key, side="right")
+                for k in range(int((hi - lo).max(initial=0))):
+                    has = np.nonzero(lo + k < hi)[0]
+                    candidate = order[lo[has] + k]
+                    d = np.linalg.norm(points[candidate] - queries[has], axis=1)
+                    closer = (d < best[has]) | ((d == best[has]) & (candidate < index[has]))
+                    best[has[closer]] = d[closer]
+                    index[has[closer]] = candidate[closer]
+    return np.where(best < radius, best, np.inf), index
+
+
 def bone_segments(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
     """Bind-pose bone segments (heads, tails), shape (J, 3) each: joint to its (first) child or stored tail."""
     heads = skeleton.bind_world[:, :3, 3]
@@ -207,11 +266,9 @@ def validate_spatial(skeleton: Skeleton, mesh: Mesh, skin: Skin, *, location: st
     names = list(skeleton.names)
     mirror = np.array([names.index(mirror_name(n)) if mirror_name(n) in names else i for i, n in enumerate(names)])
     if np.any(mirror != np.arange(len(names))):
-        from scipy.spatial import cKDTree
-
         flipped = bound * [-1.0, 1.0, 1.0]
-        dist, partner = cKDTree(bound).query(flipped)
-        matched = dist < 1e-4
+        dist, partner = nearest_within(bound, flipped, MIRROR_RADIUS)
+        matched = dist < MIRROR_RADIUS
         if matched.mean() > 0.9:
             dense = skin.dense(skeleton.joint_count)
             swapped = dense[partner][:, np.argsort(mirror)]
