@@ -1,11 +1,13 @@
 """Skinning throughput: the toolkit's LBS against ``UsdSkel.BakeSkinning`` on the same data.
 
-``python bench/skinning.py [--vertices 10000 50000 250000] [--frames 250]``
+``python bench/skinning.py [--vertices 10000 50000 250000] [--frames 250] [--pairs 7]``
 
 A generated asset: the procedural humanoid's skeleton (56 joints) and motion, a mesh of
 N vertices scattered over the body with 4 influences each. Both sides skin every frame:
 BakeSkinning over the whole time range (it writes time-sampled points into an in-memory
-layer), the toolkit through ``toolkit.ops.lbs.skin_asset``. Prints a table and a JSON line.
+layer), the toolkit through ``toolkit.ops.lbs.skin_asset``. The two are interleaved
+(A B A B ...) so that both see the same machine load; the ratio is the median of the
+per-pair ratios, with its spread (min..max). Prints a table and a JSON line.
 """
 from __future__ import annotations
 
@@ -45,58 +47,65 @@ def make_asset(vertices: int, frames: int):
     return Asset(skeleton=body.skeleton, meshes=(mesh,), skins=(skin,), animations=(clip,))
 
 
-def time_toolkit(asset, repeat: int = 3) -> float:
+def time_toolkit(asset) -> float:
     from toolkit.ops.lbs import skin_asset
 
-    skin_asset(asset, dtype=np.float32)  # warm up
-    best = np.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        skin_asset(asset, dtype=np.float32)
-        best = min(best, time.perf_counter() - start)
-    return best
+    start = time.perf_counter()
+    skin_asset(asset, dtype=np.float32)
+    return time.perf_counter() - start
 
 
-def time_usd(path: Path, repeat: int = 3) -> float:
+def time_usd(path: Path) -> float:
     from pxr import Gf, Usd, UsdSkel
 
-    best = np.inf
-    for _ in range(repeat):
-        stage = Usd.Stage.Open(str(path))
-        stage.SetEditTarget(stage.GetSessionLayer())
-        root = UsdSkel.Root(stage.GetDefaultPrim())
-        interval = Gf.Interval(stage.GetStartTimeCode(), stage.GetEndTimeCode())
-        start = time.perf_counter()
-        assert UsdSkel.BakeSkinning(root, interval)
-        best = min(best, time.perf_counter() - start)
-    return best
+    stage = Usd.Stage.Open(str(path))
+    stage.SetEditTarget(stage.GetSessionLayer())
+    root = UsdSkel.Root(stage.GetDefaultPrim())
+    interval = Gf.Interval(stage.GetStartTimeCode(), stage.GetEndTimeCode())
+    start = time.perf_counter()
+    assert UsdSkel.BakeSkinning(root, interval)
+    return time.perf_counter() - start
+
+
+def interleaved(asset, path: Path, pairs: int) -> dict:
+    """``pairs`` runs of each, alternating; medians, and the median and spread of the per-pair ratios."""
+    time_toolkit(asset)     # warm up both
+    time_usd(path)
+    ours, theirs = [], []
+    for _ in range(pairs):
+        ours.append(time_toolkit(asset))
+        theirs.append(time_usd(path))
+    ratios = sorted(b / a for a, b in zip(ours, theirs))
+    return {"toolkit_s": float(np.median(ours)), "usd_bake_s": float(np.median(theirs)),
+            "ratio": float(np.median(ratios)), "ratio_min": ratios[0], "ratio_max": ratios[-1]}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--vertices", type=int, nargs="+", default=[10_000, 50_000, 250_000])
     parser.add_argument("--frames", type=int, default=250)
+    parser.add_argument("--pairs", type=int, default=7, help="interleaved pairs per size (default 7)")
     args = parser.parse_args()
     from toolkit import io
 
     rows = []
     folder = Path(tempfile.mkdtemp(prefix="toolkit-skinning-"))
     print(f"{'vertices':>9s} {'frames':>6s} {'toolkit s':>10s} {'Mvf/s':>7s} {'BakeSkinning s':>15s} {'Mvf/s':>7s} "
-          f"{'ratio':>6s}")
+          f"{'ratio':>6s} {'spread':>12s}")
     for n in args.vertices:
         asset = make_asset(n, args.frames)
         frames = asset.animations[0].frame_count
         path = folder / f"cloud{n}.usdc"
         io.write(asset, path)
-        ours = time_toolkit(asset)
-        theirs = time_usd(path)
+        r = interleaved(asset, path, args.pairs)
         work = n * frames / 1e6
-        rows.append({"vertices": n, "frames": frames, "toolkit_s": round(ours, 4), "usd_bake_s": round(theirs, 4),
-                     "toolkit_mvf_per_s": round(work / ours, 2), "usd_mvf_per_s": round(work / theirs, 2),
-                     "ratio": round(theirs / ours, 2)})
+        rows.append({"vertices": n, "frames": frames, "pairs": args.pairs, "toolkit_s": round(r["toolkit_s"], 4),
+                     "usd_bake_s": round(r["usd_bake_s"], 4), "toolkit_mvf_per_s": round(work / r["toolkit_s"], 2),
+                     "usd_mvf_per_s": round(work / r["usd_bake_s"], 2), "ratio": round(r["ratio"], 2),
+                     "ratio_min": round(r["ratio_min"], 2), "ratio_max": round(r["ratio_max"], 2)})
         r = rows[-1]
-        print(f"{n:9d} {frames:6d} {ours:10.3f} {r['toolkit_mvf_per_s']:7.1f} {theirs:15.3f} "
-              f"{r['usd_mvf_per_s']:7.1f} {r['ratio']:6.2f}")
+        print(f"{n:9d} {frames:6d} {r['toolkit_s']:10.3f} {r['toolkit_mvf_per_s']:7.1f} {r['usd_bake_s']:15.3f} "
+              f"{r['usd_mvf_per_s']:7.1f} {r['ratio']:6.2f} {r['ratio_min']:5.2f}..{r['ratio_max']:<5.2f}", flush=True)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps({"benchmark": "skinning", "rows": rows, "peak_rss_mb": round(peak, 1)}))
     return 0
