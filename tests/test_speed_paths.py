@@ -145,3 +145,29 @@ def test_numpy_compaction_equals_the_sparse_one(seed, k, joints):
     ref_idx, ref_val = _compact_reference(skin)
     assert np.array_equal(got.joint_indices, ref_idx)
     assert np.allclose(got.weights, ref_val, rtol=0, atol=1e-15)
+
+
+def test_chunked_bake_of_a_figure_with_blend_shapes_equals_the_whole_bake(figure, tmp_path):
+    from test_blendshapes import shaped_figure
+    from toolkit.ops.lbs import bake_points
+
+    asset = shaped_figure(figure)
+    source = tmp_path / "shapes.usdc"
+    io.write(asset, source)
+    reread = io.read(source)
+    assert len(reread.meshes[0].blend_shapes) == 2
+    times, (expected, *_) = bake_points(reread)
+    for ext in (".npz", ".usdc"):
+        out = tmp_path / f"cache{ext}"
+        assert main(["-q", "bake-points", str(source), "-o", str(out), "--chunk-frames", "6"]) == 0
+        if ext == ".npz":
+            got = np.load(out)[reread.meshes[0].name]
+        else:
+            from pxr import Usd, UsdGeom
+
+            stage = Usd.Stage.Open(str(out))
+            mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
+            got = np.array([mesh.GetPointsAttr().Get(c) for c in mesh.GetPointsAttr().GetTimeSamples()])
+            extent = np.array([mesh.GetExtentAttr().Get(c) for c in mesh.GetPointsAttr().GetTimeSamples()])
+            assert np.array_equal(extent[:, 1], got.max(axis=1))
+        assert got.shape == expected.shape and np.abs(got - expected).max() < 1e-5

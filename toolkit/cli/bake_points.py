@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 from ..errors import UsageError
-from ..ops.lbs import bake_skinning, skin_point_chunks
+from ..ops.lbs import bake_skinning, skin_point_chunks, with_blend_shapes
 from .convert import add_import_options, apply_motion, read_figure
 
 
@@ -49,11 +49,15 @@ def run(args: argparse.Namespace) -> int:
     asset = read_figure(args)
     if args.motion is not None:
         asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation="foot-lock")
-    clip = asset.clip_index(args.clip, path=args.input) if args.clip is not None and args.motion is None else 0
-    times, skinning = bake_skinning(asset, clip=clip, frames=_frames(args.frames))
-    fps = asset.animations[clip].fps
+    index = asset.clip_index(args.clip, path=args.input) if args.clip is not None and args.motion is None else 0
+    clip, skinning = bake_skinning(asset, clip=index, frames=_frames(args.frames))
+    times = clip.times
+    fps = asset.animations[index].fps
 
     def chunks(mesh, skin, bounds=False):
+        if mesh.blend_shapes:   # shapes move the points after skinning: the writer takes the extents itself
+            return with_blend_shapes(skin_point_chunks(mesh.points, skin, skinning, chunk_frames=args.chunk_frames),
+                                     mesh, skin, skinning, clip)
         return skin_point_chunks(mesh.points, skin, skinning, chunk_frames=args.chunk_frames, bounds=bounds)
 
     skinned = [(mesh, skin) for mesh, skin in zip(asset.meshes, asset.skins) if skin is not None]
