@@ -75,11 +75,20 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
     root = Node(key="", args=[], line=0, children=[])
     stack = [root]
     for number, line in enumerate(text.splitlines(), start=1):
-        words: list[str] = []
         if ignore:
             head = line.lstrip()[:3]
             if head[:2] in ("d ", "d\t") and "d" in ignore and "{" not in line and "}" not in line:
                 continue
+        if "{" not in line and "}" not in line:   # most lines: one statement or a continuation, no block
+            words = line.split()                  # the tokens _TOKEN finds when there is no brace
+            if words:
+                block = stack[-1].children
+                if block and block[-1].children is None and _is_continuation(words[0]):
+                    block[-1].args.extend(words)
+                else:
+                    block.append(Node(key=words[0], args=words[1:], line=number))
+            continue
+        words: list[str] = []
 
         def flush() -> None:
             if not words:
