@@ -263,7 +263,7 @@ def frames_per_chunk(vertices: int, *, dtype: type = np.float32, chunk_bytes: in
 
 
 def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: type = np.float32,
-                      chunk_frames: int | None = None, chunk_vertices: int = 2048,
+                      chunk_frames: int | None = None, chunk_vertices: int | None = None,
                       bounds: bool = False) -> Iterator[np.ndarray] | Iterator[tuple[np.ndarray, np.ndarray]]:
     """:func:`skin_points` of every frame, a chunk of frames at a time, each chunk frame-major and contiguous.
 
@@ -283,8 +283,10 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
     dtype : default: float32
     chunk_frames : int, optional
         Frames per chunk; default :func:`frames_per_chunk` (64 MiB of points).
-    chunk_vertices : int, default: 2048
-        Small enough that the transposing copy stays in cache.
+    chunk_vertices : int, optional
+        Vertices per matrix product; default about 2**18 / frames per chunk (2,048 at 128
+        frames, at most 16,384): small enough that the transposing copy stays in cache,
+        large enough that short chunks of frames do not mean many small products.
     bounds : bool, default: False
         Also yield each frame's bounding box (a point cache's ``extent``),
         reduced from the vertex-major blocks where that is cheap.
@@ -324,11 +326,12 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
         if f0 == 0 or fc != step:
             buffer = np.empty((fc, vertices, 3), dtype=dtype)
             cells = buffer.view(cell).reshape(fc, vertices)
-            block = np.empty((min(chunk_vertices, vertices), fc * 3), dtype=dtype)
+            block_vertices = chunk_vertices or int(np.clip(2**18 // fc, 1024, 16384))
+            block = np.empty((min(block_vertices, vertices), fc * 3), dtype=dtype)
         lower = np.full(fc * 3, np.inf, dtype=dtype)
         upper = np.full(fc * 3, -np.inf, dtype=dtype)
-        for start in range(0, vertices, chunk_vertices):
-            stop = min(vertices, start + chunk_vertices)
+        for start in range(0, vertices, block_vertices):
+            stop = min(vertices, start + block_vertices)
             n = stop - start
             local = np.arange(n)[:, None, None]
             cols = idx[start:stop, :, None] * 4 + np.arange(4)[None, None, :]           # (n, K, 4)
