@@ -171,3 +171,31 @@ def test_chunked_bake_of_a_figure_with_blend_shapes_equals_the_whole_bake(figure
             extent = np.array([mesh.GetExtentAttr().Get(c) for c in mesh.GetPointsAttr().GetTimeSamples()])
             assert np.array_equal(extent[:, 1], got.max(axis=1))
         assert got.shape == expected.shape and np.abs(got - expected).max() < 1e-5
+
+
+def test_chunked_bake_of_a_dual_quaternion_skin_equals_the_whole_bake(figure, tmp_path):
+    from dataclasses import replace
+
+    from test_blendshapes import shaped_figure
+    from toolkit.conventions import DUAL_QUATERNION_SKINNING
+    from toolkit.ops.lbs import bake_points
+
+    asset = shaped_figure(figure)
+    asset = replace(asset, skins=(replace(asset.skins[0], method=DUAL_QUATERNION_SKINNING),) + asset.skins[1:])
+    source = tmp_path / "dq.usdc"
+    io.write(asset, source)
+    reread = io.read(source)
+    assert reread.skins[0].method == DUAL_QUATERNION_SKINNING
+    times, (expected, *_) = bake_points(reread)
+    for ext in (".npz", ".usdc"):
+        out = tmp_path / f"cache{ext}"
+        assert main(["-q", "bake-points", str(source), "-o", str(out), "--chunk-frames", "5"]) == 0
+        if ext == ".npz":
+            got = np.load(out)[reread.meshes[0].name]
+        else:
+            from pxr import Usd, UsdGeom
+
+            stage = Usd.Stage.Open(str(out))
+            mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
+            got = np.array([mesh.GetPointsAttr().Get(c) for c in mesh.GetPointsAttr().GetTimeSamples()])
+        assert got.shape == expected.shape and np.abs(got - expected).max() < 1e-5

@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 from ..errors import UsageError
-from ..ops.lbs import bake_skinning, skin_point_chunks, with_blend_shapes
+from ..ops.lbs import bake_skinning, pose_point_chunks
 from .convert import add_import_options, apply_motion, read_figure
 
 
@@ -55,10 +55,7 @@ def run(args: argparse.Namespace) -> int:
     fps = asset.animations[index].fps
 
     def chunks(mesh, skin, bounds=False):
-        if mesh.blend_shapes:   # shapes move the points after skinning: the writer takes the extents itself
-            return with_blend_shapes(skin_point_chunks(mesh.points, skin, skinning, chunk_frames=args.chunk_frames),
-                                     mesh, skin, skinning, clip)
-        return skin_point_chunks(mesh.points, skin, skinning, chunk_frames=args.chunk_frames, bounds=bounds)
+        return pose_point_chunks(mesh, skin, skinning, clip, chunk_frames=args.chunk_frames, bounds=bounds)
 
     skinned = [(mesh, skin) for mesh, skin in zip(asset.meshes, asset.skins) if skin is not None]
     if ext == ".npz":

@@ -370,3 +370,32 @@ def with_blend_shapes(chunks: Iterator[np.ndarray], mesh: Mesh, skin: Skin, skin
         start = stop
         yield chunk
 
+
+def pose_point_chunks(mesh: Mesh, skin: Skin, skinning: np.ndarray, animation: Animation, *,
+                      chunk_frames: int | None = None,
+                      bounds: bool = False) -> Iterator[np.ndarray] | Iterator[tuple[np.ndarray, np.ndarray]]:
+    """:func:`pose_points` (float32) a chunk of frames at a time: what a point-cache writer consumes.
+
+    Linear blend skinning goes through :func:`skin_point_chunks` (plus :func:`with_blend_shapes`);
+    other methods (dual quaternions) through :func:`pose_points` on each chunk of frames. ``bounds``
+    is honoured only for plain LBS (elsewhere the writer takes the extents itself); check with
+    ``isinstance(item, tuple)``.
+    """
+    if skin.method != DUAL_QUATERNION_SKINNING:
+        if mesh.blend_shapes:
+            yield from with_blend_shapes(skin_point_chunks(mesh.points, skin, skinning, chunk_frames=chunk_frames),
+                                         mesh, skin, skinning, animation)
+        else:
+            yield from skin_point_chunks(mesh.points, skin, skinning, chunk_frames=chunk_frames, bounds=bounds)
+        return
+    from dataclasses import replace
+
+    frames = np.shape(skinning)[0]
+    step = chunk_frames or frames_per_chunk(mesh.vertex_count)
+    for start in range(0, frames, step):
+        stop = min(frames, start + step)
+        part = replace(animation, times=animation.times[start:stop], rotations=animation.rotations[start:stop],
+                       translations=animation.translations[start:stop], scales=animation.scales[start:stop],
+                       blend_shape_weights=animation.blend_shape_weights[start:stop])
+        yield np.ascontiguousarray(pose_points(mesh, skin, skinning[start:stop], part, dtype=np.float32))
+
