@@ -199,3 +199,14 @@ def test_chunked_bake_of_a_dual_quaternion_skin_equals_the_whole_bake(figure, tm
             mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
             got = np.array([mesh.GetPointsAttr().Get(c) for c in mesh.GetPointsAttr().GetTimeSamples()])
         assert got.shape == expected.shape and np.abs(got - expected).max() < 1e-5
+
+
+def test_the_extension_table_names_the_module_of_every_built_in_format():
+    from toolkit.io import BUILTIN_EXTENSIONS, BUILTIN_FORMAT_MODULES
+
+    registered = {ext: fmt.reader.__module__ if fmt.reader else fmt.writer.__module__
+                  for ext, fmt in io.formats().items()}
+    builtin = {ext: module for ext, module in registered.items() if module in BUILTIN_FORMAT_MODULES}
+    assert builtin == {ext: m for ext, m in BUILTIN_EXTENSIONS.items() if ext in builtin}
+    assert set(builtin) == set(BUILTIN_EXTENSIONS) - {e for e, m in BUILTIN_EXTENSIONS.items()
+                                                      if m not in {*registered.values()}}

@@ -29,7 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "info": ("info", "print what a file holds once imported"),
     "inspect": ("inspect", "render a skinned asset: weights, skeleton, motion (pyvista)"),
     "skeleton": ("skeleton", "print the canonical 56-bone skeleton"),
-    "track": ("track", "two orthogonal views (front, side) -> joint-angle tracks"),
+    "track": ("track", "calibrated views (videos or keypoints of a person) -> joint-angle tracks"),
     "validate": ("validate", "check rigged assets (weights, skeleton, animation, format rules)"),
 }
 #: Subcommand names, in the order ``--help`` lists them.
