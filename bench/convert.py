@@ -26,7 +26,7 @@ import scipy.sparse, scipy.spatial
 if sys.argv[2].endswith(("usd", "usda", "usdc", "usdz")):
     from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, UsdUtils, Vt
 from toolkit import io
-from toolkit.cli.convert import apply_motion
+from toolkit.pipeline import apply_motion
 out = Path(sys.argv[2])
 start = time.perf_counter()
 asset = io.read(sys.argv[1])

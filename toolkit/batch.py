@@ -133,7 +133,7 @@ def run_job(job: Job, out_dir: str) -> JobResult:
             return result
         asset = io.read(job.input, max_influences=job.max_influences)
         if job.motion:
-            from .cli.convert import apply_motion
+            from .pipeline import apply_motion
 
             asset, _ = apply_motion(asset, Path(job.motion), fps=job.fps,
                                     compensation=job.compensation or "foot-lock")

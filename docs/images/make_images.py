@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from toolkit import io
-from toolkit.cli.convert import apply_motion
+from toolkit.pipeline import apply_motion
 from toolkit.inspector import Inspector
 
 HERE = Path(__file__).resolve().parent

@@ -3,23 +3,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
-from dataclasses import replace
-
-from .. import io
-from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
-from ..errors import UsageError, ValidationError
-from ..io.poser import pose_onto
-from ..io.tracks import POSE_EXTENSIONS, read_tracks
-from ..model import Asset
-from ..ops.bake import bake_motion
-from ..ops.compensate import compensate
-from ..ops.resample import resample
-from ..ops.retarget import retarget
-from ..ops.validate import validate_asset
+from ..pipeline import apply_motion, convert
 from .summary import asset_summary
+
+__all__ = ["add_parser", "add_import_options", "import_options", "apply_motion", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -69,61 +58,16 @@ def import_options(args: argparse.Namespace) -> dict:
     return options
 
 
-def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str) -> tuple[Asset, dict]:
-    """Put a motion (track file or BVH) on ``asset``'s skeleton, compensate the pelvis; returns a report."""
-    if asset.skeleton is None:
-        raise UsageError("the input has no skeleton to put a motion on", path=motion)
-    report: dict = {}
-    if motion.suffix.lower() == ".bvh":
-        source = io.read(motion)
-        rate = fps or DEFAULT_FPS
-        _check_rate(rate)
-        clip, retargeted = retarget(source.skeleton, source.animations[0], asset.skeleton)
-        clip = resample(clip, rate)
-        clip = replace(clip, name=motion.stem)
-        report["retarget"] = retargeted.as_dict()
-    else:
-        tracks = read_tracks(motion)
-        if motion.suffix.lower() in POSE_EXTENSIONS:
-            tracks, report["pose"] = pose_onto(asset.skeleton, tracks)
-        rate = fps or tracks.fps
-        _check_rate(rate)
-        # Track files are rotations from the canonical T-pose (retargeted onto other rest poses by bone
-        # directions); a Poser pose turns the figure's own rest.
-        relative_to = "figure" if motion.suffix.lower() in POSE_EXTENSIONS else "canonical"
-        clip, retargeted = bake_motion(asset.skeleton, tracks, fps=rate, name=motion.stem, relative_to=relative_to)
-        if retargeted is not None:
-            report["retarget"] = retargeted
-    clip, before, after = compensate(asset.skeleton, clip, compensation)
-    report.update({"compensation": compensation, "before": before.as_dict(), "after": after.as_dict()})
-    return replace(asset, animations=(clip,)), report
-
-
-def _check_rate(rate: float) -> None:
-    if not MIN_VIDEO_FPS <= rate <= MAX_VIDEO_FPS:
-        raise UsageError(f"--fps {rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}, the paper's playback range")
-
-
 def run(args: argparse.Namespace) -> int:
-    if args.input.resolve() == args.output.resolve():
-        raise UsageError("input and output are the same file", path=args.output)
-    start = time.perf_counter()
-    asset = io.read(args.input, fps=None if args.motion else args.fps, strict=args.strict,
-                    **import_options(args))
-    drift = None
-    if args.motion is not None:
-        asset, drift = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock")
-    elif args.compensation is not None:
-        raise UsageError("--compensation needs --motion")
-    if args.strict:
-        report = validate_asset(asset)
-        if not report.ok:
-            raise ValidationError("; ".join(str(f) for f in report.errors), path=args.input)
-    io.write(asset, args.output, max_influences=args.max_influences, embed=args.embed)
-    seconds = time.perf_counter() - start
-    summary = asset_summary(asset)
+    options = import_options(args)
+    options.pop("max_influences", None)
+    result = convert(args.input, args.output, motion=args.motion, fps=args.fps, compensation=args.compensation,
+                     strict=args.strict, max_influences=args.max_influences, embed=args.embed, **options)
+    seconds = result.seconds
+    drift = result.drift
+    summary = asset_summary(result.asset)
     summary.update({"input": str(args.input), "output": str(args.output), "seconds": round(seconds, 4),
-                    "bytes": args.output.stat().st_size})
+                    "bytes": result.bytes})
     if drift is not None:
         summary["drift"] = drift
     if args.json:
