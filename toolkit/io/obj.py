@@ -7,7 +7,7 @@ keeps its OBJ index, 0-based); ``g`` groups become face groups, ``usemtl``
 names materials (colors and ``map_Kd`` from ``mtllib`` files when present).
 
 A plain ``.obj`` whose groups are canonical body parts is auto-rigged by
-:func:`toolkit.io.poser.auto_rig` when read through the registry.
+:func:`toolkit.ops.rig.auto_rig` when read through the registry.
 """
 from __future__ import annotations
 
@@ -21,6 +21,8 @@ import numpy as np
 from ..errors import ReadError
 from ..model import Asset, Material, Mesh
 from ..ops.geometry import triangulate_polygons, vertex_normals
+from ..ops.rig import auto_rig
+from ..ops.rig import auto_rig
 from . import register_format
 
 log = logging.getLogger(__name__)
@@ -207,8 +209,6 @@ def to_mesh(data: ObjData, *, scale: float = 1.0, name: str | None = None) -> Me
 
 def read(path: str | Path, *, scale: float = 1.0, max_influences: int = 4, **_: Any) -> Asset:
     """Read an OBJ (meters unless ``scale``): auto-rigged when its groups are canonical body parts."""
-    from .poser import auto_rig
-
     path = Path(path)
     mesh = to_mesh(parse_obj(path), scale=scale)
     return auto_rig(mesh, source=path, max_influences=max_influences)

@@ -34,7 +34,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -42,6 +42,7 @@ from ..canonical import CANONICAL_JOINT_NAMES, MIN_CANONICAL_MATCHES, canonical_
 from ..conventions import POSER_UNIT_METERS
 from ..errors import ReadError, UsageError
 from ..model import Asset, Mesh, Skeleton, Skin
+from ..ops.rig import RigJoint, auto_rig, synthesize_weights  # noqa: F401 (auto_rig: re-exported)
 from ..ops.weights import compact_influences
 from . import register_format
 from .obj import parse_obj, to_mesh
@@ -382,142 +383,6 @@ def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = N
     raise ReadError(f"geometry {res!r} not found; tried: {listed}. Pass geometry=PATH (--geometry)", path=cr2)
 
 
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
-@dataclass
-class RigJoint:
-    """A joint of the rig being built: world head/tail in meters, the group it owns, its zones."""
-
-    name: str
-    parent: int
-    head: np.ndarray
-    tail: np.ndarray
-    group: str | None = None
-    inner: np.ndarray | None = None
-    outer: np.ndarray | None = None
-    weight_map: dict[int, float] | None = None   # group-local vertex index -> child weight
-    own_weight_map: dict[int, float] | None = None  # the same on the joint's own part (absent: 0)
-    zone: "Callable[[np.ndarray], np.ndarray] | None" = None      # points (N, 3) -> child weight, parent side
-    own_zone: "Callable[[np.ndarray], np.ndarray] | None" = None  # the same on the joint's own part
-
-
-def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.25,
-                       max_blend: float = 0.04) -> np.ndarray:
-    """Dense (V, J) LBS weights of ``mesh`` on ``joints`` (rows sum to 1); see the module docstring."""
-    vcount, jcount = mesh.vertex_count, len(joints)
-    group_joint = {j.group: i for i, j in enumerate(joints) if j.group}
-    lengths = np.array([np.linalg.norm(j.tail - j.head) for j in joints])
-    children = [[k for k, c in enumerate(joints) if c.parent == i] for i in range(jcount)]
-    # (vertex, group) memberships from the faces.
-    if mesh.face_groups is None:
-        raise ReadError(f"mesh {mesh.name!r} has no face groups to derive weights from")
-    vert = mesh.faces.reshape(-1)
-    grp = np.repeat(mesh.face_groups, 3)
-    pairs = np.unique(np.stack([vert, grp], axis=1), axis=0)
-    weights = np.zeros((vcount, jcount))
-    members = np.zeros(vcount)
-    for g_index, g_name in enumerate(mesh.group_names):
-        if g_name not in group_joint:
-            continue
-        j = group_joint[g_name]
-        vs = pairs[pairs[:, 1] == g_index, 0]
-        if vs.size == 0:
-            continue
-        pts = mesh.points[vs]
-        w = np.zeros((vs.size, jcount))
-        taken = np.zeros(vs.size)
-        # Children's zones reaching into this part.
-        for c in children[j]:
-            child = joints[c]
-            if child.weight_map is not None and mesh.source_vertex is not None:
-                z = _map_weights(child.weight_map, mesh.source_vertex[vs])
-            elif child.zone is not None:
-                z = child.zone(pts)
-            elif child.inner is not None:
-                z = sphere_zone(pts, child.inner, child.outer)
-            else:
-                if lengths[c] <= 0 or not child.group:
-                    continue
-                axis = (child.tail - child.head) / lengths[c]
-                h = min(blend * min(lengths[c], lengths[j] if lengths[j] > 0 else lengths[c]), max_blend)
-                s = (pts - child.head) @ axis
-                radial = np.linalg.norm((pts - child.head) - np.outer(s, axis), axis=1)
-                limit = 1.5 * _part_radius(mesh, child, axis, h, pairs, group_joint)
-                z = np.where(radial <= limit, _smoothstep((s + h) / (2 * h)), 0.0)
-            w[:, c] += z
-            taken += z
-        over = taken > 1
-        if np.any(over):
-            w[over] /= taken[over, None]
-            taken[over] = 1.0
-        w[:, j] += 1.0 - taken
-        # Blend toward the parent across this part's own joint, when no sphere zone or map says otherwise.
-        me = joints[j]
-        p = me.parent
-        if p >= 0 and me.own_weight_map is not None and mesh.source_vertex is not None:
-            to_parent = (1.0 - _map_weights(me.own_weight_map, mesh.source_vertex[vs])) * w[:, j]
-            w[:, j] -= to_parent
-            w[:, p] += to_parent
-        elif p >= 0 and me.own_zone is not None and me.weight_map is None:
-            to_parent = (1.0 - me.own_zone(pts)) * w[:, j]
-            w[:, j] -= to_parent
-            w[:, p] += to_parent
-        elif p >= 0 and me.inner is None and me.weight_map is None and lengths[j] > 0 and joints[p].group:
-            axis = (me.tail - me.head) / lengths[j]
-            h = min(blend * min(lengths[j], lengths[p] if lengths[p] > 0 else lengths[j]), max_blend)
-            s = (pts - me.head) @ axis
-            to_parent = (1.0 - _smoothstep((s + h) / (2 * h))) * w[:, j]
-            w[:, j] -= to_parent
-            w[:, p] += to_parent
-        weights[vs] += w
-        members[vs] += 1
-    orphans = members == 0
-    if np.any(orphans):
-        raise ReadError(f"{int(orphans.sum())} vertices (first {np.nonzero(orphans)[0][:5].tolist()}) belong to no "
-                        f"group that maps to a bone", where=f"mesh {mesh.name!r}")
-    if mesh.source_vertex is not None and mesh.source_vertex.size == vcount:
-        # The copies of an OBJ vertex split at a UV seam may each sit in one group only: give them all the
-        # average over every group the OBJ vertex is in, or the seam tears open when the joint bends.
-        source, copy = np.unique(mesh.source_vertex, return_inverse=True)
-        copy = copy.reshape(-1)
-        total = np.zeros((source.size, jcount))
-        np.add.at(total, copy, weights)
-        count = np.bincount(copy, weights=members, minlength=source.size)
-        return total[copy] / count[copy, None]
-    return weights / members[:, None]
-
-
-def _map_weights(weight_map: dict[int, float], sources: np.ndarray) -> np.ndarray:
-    """A weight map's values (0 where it has none) at a group's vertices, given their OBJ vertex indices.
-
-    Map indices count the group's OBJ vertices in OBJ order (the rank of the OBJ index in the group).
-    """
-    ids, local = np.unique(sources, return_inverse=True)
-    keys = np.fromiter(weight_map.keys(), dtype=np.int64, count=len(weight_map))
-    values = np.fromiter(weight_map.values(), dtype=np.float64, count=len(weight_map))
-    table = np.zeros(ids.size)
-    inside = (keys >= 0) & (keys < ids.size)
-    table[keys[inside]] = values[inside]
-    return table[local.reshape(-1)]
-
-
-def _part_radius(mesh: Mesh, joint: RigJoint, axis: np.ndarray, h: float, pairs: np.ndarray,
-                 group_joint: dict[str, int]) -> float:
-    """Typical distance of a part's vertices from its bone axis near its joint (meters)."""
-    g_index = mesh.group_names.index(joint.group)
-    vs = pairs[pairs[:, 1] == g_index, 0]
-    rel = mesh.points[vs] - joint.head
-    s = rel @ axis
-    near = (s >= -h) & (s <= 2 * h)
-    sample = rel[near] if np.any(near) else rel
-    s = sample @ axis
-    radial = np.linalg.norm(sample - np.outer(s, axis), axis=1)
-    return float(np.percentile(radial, 90)) if radial.size else 0.05
-
-
 def build_asset(figure: PoserFigure, mesh: Mesh, *, scale: float, max_influences: int = 4,
                 canonical_only: bool = False, require_canonical: bool = False, angles: bool = True) -> Asset:
     """Map a parsed figure and its OBJ mesh (already in meters) onto a skeleton with LBS weights.
@@ -801,84 +666,6 @@ def read(path: str | Path, *, geometry: str | Path | None = None, scale: float =
 
         asset, _ = repose_to_t_pose(asset)
     return asset
-
-
-def auto_rig(mesh: Mesh, *, source: Path, max_influences: int = 4) -> Asset:
-    """Rig a grouped mesh with no CR2: canonical joints at the boundaries between adjacent groups.
-
-    A joint's center is the centroid of the vertices its group shares with its
-    parent's group (the boundary loop), else the group's nearest point to the
-    parent; a mesh whose groups are not body parts comes back unskinned.
-    """
-    match = match_joint_names(mesh.group_names)
-    report: list[str] = []
-    if len(match.mapping) < MIN_CANONICAL_MATCHES:
-        report.append(f"groups are not body parts ({len(match.mapping)} match canonical names): read as a static mesh")
-        return Asset(meshes=(mesh,), metadata={"source": str(source), "source_format": "obj", "report": report})
-    from_canonical = {c: s for s, c in match.mapping.items()}
-    canonical_parent = {j.name: j.parent for j in canonical_joints()}
-    welded = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.vertex_count)
-    group_vertices = {}
-    for g_index, g_name in enumerate(mesh.group_names):
-        vs = np.unique(mesh.faces[mesh.face_groups == g_index].reshape(-1))
-        group_vertices[g_name] = vs
-    centroid = {g: mesh.points[v].mean(axis=0) for g, v in group_vertices.items() if v.size}
-    rig: list[RigJoint] = []
-    index: dict[str, int] = {}
-    for name in CANONICAL_JOINT_NAMES:
-        parent_name = canonical_parent[name]
-        parent = index[parent_name] if parent_name is not None else -1
-        group = from_canonical.get(name)
-        # The nearest ancestor that has a part (PHF-style meshes have no buttocks between hip and thighs).
-        ancestor = parent_name
-        while ancestor is not None and ancestor not in from_canonical:
-            ancestor = canonical_parent[ancestor]
-        parent_group = from_canonical.get(ancestor) if ancestor else None
-        head = None
-        if group is not None and parent_group is not None:
-            shared = np.intersect1d(welded[group_vertices[group]], welded[group_vertices[parent_group]])
-            if shared.size:
-                lookup = {int(s): int(v) for v, s in zip(range(mesh.vertex_count), welded)}
-                head = mesh.points[[lookup[int(s)] for s in shared]].mean(axis=0)
-                report.append(f"{name}: boundary with {parent_group} ({shared.size} vertices)")
-            else:
-                # Separate parts: the centre of the part's end nearest its parent (the closest 5 % of its vertices).
-                pts = mesh.points[group_vertices[group]]
-                distance = np.linalg.norm(pts - centroid[parent_group], axis=1)
-                near = distance <= np.percentile(distance, 5)
-                head = (pts[near].min(axis=0) + pts[near].max(axis=0)) / 2
-                report.append(f"{name}: no shared boundary with {parent_group}; centre of its end nearest to it")
-        elif group is not None:
-            pts = mesh.points[group_vertices[group]]
-            middle = (pts.min(axis=0) + pts.max(axis=0)) / 2
-            head = np.array([middle[0], pts[:, 1].min(), middle[2]])
-            report.append(f"{name}: root part; placed at the bottom centre of its bounds")
-        if head is None:
-            head = rig[parent].head.copy() if parent >= 0 else np.zeros(3)
-            report.append(f"{name}: synthesized at its parent")
-        rig.append(RigJoint(name=name, parent=parent, head=np.asarray(head, float), tail=np.asarray(head, float),
-                            group=group))
-        index[name] = len(rig) - 1
-    # Tails: the first child's head, or through the group's far end.
-    for i, joint in enumerate(rig):
-        kids = [k for k, c in enumerate(rig) if c.parent == i and np.linalg.norm(c.head - joint.head) > 1e-9]
-        if kids:
-            joint.tail = rig[kids[0]].head.copy()
-        elif joint.group is not None:
-            pts = mesh.points[group_vertices[joint.group]]
-            joint.tail = pts[np.argmax(np.linalg.norm(pts - joint.head, axis=1))]
-    dense = synthesize_weights(mesh, rig)
-    order = np.argsort(-dense, axis=1)[:, :max_influences]
-    skin = compact_influences(Skin(joint_indices=order, weights=np.take_along_axis(dense, order, 1)),
-                              max_influences=max_influences)
-    local = np.tile(np.eye(4), (len(rig), 1, 1))
-    for i, j in enumerate(rig):
-        local[i, :3, 3] = j.head - (rig[j.parent].head if j.parent >= 0 else 0.0)
-    skeleton = Skeleton(names=[j.name for j in rig], parents=[j.parent for j in rig], rest_local=local,
-                        metadata={"tails": np.array([j.tail for j in rig]), "canonical": True})
-    return Asset(skeleton=skeleton, meshes=(mesh,), skins=(skin,),
-                 metadata={"source": str(source), "source_format": "obj", "units": "m", "up_axis": "Y",
-                           "report": report})
 
 
 # --- pose files ---------------------------------------------------------------------------

@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..ops.rig import smoothstep, sphere_zone  # noqa: F401 (re-exported: they lived here)
+
 #: The in-plane coordinates (u, v) an ``angles`` zone is measured in, per channel axis: theta = atan2(v, u).
 ANGLE_PLANES = {"Z": ((0, 1.0), (1, 1.0)), "Y": ((0, 1.0), (2, 1.0)), "X": ((2, -1.0), (1, 1.0))}
 
@@ -80,24 +82,6 @@ class ChannelZone:
                            end=None if self.end is None else self.end * scale,
                            smooth=None if self.smooth is None else tuple(v * scale for v in self.smooth),
                            maps=list(self.maps))
-
-
-def smoothstep(x: np.ndarray) -> np.ndarray:
-    """``3x^2 - 2x^3`` of ``x`` clipped to [0, 1]."""
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
-def sphere_zone(points: np.ndarray, inner: np.ndarray, outer: np.ndarray) -> np.ndarray:
-    """1 inside the inner ellipsoid, 0 outside the outer, smoothstep between (shape (N,))."""
-    def radius(m: np.ndarray) -> np.ndarray:
-        local = (points - m[:3, 3]) @ np.linalg.inv(m[:3, :3]).T
-        return np.linalg.norm(local, axis=1)
-
-    a = radius(inner) - 1.0   # > 0 outside the inner ellipsoid
-    b = 1.0 - radius(outer)   # > 0 inside the outer ellipsoid
-    t = np.where(a <= 0, 1.0, np.where(b <= 0, 0.0, b / np.maximum(a + b, 1e-12)))
-    return smoothstep(t)
 
 
 def zone_angles(points: np.ndarray, center: np.ndarray, frame: np.ndarray, axis: str) -> np.ndarray:
