@@ -16,21 +16,37 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .errors import ReadError
+from .errors import InternalError, ReadError
 from .model import Skeleton
 
 
 def schema_dir() -> Path:
-    """The folder holding the JSON data files (``$TOOLKIT_SCHEMAS`` overrides it)."""
+    """The folder holding the JSON data files.
+
+    ``$TOOLKIT_SCHEMAS`` overrides it; an installed package carries them as
+    ``toolkit/_schemas``; a checkout (or an editable install) reads the
+    top-level ``schemas/``, their one source.
+
+    Example
+    -------
+    >>> (schema_dir() / "canonical-skeleton.json").is_file()
+    True
+    """
     override = os.environ.get("TOOLKIT_SCHEMAS")
-    return Path(override) if override else Path(__file__).resolve().parent.parent / "schemas"
+    if override:
+        return Path(override)
+    here = Path(__file__).resolve().parent
+    installed = here / "_schemas"
+    return installed if installed.is_dir() else here.parent / "schemas"
 
 
 def _load_json(path: Path) -> dict:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise ReadError(f"cannot read data file: {exc.strerror}", path=path) from exc
+        raise InternalError(f"internal error: the toolkit's data file cannot be read ({exc.strerror}); the "
+                            f"installation is incomplete: reinstall toolkit, or point TOOLKIT_SCHEMAS at its "
+                            f"schemas folder", path=path) from exc
     except json.JSONDecodeError as exc:
         raise ReadError(f"invalid JSON: {exc.msg}", path=path, where=f"line {exc.lineno}") from exc
 

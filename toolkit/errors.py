@@ -62,3 +62,7 @@ class UsageError(ToolkitError):
 
 class MissingDependencyError(ToolkitError):
     """An optional dependency needed for the requested feature is not installed."""
+
+
+class InternalError(ToolkitError):
+    """The toolkit itself is broken (a data file it ships is missing or unreadable), not the input."""

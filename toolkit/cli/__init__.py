@@ -64,7 +64,11 @@ def _configure_logging(verbose: int, quiet: bool) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI and return its exit code (never raises for bad input)."""
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except ToolkitError as exc:  # e.g. a data file missing from a broken installation
+        print(f"toolkit: error: {exc}", file=sys.stderr)
+        return exc.exit_code
     try:
         args = parser.parse_args(argv)
     except _UsageExit as exc:
