@@ -119,8 +119,7 @@ def _up_to_date(outputs: Sequence[Path], digest: str) -> bool:
 
 def run_job(job: Job, out_dir: str) -> JobResult:
     """Convert (and validate) one job; never raises for a bad asset: the result says ``failed``."""
-    from . import io
-    from .io._atomic import write_files_atomically
+    from .io import write_files_atomically
 
     start = time.perf_counter()
     out_path = Path(out_dir)
@@ -131,20 +130,16 @@ def run_job(job: Job, out_dir: str) -> JobResult:
         if _up_to_date(outputs, digest):
             result.status = "skipped"
             return result
-        asset = io.read(job.input, max_influences=job.max_influences)
-        if job.motion:
-            from .pipeline import apply_motion
+        from .pipeline import convert
 
-            asset, _ = apply_motion(asset, Path(job.motion), fps=job.fps,
-                                    compensation=job.compensation or "foot-lock")
+        converted = convert(job.input, outputs, motion=job.motion, fps=job.fps, compensation=job.compensation,
+                            max_influences=job.max_influences, validate=job.validate)
+        for out, checked in zip(outputs, converted.validation):
+            result.findings += [f"{out.name}: {f}" for f in checked.findings if f.severity == "error"]
+            if checked.error is not None:
+                result.findings.append(f"{out.name}: {checked.error}")
+        result.validation_errors = converted.validation_errors
         for out in outputs:
-            io.write(asset, out, max_influences=job.max_influences)
-            if job.validate:
-                from .validation import validate_file
-
-                checked = validate_file(out, max_influences=job.max_influences)
-                result.validation_errors += checked.errors + (checked.error is not None)
-                result.findings += [f"{out.name}: {f}" for f in checked.findings if f.severity == "error"]
             write_files_atomically({out.with_name(out.name + SIDECAR): json.dumps(
                 {"hash": digest, "input": job.input, "motion": job.motion, "pipeline": PIPELINE_VERSION},
                 indent=1).encode()})
