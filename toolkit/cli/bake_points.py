@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import io
 from ..errors import UsageError
-from ..io._atomic import write_files_atomically
+from ..io import write_files_atomically
 from ..ops.lbs import bake_points
 from .convert import add_import_options, apply_motion, import_options
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..batch import REPORTERS, batch_summary, jobs_from_folder, jobs_from_manifest, run_batch
 from ..errors import UsageError
-from ..io._atomic import write_files_atomically
+from ..io import write_files_atomically
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

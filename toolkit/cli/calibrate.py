@@ -5,7 +5,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ..io._atomic import write_files_atomically
+from ..io import write_files_atomically
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
 from ..errors import UsageError
-from ..io._atomic import write_files_atomically
+from ..io import write_files_atomically
 
 VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".webm")
 

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..errors import UsageError, WriteError
-from ..io._atomic import write_files_atomically
+from ..io import write_files_atomically
 from ..validation import REPORTERS, collect_files, fix_file, summary, validate_files
 
 

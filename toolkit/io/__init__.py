@@ -21,6 +21,9 @@ from typing import Any, Callable
 
 from ..errors import ReadError, ToolkitError, UsageError, WriteError
 from ..model import Asset
+from ._atomic import write_files_atomically
+
+__all__ = ["Format", "format_for", "formats", "read", "register_format", "write", "write_files_atomically"]
 
 #: Modules that register the built-in formats.
 BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd", "toolkit.io.obj", "toolkit.io.poser",
@@ -88,7 +91,20 @@ def format_for(path: str | os.PathLike[str], *, for_writing: bool = False) -> Fo
 
 
 def read(path: str | os.PathLike[str], **options: Any) -> Asset:
-    """Read an asset from ``path``; the format comes from the extension."""
+    """Read an asset from ``path``; the format comes from the extension.
+
+    ``options`` go to the format's reader (e.g. ``fps=``, ``strict=``,
+    ``max_influences=``; ``geometry=``, ``scale=``, ``rest=`` for Poser figures);
+    readers ignore the options they do not know. Bad input raises a
+    :class:`toolkit.errors.ReadError` naming the file and the place in it.
+
+    Example
+    -------
+    >>> import toolkit
+    >>> asset = toolkit.read("fixtures/humanoid-wave.glb")
+    >>> asset.skeleton.joint_count, len(asset.animations)
+    (56, 1)
+    """
     path = Path(path)
     fmt = format_for(path)
     if not path.is_file():
@@ -107,7 +123,17 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
 
 
 def write(asset: Asset, path: str | os.PathLike[str], **options: Any) -> None:
-    """Write ``asset`` to ``path`` atomically; the format comes from the extension."""
+    """Write ``asset`` to ``path`` atomically; the format comes from the extension.
+
+    Example
+    -------
+    >>> import tempfile, pathlib, toolkit
+    >>> from toolkit.creation import humanoid
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "figure.usda"
+    >>> toolkit.write(humanoid(), out)
+    >>> toolkit.read(out).skeleton.joint_count
+    56
+    """
     if not isinstance(asset, Asset):
         raise UsageError(f"expected an Asset, got {type(asset).__name__}")
     fmt = format_for(path, for_writing=True)
