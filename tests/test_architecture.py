@@ -178,3 +178,15 @@ def test_public_names_resolve(name):
     import toolkit
 
     assert getattr(toolkit, name) is not None
+
+
+@pytest.mark.parametrize("name", [n for n in __import__("toolkit").__all__ if n[0].islower() and n != "__version__"]
+                         + ["Inspector"])
+def test_public_functions_have_a_runnable_example(name):
+    """Their examples run as doctests (``--doctest-modules`` on toolkit/, see pyproject)."""
+    import toolkit
+
+    doc = getattr(toolkit, name).__doc__ or ""
+    examples = [line for line in doc.splitlines() if line.strip().startswith(">>>")]
+    assert examples, f"toolkit.{name} has no example in its docstring"
+    assert not all("doctest: +SKIP" in line for line in examples), f"toolkit.{name}'s example never runs"

@@ -63,6 +63,16 @@ class Inspector:
     asset : Asset
     clip : int, default: 0
         Which animation clip times refer to (the rest pose when there is none).
+
+    Example
+    -------
+    >>> import toolkit
+    >>> inspector = toolkit.Inspector(toolkit.read("fixtures/humanoid-wave.glb"))
+    >>> inspector.points(time=1.0).shape           # the skinned mesh one second in
+    (12418, 3)
+
+    Rendering (``plot``, ``screenshot``, ``contact_sheet``, ``movie``) uses pyvista,
+    off screen when there is no display; see ``docs/inspector.md``.
     """
 
     def __init__(self, asset: Asset, clip: int = 0) -> None:

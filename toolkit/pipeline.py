@@ -58,7 +58,22 @@ class ConversionReport:
 
 
 def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str) -> tuple[Asset, dict]:
-    """Put a motion (track file or BVH) on ``asset``'s skeleton, compensate the pelvis; returns a report."""
+    """Put a motion (track file or BVH) on ``asset``'s skeleton, compensate the pelvis; returns a report.
+
+    Track files (``.csv``, ``.json``, ``.pz2``) are baked at ``fps`` (default the
+    tracks' own); a ``.bvh`` is retargeted by bone directions and resampled to
+    ``fps`` (default 25). The asset comes back with the motion as its only clip.
+
+    Example
+    -------
+    >>> from pathlib import Path
+    >>> import toolkit
+    >>> figure = toolkit.read("fixtures/poser/Runtime/Libraries/Character/toolkit/humanoid.cr2")
+    >>> waving, report = apply_motion(figure, Path("fixtures/motions/wave.csv"), fps=25,
+    ...                               compensation="foot-lock")
+    >>> waving.animations[0].name, waving.animations[0].fps, report["compensation"]
+    ('wave', 25.0, 'foot-lock')
+    """
     if asset.skeleton is None:
         raise UsageError("the input has no skeleton to put a motion on", path=motion)
     report: dict = {}

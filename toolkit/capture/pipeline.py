@@ -42,6 +42,24 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
     tracks (degrees, order ZYX, rotations from the canonical T-pose; hip translation
     offsets from its rest, scaled to the canonical figure by leg length, see
     :func:`body_scale`). The report checks the facing at every keyframe (:func:`check_facing`).
+
+    Example
+    -------
+    Two orthographic views of the canonical figure waving, back to tracks:
+
+    >>> import numpy as np
+    >>> from toolkit.canonical import canonical_skeleton
+    >>> from toolkit.creation import wave_motion
+    >>> from toolkit.capture.sites import keypoint_positions
+    >>> from toolkit.model.camera import FRONT_R, SIDE_R, Camera
+    >>> cameras = {name: Camera(name, "orthographic", (1280, 720), R, np.array([640, 700, 0.0]), scale=350.0)
+    ...            for name, R in (("front", FRONT_R), ("side", SIDE_R))}
+    >>> points = keypoint_positions(canonical_skeleton(), wave_motion(seconds=2.0), "body25")
+    >>> front, side = (np.concatenate([px, np.ones(px.shape[:2] + (1,))], axis=-1)
+    ...                for px in (cameras["front"].project(points), cameras["side"].project(points)))
+    >>> result = capture_tracks(cameras, front, side, "body25", video_fps=25)
+    >>> result.tracks.times.size, result.report["reprojection_px"]["median"] < 1e-6
+    (51, True)
     """
     parse_keyframe_mode(keyframe_mode)
     names = LAYOUTS[layout]

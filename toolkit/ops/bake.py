@@ -35,6 +35,14 @@ def bake_tracks(skeleton: Skeleton, tracks: EulerTracks, *, fps: float | None = 
     -------
     Animation
         ``fps`` samples per second, ``round(v (t_last - t_first)) + 1`` frames.
+
+    Example
+    -------
+    >>> from toolkit.canonical import canonical_skeleton
+    >>> from toolkit.creation import wave_tracks
+    >>> clip = bake_tracks(canonical_skeleton(), wave_tracks(seconds=2.0), fps=25, name="wave")
+    >>> clip.name, clip.frame_count, clip.fps
+    ('wave', 51, 25.0)
     """
     rate = float(fps or tracks.fps)
     times = frame_times(float(tracks.times[0]), float(tracks.times[-1]), rate)

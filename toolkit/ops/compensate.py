@@ -194,6 +194,17 @@ def compensate(skeleton: Skeleton, animation: Animation, method: str = "foot-loc
     -------
     (Animation, DriftReport, DriftReport)
         The compensated clip, and the drift before and after.
+
+    Example
+    -------
+    >>> from toolkit.canonical import canonical_skeleton
+    >>> from toolkit.creation import walk_in_place_tracks
+    >>> from toolkit.ops.bake import bake_tracks
+    >>> skeleton = canonical_skeleton()
+    >>> walk = bake_tracks(skeleton, walk_in_place_tracks(seconds=2.0), fps=25)
+    >>> clip, before, after = compensate(skeleton, walk, "foot-lock")
+    >>> after.foot_skate_m <= before.foot_skate_m
+    True
     """
     if method not in METHODS:
         raise UsageError(f"unknown compensation {method!r}; choose one of {', '.join(METHODS)}")

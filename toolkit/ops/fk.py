@@ -33,6 +33,16 @@ def forward_kinematics(skeleton: Skeleton, animation: Animation | None = None) -
     -------
     numpy.ndarray, shape (F, J, 4, 4)
         Local-to-world matrices (meters, column vectors).
+
+    Example
+    -------
+    >>> from toolkit.canonical import canonical_skeleton
+    >>> skeleton = canonical_skeleton()
+    >>> world = forward_kinematics(skeleton)       # the rest pose
+    >>> world.shape
+    (1, 56, 4, 4)
+    >>> bool(world[0, skeleton.index("head"), 1, 3] > 1.5)   # the head is above 1.5 m
+    True
     """
     if animation is None:
         return local_to_world(skeleton.parents, skeleton.rest_local[None])

@@ -161,6 +161,14 @@ def skin_asset(asset: Asset, clip: int | None = 0, *, dtype: type = np.float64) 
     -------
     list of (numpy.ndarray of shape (F, V, 3) or None)
         One entry per mesh; ``None`` for meshes without a skin.
+
+    Example
+    -------
+    >>> import toolkit
+    >>> asset = toolkit.read("fixtures/humanoid-wave.glb")
+    >>> points = toolkit.skin(asset)[0]            # every frame of the first clip
+    >>> points.shape == (asset.animations[0].frame_count, asset.meshes[0].vertex_count, 3)
+    True
     """
     if asset.skeleton is None:
         return [None for _ in asset.meshes]

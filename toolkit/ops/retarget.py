@@ -77,6 +77,18 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
     Returns
     -------
     (Animation, RetargetReport)
+
+    Example
+    -------
+    A clip on the canonical skeleton, put on a Poser figure of other proportions:
+
+    >>> import toolkit
+    >>> from toolkit.canonical import canonical_skeleton
+    >>> from toolkit.creation import wave_motion
+    >>> figure = toolkit.read("fixtures/poser/Runtime/Libraries/Character/toolkit/humanoid.cr2")
+    >>> clip, report = retarget(canonical_skeleton(), wave_motion(seconds=1.0), figure.skeleton)
+    >>> clip.joint_count == figure.skeleton.joint_count
+    True
     """
     if mapping is None:
         match = match_joint_names(source.names)

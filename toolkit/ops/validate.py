@@ -12,7 +12,7 @@ import numpy as np
 
 from ..model import Animation, Asset, Mesh, Skeleton, Skin
 
-#: Default tolerance on |sum of weights - 1| (float64 data).
+#: Default tolerance on ``|sum of weights - 1|`` (float64 data).
 DEFAULT_WEIGHT_TOLERANCE = 1e-5
 #: How many indices a finding lists before "... N in all".
 SHOWN_INDICES = 5
@@ -283,7 +283,30 @@ def validate_animation(skeleton: Skeleton, clip: Animation, *, video_fps: bool =
 
 def validate_asset(asset: Asset, *, max_influences: int | None = None,
                    tolerance: float = DEFAULT_WEIGHT_TOLERANCE, spatial: bool = True) -> Report:
-    """Every check on ``asset``: skins, spatial sanity, skeleton, animations, and the reader's own findings."""
+    """Every check on ``asset``: skins, spatial sanity, skeleton, animations, and the reader's own findings.
+
+    Parameters
+    ----------
+    asset : Asset
+    max_influences : int, optional
+        Flag vertices with more influences than this.
+    tolerance : float
+        Allowed ``|sum of weights - 1|``.
+    spatial : bool
+        Also check that vertices lie near the bones that move them.
+
+    Returns
+    -------
+    Report
+        ``ok`` is false when any finding is an error.
+
+    Example
+    -------
+    >>> import toolkit
+    >>> report = toolkit.validate(toolkit.read("fixtures/humanoid-wave.glb"))
+    >>> report.ok, len(report.errors)
+    (True, 0)
+    """
     findings: list[Finding] = list(asset.metadata.get("findings", []))
     skel = asset.skeleton
     if skel is None:
