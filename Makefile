@@ -1,24 +1,38 @@
-# Quick start: `make demo` runs the main job on the bundled fixtures, `make test` runs the tests.
+# Quick start: `make demo` runs the main job on the bundled fixtures, `make test` runs the tests
+# (pytest with the docstrings' doctests, mypy, the API reference with warnings as errors, and the
+# packaging smoke test: the wheel and the sdist installed into fresh venvs and used outside the checkout).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 NODE_STAMP := tests/node/node_modules/.installed
 
-.PHONY: demo test bench interop clean
+.PHONY: demo test unit typecheck docs smoke bench interop clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test]"
+	$(PY) -m pip install --quiet -e ".[test,docs]"
 	touch $(STAMP)
 
 $(NODE_STAMP): tests/node/package.json tests/node/package-lock.json
 	cd tests/node && npm ci --no-audit --no-fund --loglevel=error
 	touch $(NODE_STAMP)
 
-test: $(STAMP) $(NODE_STAMP)
+test: typecheck docs smoke unit
+
+unit: $(STAMP) $(NODE_STAMP)
 	$(PY) -m pytest -q
+
+typecheck: $(STAMP)
+	$(PY) -m mypy
+
+# The API reference from the docstrings: build/docs/html/index.html.
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -q -b html docs/api build/docs/html
+
+smoke: $(STAMP)
+	.ci/smoke $(PYTHON)
 
 demo: $(STAMP)
 	$(PY) -m toolkit.demo out
@@ -38,4 +52,4 @@ interop: $(STAMP) $(INTEROP_VENV)/.installed
 	TOOLKIT_BPY_PYTHON=$(INTEROP_VENV)/bin/python $(PY) -m pytest -q -rA tests/interop
 
 clean:
-	rm -rf out .pytest_cache .hypothesis
+	rm -rf out .pytest_cache .hypothesis .mypy_cache build dist
