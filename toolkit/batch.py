@@ -194,7 +194,10 @@ def jobs_from_manifest(path: str | Path, *, formats: Sequence[str] | None = None
         if not isinstance(row, dict) or not row.get("input"):
             raise ReadError("every job needs an 'input'", path=path, where=where)
 
-        def rel(value: str | None) -> str | None:
+        def rel(value: str) -> str:
+            return str((base / value) if not Path(value).is_absolute() else Path(value))
+
+        def rel_optional(value: str | None) -> str | None:
             return None if not value else str((base / value) if not Path(value).is_absolute() else Path(value))
 
         try:
@@ -203,7 +206,7 @@ def jobs_from_manifest(path: str | Path, *, formats: Sequence[str] | None = None
                 raise UsageError("no output formats: give --to or a 'formats' column")
             if isinstance(row_formats, str):
                 row_formats = row_formats.replace(";", ",")
-            jobs.append(Job(input=rel(row["input"]), motion=rel(row.get("motion")), name=row.get("name") or None,
+            jobs.append(Job(input=rel(row["input"]), motion=rel_optional(row.get("motion")), name=row.get("name") or None,
                             formats=_parse_formats(row_formats),
                             fps=float(row["fps"]) if row.get("fps") else None,
                             compensation=row.get("compensation") or None,
@@ -287,10 +290,10 @@ def run_batch(jobs: Sequence[Job], out_dir: str | Path, *, workers: int | None =
         else:
             client = Client(scheduler)
         try:
-            futures = [client.submit(run_job, job, str(out_dir), pure=False) for job in jobs]
-            index = {f.key: k for k, f in enumerate(futures)}
-            for future in dask_completed(futures):
-                record(index[future.key], future.result())
+            submitted = [client.submit(run_job, job, str(out_dir), pure=False) for job in jobs]
+            index = {f.key: k for k, f in enumerate(submitted)}
+            for done_future in dask_completed(submitted):
+                record(index[done_future.key], done_future.result())
         finally:
             client.close()
             if cluster is not None:

@@ -51,6 +51,11 @@ def _load_json(path: Path) -> dict:
         raise ReadError(f"invalid JSON: {exc.msg}", path=path, where=f"line {exc.lineno}") from exc
 
 
+def _xyz(values: Sequence[float]) -> tuple[float, float, float]:
+    x, y, z = (float(v) for v in values)
+    return x, y, z
+
+
 @dataclass(frozen=True)
 class CanonicalJoint:
     """One joint of the canonical skeleton, as listed in ``canonical-skeleton.json``."""
@@ -75,8 +80,7 @@ def canonical_joints() -> tuple[CanonicalJoint, ...]:
             joint = CanonicalJoint(name=entry["name"], parent=entry["parent"],
                                    movable=bool(entry["movable"]),
                                    translation_channels=bool(entry["translation_channels"]),
-                                   head=tuple(float(x) for x in entry["head"]),
-                                   tail=tuple(float(x) for x in entry["tail"]))
+                                   head=_xyz(entry["head"]), tail=_xyz(entry["tail"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise ReadError(f"malformed joint entry ({exc})", path=path, where=f"joints[{i}]") from exc
         if joint.parent is not None and joint.parent not in seen:
@@ -136,7 +140,7 @@ def canonical_skeleton() -> Skeleton:
     for i, p in enumerate(parents):
         local[i, :3, 3] = heads[i] - (heads[p] if p >= 0 else 0.0)
     tails = np.array([j.tail for j in joints])
-    return Skeleton(names=names, parents=parents, rest_local=local,
+    return Skeleton(names=tuple(names), parents=parents, rest_local=local,
                     metadata={"canonical": True, "tails": tails})
 
 
@@ -286,8 +290,8 @@ def canonicalize_names(skeleton: Skeleton) -> tuple[Skeleton, str | None]:
     if names == list(skeleton.names) or len(set(names)) != len(names):
         return skeleton, None
     source = list(skeleton.source_names) if skeleton.source_names else list(skeleton.names)
-    renamed = Skeleton(names=names, parents=skeleton.parents, rest_local=skeleton.rest_local,
-                       bind_world=skeleton.bind_world, source_names=source, metadata=dict(skeleton.metadata))
+    renamed = Skeleton(names=tuple(names), parents=skeleton.parents, rest_local=skeleton.rest_local,
+                       bind_world=skeleton.bind_world, source_names=tuple(source), metadata=dict(skeleton.metadata))
     changed = sum(a != b for a, b in zip(names, skeleton.names))
     return renamed, (f"joint names mapped onto the canonical skeleton ({match.scheme}): {len(match.mapping)} "
                      f"matched, {changed} renamed, {len(match.unmatched)} kept as extra joints")

@@ -293,13 +293,13 @@ def rub_eyes_tracks(*, seconds: float = 8.0, fps: float = DEFAULT_FPS, key_step:
     eyes = {side: skel.rest_positions()[skel.index(name)] for side, name in (("l", "leftEye"), ("r", "rightEye"))}
     ch: dict[str, np.ndarray] = {}
     for side, sign in (("l", 1.0), ("r", -1.0)):
-        solved = []
+        reached = []
         for k, time in enumerate(t):
             rub = 0.012 * np.array([np.sin(2 * np.pi * 2.0 * time + (0 if side == "l" else np.pi)), 0.5 * np.cos(
                 2 * np.pi * 2.0 * time), 0.0])
             target = eyes[side] + np.array([sign * 0.02, -0.01, 0.09]) + rub
-            solved.append(_reach(skel, f"{side}Shldr", target))
-        solved = np.array(solved)
+            reached.append(_reach(skel, f"{side}Shldr", target))
+        solved = np.array(reached)
         rest_down = np.array([0.0, -75.0 * sign, 0.0, 0.0])
         blend = rest_down[None] + ramp[:, None] * (solved - rest_down[None])
         ch[f"{side}Shldr.ry"], ch[f"{side}Shldr.rz"] = blend[:, 0], blend[:, 1]

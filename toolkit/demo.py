@@ -66,6 +66,7 @@ def run(out: Path) -> int:
     start = time.perf_counter()
     glb = io.read(out / "wave.glb")
     ours = skin_asset(glb)[0]
+    assert ours is not None, "the demo's figure is skinned"
     clip = glb.animations[0]
     frames = list(range(0, clip.frame_count, 10))
     from .io.usd import bake_points, time_codes

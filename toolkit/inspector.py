@@ -315,7 +315,7 @@ class Inspector:
         finally:
             p.close()
 
-    def contact_sheet(self, path: str | Path, times: Sequence[float] | None = None,
+    def contact_sheet(self, path: str | Path, times: Sequence[float] | np.ndarray | None = None,
                       views: Sequence[str] = ("front", "side"), *, tile: tuple[int, int] = (320, 360),
                       **options) -> Path:
         """A grid of frames (columns) by views (rows), like the paper's figure 8, as a PNG.
@@ -342,7 +342,7 @@ class Inspector:
             raise UsageError(f"could not write {path}")
         return path
 
-    def movie(self, path: str | Path, times: Sequence[float] | None = None, *, fps: float | None = None,
+    def movie(self, path: str | Path, times: Sequence[float] | np.ndarray | None = None, *, fps: float | None = None,
               camera: str = "front", turntable: bool = False, window_size: tuple[int, int] = (640, 720),
               **options) -> Path:
         """Frames at ``times`` (default: every frame of the clip) as ``.mp4`` (OpenCV) or ``.gif`` (Pillow).

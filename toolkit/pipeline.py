@@ -79,6 +79,7 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
     report: dict = {}
     if motion.suffix.lower() == ".bvh":
         source = io.read(motion)
+        assert source.skeleton is not None, "the BVH reader always gives a skeleton"
         rate = fps or DEFAULT_FPS
         _check_rate(rate)
         clip, retargeted = retarget(source.skeleton, source.animations[0], asset.skeleton)

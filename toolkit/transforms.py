@@ -75,6 +75,7 @@ def euler_to_matrix(angles: np.ndarray, order: str = EULER_ORDER) -> np.ndarray:
     for axis in order:
         r = axis_rotation(axis, angles[..., _AXIS_INDEX[axis]])
         result = r if result is None else result @ r
+    assert result is not None  # an order has three axes
     return result
 
 
@@ -199,6 +200,7 @@ def euler_to_quat(angles: np.ndarray, order: str = EULER_ORDER) -> np.ndarray:
         q[..., _AXIS_INDEX[axis]] = np.sin(half)
         q[..., 3] = np.cos(half)
         result = q if result is None else quat_multiply(result, q)
+    assert result is not None  # an order has three axes
     return result
 
 

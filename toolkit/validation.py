@@ -19,6 +19,7 @@ import numpy as np
 
 from . import io
 from .errors import ToolkitError
+from .model import Skin
 from .ops.validate import DEFAULT_WEIGHT_TOLERANCE, Finding, validate_asset
 
 #: The Khronos glTF-Validator flags a float32 weight sum more than one float32 ulp (2^-23) from 1.
@@ -112,12 +113,12 @@ def validate_files(paths: Sequence[Path], *, workers: int | None = None,
     """Validate many files, in parallel processes when there are several; results in input order."""
     workers = workers or min(len(paths), os.cpu_count() or 1)
     if len(paths) <= 1 or workers <= 1:
-        results = []
+        serial: list[FileResult] = []
         for k, p in enumerate(paths):
-            results.append(validate_file(p, **options))
+            serial.append(validate_file(p, **options))
             if progress:
-                progress(k + 1, len(paths), results[-1])
-        return results
+                progress(k + 1, len(paths), serial[-1])
+        return serial
     results: list[FileResult | None] = [None] * len(paths)
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(validate_file, p, **options): k for k, p in enumerate(paths)}
@@ -126,10 +127,10 @@ def validate_files(paths: Sequence[Path], *, workers: int | None = None,
 
         for future in as_completed(futures):
             k = futures[future]
-            results[k] = future.result()
+            results[k] = result = future.result()
             done += 1
             if progress:
-                progress(done, len(paths), results[k])
+                progress(done, len(paths), result)
     return [r for r in results if r is not None]
 
 
@@ -151,7 +152,7 @@ def fix_file(path: str | os.PathLike[str], out: str | os.PathLike[str], *, max_i
         raise ToolkitError("--fix must write to another file than its input", path=out)
     asset = io.read(path, raw=True)
     changes: list[str] = []
-    skins = []
+    skins: list[Skin | None] = []
     for mesh, skin in zip(asset.meshes, asset.skins):
         if skin is None:
             skins.append(None)

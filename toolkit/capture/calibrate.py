@@ -40,8 +40,8 @@ def _load_images(source: str | Path, max_frames: int = 20) -> list[np.ndarray]:
     source = Path(source)
     if source.is_dir():
         files = sorted(p for p in source.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif"))
-        images = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in files]
-        images = [i for i in images if i is not None]
+        read = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in files]
+        images = [i for i in read if i is not None]
     elif source.is_file() and source.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif"):
         image = cv2.imread(str(source), cv2.IMREAD_GRAYSCALE)
         images = [] if image is None else [image]

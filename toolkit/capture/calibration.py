@@ -77,6 +77,7 @@ def calibration_document(cameras: dict[str, Camera]) -> dict:
     for name, cam in cameras.items():
         view = {"model": cam.model, "size": list(cam.size), "R": cam.R.tolist(), "t": cam.t.tolist()}
         if cam.model == "pinhole":
+            assert cam.K is not None and cam.dist is not None, "a pinhole camera has K and dist"
             view.update(K=cam.K.tolist(), dist=cam.dist.tolist())
         else:
             view["scale"] = cam.scale

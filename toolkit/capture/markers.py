@@ -137,7 +137,8 @@ def write_marker_video(path: str | Path, pixels: np.ndarray, visible: np.ndarray
     for name, marker_id in by_name.items():
         tile = cv2.aruco.generateImageMarker(dictionary, marker_id, marker_pixels)
         tiles[name] = cv2.copyMakeBorder(tile, 3, 3, 3, 3, cv2.BORDER_CONSTANT, value=255)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
+    fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]  # missing from cv2's stubs
+    writer = cv2.VideoWriter(str(path), fourcc, fps, size)
     if not writer.isOpened():
         raise ReadError("OpenCV cannot write this video", path=path)
     half = (marker_pixels + 6) // 2

@@ -92,7 +92,7 @@ def capture_tracks(cameras: dict[str, Camera], front: np.ndarray, side: np.ndarr
         values.append(angles)
     tracks = EulerTracks(times=times, columns=tuple(columns), values=np.hstack(values), fps=fps, order="ZYX",
                          metadata={"source": "toolkit track"})
-    clamped = {}
+    clamped: dict[str, int] = {}
     if limits:
         tracks, clamped = apply_limits(tracks, limits)
     lengths = {}

@@ -67,7 +67,8 @@ def _ray(camera: Camera, pixel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return camera.R.T @ local, camera.R.T @ np.array([0.0, 0.0, 1.0])
     import cv2
 
-    undistorted = cv2.undistortPoints(pixel.reshape(1, 1, 2), camera.K, camera.dist).reshape(2)
+    undistorted = cv2.undistortPoints(pixel.reshape(1, 1, 2), camera.K,  # type: ignore[arg-type]  # None: no
+                                      camera.dist).reshape(2)                # distortion, for cv2 too
     direction = camera.R.T @ np.array([undistorted[0], undistorted[1], 1.0])
     return -camera.R.T @ camera.t, direction / np.linalg.norm(direction)
 

@@ -36,7 +36,12 @@ def _frames(text: str | None) -> slice | None:
         parts = [int(x) if x else None for x in text.split(":")]
         if not 1 <= len(parts) <= 3:
             raise ValueError
-        return slice(*parts) if len(parts) > 1 else slice(parts[0], parts[0] + 1)
+        first = parts[0]
+        if len(parts) == 1:
+            if first is None:
+                raise ValueError
+            return slice(first, first + 1)
+        return slice(*parts)
     except ValueError:
         raise UsageError(f"--frames must be START:STOP[:STEP], got {text!r}") from None
 
@@ -57,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         for mesh, posed in zip(asset.meshes, points):
             if posed is not None:
                 arrays[mesh.name] = np.ascontiguousarray(posed, dtype=np.float32)
-        np.savez(buffer, **arrays)
+        np.savez(buffer, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
         write_files_atomically({args.output: buffer.getvalue()})
     else:
         from ..io.usd import write_point_cache

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import UsageError, WriteError
 from ..io import write_files_atomically
-from ..validation import REPORTERS, collect_files, fix_file, summary, validate_files
+from ..validation import REPORTERS, collect_files, fix_file, report_text, summary, validate_files
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -52,8 +52,7 @@ def run(args: argparse.Namespace) -> int:
 
     results = validate_files(files, workers=args.jobs, progress=progress, max_influences=args.max_influences,
                              weight_tolerance=args.weight_tolerance, rules=args.rules, spatial=not args.no_spatial)
-    reporter = REPORTERS[args.format]
-    text = reporter(results, show_info=args.show_info) if args.format == "text" else reporter(results)
+    text = report_text(results, show_info=args.show_info) if args.format == "text" else REPORTERS[args.format](results)
     if args.output:
         try:
             write_files_atomically({args.output: text.encode("utf-8")})

@@ -109,6 +109,7 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
     fmt = format_for(path)
     if not path.is_file():
         raise ReadError("no such file", path=path)
+    assert fmt.reader is not None  # format_for checked it
     try:
         return fmt.reader(path, **options)
     except ToolkitError as exc:
@@ -137,4 +138,5 @@ def write(asset: Asset, path: str | os.PathLike[str], **options: Any) -> None:
     if not isinstance(asset, Asset):
         raise UsageError(f"expected an Asset, got {type(asset).__name__}")
     fmt = format_for(path, for_writing=True)
+    assert fmt.writer is not None  # format_for checked it
     fmt.writer(asset, Path(path), **options)

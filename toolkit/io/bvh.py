@@ -62,11 +62,11 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
     tokens: list[tuple[str, int]] = []
     lines = text.splitlines()
     motion_line = None
-    for number, line in enumerate(lines, start=1):
-        if line.strip().upper() == "MOTION":
+    for number, text in enumerate(lines, start=1):
+        if text.strip().upper() == "MOTION":
             motion_line = number
             break
-        tokens.extend((t, number) for t in line.replace("{", " { ").replace("}", " } ").split())
+        tokens.extend((t, number) for t in text.replace("{", " { ").replace("}", " } ").split())
     if not tokens or tokens[0][0].upper() != "HIERARCHY":
         raise ReadError("not a BVH file: it must start with HIERARCHY", path=path, where="line 1")
     if motion_line is None:
@@ -139,12 +139,12 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
     header = {}
     row_start = None
     for number in range(motion_line, min(motion_line + 4, len(lines))):
-        line = lines[number].strip()
-        low = line.lower()
+        text = lines[number].strip()
+        low = text.lower()
         if low.startswith("frames:"):
-            header["frames"] = (line.split(":", 1)[1].strip(), number + 1)
+            header["frames"] = (text.split(":", 1)[1].strip(), number + 1)
         elif low.startswith("frame time:"):
-            header["time"] = (line.split(":", 1)[1].strip(), number + 1)
+            header["time"] = (text.split(":", 1)[1].strip(), number + 1)
             row_start = number + 1
             break
     if "frames" not in header or "time" not in header:
@@ -167,7 +167,7 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
         for k, row in enumerate(rows[:frames]):
             if len(row.split()) != width:
                 raise ReadError(f"{len(row.split())} values for {width} channels", path=path,
-                                where=f"line {row_start + k + 1}") from None
+                                where=f"line {(row_start or 0) + k + 1}") from None
         raise ReadError("non-numeric motion data", path=path) from None
     if motion.ndim != 2 or motion.shape[1] != width:
         raise ReadError(f"motion rows must have {width} values", path=path)
@@ -244,7 +244,7 @@ def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
         tails.append(local_tail)
     parents = [j.parent for j in data.joints]
     world = local_to_world(np.array(parents), rest)
-    skeleton = Skeleton(names=names, parents=parents, rest_local=rest,
+    skeleton = Skeleton(names=tuple(names), parents=np.array(parents), rest_local=rest,
                         metadata={"rotation_orders": orders, "tail_offsets": np.array(tails),
                                   "tails": world[:, :3, 3] + np.array(tails)})
     skeleton, mapped = canonicalize_names(skeleton)

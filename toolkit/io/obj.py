@@ -143,7 +143,8 @@ def _read_mtl(obj_path: Path, libraries: list[str]) -> dict[str, Material]:
         if not mtl.is_file():
             log.info("%s: material library %s not found; using default colors", obj_path, lib)
             continue
-        name, props = None, {}
+        name: str | None = None
+        props: dict[str, Any] = {}
 
         def flush() -> None:
             if name is not None:
@@ -220,7 +221,7 @@ def write_obj(mesh: Mesh, path: str | Path, *, scale: float = 1.0) -> bytes:
     pts = mesh.points / scale
     lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in pts]
     has_uv = mesh.uvs is not None
-    if has_uv:
+    if mesh.uvs is not None:
         lines += [f"vt {u:.6f} {v:.6f}" for u, v in mesh.uvs]
     groups = mesh.face_groups if mesh.face_groups is not None else np.zeros(mesh.face_count, int)
     names = mesh.group_names or ("default",)

@@ -38,6 +38,7 @@ class Camera:
         if self.model == "orthographic":
             return self.scale * cam[..., :2] + self.t[:2]
         cam = cam + self.t
+        assert self.K is not None, "a pinhole camera has K"
         if self.dist is not None and np.any(self.dist):
             import cv2
 
@@ -57,11 +58,12 @@ class Camera:
             rows[..., 0, 3] = self.t[0] - uv[..., 0]
             rows[..., 1, 3] = self.t[1] - uv[..., 1]
             return rows
+        assert self.K is not None, "a pinhole camera has K"
         if self.dist is not None and np.any(self.dist):
             import cv2
 
             flat = uv.reshape(-1, 1, 2)
-            uv = cv2.undistortPoints(flat, self.K, self.dist, P=self.K).reshape(uv.shape)
+            uv = np.asarray(cv2.undistortPoints(flat, self.K, self.dist, P=self.K), dtype=np.float64).reshape(uv.shape)
         P = self.K @ np.hstack([self.R, self.t[:, None]])
         rows = np.empty(uv.shape[:-1] + (2, 4))
         rows[..., 0, :] = uv[..., 0, None] * P[2] - P[0]

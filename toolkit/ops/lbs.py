@@ -89,9 +89,9 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: 
     bound = points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
     homogeneous = np.hstack([bound, np.ones((vertices, 1))])
     # S[(j, c), (f, i)] = skinning[f, j, i, c] for the three upper rows i.
-    rows = np.ascontiguousarray(skinning[:, :, :3, :].transpose(1, 3, 0, 2).reshape(joints * 4, frames * 3),
+    rows: np.ndarray = np.ascontiguousarray(skinning[:, :, :3, :].transpose(1, 3, 0, 2).reshape(joints * 4, frames * 3),
                                 dtype=dtype)
-    out = np.empty((vertices, frames, 3), dtype=dtype)
+    out: np.ndarray = np.empty((vertices, frames, 3), dtype=dtype)
     weights = skin.weights
     width = joints * 4
     for start in range(0, vertices, chunk_vertices):
@@ -223,7 +223,7 @@ def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
     (times, points)
         Times (F,) in seconds and, per mesh, an array (F, V, 3) (None for unskinned meshes).
     """
-    if not asset.animations:
+    if not asset.animations or asset.skeleton is None:
         raise ValidationError("nothing to bake: the asset has no animation")
     animation = asset.animations[clip]
     chosen = np.arange(animation.frame_count)[frames if frames is not None else slice(None)]

@@ -65,7 +65,8 @@ def repose_to_t_pose(asset: Asset) -> tuple[Asset, list[str]]:
     moves = np.tile(np.eye(4), (joints, 1, 1))
     moves[:, :3, :3] = world_rot
     moves[:, :3, 3] = new_pos - np.einsum("jab,jb->ja", world_rot, pos)
-    meshes, skins = [], []
+    meshes: list[Mesh] = []
+    skins: list[Skin | None] = []
     for mesh, skin in zip(asset.meshes, asset.skins):
         if skin is None:
             meshes.append(mesh)

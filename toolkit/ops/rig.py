@@ -240,8 +240,8 @@ def auto_rig(mesh: Mesh, *, source: Path, max_influences: int = 4) -> Asset:
     local = np.tile(np.eye(4), (len(rig), 1, 1))
     for i, j in enumerate(rig):
         local[i, :3, 3] = j.head - (rig[j.parent].head if j.parent >= 0 else 0.0)
-    skeleton = Skeleton(names=[j.name for j in rig], parents=[j.parent for j in rig], rest_local=local,
-                        metadata={"tails": np.array([j.tail for j in rig]), "canonical": True})
+    skeleton = Skeleton(names=tuple(j.name for j in rig), parents=np.array([j.parent for j in rig]),
+                        rest_local=local, metadata={"tails": np.array([j.tail for j in rig]), "canonical": True})
     return Asset(skeleton=skeleton, meshes=(mesh,), skins=(skin,),
                  metadata={"source": str(source), "source_format": "obj", "units": "m", "up_axis": "Y",
                            "report": report})
