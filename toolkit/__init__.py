@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-__all__ = ["read", "write", "convert", "Animation", "Asset", "Camera", "EulerTracks", "Material", "Mesh",
-           "Skeleton", "Skin", "skin", "forward_kinematics", "bake_tracks", "compensate", "retarget",
+__all__ = ["read", "write", "convert", "Animation", "Asset", "BlendShape", "Camera", "EulerTracks", "Material",
+           "Mesh", "Skeleton", "Skin", "skin", "forward_kinematics", "bake_tracks", "compensate", "retarget",
            "validate", "Inspector", "track", "__version__"]
 
 #: Public name -> (module, attribute), imported on first access.
@@ -34,6 +34,7 @@ _LAZY = {
     "convert": ("toolkit.pipeline", "convert"),
     "Animation": ("toolkit.model", "Animation"),
     "Asset": ("toolkit.model", "Asset"),
+    "BlendShape": ("toolkit.model", "BlendShape"),
     "Camera": ("toolkit.model", "Camera"),
     "EulerTracks": ("toolkit.model.tracks", "EulerTracks"),
     "Material": ("toolkit.model", "Material"),
@@ -54,7 +55,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .capture.pipeline import capture_tracks as track
     from .inspector import Inspector
     from .io import read, write
-    from .model import Animation, Asset, Camera, Material, Mesh, Skeleton, Skin
+    from .model import Animation, Asset, BlendShape, Camera, Material, Mesh, Skeleton, Skin
     from .model.tracks import EulerTracks
     from .ops.bake import bake_tracks
     from .ops.compensate import compensate

@@ -109,13 +109,13 @@ class BlendShape:
         zero = np.zeros_like(full)
         knots = [0.0] + [b.weight for b in self.inbetweens] + [1.0]
         shapes = [zero] + [(b.normal_offsets if normals else b.offsets) for b in self.inbetweens] + [full]
-        shapes = [zero if s is None else s for s in shapes]
+        filled = [zero if s is None else s for s in shapes]
         knots_arr = np.asarray(knots)
         segment = np.clip(np.searchsorted(knots_arr, w, side="right") - 1, 0, len(knots) - 2)
         w0, w1 = knots_arr[segment], knots_arr[segment + 1]
         with np.errstate(divide="ignore", invalid="ignore"):
             u = np.where(w1 > w0, (w - w0) / (w1 - w0), 0.0)
-        stack = np.stack(shapes)                                  # (K, N, 3)
+        stack = np.stack(filled)                                  # (K, N, 3)
         return stack[segment] + u[:, None, None] * (stack[segment + 1] - stack[segment])
 
 

@@ -34,7 +34,7 @@ def shape_offsets(mesh: Mesh, weights: np.ndarray, *, normals: bool = False
         if not np.any(w):
             continue
         rows = np.searchsorted(touched, shape.vertex_indices(mesh.vertex_count))
-        np.add.at(out, (slice(None), rows), shape.offsets_at(w, normals=normals))
+        np.add.at(out, (slice(None), rows), shape.offsets_at(w, normals=normals))  # type: ignore[arg-type]  # numpy's stub: no tuple index
     return touched, out
 
 

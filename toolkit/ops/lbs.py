@@ -231,6 +231,7 @@ def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
         raise ValidationError(f"the frame range selects none of the clip's {animation.frame_count} frames")
     from dataclasses import replace
 
+    assert animation.scales is not None and animation.blend_shape_weights is not None  # Animation fills them
     sub = replace(animation, times=animation.times[chosen], rotations=animation.rotations[chosen],
                   translations=animation.translations[chosen], scales=animation.scales[chosen],
                   blend_shape_weights=animation.blend_shape_weights[chosen])

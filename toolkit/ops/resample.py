@@ -64,6 +64,7 @@ def sample_linear(key_times: np.ndarray, values: np.ndarray, times: np.ndarray) 
 def sample_animation(animation: Animation, times: np.ndarray) -> Animation:
     """The clip evaluated at arbitrary ``times`` (seconds; held outside its span), slerp for rotations."""
     times = np.atleast_1d(np.asarray(times, dtype=np.float64))
+    assert animation.scales is not None and animation.blend_shape_weights is not None  # Animation fills them
     return Animation(name=animation.name, fps=animation.fps, times=times,
                      rotations=sample_quaternions(animation.times, animation.rotations, times),
                      translations=sample_linear(animation.times, animation.translations, times),
