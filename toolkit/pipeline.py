@@ -95,9 +95,9 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
         # Track files are rotations from the canonical T-pose (retargeted onto other rest poses by bone
         # directions); a Poser pose turns the figure's own rest.
         relative_to = "figure" if motion.suffix.lower() in POSE_EXTENSIONS else "canonical"
-        clip, retargeted = bake_motion(asset.skeleton, tracks, fps=rate, name=motion.stem, relative_to=relative_to)
-        if retargeted is not None:
-            report["retarget"] = retargeted
+        clip, baked = bake_motion(asset.skeleton, tracks, fps=rate, name=motion.stem, relative_to=relative_to)
+        if baked is not None:
+            report["retarget"] = baked
     clip, before, after = compensate(asset.skeleton, clip, compensation)
     report.update({"compensation": compensation, "before": before.as_dict(), "after": after.as_dict()})
     return replace(asset, animations=(clip,)), report

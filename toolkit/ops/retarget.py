@@ -151,7 +151,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
         pelvis = tgt_index[PELVIS_JOINT]
         root = src_world[:, s, :3, 3]
         position = np.empty((frames, 3))
-        standing = bool(src_legs) and abs(float(np.median(root[:, 1])) - src_rest_pos[s, 1]) < 0.25 * src_legs
+        standing = src_legs is not None and src_legs > 0 and abs(float(np.median(root[:, 1])) - src_rest_pos[s, 1]) < 0.25 * src_legs
         if root_from_rest is not None:
             standing = root_from_rest
         if standing or not (src_feet and src_legs and tgt_legs):

@@ -87,7 +87,7 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
                 z = _map_weights(child.weight_map, mesh.source_vertex[vs])
             elif child.zone is not None:
                 z = child.zone(pts)
-            elif child.inner is not None:
+            elif child.inner is not None and child.outer is not None:
                 z = sphere_zone(pts, child.inner, child.outer)
             else:
                 if lengths[c] <= 0 or not child.group:
