@@ -67,3 +67,54 @@ def test_bvh_motion_is_retargeted_onto_the_figure(shared_assets, tmp_path, capsy
     assert summary["animations"][0]["fps"] == 25 and summary["animations"][0]["frames"] == 72
     assert summary["drift"]["after"]["foot_skate_m"] <= 0.2 * summary["drift"]["before"]["foot_skate_m"]
     assert_valid(out)
+
+
+def test_walk_bvh_on_phf_keeps_the_supporting_foot_planted(shared_assets, tmp_path, capsys):
+    """walk.bvh (CMU) on PHF with foot-lock: skate and float of the supporting foot under 1 cm, no root jump over 2 cm."""
+    figure = shared_assets / "poser" / "PHF-LoRes.cr2"
+    clips = {}
+    for method in ("none", "foot-lock"):
+        out = tmp_path / f"{method}.glb"
+        assert main(["convert", str(figure), "--motion", str(shared_assets / "bvh" / "walk.bvh"), "--compensation",
+                     method, "-o", str(out), "--json"]) == 0
+        summary = json.loads(capsys.readouterr().out)
+        clips[method] = io.read(out)
+    drift = summary["drift"]
+    assert drift["mapping"]["warnings"] == [] and drift["retarget"]["matched"] == 29
+    assert drift["root_height"] == "motion's own"
+    after = drift["after"]
+    assert after["foot_skate_m"] < 0.01 and after["vertical_skate_m"] < 0.01 and after["float_m"] < 0.01
+    assert after["penetration_m"] < 0.01 and after["contact_frames"] >= 0.9 * after["frames"]
+    assert drift["before"]["float_m"] > 0.02  # CMU's floor is not the figure's
+    skel = clips["none"].skeleton
+    hip = skel.index("hip")
+    offsets = clips["foot-lock"].animations[0].translations[:, hip] - clips["none"].animations[0].translations[:, hip]
+    jumps = np.linalg.norm(np.diff(offsets, axis=0), axis=1)
+    assert jumps[1:].max() < 0.02  # frame 0 of the CMU file is a T-pose reference frame
+
+
+def test_clip_picks_the_clip_to_bind_and_to_bake(figure, tmp_path):
+    """--clip without --motion: convert binds that clip first (UsdSkel), bake-points bakes it; errors list clips."""
+    from dataclasses import replace
+
+    from pxr import Usd, UsdSkel
+
+    from toolkit import io
+    from toolkit.cli import main
+    from toolkit.creation import wave_motion
+
+    source = tmp_path / "two.glb"
+    io.write(replace(figure, animations=(figure.animations[0], wave_motion(seconds=0.4, name="short"))), source)
+    out = tmp_path / "two.usda"
+    assert main(["convert", str(source), "-o", str(out), "--clip", "short"]) == 0
+    stage = Usd.Stage.Open(str(out))
+    skel = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton))
+    bound = UsdSkel.BindingAPI(skel).GetAnimationSourceRel().GetTargets()[0]
+    assert stage.GetPrimAtPath(bound).GetCustomDataByKey("toolkit:name") == "short"
+    assert [c.name for c in io.read(out).animations] == ["short", figure.animations[0].name]
+    cache = tmp_path / "short.npz"
+    assert main(["bake-points", str(source), "-o", str(cache), "--clip", "1"]) == 0
+    import numpy as np
+
+    assert np.load(cache)["times"].size == 11  # 0.4 s at 25 fps
+    assert main(["convert", str(source), "-o", str(tmp_path / "x.usda"), "--clip", "nope"]) == 2

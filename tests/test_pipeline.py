@@ -10,7 +10,7 @@ from conftest import REPO
 from toolkit.batch import Job, run_batch
 from toolkit.creation import humanoid, wave_motion
 from toolkit.errors import MissingDependencyError, UsageError
-from toolkit.pipeline import pick_clip
+from toolkit.pipeline import clip_first
 
 WAVE = REPO / "fixtures" / "humanoid-wave.glb"
 FIGURE = REPO / "fixtures" / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
@@ -32,15 +32,15 @@ def test_convert_with_a_motion_reports_the_drift(tmp_path):
     assert [c.name for c in toolkit.read(report.output).animations] == ["wave"]
 
 
-def test_pick_clip_by_name_or_index():
+def test_clip_first_binds_the_chosen_clip_and_keeps_the_others(tmp_path):
     two = replace(humanoid(), animations=(wave_motion(seconds=0.5), replace(wave_motion(seconds=1.0), name="long")))
-    assert [c.name for c in pick_clip(two, "long").animations] == ["long"]
-    assert [c.name for c in pick_clip(two, 0).animations] == ["wave"]
-    assert pick_clip(two, None) is two
-    with pytest.raises(UsageError, match="no clip named 'run'"):
-        pick_clip(two, "run")
-    with pytest.raises(UsageError, match="clip 2 does not exist"):
-        pick_clip(two, 2)
+    assert [c.name for c in clip_first(two, "long").animations] == ["long", "wave"]
+    assert [c.name for c in clip_first(two, "0").animations] == ["wave", "long"]
+    with pytest.raises(UsageError, match="--clip 'run'"):
+        clip_first(two, "run")
+    toolkit.write(two, tmp_path / "two.glb")
+    report = toolkit.convert(tmp_path / "two.glb", tmp_path / "two.usda", clip="long")
+    assert report.asset.animations[0].name == "long" and len(report.asset.animations) == 2
 
 
 def test_convert_rejects_bad_calls(tmp_path):

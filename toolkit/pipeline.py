@@ -13,14 +13,14 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 from . import io
 from .conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
-from .errors import UsageError, ValidationError
+from .errors import ReadError, UsageError, ValidationError
+from .io.joint_map import read_mapping_file
 from .io.poser import pose_onto
-from .io.tracks import POSE_EXTENSIONS, read_tracks
+from .io.tracks import POSE_EXTENSIONS, TRACK_EXTENSIONS, read_tracks
 from .model import Asset
 from .ops.bake import bake_motion
-from .ops.compensate import compensate
-from .ops.resample import resample
-from .ops.retarget import retarget
+from .ops.compensate import compensate, tracks_have_root_height
+from .ops.retarget import retarget_motion
 from .ops.validate import validate_asset
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -57,12 +57,12 @@ class ConversionReport:
         return sum(r.errors + (r.error is not None) for r in self.validation)
 
 
-def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str) -> tuple[Asset, dict]:
-    """Put a motion (track file or BVH) on ``asset``'s skeleton, compensate the pelvis; returns a report.
+def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str, clip: str | None = None,
+                 joint_map: Path | None = None, strict: bool = False) -> tuple[Asset, dict]:
+    """Put a motion (track file, pose, or a clip of any rig) on ``asset``'s skeleton, compensate the pelvis.
 
-    Track files (``.csv``, ``.json``, ``.pz2``) are baked at ``fps`` (default the
-    tracks' own); a ``.bvh`` is retargeted by bone directions and resampled to
-    ``fps`` (default 25). The asset comes back with the motion as its only clip.
+    Returns the asset with that one clip, and a report (the joint mapping and
+    its warnings, the retarget, the drift before and after).
 
     Example
     -------
@@ -77,16 +77,10 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
     if asset.skeleton is None:
         raise UsageError("the input has no skeleton to put a motion on", path=motion)
     report: dict = {}
-    if motion.suffix.lower() == ".bvh":
-        source = io.read(motion)
-        assert source.skeleton is not None, "the BVH reader always gives a skeleton"
-        rate = fps or DEFAULT_FPS
-        _check_rate(rate)
-        clip, retargeted = retarget(source.skeleton, source.animations[0], asset.skeleton)
-        clip = resample(clip, rate)
-        clip = replace(clip, name=motion.stem)
-        report["retarget"] = retargeted.as_dict()
-    else:
+    if motion.suffix.lower() in TRACK_EXTENSIONS + POSE_EXTENSIONS:
+        if clip is not None or joint_map is not None:
+            raise UsageError("--clip and --map apply to a motion on a rig (.bvh, .glb, .gltf, .usd*), "
+                             "not to track files", path=motion)
         tracks = read_tracks(motion)
         if motion.suffix.lower() in POSE_EXTENSIONS:
             tracks, report["pose"] = pose_onto(asset.skeleton, tracks)
@@ -95,12 +89,59 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
         # Track files are rotations from the canonical T-pose (retargeted onto other rest poses by bone
         # directions); a Poser pose turns the figure's own rest.
         relative_to = "figure" if motion.suffix.lower() in POSE_EXTENSIONS else "canonical"
-        clip, baked = bake_motion(asset.skeleton, tracks, fps=rate, name=motion.stem, relative_to=relative_to)
-        if baked is not None:
-            report["retarget"] = baked
-    clip, before, after = compensate(asset.skeleton, clip, compensation)
-    report.update({"compensation": compensation, "before": before.as_dict(), "after": after.as_dict()})
-    return replace(asset, animations=(clip,)), report
+        baked, retargeted = bake_motion(asset.skeleton, tracks, fps=rate, name=motion.stem, relative_to=relative_to)
+        if retargeted is not None:
+            report["retarget"] = retargeted
+        own_height = tracks_have_root_height(tracks)
+    else:
+        rate = fps or DEFAULT_FPS
+        _check_rate(rate)
+        overrides = None if joint_map is None else read_mapping_file(joint_map)
+        baked, retargeted, own_height = retarget_motion(io.read(motion), asset.skeleton, fps=rate, clip=clip,
+                                                        overrides=overrides, strict=strict, path=motion)
+        baked = baked if clip is not None else replace(baked, name=motion.stem)
+        report.update(retargeted)
+    baked, before, after = compensate(asset.skeleton, baked, compensation, root_height=own_height)
+    report.update({"compensation": compensation, "root_height": "motion's own" if own_height else "foot-lock",
+                   "before": before.as_dict(), "after": after.as_dict()})
+    return replace(asset, animations=(baked,)), report
+
+
+def apply_saved_pose(asset: Asset, figure: Path) -> tuple[Asset, dict]:
+    """Pose a Poser figure as its file was saved: its actors' keys at frame 0 as a one-frame clip."""
+    from .io.poser import read_pose
+
+    assert asset.skeleton is not None, "a Poser figure has a skeleton"
+    if figure.suffix.lower() not in (".cr2", ".crz"):
+        raise UsageError("--pose saved needs a Poser figure (.cr2, .crz) as input", path=figure)
+    try:
+        tracks = read_pose(figure)
+    except ReadError as exc:
+        if "no rotate/translate channels" not in exc.message:
+            raise
+        return asset, {"pose": {"applied": [], "note": "the figure was saved in its rest pose"}}
+    tracks, report = pose_onto(asset.skeleton, tracks)
+    clip, _ = bake_motion(asset.skeleton, tracks, name="saved pose", relative_to="figure")
+    return replace(asset, animations=(clip,)), {"pose": report}
+
+
+def clip_first(asset: Asset, clip: str, *, path: Path | None = None) -> Asset:
+    """``asset`` with the chosen clip first (the one UsdSkel binds), the others after it in their order.
+
+    Example
+    -------
+    >>> from dataclasses import replace
+    >>> from toolkit.creation import humanoid, wave_motion
+    >>> figure = replace(humanoid(), animations=(wave_motion(seconds=0.5), replace(wave_motion(seconds=1.0),
+    ...                                                                             name="long")))
+    >>> [c.name for c in clip_first(figure, "long").animations]
+    ['long', 'wave']
+    """
+    if not asset.animations:
+        raise UsageError("--clip needs --motion (the input has no clips of its own to pick from)", path=path)
+    k = asset.clip_index(clip, path=path)
+    clips = list(asset.animations)
+    return replace(asset, animations=(clips[k], *clips[:k], *clips[k + 1:]))
 
 
 def _check_rate(rate: float) -> None:
@@ -108,32 +149,10 @@ def _check_rate(rate: float) -> None:
         raise UsageError(f"--fps {rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}, the paper's playback range")
 
 
-def pick_clip(asset: Asset, clip: str | int | None) -> Asset:
-    """Keep only one of ``asset``'s clips, by name or index (``None`` keeps them all).
-
-    Example
-    -------
-    >>> from toolkit.creation import humanoid, wave_motion
-    >>> from dataclasses import replace
-    >>> figure = replace(humanoid(), animations=(wave_motion(seconds=1.0),))
-    >>> [c.name for c in pick_clip(figure, "wave").animations]
-    ['wave']
-    """
-    if clip is None:
-        return asset
-    names = [c.name for c in asset.animations]
-    if isinstance(clip, int):
-        if not -len(names) <= clip < len(names):
-            raise UsageError(f"clip {clip} does not exist: the input has {len(names)} clip(s)")
-        return replace(asset, animations=(asset.animations[clip],))
-    if clip not in names:
-        raise UsageError(f"no clip named {clip!r}; the input has {', '.join(map(repr, names)) or 'none'}")
-    return replace(asset, animations=(asset.animations[names.index(clip)],))
-
-
 def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequence[str | os.PathLike[str]], *,
             motion: str | os.PathLike[str] | None = None, fps: float | None = None,
-            compensation: str | None = None, clip: str | int | None = None, strict: bool = False,
+            compensation: str | None = None, clip: str | None = None,
+            joint_map: str | os.PathLike[str] | None = None, pose: str = "rest", strict: bool = False,
             max_influences: int = 4, embed: bool = False, validate: bool = False,
             **read_options: Any) -> ConversionReport:
     """Convert one asset: read, pick a clip, put a motion on, compensate, validate, write.
@@ -151,8 +170,13 @@ def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequ
         Output frame rate (24-30 with a motion; default the tracks' own, else 25).
     compensation : {"foot-lock", "paper", "none"}, optional
         Pelvis compensation of the motion (default foot-lock); only with ``motion``.
-    clip : str or int, optional
-        Keep only this clip of the input (by name or index), when there is no motion.
+    clip : str, optional
+        Which clip (name or 0-based index): with ``motion``, of the motion file; else the
+        input's clip to bind first (:func:`clip_first`; all clips are kept).
+    joint_map : path, optional
+        With ``motion``: a JSON ``{source_joint: canonical_joint}`` over the automatic mapping.
+    pose : {"rest", "saved"}
+        ``"saved"``: a Poser figure posed as its file was saved (:func:`apply_saved_pose`).
     strict : bool
         Fail on weights that do not sum to 1, and on any validation error before writing.
     max_influences : {4, 8}
@@ -189,12 +213,20 @@ def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequ
     asset = io.read(input, fps=None if motion else fps, strict=strict, max_influences=max_influences,
                     **read_options)
     drift = None
+    if pose == "saved":
+        if motion is not None:
+            raise UsageError("--pose saved and --motion both pose the figure; give one of them")
+        asset, drift = apply_saved_pose(asset, input)
     if motion is not None:
-        asset, drift = apply_motion(asset, Path(motion), fps=fps, compensation=compensation or "foot-lock")
-    elif compensation is not None:
-        raise UsageError("--compensation needs --motion")
+        asset, drift = apply_motion(asset, Path(motion), fps=fps, compensation=compensation or "foot-lock",
+                                    clip=clip, joint_map=None if joint_map is None else Path(joint_map),
+                                    strict=strict)
     else:
-        asset = pick_clip(asset, clip)
+        if clip is not None:
+            asset = clip_first(asset, clip, path=input)
+        for given, option in ((compensation, "--compensation"), (joint_map, "--map")):
+            if given is not None:
+                raise UsageError(f"{option} needs --motion")
     if strict:
         report = validate_asset(asset)
         if not report.ok:

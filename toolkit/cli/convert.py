@@ -5,10 +5,11 @@ import argparse
 import json
 from pathlib import Path
 
-from ..pipeline import apply_motion, convert
+from ..pipeline import apply_motion, apply_saved_pose, clip_first, convert
 from .summary import asset_summary
 
-__all__ = ["add_parser", "add_import_options", "import_options", "apply_motion", "run"]
+__all__ = ["add_parser", "add_import_options", "import_options", "apply_motion", "apply_saved_pose", "clip_first",
+           "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -16,10 +17,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        description="Convert a rigged asset; formats are chosen by extension.")
     p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
-    p.add_argument("--motion", type=Path, metavar="TRACKS",
-                   help="joint-angle tracks (.csv, .json; rotations from the canonical T-pose, retargeted by bone "
-                        "directions onto other rest poses), a Poser pose (.pz2, on the figure's own rest) or a BVH "
-                        "(retargeted by bone directions) to bake onto the figure as its animation")
+    p.add_argument("--motion", type=Path, metavar="FILE",
+                   help="a motion to put on the figure: joint-angle tracks (.csv, .json; rotations from the canonical "
+                        "T-pose, retargeted by bone directions onto other rest poses), a Poser pose (.pz2, on the "
+                        "figure's own rest), or a clip from any rig the toolkit reads (.bvh, .glb, .gltf, .usd*), "
+                        "retargeted by bone directions")
+    p.add_argument("--clip", metavar="NAME",
+                   help="which clip (name or 0-based index; default the first): with --motion, of the motion "
+                        "file; else the input's clip to bind first (UsdSkel's animationSource; all clips are kept)")
+    p.add_argument("--map", type=Path, metavar="FILE", dest="joint_map",
+                   help="with --motion: JSON {source_joint: canonical_joint} over the automatic joint mapping")
     p.add_argument("--fps", type=float,
                    help="output frame rate; with --motion 24 to 30 (default: the tracks' own, else 25)")
     p.add_argument("--compensation", choices=("none", "paper", "foot-lock"),
@@ -28,20 +35,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="influences per vertex written to glTF (default 4)")
     p.add_argument("--embed", action="store_true", help=".gltf: embed the buffer as a data URI")
     p.add_argument("--strict", action="store_true",
-                   help="fail on weights that do not sum to 1 instead of normalizing them")
+                   help="fail on weights that do not sum to 1 instead of normalizing them, and on a motion whose "
+                        "joint mapping has warnings (contradicting names, an unmapped limb chain)")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
     add_import_options(p)
     p.set_defaults(run=run)
 
 
 def add_import_options(p: argparse.ArgumentParser) -> None:
-    """Options of the Poser importer, shared by ``convert`` and ``info``."""
+    """Options of the importers, shared by ``convert``, ``info``, ``inspect`` and ``bake-points``."""
+    p.add_argument("--figure", metavar="NAME",
+                   help="a stage with several skeletons (.usd*): the one to read (prim path, name or 0-based "
+                        "index; default the first bound one); the report lists the others")
     poser = p.add_argument_group("Poser figures (.cr2, .crz)")
     poser.add_argument("--geometry", type=Path, help="the figure's OBJ, when figureResFile cannot be found")
     poser.add_argument("--scale", type=float, help="meters per Poser unit (default 2.62128: 1 PNU = 8.6 ft)")
     poser.add_argument("--canonical-only", action="store_true", help="drop joints beyond the canonical 56")
     poser.add_argument("--require-canonical", action="store_true",
                        help="fail when the figure does not map onto the canonical skeleton")
+    poser.add_argument("--morphs", default="all", metavar="all|none|NAME,...",
+                       help="morph targets (targetGeom) to keep as blend shapes, weighted by their dials: all "
+                            "(default), none, or names such as head.Frown (or just Frown)")
+    poser.add_argument("--pose", choices=("rest", "saved"), default="rest",
+                       help="saved: pose the figure as its CR2 was saved (the actors' keys at frame 0), as a "
+                            "one-frame clip; rest (default): the geometry's rest pose")
     poser.add_argument("--rest", choices=("figure", "t-pose"), default="figure",
                        help="rest pose of the output: the figure's own (default), or re-posed onto the canonical "
                             "T-pose (a --motion moves the limbs the same way in both)")
@@ -50,7 +67,9 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
 def import_options(args: argparse.Namespace) -> dict:
     """Reader keyword arguments from the parsed command line."""
     options = {"geometry": args.geometry, "canonical_only": args.canonical_only,
-               "require_canonical": args.require_canonical, "rest": args.rest}
+               "require_canonical": args.require_canonical, "rest": args.rest,
+               "figure": getattr(args, "figure", None),
+               "morphs": getattr(args, "morphs", "all")}
     if args.scale is not None:
         options["scale"] = args.scale
     if getattr(args, "max_influences", None):
@@ -62,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     options = import_options(args)
     options.pop("max_influences", None)
     result = convert(args.input, args.output, motion=args.motion, fps=args.fps, compensation=args.compensation,
+                     clip=args.clip, joint_map=args.joint_map, pose=getattr(args, "pose", "rest"),
                      strict=args.strict, max_influences=args.max_influences, embed=args.embed, **options)
     seconds = result.seconds
     drift = result.drift
@@ -81,4 +101,6 @@ def run(args: argparse.Namespace) -> int:
         if pose is not None:
             print(f"pose: {len(pose['applied'])} actors applied; not applied: "
                   f"{', '.join(pose['not_applied']) or 'none'}")
+        for line in (drift or {}).get("mapping", {}).get("warnings", []):
+            print(f"  warning: {line}")
     return 0

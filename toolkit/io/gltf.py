@@ -25,7 +25,7 @@ import numpy as np
 import pygltflib
 
 from .. import __version__
-from ..canonical import canonicalize_names
+from ..ops.mapping import canonicalize_names
 from ..errors import ReadError, UsageError
 from ..conventions import DUAL_QUATERNION_SKINNING
 from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin

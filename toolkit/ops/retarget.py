@@ -1,7 +1,8 @@
 """Retarget a clip from one skeleton onto another (usually the canonical one) by bone directions.
 
-1. Names: the source joints are mapped through the alias tables
-   (:func:`toolkit.canonical.match_joint_names`).
+1. Joints: the source skeleton is mapped onto the canonical one from its
+   topology and rest geometry, names as evidence
+   (:func:`toolkit.ops.mapping.map_skeleton`; ``mapping=`` overrides it).
 2. Rest-pose correction: for each mapped joint, ``C`` is the smallest rotation
    taking the target's rest bone direction (joint to its mapped child) onto
    the source's. The target joint's world rotation at frame f is
@@ -17,15 +18,20 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from os import PathLike
+
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..canonical import PELVIS_JOINT, match_joint_names
-from ..errors import ValidationError
-from ..model import Animation, Skeleton
+from ..canonical import PELVIS_JOINT
+from ..errors import UsageError, ValidationError
+from ..model import Animation, Asset, Skeleton
 from ..transforms import decompose_trs, rotation_between, matrix_to_quat, make_sign_continuous, quat_to_matrix
+from .compensate import clip_has_root_height
 from .fk import forward_kinematics
+from .mapping import check_mapping, map_skeleton, restrict, with_source_names
+from .resample import resample
 
 
 @dataclass(frozen=True)
@@ -37,11 +43,13 @@ class RetargetReport:
     unmatched_source: tuple[str, ...]
     synthesized: tuple[str, ...]
     translation_scale: float
+    #: Warnings of the joint mapping (contradicting names, unmapped limb chains).
+    warnings: tuple[str, ...] = ()
 
     def as_dict(self) -> dict:
         return {"scheme": self.scheme, "matched": len(self.mapping), "mapping": dict(self.mapping),
                 "unmatched_source": list(self.unmatched_source), "synthesized": list(self.synthesized),
-                "translation_scale": round(self.translation_scale, 6)}
+                "translation_scale": round(self.translation_scale, 6), "warnings": list(self.warnings)}
 
 
 def _leg_length(skeleton: Skeleton, names: dict[str, int]) -> float | None:
@@ -66,7 +74,8 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
     target : Skeleton
         Usually canonical (or a figure mapped onto it).
     mapping : dict, optional
-        Source name -> target name; default: through the alias tables.
+        Source name -> target name; default: :func:`~toolkit.ops.mapping.map_skeleton`
+        of ``source``, limited to the joints ``target`` has.
     root_from_rest : bool, optional
         ``True``: the source's rest pose stands on the clip's floor, so the pelvis's
         displacement from it carries over (scaled by leg length) whatever the motion;
@@ -90,12 +99,18 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
     >>> clip.joint_count == figure.skeleton.joint_count
     True
     """
+    warnings: tuple[str, ...] = ()
     if mapping is None:
-        match = match_joint_names(source.names)
+        match = map_skeleton(source)
         scheme = match.scheme
-        mapping = {s: t for s, t in match.mapping.items() if t in target.names}
+        mapping = restrict(match, target.names)
+        warnings = tuple(match.warnings)
     else:
         scheme = "explicit"
+    bad = [f"{s!r}" for s in mapping if s not in source.names] + [
+        f"{t!r}" for t in mapping.values() if t not in target.names]
+    if bad:
+        raise ValidationError(f"the joint mapping names joints the skeletons do not have: {', '.join(bad[:5])}")
     if not mapping:
         raise ValidationError("no source joint maps onto the target skeleton")
     src_index = {n: i for i, n in enumerate(source.names)}
@@ -175,4 +190,39 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
                           metadata={"retargeted_from": clip.name})
     unmatched = tuple(n for n in source.names if n not in mapping)
     return animation, RetargetReport(scheme=scheme, mapping=dict(mapping), unmatched_source=unmatched,
-                                     synthesized=tuple(synthesized), translation_scale=scale)
+                                     synthesized=tuple(synthesized), translation_scale=scale,
+                                     warnings=warnings)
+
+
+def motion_clip(source: Asset, clip: str | None = None, *, path: str | PathLike[str] | None = None
+                ) -> tuple[Skeleton, Animation]:
+    """The rig (with the joint names of its file) and one clip of an asset read as a motion source.
+
+    ``clip`` is a clip name or a 0-based index; default the first clip.
+    """
+    if source.skeleton is None:
+        raise UsageError("the motion file has no skeleton to take a clip from", path=path)
+    if not source.animations:
+        raise UsageError("the motion file has no animation clip", path=path)
+    return with_source_names(source.skeleton), source.animations[source.clip_index(clip, path=path)]
+
+
+def retarget_motion(source: Asset, target: Skeleton, *, fps: float, clip: str | None = None,
+                    overrides: dict[str, str | None] | None = None, strict: bool = False,
+                    path: str | PathLike[str] | None = None) -> tuple[Animation, dict, bool]:
+    """One clip of a rig read from a file, retargeted onto ``target`` and resampled to ``fps``.
+
+    The joints are mapped by :func:`~toolkit.ops.mapping.map_skeleton` (``overrides``
+    over it; under ``strict`` its warnings are an error). Returns the clip, a
+    report (``{"mapping": ..., "retarget": ...}``) and whether the clip has a
+    root height of its own (for :func:`~toolkit.ops.compensate.compensate`).
+    """
+    rig, chosen = motion_clip(source, clip, path=path)
+    found = map_skeleton(rig, overrides)
+    check_mapping(found, strict=strict, where=None if path is None else str(path))
+    baked, report = retarget(rig, chosen, target, mapping=restrict(found, target.names))
+    baked = resample(baked, fps)
+    summary = {"mapping": {"scheme": found.scheme, "structural": found.structural, "warnings": found.warnings,
+                           "unmapped_chains": list(found.unmapped_chains)},
+               "retarget": {**report.as_dict(), "warnings": list(found.warnings)}}
+    return replace(baked, name=chosen.name), summary, clip_has_root_height(rig, chosen)
