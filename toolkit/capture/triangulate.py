@@ -1,7 +1,6 @@
 """3D keypoints from calibrated views: linear (DLT) triangulation and one-view completion."""
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from typing import Sequence
 

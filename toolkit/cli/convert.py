@@ -15,12 +15,12 @@ __all__ = ["add_parser", "add_import_options", "import_options", "apply_motion",
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("convert", help="convert an asset between formats (by file extension)",
                        description="Convert a rigged asset; formats are chosen by extension.")
-    p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz)")
+    p.add_argument("input", type=Path, help="input file (.cr2, .crz, .obj, .gltf, .glb, .usd, .usda, .usdc, .usdz, .fbx)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output file; its extension picks the format")
     p.add_argument("--motion", type=Path, metavar="FILE",
                    help="a motion to put on the figure: joint-angle tracks (.csv, .json; rotations from the canonical "
                         "T-pose, retargeted by bone directions onto other rest poses), a Poser pose (.pz2, on the "
-                        "figure's own rest), or a clip from any rig the toolkit reads (.bvh, .glb, .gltf, .usd*), "
+                        "figure's own rest), or a clip from any rig the toolkit reads (.bvh, .glb, .gltf, .usd*, .fbx), "
                         "retargeted by bone directions")
     p.add_argument("--clip", metavar="NAME",
                    help="which clip (name or 0-based index; default the first): with --motion, of the motion "

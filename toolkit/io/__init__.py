@@ -27,7 +27,7 @@ __all__ = ["Format", "format_for", "formats", "read", "register_format", "write"
 
 #: Modules that register the built-in formats.
 BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd", "toolkit.io.obj", "toolkit.io.poser",
-                          "toolkit.io.bvh")
+                          "toolkit.io.bvh", "toolkit.io.fbx")
 
 
 @dataclass(frozen=True)
