@@ -372,7 +372,7 @@ class Inspector:
             import cv2
 
             h, w = frames[0].shape[:2]
-            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), rate, (w, h))
+            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), rate, (w, h))  # type: ignore[attr-defined]  # missing from cv2's stubs
             if not writer.isOpened():
                 raise UsageError(f"OpenCV cannot write {path}")
             for f in frames:

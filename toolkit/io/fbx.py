@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from ..canonical import canonicalize_names
+from ..ops.mapping import canonicalize_names
 from ..conventions import DEFAULT_FPS
 from ..errors import MissingDependencyError, ReadError, ToolkitError, UsageError, ValidationError
 from ..limits import limit

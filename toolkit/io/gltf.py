@@ -1053,7 +1053,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         arrays = [vertex_sets[k].get(name) for k in keys]
         if all(a is None for a in arrays):
             return None
-        return np.concatenate([a if a is not None else np.zeros((vertex_sets[k]["points"].shape[0], width or a.shape[1]))
+        return np.concatenate([a if a is not None else np.zeros((vertex_sets[k]["points"].shape[0], width or a.shape[1]))  # type: ignore[attr-defined]  # a is None here: only safe while width > 0
                                for a, k in zip(arrays, keys)])
     points = gather("points", 3)
     normals = gather("normals", 3)
