@@ -21,6 +21,7 @@ from .model import Asset
 from .ops.bake import bake_motion
 from .ops.compensate import compensate, tracks_have_root_height
 from .ops.retarget import retarget_motion
+from .ops.scene import figure_roots, pick_figure
 from .ops.validate import validate_asset
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -76,6 +77,10 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
     """
     if asset.skeleton is None:
         raise UsageError("the input has no skeleton to put a motion on", path=motion)
+    roots = figure_roots(asset)
+    if len(roots) > 1:
+        raise UsageError(f"the input holds {len(roots)} figures; pick the one to put the motion on with --figure "
+                         f"({', '.join(f'{i}: {n}' for i, n in enumerate(roots))})", path=motion)
     report: dict = {}
     if motion.suffix.lower() in TRACK_EXTENSIONS + POSE_EXTENSIONS:
         if clip is not None or joint_map is not None:
@@ -187,7 +192,8 @@ def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequ
         Read every output back and validate it (:func:`toolkit.validation.validate_file`);
         the findings are in the report, nothing is raised for them.
     **read_options
-        Reader options, e.g. ``geometry=``, ``scale=``, ``rest=`` for Poser figures.
+        Reader options, e.g. ``geometry=``, ``scale=``, ``rest=`` for Poser figures; ``figure=``
+        (path, name or index) picks one figure of a file that holds several.
 
     Returns
     -------
@@ -210,8 +216,15 @@ def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequ
         if input.resolve() == out.resolve():
             raise UsageError("input and output are the same file", path=out)
     start = time.perf_counter()
+    figure = read_options.pop("figure", None)
+    is_usd = input.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz")
     asset = io.read(input, fps=None if motion else fps, strict=strict, max_influences=max_influences,
-                    **read_options)
+                    **read_options, **({"figure": figure} if is_usd else {}))
+    if figure is not None and not is_usd:
+        try:
+            asset = pick_figure(asset, figure)
+        except UsageError as exc:
+            raise UsageError(exc.message, path=input) from None
     drift = None
     if pose == "saved":
         if motion is not None:

@@ -1,10 +1,13 @@
 """Which solved frames to keep as keyframes.
 
 ``--keyframes`` modes: ``all``, ``every:N``, or ``auto[:DEGREES]`` (default 1 degree): the
-fewest keyframes such that slerping between them stays within ``DEGREES`` of every
-joint's solved rotation at every frame (and the pelvis within that angle times the
-canonical leg length, 0.90 m, of its solved position). ``auto`` needs every frame solved
-first: :func:`select_keyframes` takes the solved rotations, not the views.
+fewest keyframes such that, slerping between them, at most 5 % of each span's joint
+rotations are further than ``DEGREES`` from the solved ones (so the 95th percentile over
+the clip is within it) and none further than 3 x ``DEGREES`` (and the pelvis within that
+angle times the canonical leg length, 0.90 m, of its solved position). ``auto`` needs
+every frame solved first: :func:`select_keyframes` takes the solved rotations, not the
+views. (The capture pipeline smooths jittery keypoints before ``auto`` keys them, see
+:func:`toolkit.capture.pipeline.capture_views`.)
 """
 from __future__ import annotations
 
@@ -17,6 +20,10 @@ from ..transforms import matrix_to_quat, make_sign_continuous, quat_slerp
 AUTO_TOLERANCE_DEG = 1.0
 #: Length (m) turning the angular tolerance into one for the pelvis path: the canonical leg.
 PELVIS_LEVER_M = 0.90
+#: Share of the joint rotations in each span allowed beyond the tolerance (so its 95th percentile is within it).
+SHARE_BEYOND = 0.05
+#: No joint rotation beyond this many times the tolerance.
+CAP = 3.0
 
 
 def parse_keyframe_mode(mode: str) -> tuple[str, float]:
@@ -40,7 +47,7 @@ def parse_keyframe_mode(mode: str) -> tuple[str, float]:
 
 
 def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees: float,
-                     meters: float | None = None) -> np.ndarray:
+                     meters: float | None = None, *, share: float = SHARE_BEYOND, cap: float = CAP) -> np.ndarray:
     """The fewest frames such that interpolating between them reproduces every frame within a tolerance.
 
     Parameters
@@ -50,7 +57,12 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
     offsets : array_like, shape (F, 3), optional
         Solved pelvis offsets (meters), interpolated linearly.
     degrees : float
-        Largest angle between a slerped and a solved rotation, any joint, any frame.
+        The tolerance (degrees) between a slerped and a solved rotation.
+    share : float
+        Share of a span's joint rotations (frames from its first key to before its last)
+        allowed beyond ``degrees``; 0: every joint at every frame within it.
+    cap : float
+        No joint rotation beyond ``cap * degrees``.
     meters : float, optional
         Largest distance of the interpolated pelvis; default ``radians(degrees) * 0.90``.
 
@@ -66,6 +78,7 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
         return np.arange(count)
     quats = make_sign_continuous(matrix_to_quat(np.asarray(rotations, dtype=np.float64)), axis=0)
     limit = np.cos(np.radians(degrees) / 2)
+    hard = np.cos(min(np.radians(cap * degrees) / 2, np.pi / 2))
     meters = np.radians(degrees) * PELVIS_LEVER_M if meters is None else meters
     offsets = None if offsets is None else np.asarray(offsets, dtype=np.float64)
 
@@ -74,7 +87,10 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
         t = ((inner - a) / (b - a))[:, None]
         q = quat_slerp(np.broadcast_to(quats[a], quats[inner].shape), np.broadcast_to(quats[b], quats[inner].shape),
                        np.broadcast_to(t, quats[inner].shape[:-1]))
-        if np.any(np.abs(np.sum(q * quats[inner], axis=-1)) < limit):
+        cos = np.abs(np.sum(q * quats[inner], axis=-1))
+        # Frames a .. b-1 (the key itself is exact): at most ``share`` of their joint rotations beyond the
+        # tolerance, none beyond ``cap`` times it.
+        if np.count_nonzero(cos < limit) > share * (b - a) * quats.shape[1] or np.any(cos < hard):
             return False
         if offsets is not None:
             path = offsets[a] + t * (offsets[b] - offsets[a])

@@ -5,11 +5,15 @@ import argparse
 import json
 from pathlib import Path
 
+from .. import io
+from ..errors import UsageError
+from ..model import Asset
+from ..ops.scene import pick_figure
 from ..pipeline import apply_motion, apply_saved_pose, clip_first, convert
 from .summary import asset_summary
 
 __all__ = ["add_parser", "add_import_options", "import_options", "apply_motion", "apply_saved_pose", "clip_first",
-           "run"]
+           "read_figure", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -75,6 +79,22 @@ def import_options(args: argparse.Namespace) -> dict:
     if getattr(args, "max_influences", None):
         options["max_influences"] = args.max_influences
     return options
+
+
+def read_figure(args: argparse.Namespace) -> Asset:
+    """The input, narrowed to ``--figure`` when given: a USD skeleton at reading time (path, name or
+    index), any other format's root hierarchy afterwards (root joint name or index)."""
+    options = import_options(args)
+    figure = options.pop("figure", None)
+    is_usd = args.input.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz")
+    asset = io.read(args.input, fps=None if getattr(args, "motion", None) else getattr(args, "fps", None),
+                    strict=getattr(args, "strict", False), **options, **({"figure": figure} if is_usd else {}))
+    if figure is not None and not is_usd:
+        try:
+            asset = pick_figure(asset, figure)
+        except UsageError as exc:
+            raise UsageError(exc.message, path=args.input) from None
+    return asset
 
 
 def run(args: argparse.Namespace) -> int:
