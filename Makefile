@@ -1,4 +1,6 @@
-# Quick start: `make demo` runs the main job on the bundled fixtures, `make test` runs the tests.
+# Quick start: `make demo` runs the main job on the bundled fixtures, `make test` runs the tests
+# (pytest with the docstrings' doctests, mypy, the API reference with warnings as errors, and the
+# packaging smoke test: the wheel and the sdist installed into fresh venvs and used outside the checkout).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -7,12 +9,12 @@ STAMP := $(VENV)/.installed
 MEDIAPIPE := mediapipe==0.10.14
 NODE_STAMP := tests/node/node_modules/.installed
 
-.PHONY: demo test bench interop clean install-video
+.PHONY: demo test unit typecheck docs smoke bench interop clean install-video
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test,video]"
+	$(PY) -m pip install --quiet -e ".[test,docs,video]"
 	$(PY) -m pip install --quiet --no-deps "$(MEDIAPIPE)"
 	touch $(STAMP)
 
@@ -25,8 +27,20 @@ install-video:
 	$(PY) -m pip install --quiet -e ".[video]"
 	$(PY) -m pip install --quiet --no-deps "$(MEDIAPIPE)"
 
-test: $(STAMP) $(NODE_STAMP)
+test: typecheck docs smoke unit
+
+unit: $(STAMP) $(NODE_STAMP)
 	$(PY) -m pytest -q
+
+typecheck: $(STAMP)
+	$(PY) -m mypy
+
+# The API reference from the docstrings: build/docs/html/index.html.
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -q -b html docs/api build/docs/html
+
+smoke: $(STAMP)
+	.ci/smoke $(PYTHON)
 
 demo: $(STAMP)
 	$(PY) -m toolkit.demo out
@@ -46,4 +60,4 @@ interop: $(STAMP) $(INTEROP_VENV)/.installed
 	TOOLKIT_BPY_PYTHON=$(INTEROP_VENV)/bin/python $(PY) -m pytest -q -rA tests/interop
 
 clean:
-	rm -rf out .pytest_cache .hypothesis
+	rm -rf out .pytest_cache .hypothesis .mypy_cache build dist

@@ -119,8 +119,7 @@ def _up_to_date(outputs: Sequence[Path], digest: str) -> bool:
 
 def run_job(job: Job, out_dir: str) -> JobResult:
     """Convert (and validate) one job; never raises for a bad asset: the result says ``failed``."""
-    from . import io
-    from .io._atomic import write_files_atomically
+    from .io import write_files_atomically
 
     start = time.perf_counter()
     out_path = Path(out_dir)
@@ -131,20 +130,16 @@ def run_job(job: Job, out_dir: str) -> JobResult:
         if _up_to_date(outputs, digest):
             result.status = "skipped"
             return result
-        asset = io.read(job.input, max_influences=job.max_influences)
-        if job.motion:
-            from .cli.convert import apply_motion
+        from .pipeline import convert
 
-            asset, _ = apply_motion(asset, Path(job.motion), fps=job.fps,
-                                    compensation=job.compensation or "foot-lock")
+        converted = convert(job.input, outputs, motion=job.motion, fps=job.fps, compensation=job.compensation,
+                            max_influences=job.max_influences, validate=job.validate)
+        for out, checked in zip(outputs, converted.validation):
+            result.findings += [f"{out.name}: {f}" for f in checked.findings if f.severity == "error"]
+            if checked.error is not None:
+                result.findings.append(f"{out.name}: {checked.error}")
+        result.validation_errors = converted.validation_errors
         for out in outputs:
-            io.write(asset, out, max_influences=job.max_influences)
-            if job.validate:
-                from .validation import validate_file
-
-                checked = validate_file(out, max_influences=job.max_influences)
-                result.validation_errors += checked.errors + (checked.error is not None)
-                result.findings += [f"{out.name}: {f}" for f in checked.findings if f.severity == "error"]
             write_files_atomically({out.with_name(out.name + SIDECAR): json.dumps(
                 {"hash": digest, "input": job.input, "motion": job.motion, "pipeline": PIPELINE_VERSION},
                 indent=1).encode()})
@@ -199,7 +194,10 @@ def jobs_from_manifest(path: str | Path, *, formats: Sequence[str] | None = None
         if not isinstance(row, dict) or not row.get("input"):
             raise ReadError("every job needs an 'input'", path=path, where=where)
 
-        def rel(value: str | None) -> str | None:
+        def rel(value: str) -> str:
+            return str((base / value) if not Path(value).is_absolute() else Path(value))
+
+        def rel_optional(value: str | None) -> str | None:
             return None if not value else str((base / value) if not Path(value).is_absolute() else Path(value))
 
         try:
@@ -208,7 +206,7 @@ def jobs_from_manifest(path: str | Path, *, formats: Sequence[str] | None = None
                 raise UsageError("no output formats: give --to or a 'formats' column")
             if isinstance(row_formats, str):
                 row_formats = row_formats.replace(";", ",")
-            jobs.append(Job(input=rel(row["input"]), motion=rel(row.get("motion")), name=row.get("name") or None,
+            jobs.append(Job(input=rel(row["input"]), motion=rel_optional(row.get("motion")), name=row.get("name") or None,
                             formats=_parse_formats(row_formats),
                             fps=float(row["fps"]) if row.get("fps") else None,
                             compensation=row.get("compensation") or None,
@@ -292,10 +290,10 @@ def run_batch(jobs: Sequence[Job], out_dir: str | Path, *, workers: int | None =
         else:
             client = Client(scheduler)
         try:
-            futures = [client.submit(run_job, job, str(out_dir), pure=False) for job in jobs]
-            index = {f.key: k for k, f in enumerate(futures)}
-            for future in dask_completed(futures):
-                record(index[future.key], future.result())
+            submitted = [client.submit(run_job, job, str(out_dir), pure=False) for job in jobs]
+            index = {f.key: k for k, f in enumerate(submitted)}
+            for done_future in dask_completed(submitted):
+                record(index[done_future.key], done_future.result())
         finally:
             client.close()
             if cluster is not None:

@@ -16,23 +16,44 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .errors import ReadError
+from .errors import InternalError, ReadError
 from .model import Skeleton
 
 
 def schema_dir() -> Path:
-    """The folder holding the JSON data files (``$TOOLKIT_SCHEMAS`` overrides it)."""
+    """The folder holding the JSON data files.
+
+    ``$TOOLKIT_SCHEMAS`` overrides it; an installed package carries them as
+    ``toolkit/_schemas``; a checkout (or an editable install) reads the
+    top-level ``schemas/``, their one source.
+
+    Example
+    -------
+    >>> (schema_dir() / "canonical-skeleton.json").is_file()
+    True
+    """
     override = os.environ.get("TOOLKIT_SCHEMAS")
-    return Path(override) if override else Path(__file__).resolve().parent.parent / "schemas"
+    if override:
+        return Path(override)
+    here = Path(__file__).resolve().parent
+    installed = here / "_schemas"
+    return installed if installed.is_dir() else here.parent / "schemas"
 
 
 def _load_json(path: Path) -> dict:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise ReadError(f"cannot read data file: {exc.strerror}", path=path) from exc
+        raise InternalError(f"internal error: the toolkit's data file cannot be read ({exc.strerror}); the "
+                            f"installation is incomplete: reinstall toolkit, or point TOOLKIT_SCHEMAS at its "
+                            f"schemas folder", path=path) from exc
     except json.JSONDecodeError as exc:
         raise ReadError(f"invalid JSON: {exc.msg}", path=path, where=f"line {exc.lineno}") from exc
+
+
+def _xyz(values: Sequence[float]) -> tuple[float, float, float]:
+    x, y, z = (float(v) for v in values)
+    return x, y, z
 
 
 @dataclass(frozen=True)
@@ -59,8 +80,7 @@ def canonical_joints() -> tuple[CanonicalJoint, ...]:
             joint = CanonicalJoint(name=entry["name"], parent=entry["parent"],
                                    movable=bool(entry["movable"]),
                                    translation_channels=bool(entry["translation_channels"]),
-                                   head=tuple(float(x) for x in entry["head"]),
-                                   tail=tuple(float(x) for x in entry["tail"]))
+                                   head=_xyz(entry["head"]), tail=_xyz(entry["tail"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise ReadError(f"malformed joint entry ({exc})", path=path, where=f"joints[{i}]") from exc
         if joint.parent is not None and joint.parent not in seen:
@@ -120,7 +140,7 @@ def canonical_skeleton() -> Skeleton:
     for i, p in enumerate(parents):
         local[i, :3, 3] = heads[i] - (heads[p] if p >= 0 else 0.0)
     tails = np.array([j.tail for j in joints])
-    return Skeleton(names=names, parents=parents, rest_local=local,
+    return Skeleton(names=tuple(names), parents=parents, rest_local=local,
                     metadata={"canonical": True, "tails": tails})
 
 
@@ -254,41 +274,6 @@ def match_joint_names(names: Iterable[str]) -> NameMatch:
 
 #: Minimum number of joints that must map onto canonical names for a rig to count as a human.
 MIN_CANONICAL_MATCHES = 20
-
-
-def canonicalize_names(skeleton: Skeleton) -> tuple[Skeleton, str | None]:
-    """Rename a human rig's joints to canonical names (keeping the old ones as ``source_names``).
-
-    The mapping comes from the skeleton itself (topology and rest geometry,
-    with the names as evidence: :func:`toolkit.ops.mapping.map_skeleton`).
-    Returns the skeleton unchanged, and ``None``, when the rig is not
-    recognized as a named human (fewer than :data:`MIN_CANONICAL_MATCHES`
-    mapped joints whose names agree, unless the structure is complete and
-    10 names agree) or nothing would change; otherwise the renamed skeleton
-    and a one-line report (with any contradicting names).
-    """
-    from .ops.mapping import map_skeleton  # the mapping module builds on this one
-
-    match = map_skeleton(skeleton)
-    # Renaming needs the names' word too: a complete human structure with at least half of the 19
-    # joints of a minimal rig named so (MocapBank), or MIN_CANONICAL_MATCHES names that agree.
-    complete = match.structural and not match.unmapped_chains and match.names_agreeing >= 10
-    if match.names_agreeing < MIN_CANONICAL_MATCHES and not complete:
-        return skeleton, None
-    names = [match.mapping.get(n, n) for n in skeleton.names]
-    if names == list(skeleton.names) or len(set(names)) != len(names):
-        return skeleton, None
-    source = list(skeleton.source_names) if skeleton.source_names else list(skeleton.names)
-    renamed = Skeleton(names=names, parents=skeleton.parents, rest_local=skeleton.rest_local,
-                       bind_world=skeleton.bind_world, source_names=source, metadata=dict(skeleton.metadata))
-    changed = sum(a != b for a, b in zip(names, skeleton.names))
-    extra = len(skeleton.names) - len(match.mapping)
-    line = (f"joint names mapped onto the canonical skeleton ({match.scheme}): {len(match.mapping)} "
-            f"matched, {changed} renamed, {extra} kept as extra joints"
-            f"{' (by topology and rest geometry, names as evidence)' if match.structural else ''}")
-    if match.warnings:
-        line += "; " + "; ".join(match.warnings)
-    return renamed, line
 
 
 def suggest_joint_names(name: str, choices: Sequence[str] = CANONICAL_JOINT_NAMES,

@@ -63,6 +63,16 @@ class Inspector:
     asset : Asset
     clip : int, default: 0
         Which animation clip times refer to (the rest pose when there is none).
+
+    Example
+    -------
+    >>> import toolkit
+    >>> inspector = toolkit.Inspector(toolkit.read("fixtures/humanoid-wave.glb"))
+    >>> inspector.points(time=1.0).shape           # the skinned mesh one second in
+    (12418, 3)
+
+    Rendering (``plot``, ``screenshot``, ``contact_sheet``, ``movie``) uses pyvista,
+    off screen when there is no display; see ``docs/inspector.md``.
     """
 
     def __init__(self, asset: Asset, clip: int = 0) -> None:
@@ -305,7 +315,7 @@ class Inspector:
         finally:
             p.close()
 
-    def contact_sheet(self, path: str | Path, times: Sequence[float] | None = None,
+    def contact_sheet(self, path: str | Path, times: Sequence[float] | np.ndarray | None = None,
                       views: Sequence[str] = ("front", "side"), *, tile: tuple[int, int] = (320, 360),
                       **options) -> Path:
         """A grid of frames (columns) by views (rows), like the paper's figure 8, as a PNG.
@@ -332,7 +342,7 @@ class Inspector:
             raise UsageError(f"could not write {path}")
         return path
 
-    def movie(self, path: str | Path, times: Sequence[float] | None = None, *, fps: float | None = None,
+    def movie(self, path: str | Path, times: Sequence[float] | np.ndarray | None = None, *, fps: float | None = None,
               camera: str = "front", turntable: bool = False, window_size: tuple[int, int] = (640, 720),
               **options) -> Path:
         """Frames at ``times`` (default: every frame of the clip) as ``.mp4`` (OpenCV) or ``.gif`` (Pillow).
@@ -362,7 +372,7 @@ class Inspector:
             import cv2
 
             h, w = frames[0].shape[:2]
-            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), rate, (w, h))
+            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), rate, (w, h))  # type: ignore[attr-defined]  # missing from cv2's stubs
             if not writer.isOpened():
                 raise UsageError(f"OpenCV cannot write {path}")
             for f in frames:

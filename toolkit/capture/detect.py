@@ -135,7 +135,7 @@ def _import_pose():
         python = importlib.import_module("mediapipe.python")
         sys.modules["mediapipe.python.solutions"] = solutions = stand_in(
             "mediapipe.python.solutions", os.path.join(root, "python", "solutions"), {})
-        python.solutions = solutions
+        python.solutions = solutions  # type: ignore[attr-defined]  # a stand-in module, filled in lazily
         return importlib.import_module("mediapipe.python.solutions.pose")
     except BaseException:
         for name in ("mediapipe", "mediapipe.python.solutions"):

@@ -104,7 +104,11 @@ def _configure_logging(verbose: int, quiet: bool) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI and return its exit code (never raises for bad input)."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser(only=_command_in(argv) or "")
+    try:
+        parser = build_parser(only=_command_in(argv) or "")
+    except ToolkitError as exc:  # e.g. a data file missing from a broken installation
+        print(f"toolkit: error: {exc}", file=sys.stderr)
+        return exc.exit_code
     try:
         args = parser.parse_args(argv)
     except _UsageExit as exc:

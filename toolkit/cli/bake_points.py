@@ -34,7 +34,12 @@ def _frames(text: str | None) -> slice | None:
         parts = [int(x) if x else None for x in text.split(":")]
         if not 1 <= len(parts) <= 3:
             raise ValueError
-        return slice(*parts) if len(parts) > 1 else slice(parts[0], parts[0] + 1)
+        first = parts[0]
+        if len(parts) == 1:
+            if first is None:
+                raise ValueError
+            return slice(first, first + 1)
+        return slice(*parts)
     except ValueError:
         raise UsageError(f"--frames must be START:STOP[:STEP], got {text!r}") from None
 

@@ -3,24 +3,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
-from dataclasses import replace
-
 from .. import io
-from ..conventions import DEFAULT_FPS, MAX_VIDEO_FPS, MIN_VIDEO_FPS
-from ..errors import ReadError, UsageError, ValidationError
-from ..io.joint_map import read_mapping_file
-from ..io.poser import pose_onto
-from ..io.tracks import POSE_EXTENSIONS, TRACK_EXTENSIONS, read_tracks
+from ..errors import UsageError
 from ..model import Asset
-from ..ops.bake import bake_motion
-from ..ops.compensate import compensate, tracks_have_root_height
-from ..ops.retarget import retarget_motion
-from ..ops.scene import figure_roots, pick_figure
-from ..ops.validate import validate_asset
+from ..ops.scene import pick_figure
+from ..pipeline import apply_motion, apply_saved_pose, clip_first, convert
 from .summary import asset_summary
+
+__all__ = ["add_parser", "add_import_options", "import_options", "apply_motion", "apply_saved_pose", "clip_first",
+           "read_figure", "run"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -88,81 +81,6 @@ def import_options(args: argparse.Namespace) -> dict:
     return options
 
 
-def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str, clip: str | None = None,
-                 joint_map: Path | None = None, strict: bool = False) -> tuple[Asset, dict]:
-    """Put a motion (track file, pose, or a clip of any rig) on ``asset``'s skeleton, compensate the pelvis.
-
-    Returns the asset with that one clip, and a report (the joint mapping and
-    its warnings, the retarget, the drift before and after).
-    """
-    if asset.skeleton is None:
-        raise UsageError("the input has no skeleton to put a motion on", path=motion)
-    roots = figure_roots(asset)
-    if len(roots) > 1:
-        raise UsageError(f"the input holds {len(roots)} figures; pick the one to put the motion on with --figure "
-                         f"({', '.join(f'{i}: {n}' for i, n in enumerate(roots))})", path=motion)
-    report: dict = {}
-    if motion.suffix.lower() in TRACK_EXTENSIONS + POSE_EXTENSIONS:
-        if clip is not None or joint_map is not None:
-            raise UsageError("--clip and --map apply to a motion on a rig (.bvh, .glb, .gltf, .usd*), "
-                             "not to track files", path=motion)
-        tracks = read_tracks(motion)
-        if motion.suffix.lower() in POSE_EXTENSIONS:
-            tracks, report["pose"] = pose_onto(asset.skeleton, tracks)
-        rate = fps or tracks.fps
-        _check_rate(rate)
-        # Track files are rotations from the canonical T-pose (retargeted onto other rest poses by bone
-        # directions); a Poser pose turns the figure's own rest.
-        relative_to = "figure" if motion.suffix.lower() in POSE_EXTENSIONS else "canonical"
-        baked, retargeted = bake_motion(asset.skeleton, tracks, fps=rate, name=motion.stem, relative_to=relative_to)
-        if retargeted is not None:
-            report["retarget"] = retargeted
-        own_height = tracks_have_root_height(tracks)
-    else:
-        rate = fps or DEFAULT_FPS
-        _check_rate(rate)
-        overrides = None if joint_map is None else read_mapping_file(joint_map)
-        baked, retargeted, own_height = retarget_motion(io.read(motion), asset.skeleton, fps=rate, clip=clip,
-                                                        overrides=overrides, strict=strict, path=motion)
-        baked = baked if clip is not None else replace(baked, name=motion.stem)
-        report.update(retargeted)
-    baked, before, after = compensate(asset.skeleton, baked, compensation, root_height=own_height)
-    report.update({"compensation": compensation, "root_height": "motion's own" if own_height else "foot-lock",
-                   "before": before.as_dict(), "after": after.as_dict()})
-    return replace(asset, animations=(baked,)), report
-
-
-def apply_saved_pose(asset: Asset, figure: Path) -> tuple[Asset, dict]:
-    """Pose a Poser figure as its file was saved: its actors' keys at frame 0 as a one-frame clip."""
-    from ..io.poser import read_pose
-
-    if figure.suffix.lower() not in (".cr2", ".crz"):
-        raise UsageError("--pose saved needs a Poser figure (.cr2, .crz) as input", path=figure)
-    try:
-        tracks = read_pose(figure)
-    except ReadError as exc:
-        if "no rotate/translate channels" not in exc.message:
-            raise
-        return asset, {"pose": {"applied": [], "note": "the figure was saved in its rest pose"}}
-    tracks, report = pose_onto(asset.skeleton, tracks)
-    clip, _ = bake_motion(asset.skeleton, tracks, name="saved pose", relative_to="figure")
-    return replace(asset, animations=(clip,)), {"pose": report}
-
-
-def clip_first(asset: Asset, clip: str, *, path: Path | None = None) -> Asset:
-    """``asset`` with the chosen clip first (the one UsdSkel binds), the others after it in their order."""
-    if not asset.animations:
-        raise UsageError("--clip needs --motion (the input has no clips of its own to pick from)", path=path)
-    k = asset.clip_index(clip, path=path)
-    clips = list(asset.animations)
-    return replace(asset, animations=(clips[k], *clips[:k], *clips[k + 1:]))
-
-
-def _check_rate(rate: float) -> None:
-    if not MIN_VIDEO_FPS <= rate <= MAX_VIDEO_FPS:
-        raise UsageError(f"--fps {rate:g} is outside {MIN_VIDEO_FPS:g}..{MAX_VIDEO_FPS:g}, the paper's playback range")
-
-
 def read_figure(args: argparse.Namespace) -> Asset:
     """The input, narrowed to ``--figure`` when given: a USD skeleton at reading time (path, name or
     index), any other format's root hierarchy afterwards (root joint name or index)."""
@@ -180,34 +98,16 @@ def read_figure(args: argparse.Namespace) -> Asset:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.input.resolve() == args.output.resolve():
-        raise UsageError("input and output are the same file", path=args.output)
-    start = time.perf_counter()
-    asset = read_figure(args)
-    drift = None
-    if getattr(args, "pose", "rest") == "saved":
-        if args.motion is not None:
-            raise UsageError("--pose saved and --motion both pose the figure; give one of them")
-        asset, drift = apply_saved_pose(asset, args.input)
-    if args.motion is not None:
-        asset, drift = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock",
-                                    clip=args.clip, joint_map=args.joint_map, strict=args.strict)
-    else:
-        if args.clip is not None:
-            asset = clip_first(asset, args.clip, path=args.input)
-        for given, option in ((args.compensation, "--compensation"),
-                              (args.joint_map, "--map")):
-            if given is not None:
-                raise UsageError(f"{option} needs --motion")
-    if args.strict:
-        report = validate_asset(asset)
-        if not report.ok:
-            raise ValidationError("; ".join(str(f) for f in report.errors), path=args.input)
-    io.write(asset, args.output, max_influences=args.max_influences, embed=args.embed)
-    seconds = time.perf_counter() - start
-    summary = asset_summary(asset)
+    options = import_options(args)
+    options.pop("max_influences", None)
+    result = convert(args.input, args.output, motion=args.motion, fps=args.fps, compensation=args.compensation,
+                     clip=args.clip, joint_map=args.joint_map, pose=getattr(args, "pose", "rest"),
+                     strict=args.strict, max_influences=args.max_influences, embed=args.embed, **options)
+    seconds = result.seconds
+    drift = result.drift
+    summary = asset_summary(result.asset)
     summary.update({"input": str(args.input), "output": str(args.output), "seconds": round(seconds, 4),
-                    "bytes": args.output.stat().st_size})
+                    "bytes": result.bytes})
     if drift is not None:
         summary["drift"] = drift
     if args.json:

@@ -5,7 +5,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import UsageError
-from ..io._atomic import write_files_atomically
+from ..io import write_files_atomically
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -15,7 +15,8 @@ def _umask() -> int:
     return mask
 
 
-def write_files_atomically(files: Mapping[str | os.PathLike[str], bytes]) -> None:
+def write_files_atomically(files: Mapping[str, bytes] | Mapping[Path, bytes] | Mapping[str | os.PathLike[str], bytes]
+                           ) -> None:
     """Write several files so that none is left half-written.
 
     Every file is first written in full to a temporary name in its target

@@ -7,7 +7,7 @@ keeps its OBJ index, 0-based); ``g`` groups become face groups, ``usemtl``
 names materials (colors and ``map_Kd`` from ``mtllib`` files when present).
 
 A plain ``.obj`` whose groups are canonical body parts is auto-rigged by
-:func:`toolkit.io.poser.auto_rig` when read through the registry.
+:func:`toolkit.ops.rig.auto_rig` when read through the registry.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import ReadError
 from ..model import Asset, Material, Mesh
 from ..ops.geometry import triangulate_polygons, vertex_normals
+from ..ops.rig import auto_rig
 from . import register_format
 
 log = logging.getLogger(__name__)
@@ -141,7 +142,8 @@ def _read_mtl(obj_path: Path, libraries: list[str]) -> dict[str, Material]:
         if not mtl.is_file():
             log.info("%s: material library %s not found; using default colors", obj_path, lib)
             continue
-        name, props = None, {}
+        name: str | None = None
+        props: dict[str, Any] = {}
 
         def flush() -> None:
             if name is not None:
@@ -207,8 +209,6 @@ def to_mesh(data: ObjData, *, scale: float = 1.0, name: str | None = None) -> Me
 
 def read(path: str | Path, *, scale: float = 1.0, max_influences: int = 4, **_: Any) -> Asset:
     """Read an OBJ (meters unless ``scale``): auto-rigged when its groups are canonical body parts."""
-    from .poser import auto_rig
-
     path = Path(path)
     mesh = to_mesh(parse_obj(path), scale=scale)
     return auto_rig(mesh, source=path, max_influences=max_influences)
@@ -220,7 +220,7 @@ def write_obj(mesh: Mesh, path: str | Path, *, scale: float = 1.0) -> bytes:
     pts = mesh.points / scale
     lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in pts]
     has_uv = mesh.uvs is not None
-    if has_uv:
+    if mesh.uvs is not None:
         lines += [f"vt {u:.6f} {v:.6f}" for u, v in mesh.uvs]
     groups = mesh.face_groups if mesh.face_groups is not None else np.zeros(mesh.face_count, int)
     names = mesh.group_names or ("default",)

@@ -55,7 +55,7 @@ def write_npz_chunks(path: str | os.PathLike[str], times: np.ndarray,
                         if chunk.shape[1:] != (vertices, 3) or written + chunk.shape[0] > frames:
                             raise WriteError(f"mesh {name!r}: a chunk of shape {chunk.shape} does not fit "
                                              f"({frames}, {vertices}, 3)", path=path)
-                        member.write(memoryview(chunk.reshape(-1)).cast("B"))
+                        member.write(memoryview(chunk.reshape(-1)).cast("B"))  # type: ignore[arg-type]  # arrays are buffers
                         written += chunk.shape[0]
                     if written != frames:
                         raise WriteError(f"mesh {name!r}: {written} frames of points for {frames} times", path=path)

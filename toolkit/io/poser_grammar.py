@@ -80,13 +80,13 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
             if head[:2] in ("d ", "d\t") and "d" in ignore and "{" not in line and "}" not in line:
                 continue
         if "{" not in line and "}" not in line:   # most lines: one statement or a continuation, no block
-            words = line.split()                  # the tokens _TOKEN finds when there is no brace
-            if words:
+            tokens = line.split()                 # the tokens _TOKEN finds when there is no brace
+            if tokens:
                 block = stack[-1].children
-                if block and block[-1].children is None and _is_continuation(words[0]):
-                    block[-1].args.extend(words)
+                if block and block[-1].children is None and _is_continuation(tokens[0]):
+                    block[-1].args.extend(tokens)
                 else:
-                    block.append(Node(key=words[0], args=words[1:], line=number))
+                    block.append(Node(key=tokens[0], args=tokens[1:], line=number))
             continue
         words: list[str] = []
 

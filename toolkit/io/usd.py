@@ -29,7 +29,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from ..canonical import canonicalize_names
+from ..ops.mapping import canonicalize_names
 from ..conventions import DUAL_QUATERNION_SKINNING, LINEAR_BLEND_SKINNING
 from ..errors import ReadError, UsageError, WriteError
 from ..model import Animation, Asset, BlendShape, Inbetween, Material, Mesh, Skeleton, Skin

@@ -1,6 +1,8 @@
 """Asset: everything one file holds, in the toolkit's conventions."""
 from __future__ import annotations
 
+from os import PathLike
+
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -63,7 +65,7 @@ class Asset:
         object.__setattr__(self, "skins", skins)
         object.__setattr__(self, "animations", animations)
 
-    def clip_index(self, clip: str | int | None, *, path: object = None) -> int:
+    def clip_index(self, clip: str | int | None, *, path: str | PathLike[str] | None = None) -> int:
         """Index into :attr:`animations` of a clip given by name or 0-based index (``None``: the first).
 
         Raises

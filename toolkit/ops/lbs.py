@@ -89,9 +89,9 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: 
     bound = points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
     homogeneous = np.hstack([bound, np.ones((vertices, 1))])
     # S[(j, c), (f, i)] = skinning[f, j, i, c] for the three upper rows i.
-    rows = np.ascontiguousarray(skinning[:, :, :3, :].transpose(1, 3, 0, 2).reshape(joints * 4, frames * 3),
+    rows: np.ndarray = np.ascontiguousarray(skinning[:, :, :3, :].transpose(1, 3, 0, 2).reshape(joints * 4, frames * 3),
                                 dtype=dtype)
-    out = np.empty((vertices, frames, 3), dtype=dtype)
+    out: np.ndarray = np.empty((vertices, frames, 3), dtype=dtype)
     weights = skin.weights
     width = joints * 4
     for start in range(0, vertices, chunk_vertices):
@@ -161,6 +161,14 @@ def skin_asset(asset: Asset, clip: int | None = 0, *, dtype: type = np.float64) 
     -------
     list of (numpy.ndarray of shape (F, V, 3) or None)
         One entry per mesh; ``None`` for meshes without a skin.
+
+    Example
+    -------
+    >>> import toolkit
+    >>> asset = toolkit.read("fixtures/humanoid-wave.glb")
+    >>> points = toolkit.skin(asset)[0]            # every frame of the first clip
+    >>> points.shape == (asset.animations[0].frame_count, asset.meshes[0].vertex_count, 3)
+    True
     """
     if asset.skeleton is None:
         return [None for _ in asset.meshes]
@@ -213,6 +221,7 @@ def bake_skinning(asset: Asset, *, clip: int = 0, frames: slice | None = None) -
         raise ValidationError(f"the frame range selects none of the clip's {animation.frame_count} frames")
     from dataclasses import replace
 
+    assert asset.skeleton is not None and animation.scales is not None and animation.blend_shape_weights is not None
     sub = replace(animation, times=animation.times[chosen], rotations=animation.rotations[chosen],
                   translations=animation.translations[chosen], scales=animation.scales[chosen],
                   blend_shape_weights=animation.blend_shape_weights[chosen])
@@ -236,7 +245,7 @@ def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
     (times, points)
         Times (F,) in seconds and, per mesh, an array (F, V, 3) (None for unskinned meshes).
     """
-    if not asset.animations:
+    if not asset.animations or asset.skeleton is None:
         raise ValidationError("nothing to bake: the asset has no animation")
     animation = asset.animations[clip]
     chosen = np.arange(animation.frame_count)[frames if frames is not None else slice(None)]
@@ -244,6 +253,7 @@ def bake_points(asset: Asset, *, clip: int = 0, frames: slice | None = None,
         raise ValidationError(f"the frame range selects none of the clip's {animation.frame_count} frames")
     from dataclasses import replace
 
+    assert animation.scales is not None and animation.blend_shape_weights is not None  # Animation fills them
     sub = replace(animation, times=animation.times[chosen], rotations=animation.rotations[chosen],
                   translations=animation.translations[chosen], scales=animation.scales[chosen],
                   blend_shape_weights=animation.blend_shape_weights[chosen])
@@ -315,13 +325,12 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
     homogeneous = np.hstack([bound, np.ones((vertices, 1))])
     weights = skin.weights
     width = joints * 4
-    k = skin.influences
     cell = np.dtype((np.void, 3 * np.dtype(dtype).itemsize))   # one point as one element: a faster copy
     for f0 in range(0, frames, step):
         f1 = min(frames, f0 + step)
         fc = f1 - f0
         # S[(j, c), (f, i)] = skinning[f, j, i, c] for the three upper rows i.
-        rows = np.ascontiguousarray(skinning[f0:f1, :, :3, :].transpose(1, 3, 0, 2).reshape(width, fc * 3),
+        rows: np.ndarray = np.ascontiguousarray(skinning[f0:f1, :, :3, :].transpose(1, 3, 0, 2).reshape(width, fc * 3),
                                     dtype=dtype)
         if f0 == 0 or fc != step:
             buffer = np.empty((fc, vertices, 3), dtype=dtype)
@@ -383,7 +392,8 @@ def pose_point_chunks(mesh: Mesh, skin: Skin, skinning: np.ndarray, animation: A
     """
     if skin.method != DUAL_QUATERNION_SKINNING:
         if mesh.blend_shapes:
-            yield from with_blend_shapes(skin_point_chunks(mesh.points, skin, skinning, chunk_frames=chunk_frames),
+            yield from with_blend_shapes(skin_point_chunks(mesh.points, skin, skinning,  # type: ignore[arg-type]
+                                                           chunk_frames=chunk_frames),  # no bounds: plain arrays
                                          mesh, skin, skinning, animation)
         else:
             yield from skin_point_chunks(mesh.points, skin, skinning, chunk_frames=chunk_frames, bounds=bounds)
@@ -392,6 +402,7 @@ def pose_point_chunks(mesh: Mesh, skin: Skin, skinning: np.ndarray, animation: A
 
     frames = np.shape(skinning)[0]
     step = chunk_frames or frames_per_chunk(mesh.vertex_count)
+    assert animation.scales is not None and animation.blend_shape_weights is not None
     for start in range(0, frames, step):
         stop = min(frames, start + step)
         part = replace(animation, times=animation.times[start:stop], rotations=animation.rotations[start:stop],

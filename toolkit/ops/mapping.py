@@ -30,7 +30,8 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ..canonical import (CANONICAL_JOINT_NAMES, alias_schemes, canonical_joints, match_joint_names,
+from ..canonical import (CANONICAL_JOINT_NAMES, MIN_CANONICAL_MATCHES, alias_schemes, canonical_joints,
+                         match_joint_names,
                          side_of, suggest_joint_names)
 from ..errors import UsageError
 from ..model import Skeleton
@@ -646,3 +647,36 @@ def restrict(result: JointMapping, targets: Iterable[str]) -> dict[str, str]:
     """The mapping limited to the canonical joints a target skeleton has."""
     have = set(targets)
     return {s: t for s, t in result.mapping.items() if t in have}
+
+
+def canonicalize_names(skeleton: Skeleton) -> tuple[Skeleton, str | None]:
+    """Rename a human rig's joints to canonical names (keeping the old ones as ``source_names``).
+
+    The mapping comes from the skeleton itself (topology and rest geometry,
+    with the names as evidence: :func:`toolkit.ops.mapping.map_skeleton`).
+    Returns the skeleton unchanged, and ``None``, when the rig is not
+    recognized as a named human (fewer than :data:`MIN_CANONICAL_MATCHES`
+    mapped joints whose names agree, unless the structure is complete and
+    10 names agree) or nothing would change; otherwise the renamed skeleton
+    and a one-line report (with any contradicting names).
+    """
+    match = map_skeleton(skeleton)
+    # Renaming needs the names' word too: a complete human structure with at least half of the 19
+    # joints of a minimal rig named so (MocapBank), or MIN_CANONICAL_MATCHES names that agree.
+    complete = match.structural and not match.unmapped_chains and match.names_agreeing >= 10
+    if match.names_agreeing < MIN_CANONICAL_MATCHES and not complete:
+        return skeleton, None
+    names = [match.mapping.get(n, n) for n in skeleton.names]
+    if names == list(skeleton.names) or len(set(names)) != len(names):
+        return skeleton, None
+    source = list(skeleton.source_names) if skeleton.source_names else list(skeleton.names)
+    renamed = Skeleton(names=tuple(names), parents=skeleton.parents, rest_local=skeleton.rest_local,
+                       bind_world=skeleton.bind_world, source_names=tuple(source), metadata=dict(skeleton.metadata))
+    changed = sum(a != b for a, b in zip(names, skeleton.names))
+    extra = len(skeleton.names) - len(match.mapping)
+    line = (f"joint names mapped onto the canonical skeleton ({match.scheme}): {len(match.mapping)} "
+            f"matched, {changed} renamed, {extra} kept as extra joints"
+            f"{' (by topology and rest geometry, names as evidence)' if match.structural else ''}")
+    if match.warnings:
+        line += "; " + "; ".join(match.warnings)
+    return renamed, line

@@ -18,6 +18,8 @@
 """
 from __future__ import annotations
 
+from os import PathLike
+
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -84,6 +86,18 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
     Returns
     -------
     (Animation, RetargetReport)
+
+    Example
+    -------
+    A clip on the canonical skeleton, put on a Poser figure of other proportions:
+
+    >>> import toolkit
+    >>> from toolkit.canonical import canonical_skeleton
+    >>> from toolkit.creation import wave_motion
+    >>> figure = toolkit.read("fixtures/poser/Runtime/Libraries/Character/toolkit/humanoid.cr2")
+    >>> clip, report = retarget(canonical_skeleton(), wave_motion(seconds=1.0), figure.skeleton)
+    >>> clip.joint_count == figure.skeleton.joint_count
+    True
     """
     warnings: tuple[str, ...] = ()
     if mapping is None:
@@ -152,7 +166,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
         pelvis = tgt_index[PELVIS_JOINT]
         root = src_world[:, s, :3, 3]
         position = np.empty((frames, 3))
-        standing = bool(src_legs) and abs(float(np.median(root[:, 1])) - src_rest_pos[s, 1]) < 0.25 * src_legs
+        standing = src_legs is not None and src_legs > 0 and abs(float(np.median(root[:, 1])) - src_rest_pos[s, 1]) < 0.25 * src_legs
         if root_from_rest is not None:
             standing = root_from_rest
         if standing or not (src_feet and src_legs and tgt_legs):
@@ -180,7 +194,8 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
                                      warnings=warnings)
 
 
-def motion_clip(source: Asset, clip: str | None = None, *, path: object = None) -> tuple[Skeleton, Animation]:
+def motion_clip(source: Asset, clip: str | None = None, *, path: str | PathLike[str] | None = None
+                ) -> tuple[Skeleton, Animation]:
     """The rig (with the joint names of its file) and one clip of an asset read as a motion source.
 
     ``clip`` is a clip name or a 0-based index; default the first clip.
@@ -194,7 +209,7 @@ def motion_clip(source: Asset, clip: str | None = None, *, path: object = None) 
 
 def retarget_motion(source: Asset, target: Skeleton, *, fps: float, clip: str | None = None,
                     overrides: dict[str, str | None] | None = None, strict: bool = False,
-                    path: object = None) -> tuple[Animation, dict, bool]:
+                    path: str | PathLike[str] | None = None) -> tuple[Animation, dict, bool]:
     """One clip of a rig read from a file, retargeted onto ``target`` and resampled to ``fps``.
 
     The joints are mapped by :func:`~toolkit.ops.mapping.map_skeleton` (``overrides``

@@ -141,7 +141,7 @@ def pick_figure(asset: Asset, figure: str | int) -> Asset:
         stripped = [n[:-len(suffix)] for n in names]
         one = Skeleton(names=stripped, parents=one.parents, rest_local=one.rest_local, bind_world=one.bind_world,
                        source_names=stripped if one.source_names == names else one.source_names)
-    from ..canonical import canonicalize_names
+    from .mapping import canonicalize_names
 
     one, _ = canonicalize_names(one)
     meshes, skins = [], []
