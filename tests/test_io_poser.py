@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from conftest import FIXTURES
-from toolkit import io
+from toolkit import io, safety
 from toolkit.cli import main
 from toolkit.errors import ReadError
+from toolkit.safety import OutsideRootError
 from toolkit.io.obj import parse_obj
 from toolkit.io.poser import parse_figure, resolve_geometry, sphere_zone
 from toolkit.io.poser_grammar import parse
@@ -135,7 +136,14 @@ def test_geometry_resolution_lists_every_path_tried(tmp_path):
     runtime_obj = tmp_path / "Runtime" / "Geometries" / "x" / "y.obj"
     runtime_obj.parent.mkdir(parents=True)
     runtime_obj.write_text("v 0 0 0\n")
-    assert resolve_geometry(cr2, ":Runtime:Geometries:x:y.obj") == runtime_obj
+    # A CR2 outside any Runtime folder may only read its own folder, unless the Runtime is allowed.
+    with pytest.raises(OutsideRootError, match="figureResFile :Runtime:Geometries:x:y.obj.*outside"):
+        resolve_geometry(cr2, ":Runtime:Geometries:x:y.obj")
+    with safety.session([tmp_path / "Runtime"]):
+        assert resolve_geometry(cr2, ":Runtime:Geometries:x:y.obj") == runtime_obj
+    inside = tmp_path / "Runtime" / "Libraries" / "fig.cr2"
+    inside.parent.mkdir()
+    assert resolve_geometry(inside, ":Runtime:Geometries:x:y.obj") == runtime_obj
 
 
 def _broken(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:

@@ -62,3 +62,12 @@ class UsageError(ToolkitError):
 
 class MissingDependencyError(ToolkitError):
     """An optional dependency needed for the requested feature is not installed."""
+
+
+class InvalidInputError(ReadError, ValidationError):
+    """An input file breaks the model's rules or a limit while it is read: unreadable input (exit 2).
+
+    It is both a :class:`ReadError` and a :class:`ValidationError`, so code catching either keeps working.
+    """
+
+    exit_code = 2

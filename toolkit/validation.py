@@ -79,11 +79,36 @@ def _validate_tracks(path: Path) -> list[Finding]:
 
 def validate_file(path: str | os.PathLike[str], *, max_influences: int | None = None,
                   weight_tolerance: float | None = None, rules: Sequence[str] | None = None,
-                  spatial: bool = True) -> FileResult:
-    """Validate one file; never raises for bad input (an unreadable file gives ``error``)."""
+                  spatial: bool = True, allow: Sequence[str | os.PathLike[str]] = (),
+                  skip_outside: bool = False) -> FileResult:
+    """Validate one file; never raises for bad input (an unreadable file gives ``error``).
+
+    References to files outside the file's folder (and ``allow``) are not followed: each is an
+    ``ASSET_OUTSIDE_ROOT`` finding, an error (a warning with ``skip_outside``).
+    """
+    from . import safety
+
     path = Path(path)
-    ext = path.suffix.lower()
     start = time.perf_counter()
+    with safety.session(allow, skip_outside=True) as session:
+        result = _validate_file(path, max_influences=max_influences, weight_tolerance=weight_tolerance,
+                                spatial=spatial)
+    severity = "warning" if skip_outside else "error"
+    outside = [Finding(safety.OUTSIDE_CODE, severity, f"{ref.where}: {ref.target} is outside the asset's folder "
+                       f"(not read)", location=ref.source) for ref in session.outside]
+    if outside and result.error is None:
+        result.findings = outside + result.findings
+    if rules:
+        result.findings = [f for f in result.findings if any(f.code.startswith(r.upper()) for r in rules)]
+    result.seconds = time.perf_counter() - start
+    return result
+
+
+def _validate_file(path: Path, *, max_influences: int | None, weight_tolerance: float | None,
+                   spatial: bool) -> FileResult:
+    from .safety import OUTSIDE_CODE, OutsideRootError
+
+    ext = path.suffix.lower()
     result = FileResult(path=str(path), format=ext.lstrip("."))
     try:
         if not path.is_file():
@@ -97,13 +122,17 @@ def validate_file(path: str | os.PathLike[str], *, max_influences: int | None = 
             asset = io.read(path, raw=True)
             findings = list(validate_asset(asset, max_influences=max_influences, tolerance=tolerance,
                                            spatial=spatial).findings)
+    except OutsideRootError as exc:  # a reference the file cannot be read without
+        findings = [Finding(OUTSIDE_CODE, "error", exc.message, location=exc.where or "")]
     except ToolkitError as exc:
         result.error = str(exc)
         findings = []
-    if rules:
-        findings = [f for f in findings if any(f.code.startswith(r.upper()) for r in rules)]
+    except (ValueError, IndexError, KeyError, TypeError, AttributeError, OverflowError, UnicodeError,
+            RecursionError, MemoryError) as exc:
+        # Malformed input no reader anticipated: this file is unreadable, the others still get their result.
+        result.error = f"{path}: malformed file ({type(exc).__name__}: {exc})"
+        findings = []
     result.findings = findings
-    result.seconds = time.perf_counter() - start
     return result
 
 

@@ -97,6 +97,8 @@ def _read_toolkit_json(text: str, path: Path) -> dict[str, Camera]:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ReadError(f"invalid JSON: {exc}", path=path) from exc
+    except RecursionError:
+        raise ReadError("calibration JSON is nested too deeply", path=path) from None
     if not isinstance(doc, dict) or doc.get("world", "toolkit") != "toolkit" or not isinstance(doc.get("views"), dict):
         raise ReadError('a calibration needs {"world": "toolkit", "views": {NAME: camera}}', path=path)
     cameras = {}

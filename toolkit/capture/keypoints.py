@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import ReadError
 from ..model.keypoints import LAYOUTS
+from ..safety import load_json
 
 
 def _people(doc: dict, path: Path, count: int) -> np.ndarray | None:
@@ -44,10 +45,7 @@ def read_openpose(folder: str | Path, layout: str = "body25") -> np.ndarray:
     frames = np.zeros((len(files), count, 3))
     seen = 0
     for k, path in enumerate(files):
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ReadError(f"invalid keypoint JSON: {exc}", path=path) from exc
+        doc = load_json(path, what="keypoint JSON")
         person = _people(doc, path, count)
         if person is not None:
             frames[k] = person
@@ -60,17 +58,19 @@ def read_openpose(folder: str | Path, layout: str = "body25") -> np.ndarray:
 def read_coco17(path: str | Path) -> np.ndarray:
     """Keypoints of an AlphaPose-style COCO-17 results file (one person per ``image_id``), (frames, 17, 3)."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReadError(f"invalid keypoint JSON: {exc}", path=path) from exc
+    doc = load_json(path, what="keypoint JSON")
     if not isinstance(doc, list) or not doc:
         raise ReadError("a COCO-17 file is a non-empty list of {image_id, keypoints}", path=path)
     by_image: dict = {}
     for k, item in enumerate(doc):
         if not isinstance(item, dict) or "image_id" not in item or "keypoints" not in item:
             raise ReadError("each entry needs image_id and keypoints", path=path, where=f"entry {k}")
-        score = float(item.get("score", 1.0))
+        score = item.get("score", 1.0)
+        if not isinstance(score, (int, float)) or isinstance(score, bool):
+            raise ReadError("score must be a number", path=path, where=f"entry {k}")
+        score = float(score)
+        if not isinstance(item["image_id"], (int, str)):
+            raise ReadError("image_id must be a number or a string", path=path, where=f"entry {k}")
         if item["image_id"] not in by_image or score > by_image[item["image_id"]][0]:
             by_image[item["image_id"]] = (score, item["keypoints"])
     frames = []

@@ -327,5 +327,6 @@ def read_limits(path) -> dict[str, dict[str, tuple[float, float]]]:
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
         return {j: {c: (float(b[0]), float(b[1])) for c, b in chans.items()} for j, chans in doc.items()}
-    except (OSError, ValueError, TypeError, AttributeError, IndexError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError, TypeError, AttributeError, IndexError, KeyError, RecursionError,
+            json.JSONDecodeError) as exc:
         raise ReadError(f"joint limits must be {{joint: {{channel: [min, max]}}}} ({exc})", path=path) from None

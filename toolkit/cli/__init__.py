@@ -77,8 +77,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    from .safety_options import safety_session
+
     try:
-        return int(args.run(args))
+        with safety_session(args):
+            return int(args.run(args))
     except ToolkitError as exc:
         print(f"toolkit {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code

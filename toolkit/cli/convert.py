@@ -73,6 +73,9 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
     poser.add_argument("--rest", choices=("figure", "t-pose"), default="figure",
                        help="rest pose of the output: the figure's own (default), or re-posed onto the canonical "
                             "T-pose (a --motion moves the limbs the same way in both)")
+    from .safety_options import add_safety_options
+
+    add_safety_options(p)
 
 
 def import_options(args: argparse.Namespace) -> dict:

@@ -27,6 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write a repaired copy (one input file) and list each change; the input is not touched")
     p.add_argument("--jobs", type=int, help="parallel processes (default: the machine's cores)")
     p.add_argument("--show-info", action="store_true", help="list info findings in the text report")
+    from .safety_options import add_safety_options
+
+    add_safety_options(p)
     p.set_defaults(run=run)
 
 
@@ -51,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
                 sys.stderr.write("\n")
 
     results = validate_files(files, workers=args.jobs, progress=progress, max_influences=args.max_influences,
-                             weight_tolerance=args.weight_tolerance, rules=args.rules, spatial=not args.no_spatial)
+                             weight_tolerance=args.weight_tolerance, rules=args.rules, spatial=not args.no_spatial,
+                             allow=tuple(str(a) for a in args.allow_path), skip_outside=args.skip_outside)
     reporter = REPORTERS[args.format]
     text = reporter(results, show_info=args.show_info) if args.format == "text" else reporter(results)
     if args.output:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import ReadError, ToolkitError, UsageError, WriteError
+from ..errors import InvalidInputError, ReadError, ToolkitError, UsageError, ValidationError, WriteError
 from ..model import Asset
 
 #: Modules that register the built-in formats.
@@ -93,11 +93,17 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
     fmt = format_for(path)
     if not path.is_file():
         raise ReadError("no such file", path=path)
+    from .. import safety
+
+    safety.note_read(path)
     try:
         return fmt.reader(path, **options)
+    except ValidationError as exc:
+        # The model's own checks (NaN points, bad weights, limits) while reading: the input is unreadable.
+        raise InvalidInputError(exc.message, path=exc.path or path, where=exc.where) from exc
     except ToolkitError as exc:
         if exc.path is None:
-            # The model's own checks (NaN points, bad weights) do not know the file.
+            # The model's own checks do not know the file.
             raise type(exc)(exc.message, path=path, where=exc.where) from exc
         raise
     except (ValueError, IndexError, KeyError, TypeError, AttributeError, OverflowError, UnicodeError,
@@ -111,4 +117,7 @@ def write(asset: Asset, path: str | os.PathLike[str], **options: Any) -> None:
     if not isinstance(asset, Asset):
         raise UsageError(f"expected an Asset, got {type(asset).__name__}")
     fmt = format_for(path, for_writing=True)
+    from .. import safety
+
+    safety.check_outputs([path])
     fmt.writer(asset, Path(path), **options)

@@ -27,6 +27,9 @@ def write_files_atomically(files: Mapping[str | os.PathLike[str], bytes]) -> Non
     WriteError
         Naming the file that could not be written; temporary files are removed.
     """
+    from .. import safety
+
+    safety.check_outputs(files)  # never over a file an input of this command read (a sidecar .bin, a texture)
     staged: list[tuple[str, Path]] = []
     try:
         for target, data in files.items():

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import ReadError, UsageError
 from ..canonical import canonicalize_names
+from ..limits import check_limit, limit
 from ..model import Animation, Asset, Skeleton, local_to_world
 from ..transforms import decompose_trs, euler_to_quat, matrix_to_euler, quat_to_matrix
 from . import register_format
@@ -98,6 +99,9 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
             parent = stack[-1] if stack else -1
             if key == "JOINT" and parent < 0:
                 raise ReadError(f"JOINT {name!r} outside a ROOT", path=path, where=f"line {line}")
+            if len(joints) >= limit("joints"):
+                raise ReadError(f"more than {limit('joints')} joints (set TOOLKIT_MAX_JOINTS to raise the limit)",
+                                path=path, where=f"line {line}")
             joints.append(BvhJoint(name=name, parent=parent, offset=np.zeros(3), channels=[]))
             stack.append(len(joints) - 1)
         elif key == "END":
@@ -120,11 +124,19 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
             elif stack and stack[-1] >= 0:
                 joints[stack[-1]].offset = values
         elif key == "CHANNELS":
-            count = int(expect_numbers(1)[0])
+            value = expect_numbers(1)[0]
+            if not (value == int(value) and 0 <= value <= 6):
+                raise ReadError(f"CHANNELS needs a count from 0 to 6, got {tokens[pos - 1][0]!r}", path=path,
+                                where=f"line {line}")
+            count = int(value)
+            if pos + count > len(tokens):
+                raise ReadError(f"CHANNELS {count} but the file ends", path=path, where=f"line {line}")
             names = [tokens[pos + k][0] for k in range(count)]
             bad = [n for n in names if n not in _POSITIONS + _ROTATIONS]
             if bad:
                 raise ReadError(f"unknown channel {bad[0]!r}", path=path, where=f"line {line}")
+            if len(set(names)) != len(names):
+                raise ReadError(f"a channel appears twice in {' '.join(names)}", path=path, where=f"line {line}")
             pos += count
             if not stack or stack[-1] < 0:
                 raise ReadError("CHANNELS outside a joint", path=path, where=f"line {line}")
@@ -158,6 +170,9 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
         raise ReadError(f"Frame Time must be a positive number of seconds (1e-6 .. 3600), got {frame_time}",
                         path=path, where=f"line {header['time'][1]}")
     width = sum(len(j.channels) for j in joints)
+    if frames < 0:
+        raise ReadError(f"'Frames: {frames}' must not be negative", path=path, where=f"line {header['frames'][1]}")
+    check_limit("frames", frames, "'Frames:'", path=path, where=f"line {header['frames'][1]}")
     rows = [line for line in lines[row_start:] if line.strip()]
     if len(rows) < frames:
         raise ReadError(f"'Frames: {frames}' but only {len(rows)} motion rows", path=path)
@@ -179,35 +194,37 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
 def bvh_text(data: BvhData, *, precision: int = 9) -> str:
     """BVH text for ``data`` (tabs, one motion row per frame)."""
     out = ["HIERARCHY"]
-    children = {i: [k for k, j in enumerate(data.joints) if j.parent == i] for i in range(len(data.joints))}
+    children = _children(data.joints)
 
     def fmt(values: np.ndarray) -> str:
         return " ".join(f"{v:.{precision}f}" for v in values)
 
-    def emit(i: int, depth: int) -> None:
+    # Depth first without recursion (a hierarchy may be thousands of joints deep).
+    stack: list[tuple[int, int, bool]] = [(i, 0, False) for i, j in enumerate(data.joints) if j.parent < 0][::-1]
+    while stack:
+        i, depth, closing = stack.pop()
         joint = data.joints[i]
         pad = "\t" * depth
+        if closing:
+            if not children[i]:
+                end = joint.end_site if joint.end_site is not None else np.zeros(3)
+                out.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET {fmt(end)}", f"{pad}\t}}"])
+            out.append(f"{pad}}}")
+            continue
         out.append(f"{pad}{'ROOT' if joint.parent < 0 else 'JOINT'} {joint.name}")
         out.append(f"{pad}{{")
         out.append(f"{pad}\tOFFSET {fmt(joint.offset)}")
         out.append(f"{pad}\tCHANNELS {len(joint.channels)} {' '.join(joint.channels)}")
-        for k in children[i]:
-            emit(k, depth + 1)
-        if not children[i]:
-            end = joint.end_site if joint.end_site is not None else np.zeros(3)
-            out.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET {fmt(end)}", f"{pad}\t}}"])
-        out.append(f"{pad}}}")
-
-    for root in [i for i, j in enumerate(data.joints) if j.parent < 0]:
-        emit(root, 0)
+        stack.append((i, depth, True))
+        stack.extend((k, depth + 1, False) for k in reversed(children[i]))
     # The motion's columns follow the hierarchy as written (depth first), which need not be the
     # joints' order (a parents-first skeleton can list a sibling's subtree in between).
     order: list[int] = []
-    stack = [i for i, j in enumerate(data.joints) if j.parent < 0][::-1]
-    while stack:
-        i = stack.pop()
+    walk = [i for i, j in enumerate(data.joints) if j.parent < 0][::-1]
+    while walk:
+        i = walk.pop()
         order.append(i)
-        stack.extend(children[i][::-1])
+        walk.extend(children[i][::-1])
     starts = np.cumsum([0] + [len(j.channels) for j in data.joints])
     motion = np.hstack([data.motion[:, starts[i]:starts[i + 1]] for i in order]) if order else data.motion
     out += ["MOTION", f"Frames: {data.motion.shape[0]}", f"Frame Time: {data.frame_time:.9g}"]
@@ -215,12 +232,22 @@ def bvh_text(data: BvhData, *, precision: int = 9) -> str:
     return "\n".join(out) + "\n"
 
 
+def _children(joints: list[BvhJoint]) -> list[list[int]]:
+    """Each joint's children, in file order (one pass)."""
+    children: list[list[int]] = [[] for _ in joints]
+    for k, j in enumerate(joints):
+        if j.parent >= 0:
+            children[j.parent].append(k)
+    return children
+
+
 def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
     """A skeleton (rest = OFFSETs, identity orientations) and its animation from parsed BVH."""
     count = len(data.joints)
     names = [j.name for j in data.joints]
     if len(set(names)) != count:
-        dup = next(n for n in names if names.count(n) > 1)
+        seen: set[str] = set()
+        dup = next(n for n in names if n in seen or seen.add(n))
         raise ReadError(f"joint name {dup!r} appears twice")
     rest = np.tile(np.eye(4), (count, 1, 1))
     rest[:, :3, 3] = np.array([j.offset for j in data.joints]) * scale
@@ -243,8 +270,9 @@ def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
         orders.append(order)
         rotations[:, i] = euler_to_quat(angles, order)
     tails = []
+    children = _children(data.joints)
     for i, joint in enumerate(data.joints):
-        kids = [k for k, j in enumerate(data.joints) if j.parent == i]
+        kids = children[i]
         if joint.end_site is not None:
             local_tail = joint.end_site * scale
         elif kids:

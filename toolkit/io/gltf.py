@@ -24,10 +24,11 @@ from typing import Any
 import numpy as np
 import pygltflib
 
-from .. import __version__
+from .. import __version__, safety
 from ..canonical import canonicalize_names
 from ..errors import ReadError, UsageError
 from ..conventions import DUAL_QUATERNION_SKINNING
+from ..limits import check_frames, check_limit, limit
 from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import unit_normals
 from ..ops.validate import Finding
@@ -46,8 +47,14 @@ _COMPONENT = {pygltflib.BYTE: np.int8, pygltflib.UNSIGNED_BYTE: np.uint8, pygltf
               pygltflib.FLOAT: np.float32}
 _COMPONENT_OF = {np.dtype(v): k for k, v in _COMPONENT.items()}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
-#: Largest total size of buffers accepted from one file (bytes).
+#: Largest total size of buffers accepted from one file (bytes); ``TOOLKIT_MAX_BUFFER_BYTES`` overrides it.
 MAX_BUFFER_BYTES = 2 * 1024 ** 3
+
+
+def _max_buffer_bytes() -> int:
+    import os
+
+    return limit("buffer_bytes") if os.environ.get("TOOLKIT_MAX_BUFFER_BYTES") else MAX_BUFFER_BYTES
 
 
 @dataclass(frozen=True)
@@ -502,6 +509,8 @@ class _Reader:
         self.doc = doc
         self.path = path
         self.options = options
+        self._check_structure()
+        self.external_bytes = 0
         self.buffers = [self._buffer(i, b, glb_blob) for i, b in enumerate(doc.buffers)]
         self.report: list[str] = []
         self.findings: list[Finding] = []
@@ -512,6 +521,45 @@ class _Reader:
 
     def error(self, message: str, where: str) -> ReadError:
         return ReadError(message, path=self.path, where=where)
+
+    def _check_structure(self) -> None:
+        """Buffers, buffer views and accessor counts against the glTF spec and the limits, before any
+        byte is read or allocated."""
+        doc = self.doc
+        cap = _max_buffer_bytes()
+        check_limit("nodes", len(doc.nodes or []), "node count", path=self.path, where="nodes")
+        declared = 0
+        for i, b in enumerate(doc.buffers or []):
+            if not _is_int(b.byteLength) or b.byteLength < 1:
+                raise self.error(f"byteLength must be a positive integer, got {b.byteLength!r}", f"buffers[{i}]")
+            declared += b.byteLength
+        if declared > cap:
+            raise self.error(f"the buffers declare {declared} bytes in all, more than the limit of {cap} "
+                             f"(TOOLKIT_MAX_BUFFER_BYTES)", "buffers")
+        buffers = doc.buffers or []
+        for i, v in enumerate(doc.bufferViews or []):
+            where = f"bufferViews[{i}]"
+            if not _is_int(v.buffer) or not 0 <= v.buffer < len(buffers):
+                raise self.error(f"buffer {v.buffer!r} does not exist", where)
+            offset = 0 if v.byteOffset is None else v.byteOffset
+            if not _is_int(offset) or offset < 0:
+                raise self.error(f"byteOffset must be a non-negative integer, got {v.byteOffset!r}", where)
+            if not _is_int(v.byteLength) or v.byteLength < 1:
+                raise self.error(f"byteLength must be a positive integer, got {v.byteLength!r}", where)
+            if offset + v.byteLength > buffers[v.buffer].byteLength:
+                raise self.error(f"bytes {offset}..{offset + v.byteLength} reach past buffer {v.buffer} "
+                                 f"({buffers[v.buffer].byteLength} bytes)", where)
+            if v.byteStride is not None and (not _is_int(v.byteStride) or not 4 <= v.byteStride <= 252
+                                             or v.byteStride % 4):
+                raise self.error(f"byteStride must be a multiple of 4 from 4 to 252, got {v.byteStride!r}", where)
+        for i, a in enumerate(doc.accessors or []):
+            where = f"accessors[{i}]"
+            if not _is_int(a.count) or a.count < 1:
+                raise self.error(f"count must be a positive integer, got {a.count!r}", where)
+            check_limit("vertices", a.count, "accessor count", path=self.path, where=where)
+            if a.sparse is not None:
+                if not _is_int(a.sparse.count) or not 1 <= a.sparse.count <= a.count:
+                    raise self.error(f"sparse count must be 1..{a.count}, got {a.sparse.count!r}", where)
 
     def _buffer(self, i: int, buffer: pygltflib.Buffer, glb_blob: bytes | None) -> bytes:
         where = f"buffers[{i}]"
@@ -532,7 +580,11 @@ class _Reader:
             except ValueError as exc:
                 raise self.error(f"invalid base64 in data URI ({exc})", where) from exc
         else:
-            data = _external(self.path, uri, where)
+            data = _external(self.path, uri, where, budget=_max_buffer_bytes() - self.external_bytes)
+            if data is None:
+                raise safety.OutsideRootError(f"buffer {uri!r} is outside the file's folder; the meshes need it",
+                                              path=self.path, where=where)
+            self.external_bytes += len(data)
         if buffer.byteLength is None or buffer.byteLength > len(data):
             raise self.error(f"declared byteLength {buffer.byteLength} but {len(data)} bytes are there",
                              where)
@@ -552,14 +604,26 @@ class _Reader:
         if width is None:
             raise self.error(f"unknown accessor type {acc.type!r}", where)
         count = acc.count
+        if not _is_int(count) or count < 1:
+            raise self.error(f"count must be a positive integer, got {count!r}", where)
+        check_limit("vertices", count, "accessor count", path=self.path, where=where)
         if acc.bufferView is None:
             values = np.zeros((count, width), dtype=dtype)
         else:
+            if not _is_int(acc.bufferView) or not 0 <= acc.bufferView < len(self.doc.bufferViews or []):
+                raise self.error(f"bufferView {acc.bufferView!r} does not exist", where)
             view = self.doc.bufferViews[acc.bufferView]
             data = self.buffers[view.buffer]
-            start = (view.byteOffset or 0) + (acc.byteOffset or 0)
+            offset = 0 if acc.byteOffset is None else acc.byteOffset
+            if not _is_int(offset) or offset < 0 or offset % dtype.itemsize:
+                raise self.error(f"byteOffset must be a non-negative multiple of {dtype.itemsize}, got "
+                                 f"{acc.byteOffset!r}", where)
+            start = (view.byteOffset or 0) + offset
             element = dtype.itemsize * width
             stride = view.byteStride or element
+            if stride < element:
+                raise self.error(f"byteStride {stride} of bufferView {acc.bufferView} is smaller than one "
+                                 f"element ({element} bytes)", where)
             end = start + stride * (count - 1) + element if count else start
             if end > (view.byteOffset or 0) + view.byteLength or end > len(data):
                 raise self.error(f"reads bytes {start}..{end} past the end of bufferView "
@@ -609,24 +673,40 @@ def _int_accessor(rd: "_Reader", index: int, what: str) -> np.ndarray:
     return rd.accessor(index).astype(np.int64)
 
 
-def _external(gltf_path: Path, uri: str, where: str) -> bytes:
-    """Bytes of a relative URI next to the glTF file; absolute or escaping URIs are refused."""
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _external(gltf_path: Path, uri: str, where: str, *, budget: int | None = None) -> bytes | None:
+    """Bytes of a relative URI inside the glTF file's folder (or an allowed one); absolute URIs are refused.
+
+    ``None`` when the URI leaves the folder and the session skips such references.
+    ``budget``: how many bytes the file may still hold (the buffers' total cap).
+    """
     from urllib.parse import unquote, urlparse
 
     parsed = urlparse(uri)
     decoded = unquote(parsed.path)
-    if parsed.scheme or parsed.netloc or decoded.startswith(("/", "\\")) or Path(decoded).is_absolute():
-        raise ReadError(f"refusing absolute URI {uri!r}: only paths relative to the file's folder "
-                        f"are read", path=gltf_path, where=where)
+    absolute = bool(parsed.scheme) or decoded.startswith(("/", "\\")) or Path(decoded).is_absolute()
+    if (parsed.scheme and parsed.scheme != "file") or parsed.netloc:
+        raise safety.OutsideRootError(f"refusing absolute URI {uri!r}: only paths relative to the file's folder "
+                                      f"are read", path=gltf_path, where=where)
     folder = gltf_path.resolve().parent
-    target = (folder / decoded).resolve()
-    if folder != target and folder not in target.parents:
-        raise ReadError(f"refusing URI {uri!r}: it leaves the file's folder", path=gltf_path, where=where)
+    # An absolute path is outside the folder unless --allow-path allows its folder.
+    reason = (f"refusing absolute URI {uri!r}: only paths relative to the file's folder are read" if absolute
+              else f"refusing URI {uri!r}: it leaves the file's folder")
+    target = safety.confine(folder / ("/" + decoded.lstrip("/\\") if absolute else decoded), root=folder,
+                            source=gltf_path, where=f"{where}: uri {uri!r}", reason=reason)
+    if target is None:
+        return None
     if not target.is_file():
         raise ReadError(f"referenced file {uri!r} does not exist", path=gltf_path, where=where)
-    if target.stat().st_size > MAX_BUFFER_BYTES:
-        raise ReadError(f"referenced file {uri!r} is larger than {MAX_BUFFER_BYTES} bytes",
-                        path=gltf_path, where=where)
+    cap = _max_buffer_bytes() if budget is None else budget
+    if target.stat().st_size > cap:
+        raise ReadError(f"referenced file {uri!r} holds {target.stat().st_size} bytes, more than the "
+                        f"{max(cap, 0)} left under the limit of {_max_buffer_bytes()} for all buffers "
+                        f"(TOOLKIT_MAX_BUFFER_BYTES)", path=gltf_path, where=where)
+    safety.note_read(target)
     return target.read_bytes()
 
 
@@ -814,15 +894,24 @@ def _build_asset(rd: _Reader) -> Asset:
             if not 0 <= j < len(nodes):
                 raise rd.error(f"joint {j} is not a node", f"skins[{k}]")
             joint_set.add(j)
-    # Close the set under "lies between two joints" so the hierarchy has no gaps.
+    check_limit("joints", len(joint_set), "skin joint count", path=rd.path, where="skins")
+    # Close the set under "lies between two joints" so the hierarchy has no gaps (each node walked once:
+    # ``above[n]`` says whether a joint lies above the non-joint node n).
+    above: dict[int, bool] = {}
     for j in list(joint_set):
-        chain, p = [], parent_of[j]
-        while p >= 0:
+        chain, p = [], int(parent_of[j])
+        while p >= 0 and p not in joint_set and p not in above:
             chain.append(p)
-            if p in joint_set:
-                joint_set.update(chain)
-                break
-            p = parent_of[p]
+            p = int(parent_of[p])
+        hit = p >= 0 and (p in joint_set or above[p])
+        if hit:
+            joint_set.update(chain)
+            if p not in joint_set:  # a memoized node with a joint above it joins, and so does its chain up
+                while p >= 0 and p not in joint_set:
+                    joint_set.add(p)
+                    p = int(parent_of[p])
+        for n in chain:
+            above[n] = hit
     animated = {ch.target.node for a in (doc.animations or []) for ch in a.channels
                 if ch.target is not None and ch.target.node is not None and ch.target.path != "weights"}
     if not skins and animated:  # an animated node hierarchy without a skin: keep it as a rig
@@ -842,19 +931,22 @@ def _build_asset(rd: _Reader) -> Asset:
                     stack.append(c)
     # Animated nodes above the joints (an "Armature" that moves the whole rig) become joints too,
     # so their motion is not lost when the ancestors are folded into the root's rest transform.
-    for n in animated:
-        if n in joint_set or not 0 <= n < len(nodes):
-            continue
-        below = [j for j in joint_set if _is_ancestor(parent_of, n, j)]
-        if below:
-            for j in below:
-                p = parent_of[j]
-                while p >= 0 and p not in joint_set:
-                    joint_set.add(p)
-                    if p == n:
-                        break
-                    p = parent_of[p]
-            joint_set.add(n)
+    if any(isinstance(n, int) and 0 <= n < len(nodes) and n not in joint_set for n in animated):
+        # ``has_joint_below`` in one pass, children before parents; then each animated ancestor adds the
+        # nodes between it and the joints below it (linear in the node count).
+        has_joint_below = np.zeros(len(nodes), dtype=bool)
+        for i in reversed(order):
+            p = parent_of[i]
+            if p >= 0 and (has_joint_below[i] or i in joint_set):
+                has_joint_below[p] = True
+        for n in sorted(n for n in animated if isinstance(n, int) and 0 <= n < len(nodes)):
+            if n in joint_set or not has_joint_below[n]:
+                continue
+            stack = [n]
+            while stack:
+                m = stack.pop()
+                joint_set.add(m)
+                stack.extend(c for c in (nodes[m].children or []) if c not in joint_set and has_joint_below[c])
     joints = _parents_first_order(joint_set, parent_of, [j for skin in skins for j in skin.joints or []])
     skeleton = None
     node_to_joint = {n: k for k, n in enumerate(joints)}
@@ -1224,7 +1316,10 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
     if not channels:
         return None
     extras = anim.extras if isinstance(anim.extras, dict) else {}
-    fps = rd.options.fps or float(extras.get("fps") or 25.0)
+    fps = rd.options.fps or extras.get("fps") or 25.0
+    if not isinstance(fps, (int, float)) or isinstance(fps, bool) or not 0 < fps <= 1000:
+        raise rd.error(f"extras.fps must be a number of frames per second in 0..1000, got {fps!r}", where)
+    fps = float(fps)
     key_sets = {c[2].tobytes() for c in channels}
     if rd.options.fps is None and len(key_sets) == 1 and all(c[4] == "LINEAR" for c in channels):
         times = channels[0][2].astype(np.float64)
@@ -1235,6 +1330,7 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
     else:
         start = min(c[2][0] for c in channels)
         stop = max(c[2][-1] for c in channels)
+        check_frames(start, stop, fps, path=rd.path, where=where)
         count = int(np.floor((stop - start) * fps + 1e-6)) + 1
         times = start + np.arange(count) / fps
         if stop - times[-1] > 1e-6:

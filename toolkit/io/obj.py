@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import safety
 from ..errors import ReadError
 from ..model import Asset, Material, Mesh
 from ..ops.geometry import triangulate_polygons, vertex_normals
@@ -56,6 +57,11 @@ def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
             text = path.read_text(encoding="utf-8", errors="replace")
         except OSError as exc:
             raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+    from ..limits import check_limit
+
+    # Counted before the per-line lists are built (a few fast scans of the text).
+    check_limit("vertices", text.count("\nv ") + text.startswith("v "), "vertex count", path=path)
+    check_limit("vertices", text.count("\nf ") + text.startswith("f "), "face count", path=path)
     positions: list[list[str]] = []
     texcoords: list[list[str]] = []
     counts: list[int] = []
@@ -133,14 +139,24 @@ def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
                    mtllibs=mtllibs)
 
 
-def _read_mtl(obj_path: Path, libraries: list[str]) -> dict[str, Material]:
-    """Materials defined in the ``mtllib`` files beside the OBJ (missing files are skipped)."""
+def _read_mtl(obj_path: Path, libraries: list[str], root: Path | None = None) -> dict[str, Material]:
+    """Materials defined in the ``mtllib`` files beside the OBJ (missing files are skipped).
+
+    Libraries and their ``map_Kd`` textures must lie inside ``root`` (default: the OBJ's folder) or a
+    folder the :mod:`toolkit.safety` session allows.
+    """
     found: dict[str, Material] = {}
+    root = obj_path.parent if root is None else root
     for lib in libraries:
-        mtl = (obj_path.parent / lib)
+        mtl = safety.confine(obj_path.parent / lib, root=root, source=obj_path, where=f"mtllib {lib}")
+        if mtl is None:
+            continue
         if not mtl.is_file():
             log.info("%s: material library %s not found; using default colors", obj_path, lib)
             continue
+        if mtl.stat().st_size > MAX_OBJ_BYTES:
+            raise ReadError(f"material library is larger than {MAX_OBJ_BYTES} bytes", path=mtl)
+        safety.note_read(mtl)
         name, props = None, {}
 
         def flush() -> None:
@@ -148,8 +164,13 @@ def _read_mtl(obj_path: Path, libraries: list[str]) -> dict[str, Material]:
                 kd = props.get("Kd", (0.8, 0.8, 0.8))
                 alpha = props.get("d", 1.0)
                 texture = props.get("map_Kd")
+                if texture:
+                    texture = safety.confine(mtl.parent / texture, root=root, source=mtl,
+                                             where=f"newmtl {name}: map_Kd {texture}")
+                    if texture is not None:
+                        safety.note_read(texture)
                 found[name] = Material(name=name, base_color=(*kd, alpha),
-                                       base_color_texture=str((mtl.parent / texture)) if texture else None)
+                                       base_color_texture=str(texture) if texture else None)
 
         for line in mtl.read_text(encoding="utf-8", errors="replace").splitlines():
             parts = line.split()
@@ -168,11 +189,12 @@ def _read_mtl(obj_path: Path, libraries: list[str]) -> dict[str, Material]:
     return found
 
 
-def to_mesh(data: ObjData, *, scale: float = 1.0, name: str | None = None) -> Mesh:
+def to_mesh(data: ObjData, *, scale: float = 1.0, name: str | None = None, root: Path | None = None) -> Mesh:
     """A triangle :class:`Mesh` in meters from parsed OBJ data.
 
     Normals are computed on the welded polygon mesh (so UV seams do not show)
-    and carried to the split vertices.
+    and carried to the split vertices. Material libraries and textures are read
+    from inside ``root`` only (default: the OBJ's folder; see :mod:`toolkit.safety`).
     """
     tris, corners, polygon = triangulate_polygons(data.counts, data.corner_v)
     points = data.positions * scale
@@ -197,7 +219,7 @@ def to_mesh(data: ObjData, *, scale: float = 1.0, name: str | None = None) -> Me
         remap[used] = np.arange(used.size)
         faces = remap[tris]
         uvs = None
-    library = _read_mtl(data.path, data.mtllibs)
+    library = _read_mtl(data.path, data.mtllibs, root)
     materials = tuple(library.get(n, Material(name=n)) for n in data.material_names)
     return Mesh(name=name or data.path.stem, points=points[source], faces=faces,
                 normals=normals_welded[source], uvs=uvs, face_groups=data.polygon_group[polygon],

@@ -42,6 +42,7 @@ import numpy as np
 from ..canonical import CANONICAL_JOINT_NAMES, MIN_CANONICAL_MATCHES, canonical_joints, match_joint_names
 from ..conventions import POSER_UNIT_METERS
 from ..errors import ReadError, UsageError
+from ..limits import limit
 from ..model import Asset, BlendShape, Mesh, Skeleton, Skin
 from ..ops.weights import compact_influences
 from . import register_format
@@ -173,6 +174,9 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
         if node.key != "actor" or not node.args or node.children is None:
             continue
         name = _bare(node.args[0])
+        if name not in actors and len(actors) >= limit("joints"):
+            raise ReadError(f"more than {limit('joints')} actors (set TOOLKIT_MAX_JOINTS to raise the limit)",
+                            path=path, where=f"line {node.line}")
         actor = actors.setdefault(name, Actor(name=name, line=node.line))
         handler = node.first("geomHandlerGeom")
         if handler is not None and len(handler.args) >= 2:
@@ -283,16 +287,7 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
         if actor.parent is not None and actor.parent not in actors:
             raise ReadError(f"parent {actor.parent!r} is not an actor of this figure", path=path,
                             where=f"actor {actor.name!r} (line {actor.line})")
-    # Cycles.
-    for actor in actors.values():
-        seen, current = [actor.name], actor.parent
-        while current is not None:
-            if current in seen:
-                chain = " -> ".join(seen[seen.index(current):] + [current])
-                raise ReadError(f"the hierarchy has a cycle: {chain}", path=path,
-                                where=f"actor {actor.name!r}")
-            seen.append(current)
-            current = actors[current].parent
+    _check_cycles(actors, path)
     return PoserFigure(path=path, version=version, geometry=geometry, actors=actors, root=root,
                        welds=welds, skipped=skipped, props=props,
                        controls=[f"{kind} {name}" for name, kind in controls.items()], bulges=bulges, jcms=jcms)
@@ -458,31 +453,74 @@ def _read_prop(node: Node, props: dict[str, PoserProp], path: Path, key: str | N
                     prop.translation["XYZ".index(channel.key[-1])] = value
 
 
+def _check_cycles(actors: dict[str, Actor], path: Path) -> None:
+    """A ReadError naming the cycle if the parent links loop (each actor visited once)."""
+    state: dict[str, int] = {}  # 1: on the current walk, 2: known to reach a root
+    for actor in actors.values():
+        walk, current = [], actor.name
+        while current is not None and state.get(current) is None:
+            state[current] = 1
+            walk.append(current)
+            current = actors[current].parent
+        if current is not None and state[current] == 1:
+            cycle = walk[walk.index(current):] + [current]
+            raise ReadError(f"the hierarchy has a cycle: {' -> '.join(cycle)}", path=path,
+                            where=f"actor {actor.name!r}")
+        for name in walk:
+            state[name] = 2
+
+
+def runtime_root(cr2: Path) -> Path:
+    """The folder a figure may read from: the nearest ``Runtime`` folder above it, else its own folder."""
+    folder = cr2.resolve().parent
+    for candidate in [folder, *folder.parents]:
+        if candidate.name.lower() == "runtime":
+            return candidate
+    return folder
+
+
 def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = None) -> Path:
-    """Where the figure's OBJ is: Runtime-relative, beside the CR2, or ``explicit``; errors list every try."""
+    """Where the figure's OBJ is: Runtime-relative, beside the CR2, or ``explicit``; errors list every try.
+
+    A ``figureResFile`` must name a file inside the figure's :func:`runtime_root` (or a folder the
+    :mod:`toolkit.safety` session allows); ``explicit`` (``--geometry``) is the user's own choice.
+    """
+    from .. import safety
+
     tried: list[Path] = []
+    root = runtime_root(cr2)
+    outside: list[Path] = []
+
+    def usable(candidate: Path) -> bool:
+        tried.append(candidate)
+        if not candidate.is_file():
+            return False
+        if safety.is_allowed(candidate, root):
+            return True
+        outside.append(candidate)
+        return False
+
     if res:
         parts = [p for p in res.replace("\\", ":").replace("/", ":").split(":") if p]
         if parts and parts[0] == "Runtime":
             for folder in [cr2.resolve().parent, *cr2.resolve().parents]:
                 candidate = folder.joinpath(*parts)
-                tried.append(candidate)
-                if candidate.is_file():
+                if usable(candidate):
                     return candidate
         elif parts:
             candidate = cr2.parent.joinpath(*parts)
-            tried.append(candidate)
-            if candidate.is_file():
+            if usable(candidate):
                 return candidate
-        if parts:
+        if parts and parts[-1] not in ("..", "."):
             candidate = cr2.parent / parts[-1]
-            tried.append(candidate)
-            if candidate.is_file():
+            if usable(candidate):
                 return candidate
     if explicit is not None:
         tried.append(Path(explicit))
         if Path(explicit).is_file():
             return Path(explicit)
+    if outside:
+        safety.confine(outside[0], root=root, source=cr2, where=f"figureResFile {res}")
     listed = "; ".join(str(t) for t in dict.fromkeys(tried)) or "(the CR2 names no figureResFile)"
     raise ReadError(f"geometry {res!r} not found; tried: {listed}. Pass geometry=PATH (--geometry)", path=cr2)
 
@@ -899,7 +937,8 @@ def read(path: str | Path, *, geometry: str | Path | None = None, scale: float =
     text = read_text(path)
     figure = parse_figure(path, text)
     obj_path = resolve_geometry(path, figure.geometry, geometry)
-    mesh = to_mesh(parse_obj(obj_path), scale=scale, name="body")
+    mesh = to_mesh(parse_obj(obj_path), scale=scale, name="body",
+                   root=None if geometry is not None and obj_path == Path(geometry) else runtime_root(path))
     try:
         shapes, shape_report = morph_shapes(figure, mesh, morph_deltas(text) if morphs != "none" else {},
                                             scale=scale, wanted=morphs)

@@ -59,6 +59,24 @@ def _is_continuation(token: str) -> bool:
     return bool(_NUMBER.match(token)) or (":" in token and not token.startswith(":"))
 
 
+def _lines(text: str) -> Iterator[str]:
+    """The lines of ``text`` one at a time (LF, CRLF or CR), without building a list of them all."""
+    start, end_of_text = 0, len(text)
+    while start < end_of_text:
+        end = text.find("\n", start)
+        if end < 0:
+            end = end_of_text
+        line = text[start:end]
+        start = end + 1
+        if "\r" in line:
+            pieces = line.split("\r")
+            if not pieces[-1]:
+                pieces.pop()
+            yield from pieces
+        else:
+            yield line
+
+
 def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = frozenset()) -> Node:
     """Parse Poser text into a tree; the returned node holds the file's top-level statements.
 
@@ -72,9 +90,12 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
         For unbalanced braces, naming the line of the stray ``}`` or of the
         block a truncated file leaves open.
     """
+    from ..limits import limit
+
     root = Node(key="", args=[], line=0, children=[])
     stack = [root]
-    for number, line in enumerate(text.splitlines(), start=1):
+    budget = [limit("statements")]
+    for number, line in enumerate(_lines(text), start=1):
         words: list[str] = []
         if ignore:
             head = line.lstrip()[:3]
@@ -84,6 +105,10 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
         def flush() -> None:
             if not words:
                 return
+            budget[0] -= 1 + len(words) // 64
+            if budget[0] < 0:
+                raise ReadError(f"more than {limit('statements')} statements (set TOOLKIT_MAX_STATEMENTS to "
+                                f"raise the limit)", path=path, where=f"line {number}")
             block = stack[-1].children
             if block and _is_continuation(words[0]) and block[-1].children is None:
                 block[-1].args.extend(words)

@@ -201,6 +201,7 @@ def read_json(path: str | Path, text: str | None = None) -> EulerTracks:
     for key in ("times", "channels", "values"):
         if key not in doc:
             raise ReadError(f"missing {key!r}", path=path)
+    _check_types(doc, path)
     columns = tuple(doc["channels"])
     check_columns(columns, path, where="channels")
     units = doc.get("units", {})
@@ -222,6 +223,38 @@ def read_json(path: str | Path, text: str | None = None) -> EulerTracks:
     return _tracks(path, "values", times=times, columns=columns, values=_convert(columns, values, angle, length),
                    fps=float(doc.get("fps", DEFAULT_FPS)), order=str(doc.get("order", EULER_ORDER)),
                    joint_orders=dict(doc.get("joint_orders", {})), metadata={"source": str(path)})
+
+
+def _check_types(doc: dict, path: Path) -> None:
+    """A ReadError naming the field whose JSON type is wrong (before anything is converted)."""
+    def is_number(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    expected = {"channels": (list, "a list of 'joint.channel' strings"), "times": (list, "a list of numbers"),
+                "values": (list, "a list of rows of numbers"), "units": (dict, 'an object {"angle", "length", "time"}'),
+                "joints": (list, "a list of joint names"), "joint_orders": (dict, "an object {joint: order}"),
+                "order": (str, "a rotation order such as 'ZYX'")}
+    for key, (kind, what) in expected.items():
+        if key in doc and not isinstance(doc[key], kind):
+            raise ReadError(f"{key!r} must be {what}, got {type(doc[key]).__name__}", path=path, where=key)
+    if not all(isinstance(c, str) for c in doc["channels"]):
+        raise ReadError("'channels' must be a list of strings", path=path, where="channels")
+    if "fps" in doc and not (is_number(doc["fps"]) and math.isfinite(doc["fps"])):
+        raise ReadError(f"'fps' must be a number, got {doc['fps']!r}"[:200], path=path, where="fps")
+    for key in ("angle", "length", "time"):
+        if key in doc.get("units", {}) and not isinstance(doc["units"][key], str):
+            raise ReadError(f"units.{key} must be a string", path=path, where=f"units.{key}")
+    for key in ("joints",):
+        if key in doc and not all(isinstance(j, str) for j in doc[key]):
+            raise ReadError(f"{key!r} must be a list of strings", path=path, where=key)
+    for joint, order in doc.get("joint_orders", {}).items():
+        if not isinstance(order, str):
+            raise ReadError(f"joint_orders.{joint} must be a string such as 'ZYX'", path=path,
+                            where=f"joint_orders.{joint}")
+    if not all(is_number(t) for t in doc["times"]):
+        raise ReadError("'times' must be a list of numbers", path=path, where="times")
+    if not all(isinstance(row, list) and all(is_number(v) for v in row) for row in doc["values"]):
+        raise ReadError("'values' must be a list of rows (lists) of numbers", path=path, where="values")
 
 
 def json_text(tracks: EulerTracks) -> str:

@@ -29,12 +29,14 @@ from typing import Any
 
 import numpy as np
 
+from .. import safety
 from ..canonical import canonicalize_names
 from ..conventions import DUAL_QUATERNION_SKINNING, LINEAR_BLEND_SKINNING
 from ..errors import ReadError, UsageError, WriteError
 from ..model import Animation, Asset, BlendShape, Inbetween, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
+from ..limits import limit
 from ..ops.weights import compact_influences, weight_sum_problem
 from ..transforms import decompose_trs, make_sign_continuous
 from . import register_format
@@ -384,6 +386,7 @@ def _save(stage, path: Path, files: dict[str, bytes]) -> None:
     if not folder.is_dir():
         raise WriteError(f"folder {str(folder)!r} does not exist", path=path)
     ext = path.suffix.lower()
+    safety.check_outputs([path] + ([folder / rel for rel in files] if ext != ".usdz" else []))
     with tempfile.TemporaryDirectory(prefix=".toolkit-usd-", dir=folder) as tmp:
         tmp_dir = Path(tmp)
         layer_name = path.stem + (".usdc" if ext in (".usdz", ".usd") else ext)
@@ -513,8 +516,13 @@ def _pick_figure(skeletons: list, figure: str | int | None, path: Path):
 def figures(path: str | Path) -> list[str]:
     """Prim paths of a stage's skeletons, bound ones first: the choices of ``read(..., figure=)``."""
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
-    stage = Usd.Stage.Open(str(path))
-    return [str(s.GetPath()) for s in _stage_skeletons(stage, UsdSkel.Cache())[0]]
+    layers = _StageLayers(Path(path))
+    try:
+        stage = Usd.Stage.Open(layers.layers[0])
+        layers.check_used(stage)
+        return [str(s.GetPath()) for s in _stage_skeletons(stage, UsdSkel.Cache())[0]]
+    finally:
+        layers.release()
 
 
 def _stage_skeletons(stage, cache) -> tuple[list, dict]:
@@ -539,6 +547,165 @@ def _stage_skeletons(stage, cache) -> tuple[list, dict]:
     return skeletons, bindings
 
 
+def _package_file(identifier: str) -> str:
+    """The file itself of a layer or asset path inside a package (``a.usdz[b.usda]`` -> ``a.usdz``)."""
+    return identifier.split("[", 1)[0]
+
+
+class _StageLayers:
+    """The layers a stage will compose, checked before any of them is read.
+
+    Walks sublayers, references and payloads (in every variant) from the root layer. A layer outside
+    the stage's folder (or the folders :mod:`toolkit.safety` allows) is refused, or with
+    ``skip_outside`` muted so it is never read; missing layers are muted too, and collected into one
+    warning instead of one OpenUSD warning each.
+    """
+
+    def __init__(self, path: Path) -> None:
+        from pxr import Sdf
+
+        self.path = path
+        self.root = path.resolve().parent
+        self.layers: list = []        # kept alive so the stage reuses them
+        self.muted: list[str] = []
+        self.missing: list[str] = []
+        try:
+            top = Sdf.Layer.FindOrOpen(str(path))
+        except Exception as exc:  # pxr raises Tf.ErrorException
+            raise ReadError(f"OpenUSD cannot open the file: {_last_line(exc)}", path=path) from exc
+        if top is None:
+            raise ReadError("OpenUSD cannot open the file", path=path)
+        seen = {top.identifier}
+        queue = [top]
+        self.layers.append(top)
+        while queue:
+            layer = queue.pop()
+            source = _package_file(layer.identifier) if layer.identifier.startswith(("/", ".")) or os.path.isabs(
+                _package_file(layer.identifier)) else str(path)
+            for asset in sorted(layer.GetCompositionAssetDependencies()):
+                if not asset:
+                    continue
+                where = f"composition arc @{asset}@"
+                if asset.startswith("`"):
+                    raise ReadError(f"asset path expressions are not followed ({asset[:80]})", path=source,
+                                    where=where)
+                anchored = layer.ComputeAbsolutePath(asset)
+                if not os.path.isabs(_package_file(anchored)):
+                    anchored = os.path.join(os.path.dirname(_package_file(layer.realPath or str(path))), asset)
+                if anchored in seen:
+                    continue
+                seen.add(anchored)
+                outer = _package_file(anchored)
+                if not Path(outer).is_file():
+                    self.missing.append(asset)
+                    self._mute(anchored, asset)
+                    continue
+                if safety.confine(outer, root=self.root, source=source, where=where) is None:
+                    self._mute(anchored, asset)
+                    continue
+                if len(self.layers) >= limit("layers"):
+                    raise ReadError(f"more than {limit('layers')} layers (set TOOLKIT_MAX_LAYERS to raise the "
+                                    f"limit)", path=path, where=where)
+                safety.note_read(outer)
+                try:
+                    child = Sdf.Layer.FindOrOpen(anchored)
+                except Exception as exc:
+                    raise ReadError(f"OpenUSD cannot open layer @{asset}@: {_last_line(exc)}", path=source,
+                                    where=where) from exc
+                if child is not None and child.identifier not in seen:
+                    seen.add(child.identifier)
+                    self.layers.append(child)
+                    queue.append(child)
+        if self.missing:
+            shown = ", ".join(f"@{m}@" for m in self.missing[:5])
+            log.warning("%s: %d layers that the stage refers to do not exist (%s%s); skipped", path,
+                        len(self.missing), shown, " ..." if len(self.missing) > 5 else "")
+
+    def _mute(self, *identifiers: str) -> None:
+        from pxr import Sdf
+
+        for identifier in identifiers:
+            if identifier not in self.muted:
+                Sdf.Layer.AddToMutedLayers(identifier)
+                self.muted.append(identifier)
+
+    def release(self) -> None:
+        """Unmute what was muted (muting is global to the process)."""
+        from pxr import Sdf
+
+        for identifier in self.muted:
+            Sdf.Layer.RemoveFromMutedLayers(identifier)
+        self.muted.clear()
+
+    def check_used(self, stage) -> None:
+        """After composing: every layer used is one that was checked (or the session layer)."""
+        muted = set(self.muted)
+        for layer in stage.GetUsedLayers():
+            ident = layer.identifier
+            if layer.anonymous or ident in muted:
+                continue
+            outer = _package_file(layer.realPath or ident)
+            if outer and os.path.isabs(outer):
+                safety.confine(outer, root=self.root, source=self.path, where=f"layer @{ident}@")
+
+    def findings(self) -> list[Finding]:
+        if not self.missing:
+            return []
+        shown = ", ".join(f"@{m}@" for m in self.missing[:5])
+        return [Finding("USD_LAYER_MISSING", "warning", f"{len(self.missing)} layers the stage refers to do not "
+                        f"exist: {shown}{' ...' if len(self.missing) > 5 else ''}", "stage",
+                        count=len(self.missing))]
+
+
+def _last_line(exc: BaseException) -> str:
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    return lines[-1] if lines else type(exc).__name__
+
+
+class _CapturedStderr:
+    """OpenUSD prints its warnings straight to file descriptor 2: collect them instead (one summary)."""
+
+    def __enter__(self) -> "_CapturedStderr":
+        import sys
+
+        sys.stderr.flush()
+        self.file = tempfile.TemporaryFile()
+        try:
+            self.saved = os.dup(2)
+            os.dup2(self.file.fileno(), 2)
+        except OSError:
+            self.saved = None
+        return self
+
+    def __exit__(self, *exc_info: Any) -> None:
+        if self.saved is not None:
+            os.dup2(self.saved, 2)
+            os.close(self.saved)
+        self.file.seek(0)
+        data = self.file.read(4 << 20)
+        self.file.close()
+        self.lines, others = [], []
+        for line in data.decode("utf-8", "replace").splitlines():
+            if line.startswith(_USD_DIAGNOSTICS):
+                self.lines.append(line)
+            elif line.strip():
+                others.append(line)
+        if others:  # what others printed meanwhile (our own log lines) goes out as it was
+            try:
+                os.write(2, ("\n".join(others) + "\n").encode("utf-8", "replace"))
+            except OSError:
+                pass
+
+    def summary(self) -> str | None:
+        if not self.lines:
+            return None
+        first = self.lines[0].split(" -- ", 1)[-1][:300]
+        return f"OpenUSD reported {len(self.lines)} problems; the first: {first}"
+
+
+_USD_DIAGNOSTICS = ("Warning:", "Error:", "Coding Error:", "Runtime Error:", "Error in ", "Warning in ")
+
+
 def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool,
           figure: str | int | None = None) -> Asset:
     """Read the first skeleton of a UsdSkel stage, the meshes bound to it, and its animation.
@@ -552,12 +719,35 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool,
     """
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     path = Path(path)
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Exception as exc:  # pxr raises Tf.ErrorException
-        raise ReadError(f"OpenUSD cannot open the file: {str(exc).strip().splitlines()[-1]}", path=path) from exc
-    if stage is None:
-        raise ReadError("OpenUSD cannot open the file", path=path)
+    captured = _CapturedStderr()
+    with captured:
+        layers = _StageLayers(path)
+        try:
+            try:
+                stage = Usd.Stage.Open(layers.layers[0])
+            except Exception as exc:  # pxr raises Tf.ErrorException
+                raise ReadError(f"OpenUSD cannot open the file: {_last_line(exc)}", path=path) from exc
+            if stage is None:
+                raise ReadError("OpenUSD cannot open the file", path=path)
+            layers.check_used(stage)
+            asset = _read_stage(stage, path, fps=fps, strict=strict, raw=raw, figure=figure)
+        finally:
+            layers.release()
+    extra = layers.findings()
+    note = captured.summary()
+    if note:
+        log.warning("%s: %s", path, note)
+        asset.metadata.setdefault("report", []).append(note)
+        extra.append(Finding("USD_WARNINGS", "warning", note, "stage", count=len(captured.lines)))
+    if raw and extra:
+        asset.metadata["findings"] = list(asset.metadata.get("findings") or []) + extra
+    return asset
+
+
+def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool,
+                figure: str | int | None = None) -> Asset:
+    """The asset of an opened (and checked) stage; see :func:`_read`."""
+    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     conv = _conversion(stage)
     conv_inv = np.linalg.inv(conv)
     findings = _stage_findings(stage) if raw else []
@@ -1008,7 +1198,7 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
             idx = np.array(subset.GetIndicesAttr().Get() or [], dtype=np.int64)
             face_groups_poly[idx[(idx >= 0) & (idx < len(counts))]] = g
         face_groups, group_names = face_groups_poly[polygon], tuple(names)
-    materials, face_materials = _read_materials(usd_mesh, len(counts), polygon)
+    materials, face_materials = _read_materials(usd_mesh, len(counts), polygon, path)
     return Mesh(name=prim.GetName(), points=points, faces=faces, normals=normals, uvs=attrs_out.get("uvs"),
                 face_groups=face_groups, group_names=group_names, face_materials=face_materials,
                 materials=materials, source_vertex=source_vertex)
@@ -1028,8 +1218,9 @@ def _assign(values, interp, name, vertex_attrs, corner_attrs, n_points, n_corner
         vertex_attrs[name] = np.repeat(values[:1], n_points, axis=0)
 
 
-def _read_materials(usd_mesh, polygon_count: int, polygon: np.ndarray):
+def _read_materials(usd_mesh, polygon_count: int, polygon: np.ndarray, path: Path):
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
+    root = Path(path).resolve().parent
     binding_api = UsdShade.MaterialBindingAPI(usd_mesh.GetPrim())
     materials: list[Material] = []
     face_mat = np.zeros(polygon_count, dtype=np.int32)
@@ -1057,6 +1248,14 @@ def _read_materials(usd_mesh, polygon_count: int, polygon: np.ndarray):
                 file_input = UsdShade.Shader(shader.GetPrim()).GetInput("file") if shader else None
                 value = file_input.Get() if file_input else None
                 resolved = getattr(value, "resolvedPath", "") or ""
+                if resolved:
+                    outer = _package_file(resolved)
+                    allowed = safety.confine(outer, root=root, source=path,
+                                             where=f"{shader.GetPath()}.inputs:file @{value.path}@")
+                    if allowed is None:
+                        resolved = ""
+                    else:
+                        safety.note_read(allowed)
                 if resolved and Path(resolved).is_file():
                     texture = resolved
                 elif resolved:  # inside a package (.usdz): read it through OpenUSD's resolver
@@ -1166,13 +1365,22 @@ def bake_points(path: str | Path, time_codes: list[float]) -> dict[str, np.ndarr
         Mesh prim name (its path when another mesh has that name) -> array of shape
         (len(time_codes), P, 3), in the stage's own units and axes, in stage order.
     """
+    layers = _StageLayers(Path(path))
+    try:
+        return _bake_points(layers, path, time_codes)
+    finally:
+        layers.release()
+
+
+def _bake_points(layers: "_StageLayers", path: str | Path, time_codes: list[float]) -> dict[str, np.ndarray]:
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     out: dict[str, list[np.ndarray]] = {}
     owner: dict[str, str] = {}  # mesh name -> the first prim path that has it
     for t in time_codes:
-        stage = Usd.Stage.Open(str(path))
+        stage = Usd.Stage.Open(layers.layers[0])
         if stage is None:
             raise ReadError("OpenUSD cannot open the file", path=path)
+        layers.check_used(stage)
         stage.SetEditTarget(stage.GetSessionLayer())
         for prim in stage.Traverse():
             if prim.IsA(UsdSkel.Root) and not UsdSkel.BakeSkinning(UsdSkel.Root(prim), Gf.Interval(t, t)):

@@ -12,8 +12,11 @@ from ..transforms import make_sign_continuous, quat_slerp
 
 def frame_times(start: float, stop: float, fps: float) -> np.ndarray:
     """Frame times ``j / fps`` for ``j = round(fps * start) .. round(fps * stop)`` (the paper's j = round(v t))."""
-    if fps <= 0:
+    if not fps > 0 or not np.isfinite(fps):
         raise UsageError(f"fps must be positive, got {fps}")
+    from ..limits import check_frames
+
+    check_frames(start, stop, fps)  # before the frames are allocated
     first, last = int(round(fps * start)), int(round(fps * stop))
     return np.arange(first, last + 1) / fps
 
