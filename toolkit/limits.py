@@ -10,7 +10,7 @@ file's header or JSON, before anything is allocated for it (see
 | joints per skeleton (Poser actors, BVH joints, glTF nodes in a skeleton) | 10,000 | ``TOOLKIT_MAX_JOINTS`` |
 | frames per clip (duration x rate) | 1,000,000 | ``TOOLKIT_MAX_FRAMES`` |
 | decompressed Poser file (``.crz``) | 256 MiB | ``TOOLKIT_MAX_DECOMPRESSED_BYTES`` |
-| statements in a Poser file (morph deltas ``d`` not counted) | 1,000,000 | ``TOOLKIT_MAX_STATEMENTS`` |
+| statements in a Poser file (morph deltas ``d`` not counted) | 500,000 | ``TOOLKIT_MAX_STATEMENTS`` |
 | glTF nodes | 1,000,000 | ``TOOLKIT_MAX_NODES`` |
 | glTF file and all its buffers together | 2 GiB | ``TOOLKIT_MAX_BUFFER_BYTES`` |
 | USD layers of one stage | 10,000 | ``TOOLKIT_MAX_LAYERS`` |
@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 
 _DEFAULTS = {"vertices": 20_000_000, "joints": 10_000, "frames": 1_000_000,
-             "decompressed_bytes": 256 * 1024 * 1024, "statements": 1_000_000, "nodes": 1_000_000,
+             "decompressed_bytes": 256 * 1024 * 1024, "statements": 500_000, "nodes": 1_000_000,
              "buffer_bytes": 2 * 1024 ** 3, "layers": 10_000}
 
 

@@ -83,11 +83,24 @@ def read_coco17(path: str | Path) -> np.ndarray:
 
 
 def read_keypoints(source: str | Path, layout: str = "body25") -> np.ndarray:
-    """A folder of OpenPose files or a COCO-17 JSON file (``layout="coco17"``)."""
+    """A folder of OpenPose files or a COCO-17 JSON file (``layout="coco17"``).
+
+    A keypoint with a NaN or infinite coordinate or confidence counts as missing (confidence 0);
+    a source without any keypoint left is a ReadError.
+    """
     source = Path(source)
     if layout == "coco17" or source.is_file():
-        return read_coco17(source)
-    return read_openpose(source, layout)
+        frames = read_coco17(source)
+    else:
+        frames = read_openpose(source, layout)
+    bad = ~np.all(np.isfinite(frames), axis=-1)
+    if np.any(bad):
+        frames = frames.copy()
+        frames[bad] = 0.0
+    if not np.any(frames[..., 2] > 0):
+        raise ReadError(f"no usable keypoint in {frames.shape[0]} frames (every one is missing, has confidence 0 "
+                        f"or NaN values)", path=source)
+    return frames
 
 
 def write_openpose(folder: str | Path, keypoints: np.ndarray, *, prefix: str = "frame") -> None:

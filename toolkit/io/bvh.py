@@ -257,18 +257,21 @@ def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
     translations = np.broadcast_to(rest[:, :3, 3], (frames, count, 3)).copy()
     column = 0
     orders = []
+    angles = np.zeros((frames, count, 3))
     for i, joint in enumerate(data.joints):
-        block = data.motion[:, column:column + len(joint.channels)]
-        column += len(joint.channels)
-        angles = np.zeros((frames, 3))
         for k, channel in enumerate(joint.channels):
             if channel in _ROTATIONS:
-                angles[:, _ROTATIONS.index(channel)] = np.radians(block[:, k])
+                angles[:, i, _ROTATIONS.index(channel)] = np.radians(data.motion[:, column + k])
             else:
-                translations[:, i, _POSITIONS.index(channel)] = block[:, k] * scale
-        order = data.rotation_order(i)
-        orders.append(order)
-        rotations[:, i] = euler_to_quat(angles, order)
+                translations[:, i, _POSITIONS.index(channel)] = data.motion[:, column + k] * scale
+        column += len(joint.channels)
+        orders.append(data.rotation_order(i))
+    # One conversion per rotation order, not per joint (files have thousands of joints at most a few orders).
+    by_order: dict[str, list[int]] = {}
+    for i, order in enumerate(orders):
+        by_order.setdefault(order, []).append(i)
+    for order, members in by_order.items():
+        rotations[:, members] = euler_to_quat(angles[:, members], order)
     tails = []
     children = _children(data.joints)
     for i, joint in enumerate(data.joints):
@@ -316,14 +319,19 @@ def from_asset(asset: Asset, *, orders: list[str] | str | None = None, scale: fl
     moving = np.max(np.abs(clip.translations - rest_t[None]), axis=0).max(axis=1) > 1e-9
     joints, columns = [], []
     tail_offsets = skel.metadata.get("tail_offsets")
+    all_angles = np.zeros(clip.rotations.shape[:2] + (3,))
+    by_order: dict[str, list[int]] = {}
+    for i in range(count):
+        by_order.setdefault(orders[i], []).append(i)
+    for order, members in by_order.items():  # one conversion per rotation order
+        all_angles[:, members] = np.degrees(matrix_to_euler(quat_to_matrix(clip.rotations[:, members]), order))
     for i in range(count):
         channels = []
         if moving[i] or skel.parents[i] < 0:
             channels += list(_POSITIONS)
             columns.append(clip.translations[:, i] / scale)
         channels += [f"{axis}rotation" for axis in orders[i]]
-        angles = np.degrees(matrix_to_euler(quat_to_matrix(clip.rotations[:, i]), orders[i]))
-        columns.append(angles[:, ["XYZ".index(a) for a in orders[i]]])
+        columns.append(all_angles[:, i][:, ["XYZ".index(a) for a in orders[i]]])
         end = None if tail_offsets is None else np.asarray(tail_offsets[i]) / scale
         joints.append(BvhJoint(name=skel.names[i], parent=int(skel.parents[i]), offset=rest_t[i] / scale,
                                channels=channels, end_site=end))

@@ -751,12 +751,89 @@ def _parse_json(text: bytes, path: Path) -> pygltflib.GLTF2:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         where = f"line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else None
         raise ReadError(f"invalid glTF JSON: {exc}", path=path, where=where) from exc
-    if not isinstance(raw, dict) or str(raw.get("asset", {}).get("version", "")).split(".")[0] != "2":
+    except RecursionError:
+        raise ReadError("invalid glTF JSON: nested too deeply", path=path) from None
+    if (not isinstance(raw, dict) or not isinstance(raw.get("asset"), dict)
+            or str(raw["asset"].get("version", "")).split(".")[0] != "2"):
         raise ReadError("not a glTF 2.0 document (asset.version must be 2.x)", path=path)
-    try:
-        return pygltflib.GLTF2.gltf_from_json(json.dumps(raw))
-    except Exception as exc:  # pygltflib raises assorted errors on malformed documents
-        raise ReadError(f"malformed glTF document: {exc}", path=path) from exc
+    for key in ("nodes", "accessors", "bufferViews", "meshes", "materials", "animations", "skins", "images",
+                "textures", "buffers", "scenes"):
+        if key in raw and not isinstance(raw[key], list):
+            raise ReadError(f"{key!r} must be a list", path=path, where=key)
+        check_limit("nodes", len(raw.get(key) or []), f"the number of {key}", path=path, where=key)
+    return _decode(pygltflib.GLTF2, raw, path, "")
+
+
+#: Per pygltflib class, each field's decoder (resolved once; see :func:`_decode`).
+_FIELD_KINDS: dict[type, dict[str, tuple[str, Any]]] = {}
+
+
+def _field_kinds(cls: type) -> dict[str, tuple[str, Any]]:
+    """``{field: (kind, class)}``: kind is ``"object"``, ``"list"`` (of objects), ``"attributes"``,
+    ``"attributes-list"`` or ``"value"``."""
+    import dataclasses
+    import typing
+
+    kinds = _FIELD_KINDS.get(cls)
+    if kinds is None:
+        kinds = {}
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            hint = hints[f.name]
+            args = [a for a in typing.get_args(hint) if a is not type(None)]
+            if typing.get_origin(hint) is typing.Union and len(args) == 1:
+                hint = args[0]
+            inner = typing.get_args(hint)[0] if typing.get_origin(hint) is list and typing.get_args(hint) else None
+            if hint is pygltflib.Attributes:
+                kinds[f.name] = ("attributes", hint)
+            elif inner is pygltflib.Attributes:
+                kinds[f.name] = ("attributes-list", inner)
+            elif dataclasses.is_dataclass(hint):
+                kinds[f.name] = ("object", hint)
+            elif inner is not None and dataclasses.is_dataclass(inner):
+                kinds[f.name] = ("list", inner)
+            elif inner is float:
+                kinds[f.name] = ("floats", None)
+            else:
+                kinds[f.name] = ("value", None)
+        _FIELD_KINDS[cls] = kinds
+    return kinds
+
+
+def _decode(cls: type, value: Any, path: Path, where: str) -> Any:
+    """A pygltflib object from parsed JSON, in time linear in the document (pygltflib's own
+    dataclasses-json decoding takes milliseconds per node); unknown keys are ignored."""
+    if not isinstance(value, dict):
+        raise ReadError(f"expected a JSON object, got {type(value).__name__}", path=path, where=where or None)
+    kwargs = {}
+    for key, (kind, inner) in _field_kinds(cls).items():
+        if key not in value:
+            continue
+        item, at = value[key], f"{where}.{key}" if where else key
+        if item is None or kind == "value":
+            kwargs[key] = item
+        elif kind == "floats":  # as dataclasses-json does: [9] -> [9.0]
+            kwargs[key] = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in item] \
+                if isinstance(item, list) else item
+        elif kind == "object":
+            kwargs[key] = _decode(inner, item, path, at)
+        elif kind == "attributes":
+            if not isinstance(item, dict):
+                raise ReadError(f"expected a JSON object, got {type(item).__name__}", path=path, where=at)
+            kwargs[key] = pygltflib.Attributes(**{str(k): v for k, v in item.items()})
+        elif not isinstance(item, list):
+            raise ReadError(f"expected a JSON list, got {type(item).__name__}", path=path, where=at)
+        elif kind == "attributes-list":
+            kwargs[key] = [_decode_attributes(v, path, f"{at}[{k}]") for k, v in enumerate(item)]
+        else:
+            kwargs[key] = [_decode(inner, v, path, f"{at}[{k}]") for k, v in enumerate(item)]
+    return cls(**kwargs)
+
+
+def _decode_attributes(value: Any, path: Path, where: str) -> pygltflib.Attributes:
+    if not isinstance(value, dict):
+        raise ReadError(f"expected a JSON object, got {type(value).__name__}", path=path, where=where)
+    return pygltflib.Attributes(**{str(k): v for k, v in value.items()})
 
 
 def _unique_names(names: list[str]) -> list[str]:
@@ -873,8 +950,7 @@ def _build_asset(rd: _Reader) -> Asset:
             if not 0 <= c < len(nodes) or parent_of[c] >= 0 or c == i:
                 raise rd.error(f"child {c} is not a valid node or has two parents", f"nodes[{i}]")
             parent_of[c] = i
-    local = np.array([_node_local(n) for n in nodes]) if nodes else np.zeros((0, 4, 4))
-    # World transforms in a parents-first traversal from the roots.
+    # Parents-first traversal from the roots.
     order: list[int] = []
     stack = [i for i in range(len(nodes)) if parent_of[i] < 0][::-1]
     while stack:
@@ -883,9 +959,6 @@ def _build_asset(rd: _Reader) -> Asset:
         stack.extend(reversed(nodes[i].children or []))
     if len(order) != len(nodes):
         raise rd.error("the node hierarchy has a cycle", "nodes")
-    world = np.zeros_like(local)
-    for i in order:
-        world[i] = local[i] if parent_of[i] < 0 else world[parent_of[i]] @ local[i]
 
     skins = doc.skins or []
     joint_set: set[int] = set()
@@ -947,6 +1020,12 @@ def _build_asset(rd: _Reader) -> Asset:
                 m = stack.pop()
                 joint_set.add(m)
                 stack.extend(c for c in (nodes[m].children or []) if c not in joint_set and has_joint_below[c])
+    check_limit("joints", len(joint_set), "joint count", path=rd.path, where="nodes")
+    # World transforms (after the joint count is known to be within the limit).
+    local = np.array([_node_local(n) for n in nodes]) if nodes else np.zeros((0, 4, 4))
+    world = np.zeros_like(local)
+    for i in order:
+        world[i] = local[i] if parent_of[i] < 0 else world[parent_of[i]] @ local[i]
     joints = _parents_first_order(joint_set, parent_of, [j for skin in skins for j in skin.joints or []])
     skeleton = None
     node_to_joint = {n: k for k, n in enumerate(joints)}

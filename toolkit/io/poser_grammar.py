@@ -10,6 +10,7 @@ the 32 numbers of ``sphereMatsRaw``). CRLF or LF, any whitespace.
 """
 from __future__ import annotations
 
+import gc
 import gzip
 import os
 import re
@@ -94,47 +95,61 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
 
     root = Node(key="", args=[], line=0, children=[])
     stack = [root]
-    budget = [limit("statements")]
-    for number, line in enumerate(_lines(text), start=1):
-        words: list[str] = []
-        if ignore:
-            head = line.lstrip()[:3]
-            if head[:2] in ("d ", "d\t") and "d" in ignore and "{" not in line and "}" not in line:
+    budget = limit("statements")
+    skip_d = "d" in ignore
+    number = 0
+
+    def flush(words: list[str]) -> None:
+        nonlocal budget
+        budget -= 1 + len(words) // 64
+        if budget < 0:
+            raise ReadError(f"more than {limit('statements')} statements (set TOOLKIT_MAX_STATEMENTS to "
+                            f"raise the limit)", path=path, where=f"line {number}")
+        block = stack[-1].children
+        if block and _is_continuation(words[0]) and block[-1].children is None:
+            block[-1].args.extend(words)
+        else:
+            block.append(Node(key=words[0], args=words[1:], line=number))
+
+    collecting = gc.isenabled()
+    gc.disable()  # millions of small nodes: the cyclic collector would rescan them over and over
+    try:
+        for number, line in enumerate(_lines(text), start=1):
+            if "{" not in line and "}" not in line:  # most lines: one statement or a continuation
+                if skip_d and line.lstrip()[:2] in ("d ", "d\t"):
+                    continue
+                words = line.split()
+                if words:
+                    flush(words)
                 continue
-
-        def flush() -> None:
-            if not words:
-                return
-            budget[0] -= 1 + len(words) // 64
-            if budget[0] < 0:
-                raise ReadError(f"more than {limit('statements')} statements (set TOOLKIT_MAX_STATEMENTS to "
-                                f"raise the limit)", path=path, where=f"line {number}")
-            block = stack[-1].children
-            if block and _is_continuation(words[0]) and block[-1].children is None:
-                block[-1].args.extend(words)
-            else:
-                block.append(Node(key=words[0], args=words[1:], line=number))
-            words.clear()
-
-        for token in _TOKEN.findall(line):
-            if token == "{":
-                flush()
-                block = stack[-1].children
-                if block and block[-1].children is None:
-                    owner = block[-1]
+            words = []
+            for token in _TOKEN.findall(line):
+                if token == "{":
+                    if words:
+                        flush(words)
+                        words = []
+                    block = stack[-1].children
+                    if block and block[-1].children is None:
+                        owner = block[-1]
+                    else:
+                        owner = Node(key="", args=[], line=number)
+                        block.append(owner)
+                    owner.children = []
+                    stack.append(owner)
+                elif token == "}":
+                    if words:
+                        flush(words)
+                        words = []
+                    if len(stack) == 1:
+                        raise ReadError("unbalanced '}': no block is open here", path=path, where=f"line {number}")
+                    stack.pop()
                 else:
-                    owner = Node(key="", args=[], line=number)
-                    block.append(owner)
-                owner.children = []
-                stack.append(owner)
-            elif token == "}":
-                flush()
-                if len(stack) == 1:
-                    raise ReadError("unbalanced '}': no block is open here", path=path, where=f"line {number}")
-                stack.pop()
-            else:
-                words.append(token)
-        flush()
+                    words.append(token)
+            if words:
+                flush(words)
+    finally:
+        if collecting:
+            gc.enable()
     if len(stack) > 1:
         opened = stack[-1]
         what = "'" + " ".join([opened.key, *opened.args]) + "'" if opened.key else "'{'"

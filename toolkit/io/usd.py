@@ -568,6 +568,7 @@ class _StageLayers:
         self.root = path.resolve().parent
         self.layers: list = []        # kept alive so the stage reuses them
         self.muted: list[str] = []
+        self._muted: set[str] = set()
         self.missing: list[str] = []
         try:
             top = Sdf.Layer.FindOrOpen(str(path))
@@ -596,9 +597,8 @@ class _StageLayers:
                     continue
                 seen.add(anchored)
                 outer = _package_file(anchored)
-                if not Path(outer).is_file():
+                if not os.path.isfile(outer):  # OpenUSD warns about it; the warnings are collected
                     self.missing.append(asset)
-                    self._mute(anchored, asset)
                     continue
                 if safety.confine(outer, root=self.root, source=source, where=where) is None:
                     self._mute(anchored, asset)
@@ -616,18 +616,15 @@ class _StageLayers:
                     seen.add(child.identifier)
                     self.layers.append(child)
                     queue.append(child)
-        if self.missing:
-            shown = ", ".join(f"@{m}@" for m in self.missing[:5])
-            log.warning("%s: %d layers that the stage refers to do not exist (%s%s); skipped", path,
-                        len(self.missing), shown, " ..." if len(self.missing) > 5 else "")
 
     def _mute(self, *identifiers: str) -> None:
         from pxr import Sdf
 
         for identifier in identifiers:
-            if identifier not in self.muted:
+            if identifier not in self._muted:
                 Sdf.Layer.AddToMutedLayers(identifier)
                 self.muted.append(identifier)
+                self._muted.add(identifier)
 
     def release(self) -> None:
         """Unmute what was muted (muting is global to the process)."""
@@ -636,6 +633,7 @@ class _StageLayers:
         for identifier in self.muted:
             Sdf.Layer.RemoveFromMutedLayers(identifier)
         self.muted.clear()
+        self._muted.clear()
 
     def check_used(self, stage) -> None:
         """After composing: every layer used is one that was checked (or the session layer)."""
@@ -682,14 +680,15 @@ class _CapturedStderr:
             os.dup2(self.saved, 2)
             os.close(self.saved)
         self.file.seek(0)
-        data = self.file.read(4 << 20)
-        self.file.close()
-        self.lines, others = [], []
-        for line in data.decode("utf-8", "replace").splitlines():
+        self.count, self.first, others = 0, None, []
+        for raw in self.file:  # line by line: a flood of warnings can be megabytes
+            line = raw.decode("utf-8", "replace").rstrip("\n")
             if line.startswith(_USD_DIAGNOSTICS):
-                self.lines.append(line)
-            elif line.strip():
+                self.count += 1
+                self.first = self.first or line
+            elif line.strip() and not line.startswith("\t") and len(others) < 100:
                 others.append(line)
+        self.file.close()
         if others:  # what others printed meanwhile (our own log lines) goes out as it was
             try:
                 os.write(2, ("\n".join(others) + "\n").encode("utf-8", "replace"))
@@ -697,10 +696,10 @@ class _CapturedStderr:
                 pass
 
     def summary(self) -> str | None:
-        if not self.lines:
+        if not self.count:
             return None
-        first = self.lines[0].split(" -- ", 1)[-1][:300]
-        return f"OpenUSD reported {len(self.lines)} problems; the first: {first}"
+        first = self.first.split(" -- ", 1)[-1][:300]
+        return f"OpenUSD reported {self.count} problems; the first: {first}"
 
 
 _USD_DIAGNOSTICS = ("Warning:", "Error:", "Coding Error:", "Runtime Error:", "Error in ", "Warning in ")
@@ -738,7 +737,7 @@ def _read(path: str | Path, *, fps: float | None, strict: bool, raw: bool,
     if note:
         log.warning("%s: %s", path, note)
         asset.metadata.setdefault("report", []).append(note)
-        extra.append(Finding("USD_WARNINGS", "warning", note, "stage", count=len(captured.lines)))
+        extra.append(Finding("USD_WARNINGS", "warning", note, "stage", count=captured.count))
     if raw and extra:
         asset.metadata["findings"] = list(asset.metadata.get("findings") or []) + extra
     return asset
