@@ -121,3 +121,100 @@ def test_cli_never_prints_a_traceback_for_malformed_input(tmp_path, capsys):
     assert main(["convert", str(bad), "-o", str(tmp_path / "out.usda")]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.count("\n") == 1 and not (tmp_path / "out.usda").exists()
+
+
+# --- the hostile corpus's classes as strategies (tests/hostile/ holds one fixed case of each) ---------
+
+def _gltf_with(view: dict, accessor: dict) -> bytes:
+    import base64
+    import json
+    import struct
+
+    blob = struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + struct.pack("<3H", 0, 1, 2) + b"\0\0"
+    doc = {"asset": {"version": "2.0"}, "nodes": [{"mesh": 0}], "scenes": [{"nodes": [0]}],
+           "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+           "buffers": [{"byteLength": len(blob), "uri": "data:application/octet-stream;base64,"
+                        + base64.b64encode(blob).decode()}],
+           "bufferViews": [dict({"buffer": 0, "byteOffset": 0, "byteLength": 36}, **view),
+                           {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
+           "accessors": [dict({"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"}, **accessor),
+                         {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}]}
+    return json.dumps(doc).encode()
+
+
+_INTS = st.one_of(st.integers(-2 ** 40, 2 ** 40), st.sampled_from([-1, 0, 1, 2, 3, 4, 12, 252, 256, 2 ** 31]))
+
+
+@FUZZ
+@given(stride=st.one_of(st.none(), _INTS), view_offset=_INTS, length=_INTS, acc_offset=_INTS, count=_INTS)
+def test_gltf_strides_offsets_and_counts_never_read_outside_the_view(tmp_path, stride, view_offset, length,
+                                                                      acc_offset, count):
+    """Any bufferView stride/offset/length and accessor offset/count: an error, or points from the view only."""
+    import numpy as np
+
+    view = {"byteOffset": view_offset, "byteLength": length}
+    if stride is not None:
+        view["byteStride"] = stride
+    path = tmp_path / "x.gltf"
+    path.write_bytes(_gltf_with(view, {"byteOffset": acc_offset, "count": count}))
+    try:
+        asset = io.read(path)
+    except ToolkitError:
+        return
+    points = asset.meshes[0].points
+    # The only bytes there are three float32 points 0..1 and the indices: nothing else can appear.
+    assert np.all(np.isfinite(points)) and points.shape[0] <= 3
+
+
+_SEGMENTS = st.lists(st.sampled_from(["..", ".", "a", "b", "Runtime", "", "/", "secret"]), min_size=1, max_size=8)
+
+
+@FUZZ
+@given(segments=_SEGMENTS)
+def test_confined_paths_stay_inside_the_root(tmp_path, segments):
+    """However a reference is spelled, confine() returns a path inside the root or refuses it."""
+    from toolkit.safety import OutsideRootError, confine
+
+    root = tmp_path / "root"
+    root.mkdir(exist_ok=True)
+    target = root.joinpath(*segments) if segments[0] != "/" else Path("/").joinpath(*segments[1:])
+    try:
+        resolved = confine(target, root=root, source=root / "x", where="test")
+    except OutsideRootError:
+        assert not str(target.resolve()).startswith(str(root.resolve()) + "/") and target.resolve() != root.resolve()
+        return
+    assert resolved == root.resolve() or root.resolve() in resolved.parents
+
+
+_JSON_VALUES = st.recursive(st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=5)),
+                            lambda inner: st.one_of(st.lists(inner, max_size=3),
+                                                    st.dictionaries(st.text(max_size=4), inner, max_size=3)),
+                            max_leaves=8)
+
+
+@FUZZ
+@given(field=st.sampled_from(["fps", "order", "units", "joints", "joint_orders", "times", "channels", "values"]),
+       value=_JSON_VALUES)
+def test_track_fields_of_any_json_type_are_read_errors(tmp_path, field, value):
+    import json
+
+    doc = json.loads(SEEDS["json"]())
+    doc[field] = value
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps(doc))
+    try:
+        read_tracks(path)
+    except ToolkitError:
+        pass
+
+
+@FUZZ
+@given(count=st.one_of(st.integers(-10, 20), st.sampled_from(["-2", "1e9", "3.5", "x", "99999999999"])))
+def test_bvh_channel_counts(tmp_path, count):
+    path = tmp_path / "x.bvh"
+    path.write_text(f"HIERARCHY\nROOT hip\n{{\nOFFSET 0 0 0\nCHANNELS {count} Xrotation Yrotation Zrotation\n}}\n"
+                    "MOTION\nFrames: 1\nFrame Time: 0.04\n0 0 0\n")
+    try:
+        io.read(path)
+    except ToolkitError:
+        pass

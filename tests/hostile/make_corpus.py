@@ -349,6 +349,12 @@ def build(root: str | Path) -> list[Case]:
     f = case("cr2-3000-actor-chain", "linear-time", ["info", "asset/x.cr2"], [2], stderr="geometry")
     actors = "".join(f"actor a{k}:1\n{{\nparent {'a' + str(k - 1) + ':1' if k else 'UNIVERSE'}\n}}\n" for k in range(3000))
     _write(f / "asset" / "x.cr2", "{\nfigureResFile missing.obj\n" + actors + "}\n")
+    f = case("cr2-3000-actor-chain-rigged", "linear-time", ["info", "asset/x.cr2"], [0])
+    actors = "".join(f"actor a{k}:1\n{{\ngeomHandlerGeom 13 a{k}\n}}\n" for k in range(3000))
+    actors += "".join(f"actor a{k}:1\n{{\nparent {'a' + str(k - 1) + ':1' if k else 'UNIVERSE'}\norigin 0 {k / 1000} 0\n"
+                      f"endPoint 0 {(k + 1) / 1000} 0\n}}\n" for k in range(3000))
+    _write(f / "asset" / "x.cr2", "{\nfigureResFile x.obj\n" + actors + "}\n")
+    _write(f / "asset" / "x.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\ng a5\nf 1 2 3\n")
     f = case("cr2-deep-braces", "clean-error", ["info", "asset/x.cr2"], [2])
     _write(f / "asset" / "x.cr2", "{\n" + "a {\n" * 100_000 + "}\n" * 100_000 + "}\n")
     f = case("cr2-actor-cycle", "clean-error", ["info", "asset/x.cr2"], [2], stderr="cycle")

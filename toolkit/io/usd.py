@@ -581,8 +581,7 @@ class _StageLayers:
         self.layers.append(top)
         while queue:
             layer = queue.pop()
-            source = _package_file(layer.identifier) if layer.identifier.startswith(("/", ".")) or os.path.isabs(
-                _package_file(layer.identifier)) else str(path)
+            source = _package_file(layer.realPath or "") or str(path)
             for asset in sorted(layer.GetCompositionAssetDependencies()):
                 if not asset:
                     continue
