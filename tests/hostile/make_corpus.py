@@ -247,6 +247,10 @@ def build(root: str | Path) -> list[Case]:
         f = case(name, "outside-root", ["convert", "asset/Runtime/Libraries/fig.cr2", "-o", "out/x.glb"], [2])
         _write(f / "outside" / "secret.obj", f"# {MARKER}\n" + _OBJ)
         _write(f / "asset" / "Runtime" / "Libraries" / "fig.cr2", _CR2.format(res=res))
+    f = case("validate-poser-outside", "outside-root", ["validate", "asset/Runtime/Libraries/fig.cr2"], [1],
+             stdout="ASSET_OUTSIDE_ROOT")
+    _write(f / "outside" / "secret.obj", f"# {MARKER}\n" + _OBJ)
+    _write(f / "asset" / "Runtime" / "Libraries" / "fig.cr2", _CR2.format(res=":Runtime:..:..:outside:secret.obj"))
     f = case("poser-mtllib-outside", "outside-root", ["convert", "asset/Runtime/Libraries/fig.cr2", "-o", "out/x.glb"], [2])
     _write(f / "outside" / "x.mtl", f"newmtl skin\nKd 1 0 0\nmap_Kd tex.png\n# {MARKER}\n")
     _write(f / "outside" / "tex.png", _PNG)
@@ -335,6 +339,10 @@ def build(root: str | Path) -> list[Case]:
     _json(f / "asset" / "x.gltf", _triangle_gltf({"nodes": nodes + [{"mesh": 0}], "scenes": [{"nodes": [0, n]}],
                                                  "animations": [{"samplers": [], "channels": []}],
                                                  "skins": [{"joints": [0, n - 1]}]}))
+    f = case("gltf-chain-20000-nodes-unskinned", "linear-time", ["convert", "asset/x.gltf", "-o", "out/x.glb"], [0])
+    n = 20_000
+    nodes = [{"name": f"n{k}", "children": [k + 1]} for k in range(n - 1)] + [{"name": f"n{n - 1}", "mesh": 0}]
+    _json(f / "asset" / "x.gltf", _triangle_gltf({"nodes": nodes, "scenes": [{"nodes": [0]}]}))
     f = case("gltf-deep-json", "clean-error", ["convert", "asset/x.gltf", "-o", "out/x.glb"], [2])
     _write(f / "asset" / "x.gltf", '{"asset": {"version": "2.0"}, "extras": ' + "[" * 100_000 + "]" * 100_000 + "}")
 

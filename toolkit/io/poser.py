@@ -519,8 +519,10 @@ def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = N
         tried.append(Path(explicit))
         if Path(explicit).is_file():
             return Path(explicit)
-    if outside:
-        safety.confine(outside[0], root=root, source=cr2, where=f"figureResFile {res}")
+    if outside:  # the figure cannot be read without its geometry: an error even with skip_outside
+        raise safety.OutsideRootError(f"{outside[0].resolve()} is outside the figure's Runtime {root}; refusing to "
+                                      f"read it (--allow-path DIR allows a folder, --geometry PATH names the OBJ "
+                                      f"yourself)", path=cr2, where=f"figureResFile {res}")
     listed = "; ".join(str(t) for t in dict.fromkeys(tried)) or "(the CR2 names no figureResFile)"
     raise ReadError(f"geometry {res!r} not found; tried: {listed}. Pass geometry=PATH (--geometry)", path=cr2)
 
