@@ -510,7 +510,7 @@ class _Reader:
         self.path = path
         self.options = options
         self._check_structure()
-        self.external_bytes = 0
+        self.external_bytes = len(glb_blob) if glb_blob else 0  # the GLB chunk counts toward the total too
         self.buffers = [self._buffer(i, b, glb_blob) for i, b in enumerate(doc.buffers)]
         self.report: list[str] = []
         self.findings: list[Finding] = []
@@ -608,6 +608,9 @@ class _Reader:
             raise self.error(f"count must be a positive integer, got {count!r}", where)
         check_limit("vertices", count, "accessor count", path=self.path, where=where)
         if acc.bufferView is None:
+            # Zeros (then sparse values) from no bytes at all: bounded on its own, 3 values per vertex at most.
+            check_limit("vertices", count * width / 3, "elements / 3 of an accessor without a bufferView",
+                        path=self.path, where=where)
             values = np.zeros((count, width), dtype=dtype)
         else:
             if not _is_int(acc.bufferView) or not 0 <= acc.bufferView < len(self.doc.bufferViews or []):
