@@ -412,7 +412,8 @@ def build(root: str | Path) -> list[Case]:
     _json(f / "asset" / "a.gltf", _triangle_gltf(buffer_uri="b.bin"))
     f = case("convert-output-is-input", "overwrite", ["convert", "asset/a.gltf", "-o", "asset/../asset/a.gltf"], [2])
     _json(f / "asset" / "a.gltf", _triangle_gltf())
-    f = case("obj-output-texture-is-input", "overwrite", ["convert", "asset/x.obj", "-o", "asset/x.usda"], [0, 2])
+    # The USD writer would write textures/tex.png: the same bytes as the input's, so it leaves the file alone.
+    f = case("obj-output-texture-is-input", "overwrite", ["convert", "asset/x.obj", "-o", "asset/x.usda"], [0])
     _write(f / "asset" / "textures" / "tex.png", _PNG.replace(MARKER.encode(), b"A" * len(MARKER)))
     _write(f / "asset" / "x.mtl", "newmtl skin\nKd 1 0 0\nmap_Kd textures/tex.png\n")
     _write(f / "asset" / "x.obj", _OBJ_MTL.format(lib="x.mtl"))

@@ -386,7 +386,10 @@ def _save(stage, path: Path, files: dict[str, bytes]) -> None:
     if not folder.is_dir():
         raise WriteError(f"folder {str(folder)!r} does not exist", path=path)
     ext = path.suffix.lower()
-    safety.check_outputs([path] + ([folder / rel for rel in files] if ext != ".usdz" else []))
+    # A texture already there with the same bytes is left as it is (not written, so not checked).
+    rewritten = [folder / rel for rel, data in files.items()
+                 if ext != ".usdz" and not ((folder / rel).is_file() and (folder / rel).read_bytes() == data)]
+    safety.check_outputs([path] + rewritten)
     with tempfile.TemporaryDirectory(prefix=".toolkit-usd-", dir=folder) as tmp:
         tmp_dir = Path(tmp)
         layer_name = path.stem + (".usdc" if ext in (".usdz", ".usd") else ext)
