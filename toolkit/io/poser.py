@@ -39,11 +39,13 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
+from .. import safety
 from ..canonical import CANONICAL_JOINT_NAMES, MIN_CANONICAL_MATCHES, canonical_joints, match_joint_names
 from ..conventions import POSER_UNIT_METERS
 from ..errors import ReadError, UsageError
 from ..limits import limit
 from ..model import Asset, BlendShape, Mesh, Skeleton, Skin
+from ..safety import OutsideRootError
 from ..ops.weights import compact_influences
 from . import register_format
 from .obj import parse_obj, to_mesh
@@ -479,7 +481,8 @@ def runtime_root(cr2: Path) -> Path:
     return folder
 
 
-def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = None) -> Path:
+def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = None, *,
+                     what: str = "figureResFile") -> Path:
     """Where the figure's OBJ is: Runtime-relative, beside the CR2, or ``explicit``; errors list every try.
 
     A ``figureResFile`` must name a file inside the figure's :func:`runtime_root` (or a folder the
@@ -522,7 +525,7 @@ def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = N
     if outside:  # the figure cannot be read without its geometry: an error even with skip_outside
         raise safety.OutsideRootError(f"{outside[0].resolve()} is outside the figure's Runtime {root}; refusing to "
                                       f"read it (--allow-path DIR allows a folder, --geometry PATH names the OBJ "
-                                      f"yourself)", path=cr2, where=f"figureResFile {res}")
+                                      f"yourself)", path=cr2, where=f"{what} {res}")
     listed = "; ".join(str(t) for t in dict.fromkeys(tried)) or "(the CR2 names no figureResFile)"
     raise ReadError(f"geometry {res!r} not found; tried: {listed}. Pass geometry=PATH (--geometry)", path=cr2)
 
@@ -877,11 +880,20 @@ def prop_parts(figure: PoserFigure, skeleton: Skeleton, scale: float,
                                   if n.key in ("v", "vt", "vn", "f", "g", "usemtl"))
                 data = parse_obj(figure.path, text=text)
             elif prop.geometry is not None:
-                data = parse_obj(resolve_geometry(figure.path, prop.geometry))
+                data = parse_obj(resolve_geometry(figure.path, prop.geometry,
+                                                  what=f"{prop.kind} {prop.name}: objFileGeom"))
             else:
                 left_out.append(f"{prop.kind} {prop.name} (no geometry)")
                 continue
-            mesh = to_mesh(data, scale=scale, name=prop.name)
+            mesh = to_mesh(data, scale=scale, name=prop.name, root=runtime_root(figure.path))
+        except OutsideRootError as exc:  # outside the Runtime: an error, unless outside references are skipped
+            session = safety.current()
+            if session is None or not session.skip_outside:
+                raise
+            session.outside.append(safety.OutsideReference(source=str(figure.path), where=exc.where or prop.name,
+                                                           target=exc.message.split(" is outside")[0]))
+            left_out.append(f"{prop.kind} {prop.name} (geometry outside the Runtime)")
+            continue
         except ReadError as exc:
             left_out.append(f"{prop.kind} {prop.name} ({exc})")
             continue
