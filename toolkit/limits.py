@@ -14,6 +14,7 @@ file's header or JSON, before anything is allocated for it (see
 | glTF nodes | 1,000,000 | ``TOOLKIT_MAX_NODES`` |
 | glTF file and all its buffers together | 2 GiB | ``TOOLKIT_MAX_BUFFER_BYTES`` |
 | USD layers of one stage | 10,000 | ``TOOLKIT_MAX_LAYERS`` |
+| Poser morph delta lines (``d``) of one figure | 10,000,000 | ``TOOLKIT_MAX_MORPH_DELTAS`` |
 | OBJ file | 1 GiB | (``toolkit.io.obj.MAX_OBJ_BYTES``) |
 | FBX file, nodes, samples | 2 GiB, 200,000, 50,000,000 | (``toolkit.io.fbx.MAX_FBX_*``) |
 """
@@ -24,12 +25,12 @@ from pathlib import Path
 
 _DEFAULTS = {"vertices": 20_000_000, "joints": 10_000, "frames": 1_000_000,
              "decompressed_bytes": 256 * 1024 * 1024, "statements": 500_000, "nodes": 1_000_000,
-             "buffer_bytes": 2 * 1024 ** 3, "layers": 10_000}
+             "buffer_bytes": 2 * 1024 ** 3, "layers": 10_000, "morph_deltas": 10_000_000}
 
 
 def limit(name: str) -> int:
     """The limit called ``name`` (``vertices``, ``joints``, ``frames``, ``decompressed_bytes``,
-    ``statements``, ``nodes``, ``buffer_bytes``, ``layers``)."""
+    ``statements``, ``nodes``, ``buffer_bytes``, ``layers``, ``morph_deltas``)."""
     value = os.environ.get(f"TOOLKIT_MAX_{name.upper()}")
     if value:
         try:

@@ -357,6 +357,12 @@ def build(root: str | Path) -> list[Case]:
     f = case("crz-60MB-inflated", "limit", ["info", "asset/x.crz"], [2])
     body = "{\nversion\n\t{\n\tnumber 11\n\t}\n" + "a 1 2\n" * 10_000_000 + "}\n"
     _write(f / "asset" / "x.crz", gzip.compress(body.encode(), 9))
+    f = case("crz-11M-morph-deltas", "limit", ["info", "asset/Runtime/Libraries/fig.crz"], [2], stderr="morph delta")
+    _write(f / "asset" / "Runtime" / "Geometries" / "fig.obj", _OBJ)
+    morph = ("\tchannels\n\t\t{\n\t\ttargetGeom flood\n\t\t\t{\n\t\t\tdeltas\n\t\t\t\t{\n"
+             + "\t\t\t\td 1 0 0 0\n" * 11_000_000 + "\t\t\t\t}\n\t\t\t}\n\t\t}\n")
+    cr2 = _CR2.format(res=":Runtime:Geometries:fig.obj").replace("\tendPoint 0.9 0 0\n", "\tendPoint 0.9 0 0\n" + morph, 1)
+    _write(f / "asset" / "Runtime" / "Libraries" / "fig.crz", gzip.compress(cr2.encode(), 6))
     f = case("crz-gzip-bomb", "limit", ["info", "asset/x.crz"], [2], env={"TOOLKIT_MAX_DECOMPRESSED_BYTES": "1000000"})
     _write(f / "asset" / "x.crz", gzip.compress(b"{\n" + b" " * 5_000_000 + b"}\n", 9))
     f = case("cr2-1e6-actors", "limit", ["info", "asset/x.crz"], [2])

@@ -302,7 +302,12 @@ def morph_deltas(text: str) -> dict[tuple[str, str], np.ndarray]:
     The grammar drops ``d`` lines to read a rig fast (they are most of a CR2); this pass
     finds each morph's ``deltas { ... }`` block and converts it in one go. Poser units.
     """
+    import warnings
+
+    from ..limits import check_limit
+
     out: dict[tuple[str, str], np.ndarray] = {}
+    total = 0
     heads = list(_MORPH_HEADS.finditer(text))
     actor = None
     for k, match in enumerate(heads):
@@ -318,13 +323,18 @@ def morph_deltas(text: str) -> dict[tuple[str, str], np.ndarray]:
         closed = text.find("}", opened, stop) if opened >= 0 else -1
         if closed < 0:
             continue
-        body = text[opened + 1:closed].replace("d", " ").split()
-        if not body:
-            continue
         where = f"actor {actor!r} targetGeom {rest[0]!r}"
+        # Counted before they are converted (numbers parsed without a Python string per token).
+        total += text.count("\n", opened, closed)
+        check_limit("morph_deltas", total, "morph delta lines", where=where)
+        body = text[opened + 1:closed].replace("d", " ")
+        if not body.strip():
+            continue
         try:
-            values = np.array(body, dtype=np.float64)
-        except ValueError:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", DeprecationWarning)
+                values = np.fromstring(body, dtype=np.float64, sep=" ")
+        except (ValueError, DeprecationWarning):
             raise ReadError("a morph delta is not 'd INDEX DX DY DZ'", where=where) from None
         if values.size % 4 or not np.all(np.isfinite(values)):
             raise ReadError("morph deltas must be 'd INDEX DX DY DZ' of finite numbers", where=where)

@@ -78,6 +78,31 @@ def _lines(text: str) -> Iterator[str]:
             yield line
 
 
+#: A run of morph-delta lines (``d INDEX DX DY DZ``, no braces; LF or CRLF).
+_DELTA_RUN = re.compile(r"(?:[ \t]*d[ \t][^\n{}]*\n){1,1024}")  # bounded: sre keeps state per repeat
+
+
+def _numbered_lines_without_deltas(text: str) -> Iterator[tuple[int, str]]:
+    """``(line number, line)`` for every line but the morph deltas; a run of deltas is skipped in one
+    step in C (most of a CR2's lines are deltas: one Python step each would dominate reading it)."""
+    number, position, end_of_text = 1, 0, len(text)
+    while position < end_of_text:
+        run = _DELTA_RUN.match(text, position)
+        if run:
+            number += text.count("\n", position, run.end())
+            position = run.end()
+            continue
+        end = text.find("\n", position)
+        if end < 0:
+            end = end_of_text
+        line = text[position:end]
+        for k, piece in enumerate(line.split("\r") if "\r" in line else (line,)):
+            if piece and not (piece.lstrip()[:2] in ("d ", "d\t") and "{" not in piece and "}" not in piece):
+                yield number + k, piece
+        number += 1
+        position = end + 1
+
+
 def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = frozenset()) -> Node:
     """Parse Poser text into a tree; the returned node holds the file's top-level statements.
 
@@ -114,7 +139,7 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
     collecting = gc.isenabled()
     gc.disable()  # millions of small nodes: the cyclic collector would rescan them over and over
     try:
-        for number, line in enumerate(_lines(text), start=1):
+        for number, line in (_numbered_lines_without_deltas(text) if skip_d else enumerate(_lines(text), start=1)):
             if "{" not in line and "}" not in line:  # most lines: one statement or a continuation
                 if skip_d and line.lstrip()[:2] in ("d ", "d\t"):
                     continue
