@@ -150,6 +150,12 @@ class _Tree:
             if p >= 0:
                 self.children[p].append(i)
         self.leaves = [i for i in range(self.count) if not self.children[i]]
+        # Depth of every joint in one pass (the skeleton is parents first): sorting by it must not walk
+        # each joint's path to the root (quadratic for a long chain).
+        self.depth = np.zeros(self.count, dtype=np.int64)
+        for i, p in enumerate(self.parents):
+            if p >= 0:
+                self.depth[i] = self.depth[p] + 1
 
     def path_to_root(self, j: int) -> list[int]:
         out = []
@@ -519,7 +525,7 @@ def map_skeleton(skeleton: Skeleton, overrides: Mapping[str, str | None] | None 
     ancestors = _canonical_ancestors()
     taken = {lab: j for j, lab in labels.items()}
     structural = set(labels)
-    order = sorted(range(len(names)), key=lambda j: tree.path_to_root(j).__len__())
+    order = sorted(range(len(names)), key=lambda j: int(tree.depth[j]))
     for j in order:
         if j in labels or not proposals[j]:
             continue
