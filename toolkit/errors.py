@@ -66,3 +66,12 @@ class MissingDependencyError(ToolkitError):
 
 class InternalError(ToolkitError):
     """The toolkit itself is broken (a data file it ships is missing or unreadable), not the input."""
+
+
+class InvalidInputError(ReadError, ValidationError):
+    """An input file breaks the model's rules or a limit while it is read: unreadable input (exit 2).
+
+    It is both a :class:`ReadError` and a :class:`ValidationError`, so code catching either keeps working.
+    """
+
+    exit_code = 2

@@ -10,6 +10,7 @@ the 32 numbers of ``sphereMatsRaw``). CRLF or LF, any whitespace.
 """
 from __future__ import annotations
 
+import gc
 import gzip
 import os
 import re
@@ -59,6 +60,49 @@ def _is_continuation(token: str) -> bool:
     return bool(_NUMBER.match(token)) or (":" in token and not token.startswith(":"))
 
 
+def _lines(text: str) -> Iterator[str]:
+    """The lines of ``text`` one at a time (LF, CRLF or CR), without building a list of them all."""
+    start, end_of_text = 0, len(text)
+    while start < end_of_text:
+        end = text.find("\n", start)
+        if end < 0:
+            end = end_of_text
+        line = text[start:end]
+        start = end + 1
+        if "\r" in line:
+            pieces = line.split("\r")
+            if not pieces[-1]:
+                pieces.pop()
+            yield from pieces
+        else:
+            yield line
+
+
+#: A run of morph-delta lines (``d INDEX DX DY DZ``, no braces; LF or CRLF).
+_DELTA_RUN = re.compile(r"(?:[ \t]*d[ \t][^\n{}]*\n){1,1024}")  # bounded: sre keeps state per repeat
+
+
+def _numbered_lines_without_deltas(text: str) -> Iterator[tuple[int, str]]:
+    """``(line number, line)`` for every line but the morph deltas; a run of deltas is skipped in one
+    step in C (most of a CR2's lines are deltas: one Python step each would dominate reading it)."""
+    number, position, end_of_text = 1, 0, len(text)
+    while position < end_of_text:
+        run = _DELTA_RUN.match(text, position)
+        if run:
+            number += text.count("\n", position, run.end())
+            position = run.end()
+            continue
+        end = text.find("\n", position)
+        if end < 0:
+            end = end_of_text
+        line = text[position:end]
+        for k, piece in enumerate(line.split("\r") if "\r" in line else (line,)):
+            if piece and not (piece.lstrip()[:2] in ("d ", "d\t") and "{" not in piece and "}" not in piece):
+                yield number + k, piece
+        number += 1
+        position = end + 1
+
+
 def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = frozenset()) -> Node:
     """Parse Poser text into a tree; the returned node holds the file's top-level statements.
 
@@ -72,53 +116,65 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
         For unbalanced braces, naming the line of the stray ``}`` or of the
         block a truncated file leaves open.
     """
+    from ..limits import limit
+
     root = Node(key="", args=[], line=0, children=[])
     stack = [root]
-    for number, line in enumerate(text.splitlines(), start=1):
-        if ignore:
-            head = line.lstrip()[:3]
-            if head[:2] in ("d ", "d\t") and "d" in ignore and "{" not in line and "}" not in line:
+    budget = limit("statements")
+    skip_d = "d" in ignore
+    number = 0
+
+    def flush(words: list[str]) -> None:
+        nonlocal budget
+        budget -= 1 + len(words) // 64
+        if budget < 0:
+            raise ReadError(f"more than {limit('statements')} statements (set TOOLKIT_MAX_STATEMENTS to "
+                            f"raise the limit)", path=path, where=f"line {number}")
+        block = stack[-1].children
+        if block and _is_continuation(words[0]) and block[-1].children is None:
+            block[-1].args.extend(words)
+        else:
+            block.append(Node(key=words[0], args=words[1:], line=number))
+
+    collecting = gc.isenabled()
+    gc.disable()  # millions of small nodes: the cyclic collector would rescan them over and over
+    try:
+        for number, line in (_numbered_lines_without_deltas(text) if skip_d else enumerate(_lines(text), start=1)):
+            if "{" not in line and "}" not in line:  # most lines: one statement or a continuation
+                if skip_d and line.lstrip()[:2] in ("d ", "d\t"):
+                    continue
+                words = line.split()
+                if words:
+                    flush(words)
                 continue
-        if "{" not in line and "}" not in line:   # most lines: one statement or a continuation, no block
-            tokens = line.split()                 # the tokens _TOKEN finds when there is no brace
-            if tokens:
-                block = stack[-1].children
-                if block and block[-1].children is None and _is_continuation(tokens[0]):
-                    block[-1].args.extend(tokens)
+            words = []
+            for token in _TOKEN.findall(line):
+                if token == "{":
+                    if words:
+                        flush(words)
+                        words = []
+                    block = stack[-1].children
+                    if block and block[-1].children is None:
+                        owner = block[-1]
+                    else:
+                        owner = Node(key="", args=[], line=number)
+                        block.append(owner)
+                    owner.children = []
+                    stack.append(owner)
+                elif token == "}":
+                    if words:
+                        flush(words)
+                        words = []
+                    if len(stack) == 1:
+                        raise ReadError("unbalanced '}': no block is open here", path=path, where=f"line {number}")
+                    stack.pop()
                 else:
-                    block.append(Node(key=tokens[0], args=tokens[1:], line=number))
-            continue
-        words: list[str] = []
-
-        def flush() -> None:
-            if not words:
-                return
-            block = stack[-1].children
-            if block and _is_continuation(words[0]) and block[-1].children is None:
-                block[-1].args.extend(words)
-            else:
-                block.append(Node(key=words[0], args=words[1:], line=number))
-            words.clear()
-
-        for token in _TOKEN.findall(line):
-            if token == "{":
-                flush()
-                block = stack[-1].children
-                if block and block[-1].children is None:
-                    owner = block[-1]
-                else:
-                    owner = Node(key="", args=[], line=number)
-                    block.append(owner)
-                owner.children = []
-                stack.append(owner)
-            elif token == "}":
-                flush()
-                if len(stack) == 1:
-                    raise ReadError("unbalanced '}': no block is open here", path=path, where=f"line {number}")
-                stack.pop()
-            else:
-                words.append(token)
-        flush()
+                    words.append(token)
+            if words:
+                flush(words)
+    finally:
+        if collecting:
+            gc.enable()
     if len(stack) > 1:
         opened = stack[-1]
         what = "'" + " ".join([opened.key, *opened.args]) + "'" if opened.key else "'{'"
