@@ -56,6 +56,7 @@ from ..ops.mapping import canonicalize_names
 from ..conventions import DEFAULT_FPS
 from ..errors import MissingDependencyError, ReadError, ToolkitError, UsageError, ValidationError
 from ..limits import limit
+from ..model.skeleton import unique_names
 from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
 from ..model.blendshape import Inbetween
 from ..ops.geometry import triangulate_polygons, unit_normals, vertex_normals
@@ -460,7 +461,7 @@ def _build(rd: _Reader, ufbx) -> Asset:
             if c["bone"] is not None:
                 # The link's matrix at bind time (TransformLink), as the FBX SDK's linear skinning uses it.
                 bind[node_to_joint[c["bone"]]] = c["bind_to_world"]
-        names = _unique([rd.names[n] or f"joint_{n}" for n in joints])
+        names = unique_names([rd.names[n] or f"joint_{n}" for n in joints])
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest, bind_world=bind,
                             source_names=[rd.names[n] or f"joint_{n}" for n in joints])
         skeleton, mapped = canonicalize_names(skeleton)
@@ -490,7 +491,7 @@ def _build(rd: _Reader, ufbx) -> Asset:
                            face_materials=d["face_materials"], materials=tuple(d["materials"]),
                            source_vertex=d["source_vertex"]))
         skins.append(skin)
-    mesh_names = _unique([m.name for m in meshes])
+    mesh_names = unique_names([m.name for m in meshes])
     meshes = [m if m.name == n else Mesh(**{**m.__dict__, "name": n}) for m, n in zip(meshes, mesh_names)]
     animations = []
     stacks = rd.stacks()
@@ -604,22 +605,6 @@ def _rigid_skin(rd: _Reader, node: int, node_to_joint: dict[int, int], skeleton:
     k = node_to_joint[n]
     return Skin(joint_indices=np.full((n_points, 1), k), weights=np.ones((n_points, 1)),
                 geom_bind=skeleton.bind_world[k] @ invert_affine(rd.node_to_world[n]))
-
-
-def _unique(names: list[str]) -> list[str]:
-    seen: dict[str, int] = {}
-    out = []
-    for name in names:
-        if name in seen:
-            seen[name] += 1
-            candidate = f"{name}_{seen[name]}"
-            while candidate in seen:
-                seen[name] += 1
-                candidate = f"{name}_{seen[name]}"
-            name = candidate
-        seen.setdefault(name, 0)
-        out.append(name)
-    return out
 
 
 def read(path: str | Path, *, fps: float | None = None, clip: str | int | None = None, strict: bool = False,

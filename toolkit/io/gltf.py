@@ -28,6 +28,7 @@ from ..ops.mapping import canonicalize_names
 from ..errors import ReadError, UsageError
 from ..conventions import DUAL_QUATERNION_SKINNING
 from ..limits import check_frames, check_limit, limit
+from ..model.skeleton import unique_names
 from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
 from ..ops.geometry import unit_normals
 from ..ops.validate import Finding
@@ -828,22 +829,6 @@ def _json_value(value: Any) -> Any:
     return value
 
 
-def _unique_names(names: list[str]) -> list[str]:
-    seen: dict[str, int] = {}
-    out = []
-    for name in names:
-        if name in seen:
-            seen[name] += 1
-            candidate = f"{name}_{seen[name]}"
-            while candidate in seen:
-                seen[name] += 1
-                candidate = f"{name}_{seen[name]}"
-            name = candidate
-        seen.setdefault(name, 0)
-        out.append(name)
-    return out
-
-
 def _sample(times: np.ndarray, keys: np.ndarray, values: np.ndarray, interpolation: str,
             is_rotation: bool) -> np.ndarray:
     """Evaluate one sampler at ``times`` (clamped at both ends)."""
@@ -1022,7 +1007,7 @@ def _build_asset(rd: _Reader) -> Asset:
     skeleton = None
     node_to_joint = {n: k for k, n in enumerate(joints)}
     if joints:
-        names = _unique_names([nodes[n].name or f"joint_{n}" for n in joints])
+        names = unique_names([nodes[n].name or f"joint_{n}" for n in joints])
         parents = np.array([node_to_joint.get(int(parent_of[n]), -1) for n in joints])
         rest = np.array([local[n] if parents[k] >= 0 else world[n] for k, n in enumerate(joints)])
         bind = np.array([world[n] for n in joints])
@@ -1069,7 +1054,7 @@ def _build_asset(rd: _Reader) -> Asset:
             skin = _rigid_skin(i, parent_of, node_to_joint, skeleton, world, mesh.points.shape[0])
         meshes.append(mesh)
         mesh_skins.append(skin)
-    names = _unique_names([m.name for m in meshes])
+    names = unique_names([m.name for m in meshes])
     meshes = [m if m.name == n else Mesh(**{**m.__dict__, "name": n}) for m, n in zip(meshes, names)]
     animations = []
     if skeleton is not None:
@@ -1235,7 +1220,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         names = extras.get("targetNames")
         names = [str(n) for n in names] if isinstance(names, list) and len(names) == target_count else \
             [f"target_{k}" for k in range(target_count)]
-        names = _unique_names(names)
+        names = unique_names(names)
         defaults = list(node_weights if node_weights is not None else (gmesh.weights or []))
         defaults = [float(w) for w in defaults] if len(defaults) == target_count else [0.0] * target_count
         for k in range(target_count):

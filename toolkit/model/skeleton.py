@@ -59,6 +59,23 @@ def local_to_world(parents: np.ndarray, local: np.ndarray) -> np.ndarray:
     return world
 
 
+def unique_names(names: list[str]) -> list[str]:
+    """``names`` with repeats made unique by a ``_<n>`` suffix (``hip``, ``hip_1``, ...), order kept."""
+    seen: dict[str, int] = {}
+    out = []
+    for name in names:
+        if name in seen:
+            seen[name] += 1
+            candidate = f"{name}_{seen[name]}"
+            while candidate in seen:
+                seen[name] += 1
+                candidate = f"{name}_{seen[name]}"
+            name = candidate
+        seen.setdefault(name, 0)
+        out.append(name)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class Skeleton:
     """A joint hierarchy in parents-first order.
