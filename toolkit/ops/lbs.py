@@ -11,7 +11,7 @@ from ..transforms import invert_affine
 from ..conventions import DUAL_QUATERNION_SKINNING
 from .blendshapes import add_skinned_offsets, mesh_blend_weights, morphed_points
 from .fk import forward_kinematics
-from .skinning import dual_quaternion_skin_points
+from .skinning import checked_joint_indices, dual_quaternion_skin_points
 
 if TYPE_CHECKING:  # pragma: no cover
     from scipy import sparse
@@ -83,9 +83,7 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: 
     vertices = skin.vertex_count
     if points.shape != (vertices, 3):
         raise ValidationError(f"points must have shape ({vertices}, 3), got {points.shape}")
-    idx = skin.joint_indices.astype(np.int64)
-    if idx.size and (idx.min() < 0 or idx.max() >= joints):
-        raise ValidationError(f"skin uses joint {int(idx.max())} but only {joints} skinning matrices were given")
+    idx = checked_joint_indices(skin, joints)
     bound = points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
     homogeneous = np.hstack([bound, np.ones((vertices, 1))])
     # S[(j, c), (f, i)] = skinning[f, j, i, c] for the three upper rows i.
@@ -317,9 +315,7 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
     vertices = skin.vertex_count
     if points.shape != (vertices, 3):
         raise ValidationError(f"points must have shape ({vertices}, 3), got {points.shape}")
-    idx = skin.joint_indices.astype(np.int64)
-    if idx.size and (idx.min() < 0 or idx.max() >= joints):
-        raise ValidationError(f"skin uses joint {int(idx.max())} but only {joints} skinning matrices were given")
+    idx = checked_joint_indices(skin, joints)
     step = chunk_frames or frames_per_chunk(vertices, dtype=dtype)
     bound = points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
     homogeneous = np.hstack([bound, np.ones((vertices, 1))])

@@ -16,6 +16,14 @@ from ..model import Skin
 from ..transforms import matrix_to_quat, quat_multiply
 
 
+def checked_joint_indices(skin: Skin, joints: int) -> np.ndarray:
+    """The skin's joint indices (V, K) as int64, checked against the ``joints`` skinning matrices given."""
+    idx = skin.joint_indices.astype(np.int64)
+    if idx.size and (idx.min() < 0 or idx.max() >= joints):
+        raise ValidationError(f"skin uses joint {int(idx.max())} but only {joints} skinning matrices were given")
+    return idx
+
+
 def _rigid_and_scale(skinning: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rotations (..., 4), translations (..., 3) and scale/shear matrices (..., 3, 3) of skinning matrices."""
     linear = skinning[..., :3, :3]
@@ -56,9 +64,7 @@ def dual_quaternion_skin_points(points: np.ndarray, skin: Skin, skinning: np.nda
     if points.shape[-2:] != (vertices, 3) or (per_frame and points.shape[0] != frames):
         raise ValidationError(f"points must have shape ({vertices}, 3) or ({frames}, {vertices}, 3), "
                               f"got {points.shape}")
-    idx = skin.joint_indices.astype(np.int64)
-    if idx.size and (idx.min() < 0 or idx.max() >= joints):
-        raise ValidationError(f"skin uses joint {int(idx.max())} but only {joints} skinning matrices were given")
+    idx = checked_joint_indices(skin, joints)
     g = skin.geom_bind
     bound = points @ g[:3, :3].T + g[:3, 3]
     real, translation, scale = _rigid_and_scale(skinning)                    # (F, J, 4), (F, J, 3), (F, J, 3, 3)
