@@ -39,8 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="detect faster videos at every k-th frame, k = floor(fps / this) (default 30; 0: every frame)")
     p.add_argument("--rate", type=float, default=DEFAULT_FPS, help="output rate v, 24-30 (default 25)")
     p.add_argument("--keyframes", default="auto",
-                   help="auto[:DEGREES] (default auto = 1 degree: the fewest frames that slerp back within "
-                        "DEGREES of every solved rotation), all, or every:N")
+                   help="auto[:DEGREES] (default auto = 1 degree: the fewest frames whose slerp keeps the p95 of "
+                        "the solved rotations within DEGREES, none beyond 3x; jittery keypoints are smoothed "
+                        "first), all, or every:N")
     p.add_argument("--smooth", choices=("none", "savgol", "one-euro"), default="none",
                    help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro)")
     p.add_argument("--refine-calibration", action="store_true",
