@@ -21,30 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def make_asset(vertices: int, frames: int):
-    from toolkit.creation import humanoid, wave_motion
-    from toolkit.model import Asset, Mesh, Skin
-
-    body = humanoid()
-    rng = np.random.default_rng(0)
-    base = body.meshes[0]
-    pick = rng.integers(0, base.vertex_count, vertices)
-    points = base.points[pick] + rng.normal(scale=0.002, size=(vertices, 3))
-    joints = body.skeleton.joint_count
-    idx = np.argsort(rng.random((vertices, joints)), axis=1)[:, :4]
-    idx[:, 0] = body.skins[0].joint_indices[pick, 0]
-    idx[:, 1:] = np.where(idx[:, 1:] == idx[:, :1], (idx[:, 1:] + 1) % joints, idx[:, 1:])
-    w = rng.random((vertices, 4)) ** 2
-    w[:, 0] += 2.0
-    w /= w.sum(axis=1, keepdims=True)
-    faces = np.stack([np.arange(0, vertices - 2, 3), np.arange(1, vertices - 1, 3), np.arange(2, vertices, 3)], 1)
-    mesh = Mesh(name="cloud", points=points, faces=faces)
-    skin = Skin(joint_indices=idx, weights=-np.sort(-w, axis=1))
-    from toolkit.ops.resample import sample_animation
-
-    clip = sample_animation(wave_motion(seconds=frames / 25.0), np.arange(frames) / 25.0)
-    return Asset(skeleton=body.skeleton, meshes=(mesh,), skins=(skin,), animations=(clip,))
+from assets import cloud_asset  # bench/assets.py: the same point cloud as bench/whole.py
 
 
 def time_toolkit(asset) -> float:
@@ -93,7 +70,7 @@ def main() -> int:
     print(f"{'vertices':>9s} {'frames':>6s} {'toolkit s':>10s} {'Mvf/s':>7s} {'BakeSkinning s':>15s} {'Mvf/s':>7s} "
           f"{'ratio':>6s} {'spread':>12s}")
     for n in args.vertices:
-        asset = make_asset(n, args.frames)
+        asset = cloud_asset(n, args.frames)
         frames = asset.animations[0].frame_count
         path = folder / f"cloud{n}.usdc"
         io.write(asset, path)

@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from mocap_views import render
 from toolkit.canonical import canonical_skeleton
 from toolkit.cli import main
 from toolkit.creation import wave_motion
@@ -42,15 +43,7 @@ def truth():
     return skel, clip, keypoint_positions(skel, clip, "body25")
 
 
-def views(cameras, points, noise=0.0, seed=0):
-    rng = np.random.default_rng(seed)
-    out = []
-    for name in ("front", "side"):
-        px = cameras[name].project(points)
-        if noise:
-            px = px + rng.normal(scale=noise, size=px.shape)
-        out.append(np.concatenate([px, np.ones(px.shape[:2] + (1,))], axis=-1))
-    return out
+views = render  # front and side keypoints of the cameras, with optional pixel noise
 
 
 def limb_errors(skel, clip, tracks) -> np.ndarray:
