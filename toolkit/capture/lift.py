@@ -4,13 +4,19 @@ BlazePose estimates, per frame, 3D landmarks in meters around the midpoint of th
 in the camera's axes (x right, y down, z away). With the camera's calibration, each
 keypoint is put on the ray through its pixel at the hips' depth (where the landmarks'
 metric spread matches the image's) plus BlazePose's depth of that landmark relative to the
-hips: the image gives the directions, the detector the relative depths. Without one, the
-landmarks are used as they are, the camera taken as level and looking along the world's
--Z (the subject faces it), and the hips stay at the origin.
+hips: the image gives the directions, the detector the relative depths. Then, frame by
+frame, the depths along those rays are fitted (:func:`fit_segment_depths`) so that the
+limbs and the torso's sides keep their median lengths over the clip while each segment's
+depth difference stays close to BlazePose's (the less visible its ends, the looser). A
+foreshortened limb in the image then gets the depth its length implies, where BlazePose
+alone tends to flatten it. Without a calibration, the landmarks are used as they are, the
+camera taken as level and looking along the world's -Z (the subject faces it), and the
+hips stay at the origin.
 
-Limitation (said in the report): depth comes from a learned prior, not from geometry, so
-it is much less certain than triangulation from two views, and the root does not travel
-without a calibration.
+Limitation (said in the report): a single view cannot resolve depth. Which way a limb
+points, toward the camera or away, and how far, come from a learned prior (the lengths
+only bound how far), so depth is much less certain than triangulation from two views, and
+the root does not travel without a calibration.
 """
 from __future__ import annotations
 
@@ -22,18 +28,27 @@ from ..model.keypoints import LAYOUTS
 from .detect import Detection, to_layout, world_to_layout
 from .pipeline import CaptureResult, capture_views
 
-LIMITATION = ("one view: depth is BlazePose's learned estimate, not triangulated (flexion within about 10 degrees "
-              "of a multi-view reconstruction, body heading and root depth much less certain)")
+LIMITATION = ("one view: a single view cannot resolve depth; it is BlazePose's learned estimate held to constant "
+              "limb lengths, not triangulated (elbow and knee flexion within a median 9-11 degrees of a four-view "
+              "reconstruction, a limb turned away from the camera up to 30 degrees off; body heading and root depth "
+              "much less certain)")
+
+#: The segments whose lengths :func:`fit_segment_depths` holds at their clip medians: the limbs and the torso's sides.
+FIT_SEGMENTS: tuple[tuple[str, str], ...] = (
+    ("LShoulder", "LElbow"), ("LElbow", "LWrist"), ("RShoulder", "RElbow"), ("RElbow", "RWrist"),
+    ("LHip", "LKnee"), ("LKnee", "LAnkle"), ("RHip", "RKnee"), ("RKnee", "RAnkle"),
+    ("LShoulder", "RShoulder"), ("LHip", "RHip"), ("LShoulder", "LHip"), ("RShoulder", "RHip"))
 
 
 def lifted_points(detection: Detection, camera: Camera | None = None, layout: str = "body25",
-                  *, fix_mirrors: bool = True) -> np.ndarray:
+                  *, fix_mirrors: bool = True, fit: bool = True) -> np.ndarray:
     """World points (F, K, 3), meters, of one view; NaN where no person was found.
 
     With a pinhole camera each keypoint lies on the ray through its pixel, at the hips'
     depth plus BlazePose's own depth of that landmark relative to the hips (the image gives
     the directions, the detector only the relative depths); the hips' depth is where the
-    landmarks' metric spread matches their spread in pixels. Without one, BlazePose's metric
+    landmarks' metric spread matches their spread in pixels; with ``fit``, the depths are then
+    fitted to constant limb lengths (:func:`fit_segment_depths`). Without one, BlazePose's metric
     landmarks as they are, the camera taken as level and looking along -Z. Frames whose
     labels jump to the other side (the detector mirrored the body) are swapped back by
     continuity with the frame before.
@@ -48,7 +63,7 @@ def lifted_points(detection: Detection, camera: Camera | None = None, layout: st
         R = camera.R if camera is not None else FRONT_R
         return local @ R                                                    # R.T @ p, per point
     f = float(np.sqrt(camera.K[0, 0] * camera.K[1, 1]))
-    out = np.full(local.shape, np.nan)
+    depth = np.full(local.shape[:2], np.nan)
     for i in range(local.shape[0]):
         ok = (pixels[i, :, 2] > 0.3) & np.all(np.isfinite(local[i]), axis=1)
         if ok.sum() < 4:
@@ -57,13 +72,123 @@ def lifted_points(detection: Detection, camera: Camera | None = None, layout: st
         spread_m = np.sqrt(np.sum(np.var(local[i, ok, :2], axis=0)))
         if spread_px <= 0 or spread_m <= 0:
             continue
-        depth = f * spread_m / spread_px + local[i, :, 2]                   # (K,) along the optical axis
-        rays = cv2.undistortPoints(pixels[i, :, :2].reshape(-1, 1, 2).astype(np.float64), camera.K,
-                                   camera.dist).reshape(-1, 2)
-        cam_points = np.concatenate([rays * depth[:, None], depth[:, None]], axis=1)
-        out[i] = (cam_points - camera.t) @ camera.R                         # R.T @ (p - t)
+        depth[i] = f * spread_m / spread_px + local[i, :, 2]                # (K,) along the optical axis
+    rays = cv2.undistortPoints(pixels[..., :2].reshape(-1, 1, 2).astype(np.float64), camera.K,
+                               camera.dist).reshape(pixels.shape[:2] + (2,))
+    rays = np.concatenate([rays, np.ones(rays.shape[:2] + (1,))], axis=-1)  # (F, K, 3), z = 1
+    if fit:
+        depth = fit_segment_depths(rays, depth, local[..., 2], pixels[..., 2], LAYOUTS[layout])
+    out = (rays * depth[..., None] - camera.t) @ camera.R                  # R.T @ (p - t)
     out[~np.all(np.isfinite(local), axis=-1)] = np.nan
     return out
+
+
+def fit_segment_depths(rays: np.ndarray, depth: np.ndarray, relative_depth: np.ndarray, confidence: np.ndarray,
+                       names: tuple[str, ...] | list[str], *, depth_sigma: float = 0.1, length_sigma: float = 0.02,
+                       iterations: int = 60) -> np.ndarray:
+    """Depths (F, K) along the keypoints' rays that keep the limbs at their clip-median lengths.
+
+    ``rays`` (F, K, 3) are the keypoints' viewing rays in the camera's axes, scaled to z = 1;
+    ``depth`` (F, K), meters along the optical axis, is the start (a point is ``rays * depth``);
+    ``relative_depth`` (F, K), meters, is the detector's depth of each keypoint (only its
+    differences along a segment count); ``confidence`` (F, K) in [0, 1] its visibility.
+
+    Per frame, a Levenberg-Marquardt least-squares fit of the depths of the keypoints of
+    :data:`FIT_SEGMENTS` (all frames at once, vectorized) to three terms: each segment's
+    length against its median over the clip's starting points (``length_sigma`` meters),
+    each segment's depth difference against the detector's (``depth_sigma`` meters, times
+    the smaller confidence of its ends squared: an occluded limb follows its length more),
+    and the mean depth against the start's (the scale stays). The points stay on their rays,
+    so the image is matched exactly. A keypoint outside the segments (head, neck, mid-hip,
+    hands, feet) moves in depth with the keypoints it hangs from. Frames where a segment's
+    keypoint is missing (NaN) keep their starting depths.
+    """
+    names = list(names)
+    segments = [(a, b) for a, b in FIT_SEGMENTS if a in names and b in names]
+    fitted = sorted({names.index(n) for seg in segments for n in seg})
+    if not segments:
+        return depth.copy()
+    column = {k: i for i, k in enumerate(fitted)}
+    a = np.array([column[names.index(s[0])] for s in segments])
+    b = np.array([column[names.index(s[1])] for s in segments])
+    n_seg, n_key = len(segments), len(fitted)
+    R = rays[:, fitted]
+    z0 = depth[:, fitted]
+    frames = np.all(np.isfinite(z0), axis=1) & np.all(np.isfinite(R), axis=(1, 2)) \
+        & np.all(np.isfinite(relative_depth[:, fitted]), axis=1)
+    out = depth.copy()
+    if not frames.any():
+        return out
+    R, z0 = R[frames], z0[frames]
+    rel = relative_depth[frames][:, fitted]
+    conf = np.clip(np.nan_to_num(confidence[frames][:, fitted]), 0.0, 1.0)
+    weight = np.minimum(conf[:, a], conf[:, b]) ** 2 / depth_sigma                 # (n, S)
+    start = R * z0[..., None]
+    lengths = np.median(np.linalg.norm(start[:, a] - start[:, b], axis=-1), axis=0)  # (S,)
+    target = rel[:, a] - rel[:, b]
+    mean0 = z0.mean(axis=1)
+    rows = np.arange(n_seg)
+    n = z0.shape[0]
+
+    def residuals(z):
+        X = R * z[..., None]
+        d = X[:, a] - X[:, b]
+        length = np.maximum(np.linalg.norm(d, axis=-1), 1e-9)
+        u = d / length[..., None]
+        J = np.zeros((n, 2 * n_seg + 1, n_key))
+        J[:, rows, a] = np.sum(u * R[:, a], axis=-1) / length_sigma
+        J[:, rows, b] -= np.sum(u * R[:, b], axis=-1) / length_sigma
+        J[:, n_seg + rows, a] = weight
+        J[:, n_seg + rows, b] = -weight
+        J[:, -1, :] = 1.0 / n_key / 0.01
+        e = np.concatenate([(length - lengths) / length_sigma, (z[:, a] - z[:, b] - target) * weight,
+                            ((z.mean(axis=1) - mean0) / 0.01)[:, None]], axis=1)
+        return e, J
+
+    z = z0.copy()
+    e, J = residuals(z)
+    cost = np.sum(e * e, axis=1)
+    damping = np.full(n, 1e-3)
+    eye = np.eye(n_key)
+    stalled = 0
+    for _ in range(iterations):
+        H = np.einsum("nrk,nrl->nkl", J, J)
+        g = np.einsum("nrk,nr->nk", J, e)
+        H_damped = H + damping[:, None, None] * np.einsum("nkk->nk", H)[:, :, None] * eye + 1e-9 * eye
+        trial = z - np.linalg.solve(H_damped, g[..., None])[..., 0]
+        e_t, J_t = residuals(trial)
+        cost_t = np.sum(e_t * e_t, axis=1)
+        better = cost_t < cost
+        gain = np.where(better, (cost - cost_t) / np.maximum(cost, 1e-12), 0.0)
+        z[better], e[better], J[better], cost[better] = trial[better], e_t[better], J_t[better], cost_t[better]
+        damping = np.where(better, damping / 3, damping * 4)
+        stalled = stalled + 1 if gain.max() < 1e-9 else 0
+        if stalled >= 5:                                  # no frame improves any more
+            break
+    fitted_depth = depth[frames].copy()
+    fitted_depth[:, fitted] = z
+    change = fitted_depth - depth[frames]
+    for k, name in enumerate(names):
+        if k in column:
+            continue
+        anchors = [names.index(n) for n in _hangs_from(name) if n in names and names.index(n) in column]
+        if anchors:
+            fitted_depth[:, k] = depth[frames][:, k] + change[:, anchors].mean(axis=1)
+    out[frames] = fitted_depth
+    return out
+
+
+def _hangs_from(name: str) -> tuple[str, ...]:
+    """The fitted keypoints whose depth change a keypoint outside :data:`FIT_SEGMENTS` follows."""
+    side = name[0] if name[:1] in "LR" and name[1:2].isupper() else ""
+    part = name[1:] if side else name
+    if part in ("Heel", "BigToe", "SmallToe", "FootIndex"):
+        return (side + "Ankle",)
+    if part in ("Pinky", "Index", "Thumb"):
+        return (side + "Wrist",)
+    if name == "MidHip":
+        return ("LHip", "RHip")
+    return ("LShoulder", "RShoulder")                      # neck and head
 
 
 def _unmirror_by_continuity(pixels: np.ndarray, local: np.ndarray, layout: str) -> tuple[np.ndarray, np.ndarray]:

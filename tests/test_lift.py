@@ -1,0 +1,129 @@
+"""One camera: the depth fit that holds the limbs at constant lengths, on a synthetic jump seen from the front.
+
+The jump (knees to 100 degrees of flexion) is filmed by a pinhole camera 4 m in front of
+the subject, so the crouch happens mostly in depth, the direction one view cannot measure.
+The detector's depths are the true ones plus per-frame noise; the fit must bring the elbow
+and knee flexion back toward the truth without moving any point off its pixel's ray.
+"""
+import numpy as np
+import pytest
+
+from mocap_views import pinhole_pair, read_subject, subject_keypoints, write_jump_bvh
+from toolkit.capture.detect import Detection
+from toolkit.capture.lift import fit_segment_depths, lifted_points
+from toolkit.model.keypoints import LAYOUTS
+
+BODY25 = LAYOUTS["body25"]
+FLEXION = (("LShoulder", "LElbow", "LWrist"), ("RShoulder", "RElbow", "RWrist"), ("LHip", "LKnee", "LAnkle"),
+           ("RHip", "RKnee", "RAnkle"))
+
+
+def flexion(points: np.ndarray, names, a: str, b: str, c: str) -> np.ndarray:
+    """(F,) degrees, 0 for a straight limb."""
+    u = points[:, names.index(a)] - points[:, names.index(b)]
+    v = points[:, names.index(c)] - points[:, names.index(b)]
+    cos = np.sum(u * v, -1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
+    return 180 - np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+
+def flexion_error(points: np.ndarray, truth: np.ndarray, names=BODY25) -> float:
+    """Median |difference| of the four elbow and knee flexions, degrees."""
+    return float(np.nanmedian(np.abs(np.concatenate([flexion(points, names, *j) - flexion(truth, names, *j)
+                                                     for j in FLEXION]))))
+
+
+@pytest.fixture(scope="module")
+def jump(tmp_path_factory):
+    """World keypoints (F, 25, 3) of the jump at 30 fps, and the front camera."""
+    path = write_jump_bvh(tmp_path_factory.mktemp("jump") / "jump.bvh", 30.0)
+    subject, motion = read_subject(path, fps=30.0, unit=0.01)
+    points = subject_keypoints(subject, motion)
+    return points, pinhole_pair(points)["front"]
+
+
+def camera_frame(points, camera):
+    """Rays (F, K, 3) scaled to z = 1 and depths (F, K) of world points in a camera."""
+    local = points @ camera.R.T + camera.t
+    return local / local[..., 2:], local[..., 2]
+
+
+def test_exact_depths_stay_nearly_where_they_are(jump):
+    points, camera = jump
+    rays, depth = camera_frame(points, camera)
+    fitted = fit_segment_depths(rays, depth, depth, np.ones(depth.shape), BODY25)
+    # The limbs are rigid; the torso's sides are not quite (the spine bends in the crouch): a few cm at most.
+    assert np.abs(fitted - depth).max() < 0.03
+    assert flexion_error(rays * fitted[..., None], rays * depth[..., None]) < 0.5
+
+
+@pytest.mark.parametrize("noise_m, before_at_least, after_at_most", [(0.03, 6.0, 4.0), (0.05, 9.0, 7.0)])
+def test_noisy_detector_depths_are_pulled_to_constant_limbs(jump, noise_m, before_at_least, after_at_most):
+    points, camera = jump
+    rays, depth = camera_frame(points, camera)
+    noisy = depth + np.random.default_rng(1).normal(scale=noise_m, size=depth.shape)
+    fitted = fit_segment_depths(rays, noisy, noisy, np.ones(depth.shape), BODY25)
+    truth = rays * depth[..., None]
+    before = flexion_error(rays * noisy[..., None], truth)
+    after = flexion_error(rays * fitted[..., None], truth)
+    assert before > before_at_least and after < after_at_most and after < 0.65 * before
+    # The mean depth (the scale) of each frame stays; head, neck and feet move with what they hang from.
+    fitted_keys = [BODY25.index(n) for n in ("LShoulder", "RShoulder", "LElbow", "RElbow", "LWrist", "RWrist",
+                                             "LHip", "RHip", "LKnee", "RKnee", "LAnkle", "RAnkle")]
+    assert np.allclose(fitted[:, fitted_keys].mean(1), noisy[:, fitted_keys].mean(1), atol=2e-3)
+    shoulders = [BODY25.index("LShoulder"), BODY25.index("RShoulder")]
+    moved = (fitted - noisy)[:, shoulders].mean(1)
+    for name in ("Nose", "Neck", "LEar"):
+        assert np.allclose(fitted[:, BODY25.index(name)] - noisy[:, BODY25.index(name)], moved)
+    ankle = BODY25.index("LAnkle")
+    for name in ("LHeel", "LBigToe"):
+        assert np.allclose(fitted[:, BODY25.index(name)] - noisy[:, BODY25.index(name)], (fitted - noisy)[:, ankle])
+
+
+def test_frames_with_a_missing_limb_keypoint_are_left_alone(jump):
+    points, camera = jump
+    rays, depth = camera_frame(points, camera)
+    noisy = depth + np.random.default_rng(2).normal(scale=0.05, size=depth.shape)
+    noisy[3, BODY25.index("RKnee")] = np.nan
+    fitted = fit_segment_depths(rays, noisy, noisy, np.ones(depth.shape), BODY25)
+    assert np.array_equal(fitted[3], noisy[3], equal_nan=True)
+    assert np.all(np.isfinite(fitted[4])) and not np.allclose(fitted[4], noisy[4])
+
+
+def _detection(points33, camera, depth_noise_m, seed=0):
+    """A BlazePose-like detection of world points: exact pixels, camera-axis metric landmarks around the hips
+    with noisy depths."""
+    names = LAYOUTS["blazepose33"]
+    local = points33 @ camera.R.T + camera.t
+    pixels = camera.project(points33)
+    hips = (local[:, names.index("LHip")] + local[:, names.index("RHip")]) / 2
+    world = local - hips[:, None]
+    world[..., 2] += np.random.default_rng(seed).normal(scale=depth_noise_m, size=world.shape[:2])
+    keypoints = np.concatenate([pixels, np.ones(pixels.shape[:2] + (1,))], axis=-1)
+    return Detection(path=None, keypoints=keypoints, world=world, fps=30.0, size=camera.size, seconds=1.0)
+
+
+def _as_blazepose33(points25: np.ndarray) -> np.ndarray:
+    """BODY_25 points (F, 25, 3) as BlazePose's 33 landmarks: the same point where both have it, the nearest
+    one where BODY_25 lacks it (inner and outer eyes at the eye, mouth at the nose, hands at the wrist, foot
+    index at the big toe)."""
+    nearest = {"EyeInner": "Eye", "EyeOuter": "Eye", "Pinky": "Wrist", "Index": "Wrist", "Thumb": "Wrist",
+               "FootIndex": "BigToe"}
+    out = []
+    for name in LAYOUTS["blazepose33"]:
+        if name.startswith("Mouth"):
+            name = "Nose"
+        elif name[1:] in nearest:
+            name = name[0] + nearest[name[1:]]
+        out.append(points25[:, BODY25.index(name)])
+    return np.stack(out, axis=1)
+
+
+def test_lifted_points_from_one_camera_recover_the_flexion(jump):
+    truth25, camera = jump
+    truth33 = _as_blazepose33(truth25)
+    detection = _detection(truth33, camera, 0.05)
+    plain = lifted_points(detection, camera, fit=False)
+    fitted = lifted_points(detection, camera)
+    assert flexion_error(fitted, truth25) < 0.75 * flexion_error(plain, truth25)
+    # Every point stays on its pixel's ray: the image is matched exactly.
+    assert np.nanmax(np.abs(camera.project(fitted) - camera.project(truth25))) < 0.01
