@@ -361,17 +361,38 @@ def real_footage(out: Path) -> dict:
         print(f"  limb length spread (std/mean %), two views, as triangulated: "
               f"{entry['limb_length_spread_pct_two_views']}; frames more than 10 % off the median "
               f"(what --constant-limbs moves): {entry['constant_limbs_frames_more_than_10pct_off_two_views']}")
-    # 4. One camera: BlazePose's own 3D, flexion against the (refined) four-view reconstruction.
-    lift = {}
-    for n, d in zip(order, detections):
-        P = lifted_points(d, c[n])
-        diffs = []
-        for joint in (("LShoulder", "LElbow", "LWrist"), ("RShoulder", "RElbow", "RWrist"), ("LHip", "LKnee", "LAnkle"),
-                      ("RHip", "RKnee", "RAnkle")):
-            diffs.append(np.abs(_flexion(P, *joint) - _flexion(X4, *joint)))
-        lift[n] = round(float(np.nanmedian(np.concatenate(diffs))), 2)
-    rows["one_view_flexion_vs_four_views_median_deg"] = lift
-    print(f"one view lifted: elbow and knee flexion vs four views, median |diff| deg: {lift}")
+    # 4. One camera: BlazePose's own 3D, flexion against the (refined) four-view reconstruction; with the depth
+    #    fit to constant limb lengths (what `toolkit track --view one.mp4` does) and without it (rays + BlazePose's
+    #    relative depths only), and the signed gap per joint.
+    joints = (("LShoulder", "LElbow", "LWrist"), ("RShoulder", "RElbow", "RWrist"), ("LHip", "LKnee", "LAnkle"),
+              ("RHip", "RKnee", "RAnkle"))
+    for key, fit in (("one_view_flexion_vs_four_views_median_deg", True),
+                     ("one_view_flexion_vs_four_views_median_deg_without_length_fit", False)):
+        lift, signed = {}, {}
+        for n, d in zip(order, detections):
+            P = lifted_points(d, c[n], fit=fit)
+            diffs = [_flexion(P, *joint) - _flexion(X4, *joint) for joint in joints]
+            lift[n] = round(float(np.nanmedian(np.abs(np.concatenate(diffs)))), 2)
+            signed[n] = {joint[1]: round(float(np.nanmedian(x)), 1) for joint, x in zip(joints, diffs)}
+        rows[key] = lift
+        if fit:
+            rows["one_view_flexion_signed_median_deg"] = signed
+        print(f"one view lifted{'' if fit else ' (no length fit)'}: elbow and knee flexion vs four views, "
+              f"median |diff| deg: {lift}; signed (lifted minus four views): {signed}")
+    # 5. The one-video run as a user runs it (a fresh process: start-up, decode, detect, lift, solve, write).
+    load = round(os.getloadavg()[0], 2)
+    wall = time.perf_counter()
+    done = subprocess.run([str(toolkit_exe), "-q", "track", "--view", str(videos / "cam04.mp4"), "--calibration",
+                           str(calib), "-o", str(out / "one.csv"), "--report", str(out / "one.json")],
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - wall
+    assert done.returncode == 0, done.stderr
+    rows["one-video run (cam04, 100 frames)"] = {"seconds": round(wall, 2), "load_average_1min": load}
+    t0 = time.perf_counter()
+    lifted_points(detections[3], c["cam04"])
+    rows["one-video run (cam04, 100 frames)"]["lift_and_fit_seconds"] = round(time.perf_counter() - t0, 3)
+    print(f"one-video run (cam04): {wall:.1f} s end to end (load average {load}); lifting with the length fit "
+          f"{rows['one-video run (cam04, 100 frames)']['lift_and_fit_seconds']} s")
     return rows
 
 

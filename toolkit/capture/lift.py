@@ -85,7 +85,7 @@ def lifted_points(detection: Detection, camera: Camera | None = None, layout: st
 
 def fit_segment_depths(rays: np.ndarray, depth: np.ndarray, relative_depth: np.ndarray, confidence: np.ndarray,
                        names: tuple[str, ...] | list[str], *, depth_sigma: float = 0.1, length_sigma: float = 0.02,
-                       iterations: int = 60) -> np.ndarray:
+                       iterations: int = 60, lengths: np.ndarray | None = None) -> np.ndarray:
     """Depths (F, K) along the keypoints' rays that keep the limbs at their clip-median lengths.
 
     ``rays`` (F, K, 3) are the keypoints' viewing rays in the camera's axes, scaled to z = 1;
@@ -101,7 +101,8 @@ def fit_segment_depths(rays: np.ndarray, depth: np.ndarray, relative_depth: np.n
     and the mean depth against the start's (the scale stays). The points stay on their rays,
     so the image is matched exactly. A keypoint outside the segments (head, neck, mid-hip,
     hands, feet) moves in depth with the keypoints it hangs from. Frames where a segment's
-    keypoint is missing (NaN) keep their starting depths.
+    keypoint is missing (NaN) keep their starting depths. ``lengths`` (S,), meters, one per
+    segment of :data:`FIT_SEGMENTS` present in ``names``, replaces the clip medians.
     """
     names = list(names)
     segments = [(a, b) for a, b in FIT_SEGMENTS if a in names and b in names]
@@ -124,7 +125,8 @@ def fit_segment_depths(rays: np.ndarray, depth: np.ndarray, relative_depth: np.n
     conf = np.clip(np.nan_to_num(confidence[frames][:, fitted]), 0.0, 1.0)
     weight = np.minimum(conf[:, a], conf[:, b]) ** 2 / depth_sigma                 # (n, S)
     start = R * z0[..., None]
-    lengths = np.median(np.linalg.norm(start[:, a] - start[:, b], axis=-1), axis=0)  # (S,)
+    if lengths is None:
+        lengths = np.median(np.linalg.norm(start[:, a] - start[:, b], axis=-1), axis=0)  # (S,)
     target = rel[:, a] - rel[:, b]
     mean0 = z0.mean(axis=1)
     rows = np.arange(n_seg)
