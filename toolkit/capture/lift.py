@@ -30,8 +30,8 @@ from .pipeline import CaptureResult, capture_views
 
 LIMITATION = ("one view: a single view cannot resolve depth; it is BlazePose's learned estimate held to constant "
               "limb lengths, not triangulated (elbow and knee flexion within a median 9-11 degrees of a four-view "
-              "reconstruction, a limb turned away from the camera up to 30 degrees off; body heading and root depth "
-              "much less certain)")
+              "reconstruction on real footage, a limb turned away from the camera up to 35 degrees off; body "
+              "heading and root depth much less certain)")
 
 #: The segments whose lengths :func:`fit_segment_depths` holds at their clip medians: the limbs and the torso's sides.
 FIT_SEGMENTS: tuple[tuple[str, str], ...] = (
@@ -233,6 +233,9 @@ def lift_one_view(detection: Detection, camera: Camera | None = None, *, video_f
     report = {k: v for k, v in result.report.items() if k not in ("reprojection_px", "per_view", "views")}
     report.update(views=1, limitation=LIMITATION, source=str(detection.path),
                   frames_with_person=int(detection.found.sum()), calibrated=camera is not None,
+                  depth=("pixel rays, BlazePose's relative depths fitted to clip-median limb and torso lengths"
+                         if camera is not None and camera.model == "pinhole"
+                         else "BlazePose's metric landmarks as they are"),
                   detector_fps=round(detection.keypoints.shape[0] / max(detection.seconds, 1e-9), 1))
     points[~seen] = np.nan
     return CaptureResult(tracks=result.tracks, keyframes=result.keyframes, report=report, points=points,

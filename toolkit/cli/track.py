@@ -16,7 +16,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "synchronized calibrated views, triangulate them, solve the canonical joints' "
                                    "Euler angles (from the canonical T-pose) at every frame, keep the keyframes, "
                                    "slerp them to --rate fps and write a track file for `toolkit convert --motion`. One video alone is lifted from the detector's own "
-                                   "3D landmarks.")
+                                   "3D landmarks (with a calibration: on the pixels' rays, depths fitted to constant "
+                                   "limb lengths; a single view cannot resolve depth, see the report's limitation).")
     p.add_argument("--front", type=Path, help="front view: a video, an OpenPose folder or a COCO-17 JSON file")
     p.add_argument("--side", type=Path, help="side view, the same kind")
     p.add_argument("--view", action="append", default=[], metavar="[CAMERA=]FILE_OR_DIR",
