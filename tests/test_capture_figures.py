@@ -105,14 +105,9 @@ def test_phf_limbs_match_the_canonical_figure_exactly(walk):
         assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, x
 
 
-@pytest.mark.parametrize("noise, mode", [(0.0, "auto"), (2.0, "all")])
+@pytest.mark.parametrize("noise, mode", [(0.0, "auto"), (2.0, "all"), (2.0, "auto")])
 def test_pelvis_height_at_the_standing_frame_is_the_figures_own(walk, noise, mode, tmp_path):
-    """Frame 0 of walk.bvh is a T-pose: with --compensation none PHF's pelvis is at its rest height.
-
-    The T-pose is spliced onto the walk (the ankles jump 26 cm to frame 1), so with noise this
-    uses ``all``: ``auto`` smooths noisy keypoints over 0.3 s, which blurs a splice (3.3 cm at
-    frame 0); the jump below checks ``auto`` with noise at real standing frames.
-    """
+    """Frame 0 of walk.bvh is a T-pose: with --compensation none PHF's pelvis is at its rest height."""
     from toolkit.io.tracks import write_tracks
 
     result = captured(walk, noise, mode)
@@ -142,13 +137,12 @@ def _bone_angles(figure: Skeleton, a, b) -> np.ndarray:
 
 @pytest.mark.parametrize("video_fps", [50.0, 25.0])
 def test_auto_keyframes_stay_within_a_degree_of_all(walk, video_fps):
-    """Exact views: ``auto`` within 1 degree (p95) of ``all`` with fewer keyframes.
+    """``auto`` within 1 degree (p95) of ``all``, the same per-frame solve, with fewer keyframes, exact and 2 px.
 
-    2 px noise: the solved angles jitter more than a degree from frame to frame, so ``auto``
-    keys a solve of keypoints smoothed over 0.3 s; it is within 1 degree (p95) of that
-    smoothed solve at every frame (``auto:1e-6``: the same smoothing, every frame kept) and
-    nearer the subject's motion than ``all``. Measured keyframes: 86/144, 111/144 (50 fps),
-    70/72, 70/72 (25 fps).
+    No hidden smoothing: with noise every solved frame jitters (neck and head twist 10-14 degrees
+    from the slerp of their neighbours), so ``auto`` drops only the 5 % of frames the p95 allows
+    and the report hints at ``--smooth``. Measured keyframes: 87/144 exact, 137/144 with 2 px
+    (50 fps); 64/72 and 69/72 (25 fps).
     """
     phf = walk["phf"].skeleton
     if video_fps == VIDEO_FPS:
@@ -160,29 +154,23 @@ def test_auto_keyframes_stay_within_a_degree_of_all(walk, video_fps):
         points = subject_keypoints(subject, motion)
         cams = pinhole_pair(points)
     frames = points.shape[0]
-    truth = points[::int(video_fps // 25)]
 
     def posed(tracks):
         return forward_kinematics(phf, bake_motion(phf, tracks, fps=25)[0])[..., :3, 3]
 
     for noise in (0.0, 2.0):
         front, side = render(cams, points, noise)
-        runs = {mode: capture_tracks(cams, front, side, "body25", video_fps=video_fps, fps=25, keyframe_mode=mode)
-                for mode in ("auto", "all", "auto:1e-6")}
-        auto, every, dense = runs["auto"], runs["all"], runs["auto:1e-6"]
-        assert every.report["keyframe_count"] == frames and every.report["auto_smoothing"] is None
+        auto, every = (capture_tracks(cams, front, side, "body25", video_fps=video_fps, fps=25, keyframe_mode=mode)
+                       for mode in ("auto", "all"))
+        assert every.report["keyframe_count"] == frames
         assert auto.report["keyframe_count"] < frames, (video_fps, noise)
-        reference = every if noise == 0 else dense
-        assert np.percentile(_bone_angles(phf, posed(auto.tracks), posed(reference.tracks)), 95) < 1.0
+        assert np.percentile(_bone_angles(phf, posed(auto.tracks), posed(every.tracks)), 95) < 1.0, (video_fps, noise)
         if noise:
-            assert auto.report["auto_smoothing"]["seconds"] == pytest.approx(0.3, abs=0.07)   # 15 frames at 50 fps, 9 at 25
-            assert dense.report["keyframe_count"] == frames
-            assert auto.report["keypoint_jitter_mm"] > 3.0
-            near = figure_errors(phf, bake_motion(phf, auto.tracks, fps=25)[0], truth)["limbs"]
-            far = figure_errors(phf, bake_motion(phf, every.tracks, fps=25)[0], truth)["limbs"]
-            assert np.percentile(near, 95) < np.percentile(far, 95) and np.median(near) < np.median(far)
+            assert auto.report["keypoint_jitter_mm"] > 3.0 and "--smooth" in auto.report["hint"]
+            assert auto.report["keyframe_count"] >= 0.9 * frames    # the noise is what every frame keeps
         else:
-            assert auto.report["auto_smoothing"] is None and auto.report["keypoint_jitter_mm"] < 3.0
+            assert auto.report["keypoint_jitter_mm"] < 3.0 and "hint" not in auto.report
+            assert auto.report["keyframe_count"] < 0.9 * frames
 
 
 def test_the_subjects_size_never_bends_the_spine(walk):
@@ -334,25 +322,48 @@ def test_keyframe_modes():
 
 
 def test_auto_keyframes_bound_the_slerp_error(rng):
-    """Any solved motion: slerp between the kept keyframes stays within the tolerance at p95, within 3x everywhere."""
+    """Any solved motion: slerp between the kept keyframes keeps every joint within the tolerance at p95 (local
+    rotations, or world ones down a chain), none beyond 3x; and jitter that no slerp follows still lets frames go."""
     from toolkit.ops.resample import sample_quaternions
-    from toolkit.transforms import matrix_to_quat
+    from toolkit.transforms import matrix_to_quat, quat_to_matrix
 
     t = np.linspace(0, 2, 100)
     freq = rng.uniform(0.2, 1.0, size=(5, 3))
     angles = np.sin(t[:, None, None] * freq * 2 * np.pi) * np.radians(40)
     rotations = euler_to_matrix(angles.reshape(-1, 3), "ZYX").reshape(100, 5, 3, 3)
+    chain = [-1, 0, 1, 2, 3]
+
+    def world(local):
+        out = local.copy()
+        for j in range(1, 5):
+            out[:, j] = out[:, j - 1] @ local[:, j]
+        return out
+
     for tolerance in (0.5, 2.0, 5.0):
         for share in (0.0, 0.05):
-            keys = keyframes_within(rotations, None, tolerance, share=share)
-            assert keys[0] == 0 and keys[-1] == 99 and keys.size < 100
-            back = sample_quaternions(t[keys], matrix_to_quat(rotations[keys]), t)
-            dot = np.abs(np.sum(back * matrix_to_quat(rotations), axis=-1))
-            error = np.degrees(2 * np.arccos(np.clip(dot, -1, 1)))
-            # At most ``share`` of the joint rotations beyond the tolerance (its p95 within it), none beyond 3 times.
-            assert np.mean(error > tolerance + 1e-6) <= share and error.max() <= 3 * tolerance + 1e-6
+            for parents in (None, chain):
+                keys = keyframes_within(rotations, None, tolerance, share=share, parents=parents)
+                assert keys[0] == 0 and keys[-1] == 99 and keys.size < 100
+                back = quat_to_matrix(sample_quaternions(t[keys], matrix_to_quat(rotations[keys]), t))
+                local = np.degrees(np.arccos(np.clip((np.trace(np.swapaxes(back, -1, -2) @ rotations, axis1=-2,
+                                                               axis2=-1) - 1) / 2, -1, 1)))
+                seen = world(back) if parents else back
+                truth = world(rotations) if parents else rotations
+                error = np.degrees(np.arccos(np.clip((np.trace(np.swapaxes(seen, -1, -2) @ truth, axis1=-2,
+                                                               axis2=-1) - 1) / 2, -1, 1)))
+                # Per joint at most ``share`` of the frames beyond the tolerance (its p95 within it); no local
+                # rotation beyond 3 times it.
+                assert np.all(np.mean(error > tolerance + 1e-6, axis=0) <= share), (tolerance, share, parents)
+                assert local.max() <= 3 * tolerance + 1e-6
     assert keyframes_within(rotations, None, 5.0).size < keyframes_within(rotations, None, 0.5).size
     assert keyframes_within(rotations, None, 0.5).size <= keyframes_within(rotations, None, 0.5, share=0).size
+    assert keyframes_within(rotations, None, 0.5, parents=chain).size >= keyframes_within(rotations, None, 0.5).size
+    # 5 degrees of jitter on every frame: no two keys slerp within a degree of the frames between them,
+    # yet the p95 allows 5 % of the frames to go (the cap grows to the jitter's own size).
+    noisy = rotations @ euler_to_matrix(rng.normal(scale=np.radians(5), size=(500, 3)), "ZYX").reshape(100, 5, 3, 3)
+    keys = keyframes_within(noisy, None, 1.0)
+    assert 90 <= keys.size < 100
+    assert keyframes_within(noisy, None, 1.0, share=0).size == 100
 
 
 def test_cli_keyframes_auto_with_a_tolerance(tmp_path, capsys):
@@ -485,11 +496,12 @@ def test_a_jump_drives_any_figure_and_lands_it_on_its_feet(jump, noise, median, 
 
 
 def test_auto_keyframes_on_the_jump(jump):
-    """Fewer keyframes than frames (exact and 2 px); within 1 degree (p95) of all on exact views."""
+    """Fewer keyframes than frames and within 1 degree (p95) of ``all``, exact and with 2 px."""
     frames = 160
-    assert jump["runs"][0.0, "auto"].report["keyframe_count"] < 50       # measured 37 of 160
-    assert jump["runs"][2.0, "auto"].report["keyframe_count"] < frames   # measured 121 of 160
-    canonical = canonical_skeleton()
-    exact = [forward_kinematics(canonical, bake_tracks(canonical, jump["runs"][0.0, m].tracks, fps=25))[..., :3, 3]
-             for m in ("auto", "all")]
-    assert np.percentile(_bone_angles(canonical, *exact), 95) < 1.0
+    assert jump["runs"][0.0, "auto"].report["keyframe_count"] < 50       # measured 31 of 160
+    assert jump["runs"][2.0, "auto"].report["keyframe_count"] < frames   # measured 152 of 160
+    for label, figure in _jump_figures():
+        for noise in (0.0, 2.0):
+            posed = [forward_kinematics(figure, bake_motion(figure, jump["runs"][noise, m].tracks, fps=25)[0])[..., :3, 3]
+                     for m in ("auto", "all")]
+            assert np.percentile(_bone_angles(figure, *posed), 95) < 1.0, (label, noise)

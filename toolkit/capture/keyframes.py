@@ -1,20 +1,25 @@
 """Which solved frames to keep as keyframes.
 
 ``--keyframes`` modes: ``all``, ``every:N``, or ``auto[:DEGREES]`` (default 1 degree): the
-fewest keyframes such that, slerping between them, at most 5 % of each span's joint
-rotations are further than ``DEGREES`` from the solved ones (so the 95th percentile over
-the clip is within it) and none further than 3 x ``DEGREES`` (and the pelvis within that
-angle times the canonical leg length, 0.90 m, of its solved position). ``auto`` needs
-every frame solved first: :func:`select_keyframes` takes the solved rotations, not the
-views. (The capture pipeline smooths jittery keypoints before ``auto`` keys them, see
-:func:`toolkit.capture.pipeline.capture_views`.)
+fewest keyframes such that, slerping between them, each joint's rotation is within
+``DEGREES`` of the solved one at 95 % of the clip's frames (world rotations, the local ones
+composed down the skeleton, as the bones are seen; so every joint's 95th percentile, and
+that of any set of them, is within it), no joint's local rotation further than 3 x
+``DEGREES`` or 3 x its own median change from frame to frame (jitter no slerp can follow),
+and the pelvis within ``DEGREES`` times the canonical leg length, 0.90 m, of its solved
+position. ``auto`` needs every frame solved first: :func:`select_keyframes` takes the
+solved rotations, not the views; it compares against the very solve ``all`` keeps (noise
+included: nothing is smoothed for it, see ``--smooth``).
 """
 from __future__ import annotations
+
+import heapq
+from typing import Sequence
 
 import numpy as np
 
 from ..errors import UsageError, ValidationError
-from ..transforms import matrix_to_quat, make_sign_continuous, quat_slerp
+from ..transforms import make_sign_continuous, matrix_to_quat, quat_slerp, quat_to_matrix
 
 #: Default tolerance of ``--keyframes auto`` (degrees).
 AUTO_TOLERANCE_DEG = 1.0
@@ -47,7 +52,8 @@ def parse_keyframe_mode(mode: str) -> tuple[str, float]:
 
 
 def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees: float,
-                     meters: float | None = None, *, share: float = SHARE_BEYOND, cap: float = CAP) -> np.ndarray:
+                     meters: float | None = None, *, share: float = SHARE_BEYOND, cap: float = CAP,
+                     parents: Sequence[int] | None = None) -> np.ndarray:
     """The fewest frames such that interpolating between them reproduces every frame within a tolerance.
 
     Parameters
@@ -59,57 +65,113 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
     degrees : float
         The tolerance (degrees) between a slerped and a solved rotation.
     share : float
-        Share of a span's joint rotations (frames from its first key to before its last)
-        allowed beyond ``degrees``; 0: every joint at every frame within it.
+        Share of the clip's frames (the keyframes included: they are exact) at which each
+        joint may be beyond ``degrees``, so that every joint's 95th percentile over the clip,
+        and that of any set of joints, is within it for ``share`` <= 0.05; 0: every joint at
+        every frame within it.
     cap : float
-        No joint rotation beyond ``cap * degrees``.
+        No joint's local rotation beyond ``cap * degrees``.
     meters : float, optional
         Largest distance of the interpolated pelvis; default ``radians(degrees) * 0.90``.
+    parents : sequence of int, optional
+        Each joint's parent among ``rotations`` (-1: none; parents before children). Given,
+        the rotations compared are the joints' world rotations (the local ones composed down
+        the chain, as the bones are seen); otherwise the local ones.
 
     Returns
     -------
     numpy.ndarray of int
-        Increasing frame indices, the first and the last frame included. Greedy: each
-        span reaches as far as it can (the fewest keys when a span that holds also holds
-        inside it).
+        Increasing frame indices, the first and the last frame included. Greedy: starting
+        from every frame, it drops the keyframe whose loss adds the fewest rotations beyond
+        ``degrees`` (then the smallest largest error) while the clip stays within ``share``,
+        ``cap`` and ``meters``.
     """
     count = rotations.shape[0]
     if count <= 2:
         return np.arange(count)
-    quats = make_sign_continuous(matrix_to_quat(np.asarray(rotations, dtype=np.float64)), axis=0)
-    limit = np.cos(np.radians(degrees) / 2)
-    hard = np.cos(min(np.radians(cap * degrees) / 2, np.pi / 2))
+    rotations = np.asarray(rotations, dtype=np.float64)
+    joints = rotations.shape[1]
+    quats = make_sign_continuous(matrix_to_quat(rotations), axis=0)
+    world = None if parents is None else _compose(rotations, parents)
     meters = np.radians(degrees) * PELVIS_LEVER_M if meters is None else meters
     offsets = None if offsets is None else np.asarray(offsets, dtype=np.float64)
+    # The cap: ``cap`` times the tolerance, or times each joint's own median change from the slerp of its two
+    # neighbouring frames, whichever is larger (jittery keypoints make every solved frame jitter by that much).
+    middle = quat_slerp(quats[:-2], quats[2:], np.full(quats.shape[:2], 0.5)[:-2])
+    jitter = np.median(np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(middle * quats[1:-1], axis=-1)), 0, 1))), 0)
+    hard = np.minimum(cap * np.maximum(degrees, jitter), 180.0)
 
-    def holds(a: int, b: int) -> bool:
+    def span(a: int, b: int) -> tuple[np.ndarray, float, bool]:
+        """Frames between keys ``a`` and ``b``: per joint how many are beyond the tolerance (J,), the largest
+        error (degrees), and whether no local rotation is beyond the cap and the pelvis within its bound."""
         inner = np.arange(a + 1, b)
-        t = ((inner - a) / (b - a))[:, None]
-        q = quat_slerp(np.broadcast_to(quats[a], quats[inner].shape), np.broadcast_to(quats[b], quats[inner].shape),
-                       np.broadcast_to(t, quats[inner].shape[:-1]))
-        cos = np.abs(np.sum(q * quats[inner], axis=-1))
-        # Frames a .. b-1 (the key itself is exact): at most ``share`` of their joint rotations beyond the
-        # tolerance, none beyond ``cap`` times it.
-        if np.count_nonzero(cos < limit) > share * (b - a) * quats.shape[1] or np.any(cos < hard):
-            return False
-        if offsets is not None:
-            path = offsets[a] + t * (offsets[b] - offsets[a])
-            if np.any(np.linalg.norm(path - offsets[inner], axis=-1) > meters):
-                return False
-        return True
+        t = (inner - a) / (b - a)
+        shape = quats[inner].shape
+        q = quat_slerp(np.broadcast_to(quats[a], shape), np.broadcast_to(quats[b], shape),
+                       np.broadcast_to(t[:, None], shape[:-1]))
+        cos = np.clip(np.abs(np.sum(q * quats[inner], axis=-1)), 0.0, 1.0)
+        error = np.degrees(2 * np.arccos(cos))
+        ok = bool(np.all(error <= hard))
+        if world is not None:
+            moved = _compose(quat_to_matrix(q), parents)
+            trace = np.einsum("fjik,fjik->fj", moved, world[inner])   # trace(moved^T solved)
+            error = np.degrees(np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0)))
+        if ok and offsets is not None:
+            path = offsets[a] + t[:, None] * (offsets[b] - offsets[a])
+            ok = bool(np.all(np.linalg.norm(path - offsets[inner], axis=-1) <= meters))
+        return np.count_nonzero(error > degrees, axis=0), float(error.max()), ok
 
-    keys = [0]
-    while keys[-1] < count - 1:
-        a, b = keys[-1], keys[-1] + 1
-        while b + 1 < count and holds(a, b + 1):
-            b += 1
-        keys.append(b)
-    return np.asarray(keys)
+    budget = int(np.floor(share * count))    # frames beyond the tolerance, per joint
+    prev, following = np.arange(-1, count - 1), np.arange(1, count + 1)
+    none = np.zeros(joints, dtype=np.int64)
+    beyond = {(k, k + 1): none for k in range(count - 1)}    # per span between consecutive keys, per joint
+    version = np.zeros(count, dtype=np.int64)
+    heap: list[tuple[int, float, int, int]] = []
+    pending: dict[int, np.ndarray] = {}
+
+    def offer(k: int) -> None:
+        version[k] += 1
+        a, b = prev[k], following[k]
+        n, worst, ok = span(a, b)
+        if ok:
+            pending[k] = n
+            heapq.heappush(heap, (int(np.sum(n - beyond[a, k] - beyond[k, b])), worst, k, int(version[k])))
+
+    for k in range(1, count - 1):
+        offer(k)
+    used = none.copy()
+    while heap:
+        _, _, k, seen = heapq.heappop(heap)
+        if seen != version[k]:
+            continue
+        a, b = prev[k], following[k]
+        merged = pending.pop(k)
+        added = merged - beyond[a, k] - beyond[k, b]
+        if np.any(used + added > budget):
+            continue    # offered again if a neighbour goes
+        used += added
+        del beyond[a, k], beyond[k, b]
+        beyond[a, b] = merged
+        following[a], prev[b] = b, a
+        version[k] = -1
+        for neighbour in (a, b):
+            if 0 < neighbour < count - 1:
+                offer(neighbour)
+    return np.flatnonzero(version >= 0)
+
+
+def _compose(local: np.ndarray, parents: Sequence[int]) -> np.ndarray:
+    """World rotations (F, J, 3, 3) from local ones, each joint's parent given (-1: none; parents first)."""
+    world = np.empty_like(local)
+    for j, p in enumerate(parents):
+        world[:, j] = local[:, j] if p < 0 else world[:, p] @ local[:, j]
+    return world
 
 
 def select_keyframes(count: int, mode: str = "auto", rotations: np.ndarray | None = None,
-                     offsets: np.ndarray | None = None) -> np.ndarray:
-    """Frame indices to keep for ``mode`` (see the module docstring); ``auto`` needs ``rotations`` (F, J, 3, 3)."""
+                     offsets: np.ndarray | None = None, parents: Sequence[int] | None = None) -> np.ndarray:
+    """Frame indices to keep for ``mode`` (see the module docstring); ``auto`` needs ``rotations`` (F, J, 3, 3)
+    (and, to bound the joints' world rotations, their ``parents``, see :func:`keyframes_within`)."""
     kind, value = parse_keyframe_mode(mode)
     if kind == "all" or count <= 2:
         return np.arange(count)
@@ -117,4 +179,4 @@ def select_keyframes(count: int, mode: str = "auto", rotations: np.ndarray | Non
         return np.unique(np.append(np.arange(0, count, int(value)), count - 1))
     if rotations is None:
         raise ValidationError("--keyframes auto needs the rotations solved at every frame")
-    return keyframes_within(rotations, offsets, value)
+    return keyframes_within(rotations, offsets, value, parents=parents)

@@ -21,12 +21,10 @@ from .solve import apply_limits, solve_angles
 #: How long (seconds) the torso's directions are smoothed over before the spine is solved (see
 #: :func:`.solve.smooth_directions`); limbs are not smoothed.
 TORSO_SMOOTHING_S = 0.2
-#: ``--keyframes auto`` on keypoints that jitter more than ``AUTO_JITTER_M`` (meters, see
-#: :func:`keypoint_jitter`; 3 mm is about 0.7 degrees on a 25 cm bone, frame to frame) keys a solve
-#: of keypoints smoothed over ``AUTO_SMOOTHING_S`` seconds (:func:`smooth_points`): no interpolation
-#: follows noise within a degree, and the smoothed solve is nearer the motion.
-AUTO_SMOOTHING_S = 0.3
-AUTO_JITTER_M = 0.003
+#: Keypoints jittering more than this (meters, see :func:`keypoint_jitter`; 3 mm is about 0.7 degrees on
+#: a 25 cm bone, frame to frame) get a ``hint`` in the report: ``--keyframes auto`` bounds its error
+#: against the per-frame solve, noise included, so it keeps most frames; ``--smooth`` filters first.
+JITTER_HINT_M = 0.003
 
 
 def keypoint_jitter(points: np.ndarray) -> float:
@@ -116,10 +114,11 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
     :func:`.triangulate.triangulate_views`), completes joints seen in one view only, fills
     short gaps, solves the joint rotations at every frame (from directions, on the
     canonical figure's proportions), keeps the keyframes
-    ``keyframe_mode`` asks for (``auto[:DEGREES]``: the fewest that slerp back within the
-    tolerance at p95, see :mod:`.keyframes`; when the keypoints jitter by more than
-    ``AUTO_JITTER_M`` and ``smooth`` is not given, of a solve of keypoints smoothed over
-    ``AUTO_SMOOTHING_S``, reported as ``auto_smoothing``), slerps them to frames ``j / fps`` and returns the
+    ``keyframe_mode`` asks for (``auto[:DEGREES]``: the fewest whose slerp stays within the
+    tolerance at p95 of the joints' world rotations solved at every frame, the same solve
+    ``all`` keeps, see :mod:`.keyframes`; keypoints are smoothed only as ``smooth`` asks, and
+    the report's ``hint`` suggests it when they jitter by more than ``JITTER_HINT_M``),
+    slerps them to frames ``j / fps`` and returns the
     tracks (degrees, order ZYX, rotations from the canonical T-pose; hip translation
     offsets from its rest, scaled to the canonical figure by leg length, see
     :func:`body_scale`). The report checks the facing at every keyframe (:func:`check_facing`).
@@ -147,28 +146,19 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
     points, completed = complete_from_one_view(tri, cameras, views)
     triangulated = points.copy()
     points = fill_gaps(points)
-    if smooth == "savgol" and points.shape[0] >= 7:
-        from scipy.signal import savgol_filter
-
-        whole = np.all(np.isfinite(points), axis=(0, 2))   # keypoints never seen (BlazePose has no small toes) stay NaN
-        points[:, whole] = savgol_filter(points[:, whole], 7, 2, axis=0, mode="interp")
+    if smooth == "savgol":
+        points = smooth_points(points, 7)   # keypoints never seen (BlazePose has no small toes) stay NaN
     elif smooth == "one-euro":
         points = one_euro(points, video_fps)
     jitter = keypoint_jitter(points)
-    auto_smoothing = None
-    if parse_keyframe_mode(keyframe_mode)[0] == "auto" and smooth in (None, "none") and jitter > AUTO_JITTER_M:
-        # Keypoints that jitter more than any interpolation can follow: auto keys a smoothed solve.
-        window = int(round(AUTO_SMOOTHING_S * video_fps)) // 2 * 2 + 1
-        if window >= 5 and points.shape[0] >= window:
-            points = smooth_points(points, window)
-            auto_smoothing = {"savgol_frames": window, "seconds": round(window / video_fps, 3)}
     skel = canonical_skeleton()
     body = body_scale(points, names, skel)
     torso_window = int(round(TORSO_SMOOTHING_S * video_fps)) // 2 * 2 + 1
     local, offsets, solved = solve_angles(points, names, skeleton=skel, root_scale=body["root_scale"],
                                           floor=body["floor_m"], torso_window=torso_window)
     solved_index = [skel.index(joint) for joint in solved]
-    keys = select_keyframes(points.shape[0], keyframe_mode, local[:, solved_index], offsets)
+    keys = select_keyframes(points.shape[0], keyframe_mode, local[:, solved_index], offsets,
+                            parents=_solved_parents(skel, solved_index))
     key_times = keys / video_fps
     times = frame_times(float(key_times[0]), float(key_times[-1]), fps)
     columns, values = ["hip.tx", "hip.ty", "hip.tz"], [np.stack([np.interp(times, key_times, offsets[keys, c])
@@ -197,7 +187,6 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
     report = {"frames": int(front.shape[0]), "views": len(views), "keyframes": keys.tolist(),
               "keyframe_count": int(keys.size),
               "keypoint_jitter_mm": round(1000 * jitter, 2) if np.isfinite(jitter) else None,
-              "auto_smoothing": auto_smoothing,
               "solved_joints": solved,
               "body": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in body.items()},
               "completed_from_one_view": completed, "clamped_to_limits": clamped,
@@ -214,6 +203,10 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
     if finite.size and np.median(finite) > 20:
         warnings.append(f"median reprojection error {np.median(finite):.1f} px: the calibration does not match "
                         f"the views (swapped front and side?)")
+    if smooth in (None, "none") and np.isfinite(jitter) and jitter > JITTER_HINT_M:
+        report["hint"] = (f"the keypoints jitter by {1000 * jitter:.1f} mm from frame to frame: --keyframes auto "
+                          f"bounds its error against every frame's solve, noise included, so it keeps most frames; "
+                          f"--smooth savgol or one-euro filters the keypoints first")
     facing, facing_warnings = check_facing(points[keys], names, keys)
     report["facing"] = facing
     warnings += facing_warnings
@@ -221,6 +214,19 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
         report["warning"] = "; ".join(warnings)
     return CaptureResult(tracks=tracks, keyframes=keys, report=report, points=triangulated, names=names,
                          points_fps=video_fps)
+
+
+def _solved_parents(skeleton, solved_index: list[int]) -> list[int]:
+    """Each solved joint's nearest solved ancestor, as an index into ``solved_index`` (-1: none); the joints
+    between them stay at rest, so composing the solved ones alone gives their world rotations."""
+    position = {j: i for i, j in enumerate(solved_index)}
+    out = []
+    for j in solved_index:
+        p = skeleton.parents[j]
+        while p >= 0 and p not in position:
+            p = skeleton.parents[p]
+        out.append(position[p] if p >= 0 else -1)
+    return out
 
 
 def _median(values: np.ndarray) -> float | None:

@@ -40,11 +40,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="detect faster videos at every k-th frame, k = floor(fps / this) (default 30; 0: every frame)")
     p.add_argument("--rate", type=float, default=DEFAULT_FPS, help="output rate v, 24-30 (default 25)")
     p.add_argument("--keyframes", default="auto",
-                   help="auto[:DEGREES] (default auto = 1 degree: the fewest frames whose slerp keeps the p95 of "
-                        "the solved rotations within DEGREES, none beyond 3x; jittery keypoints are smoothed "
-                        "first), all, or every:N")
+                   help="auto[:DEGREES] (default auto = 1 degree: the fewest frames whose slerp keeps each "
+                        "joint's rotation, as the bones are seen, within DEGREES of the per-frame solve that "
+                        "'all' keeps at 95%% of the frames; with jittery keypoints that is most frames, see "
+                        "--smooth and the report's keypoint_jitter_mm and hint), all, or every:N")
     p.add_argument("--smooth", choices=("none", "savgol", "one-euro"), default="none",
-                   help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro)")
+                   help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro); "
+                        "never implied: worth it when the report's keypoint_jitter_mm is above 3")
     p.add_argument("--refine-calibration", action="store_true",
                    help="refine the camera rotations from the subject's own keypoints over the clip")
     p.add_argument("--write-calibration", type=Path, metavar="OUT",
@@ -183,6 +185,8 @@ def run(args: argparse.Namespace) -> int:
           f"reprojection median {rep['median']} px, p95 {rep['p95']} px")
     if "warning" in report:
         print(f"warning: {report['warning']}")
+    if "hint" in report:
+        print(f"hint: {report['hint']}")
     return 0
 
 
