@@ -118,24 +118,80 @@ def figure_errors(figure: Skeleton, clip: Animation, points: np.ndarray, layout:
     return {"limbs": np.concatenate(out), "frames": n}
 
 
-def spine_errors(figure: Skeleton, clip: Animation, subject: Skeleton, motion: Animation) -> dict:
-    """Angles (degrees, per frame) of the figure's abdomen and chest bones against the subject's own spine.
+def _trunk_directions(skeleton: Skeleton, pos: np.ndarray, top: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The trunk's frame (F, 3, 3; columns X, Y, Z: Y from the hip joints' midpoint to ``top`` (F, 3), the
+    line the keypoints MidHip and Neck show; X along the hips, orthogonalized) and, in it, the lumbar
+    (abdomen -> chest joints) and thoracic (chest joint -> ``top``) unit directions (F, 3)."""
+    mid_hips = (pos[:, skeleton.index("lThigh")] + pos[:, skeleton.index("rThigh")]) / 2
+    y = _unit(top - mid_hips)
+    x = pos[:, skeleton.index("lThigh")] - pos[:, skeleton.index("rThigh")]
+    x = _unit(x - np.sum(x * y, axis=1, keepdims=True) * y)
+    frame = np.stack([x, y, np.cross(x, y)], axis=-1)
+    low = pos[:, skeleton.index("chest")] - pos[:, skeleton.index("abdomen")]
+    up = top - pos[:, skeleton.index("chest")]
+    return frame, np.einsum("fji,fj->fi", frame, _unit(low)), np.einsum("fji,fj->fi", frame, _unit(up))
 
-    The abdomen bone (abdomen -> chest) against the subject's lower spine (its abdomen to
-    chest joints), the chest bone (chest -> neck) against its upper spine (chest to the
-    shoulders' midpoint); ``bend``: the difference between the angle the two make on the
-    figure and on the subject.
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation (3, 3) taking unit ``a`` onto unit ``b``."""
+    v, c = np.cross(a, b), float(np.dot(a, b))
+    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + vx + vx @ vx / (1 + c)
+
+
+def spine_errors(figure: Skeleton, clip: Animation, subject: Skeleton, motion: Animation) -> dict:
+    """Angles (degrees, per frame) of the figure's lumbar and thoracic spine against the subject's own.
+
+    ``abdomen`` (the figure's abdomen -> chest joints) and ``chest`` (chest -> neck joints)
+    in world directions, against the subject's lumbar (abdomen -> chest joints) and
+    thoracic (chest joint -> the shoulders' midpoint) segments with the subject's anatomy
+    between its hip joints and its spine taken out: in the subject's trunk frame (Y from
+    the hip joints' midpoint to the shoulders', the line the keypoints show; X along the
+    hips) its segment is turned by the rotation taking it, at the subject's rest pose, onto
+    the canonical figure's at rest in its trunk frame (to the neck joint, where the solve
+    puts the Neck keypoint): the subject's spine as a trunk of the canonical build, which
+    the tracks are solved on and every figure's bones follow, would hold it. Standing
+    straight, both are straight. (walk.bvh's hip joints sit 3.5 cm ahead of and 10 cm below its spine, the
+    jumper's 4 cm and 11 cm: their trunk lines lean 6 to 9 degrees back of their spines;
+    the canonical figure's hips are under its spine. No keypoint shows the difference: a
+    subject built so and one leaning back with its hips under its spine give the same
+    keypoints.)
+
+    ``abdomen_world`` and ``chest_world``: the same segments' world directions against the
+    subject's (the anatomy included). ``bend``: the difference between the angle the two
+    segments make on the figure and on the subject.
     """
     fig = forward_kinematics(figure, clip)[..., :3, 3]
     sub = forward_kinematics(subject, motion)[..., :3, 3]
     n = min(fig.shape[0], sub.shape[0])
     fig, sub = fig[:n], sub[:n]
+    canonical = canonical_skeleton()
+    rest = canonical.rest_positions()[None]
+
+    def shoulders(skeleton: Skeleton, pos: np.ndarray) -> np.ndarray:
+        return (pos[:, skeleton.index("lShldr")] + pos[:, skeleton.index("rShldr")]) / 2
+
+    _, *c0 = _trunk_directions(canonical, rest, rest[:, canonical.index("neck")])
+    _, *s0 = _trunk_directions(subject, subject.rest_positions()[None], shoulders(subject, subject.rest_positions()[None]))
+    frame, *s_dirs = _trunk_directions(subject, sub, shoulders(subject, sub))
+    figure_dirs = (fig[:, figure.index("chest")] - fig[:, figure.index("abdomen")],
+                   fig[:, figure.index("neck")] - fig[:, figure.index("chest")])
+    out = {}
+    for part, f, s, s_rest, c_rest in zip(("abdomen", "chest"), figure_dirs, s_dirs, s0, c0):
+        # The subject's segment as its trunk would hold it with the canonical build, in world coordinates.
+        seen = np.einsum("fij,fj->fi", frame, s @ _turn(s_rest[0], c_rest[0]).T)
+        out[part] = _angle(f, seen)
     f_low = fig[:, figure.index("chest")] - fig[:, figure.index("abdomen")]
     f_up = fig[:, figure.index("neck")] - fig[:, figure.index("chest")]
     s_low = sub[:, subject.index("chest")] - sub[:, subject.index("abdomen")]
     s_up = (sub[:, subject.index("lShldr")] + sub[:, subject.index("rShldr")]) / 2 - sub[:, subject.index("chest")]
-    return {"abdomen": _angle(f_low, s_low), "chest": _angle(f_up, s_up),
-            "bend": np.abs(_angle(f_low, f_up) - _angle(s_low, s_up))}
+    out.update(abdomen_world=_angle(f_low, s_low), chest_world=_angle(f_up, s_up),
+               bend=np.abs(_angle(f_low, f_up) - _angle(s_low, s_up)))
+    return out
 
 
 #: The synthetic jumper's skeleton (centimeters, canonical joint names; its own proportions:

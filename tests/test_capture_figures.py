@@ -78,17 +78,27 @@ def test_a_captured_walk_drives_phf_like_the_canonical_figure(walk, noise, media
 def test_abdomen_and_chest_follow_the_subjects_spine(walk, noise):
     """Within 10 degrees (median and p95) of the subject's own lumbar and thoracic segments, on PHF.
 
-    About 8 degrees of it is constant: the subject's anatomy (its hip joints sit 3.5 cm ahead of
-    and 10 cm below its spine, so its hip-to-neck line leans 9 degrees back of its spine at rest),
-    which no keypoint shows; the canonical figure's hips are under its spine. Without smoothing
-    the torso's directions over 0.2 s, 2 px noise gave p95 11.7 degrees.
+    As :func:`mocap_views.spine_errors` measures them: in the trunk's frame (the hips-to-shoulders
+    line the keypoints show, whose direction the limb test compares), each skeleton's anatomy
+    taken out (measured 2.0/2.7 abdomen, 2.7/4.1 chest exact). In world directions the abdomen is
+    a constant 8 degrees off: walk.bvh's hip joints sit 3.5 cm ahead of and 10 cm below its spine,
+    so its hip-to-shoulders line leans back of its spine, which no keypoint shows (the canonical
+    figure's hips are under its spine).
     """
     points, motion = output_frames(walk)
+    phf = walk["phf"].skeleton
     for mode in ("all", "auto"):
-        clip, _ = bake_motion(walk["phf"].skeleton, captured(walk, noise, mode).tracks, fps=25)
-        spine = spine_errors(walk["phf"].skeleton, clip, walk["subject"], motion)
+        tracks = captured(walk, noise, mode).tracks
+        spine = spine_errors(phf, bake_motion(phf, tracks, fps=25)[0], walk["subject"], motion)
         for part in ("abdomen", "chest"):
             assert np.median(spine[part]) < 10.0 and np.percentile(spine[part], 95) < 10.0, (mode, part)
+        assert 6.0 < np.median(spine["abdomen_world"]) < 10.0    # the subject's anatomy
+    # The measure sees a spine that bends otherwise: the figure's abdomen bent 30 degrees more.
+    c = tracks.columns.index("abdomen.rx")
+    values = tracks.values.copy()
+    values[:, c] += 30.0
+    bent = spine_errors(phf, bake_motion(phf, replace(tracks, values=values), fps=25)[0], walk["subject"], motion)
+    assert np.median(bent["abdomen"]) > 12.0 and np.median(bent["chest"]) > 12.0
 
 
 def test_phf_limbs_match_the_canonical_figure_exactly(walk):
@@ -488,10 +498,11 @@ def test_a_jump_drives_any_figure_and_lands_it_on_its_feet(jump, noise, median, 
             leg = report["translation_scale"] * 0.84 / 0.78   # the figure's leg over the subject's
             assert flight == pytest.approx(0.248 * leg, abs=0.03), (label, mode)
             spine = spine_errors(figure, clip, jump["subject"], jump["motion"])
-            assert np.median(spine["abdomen"]) < 10 and np.percentile(spine["abdomen"], 95) < 10, (label, mode)
-            # The chest: the subject bends its lumbar and thoracic spine 17 and 10 degrees in the crouch; the
-            # figure's split of a bend no keypoint shows is its own (measured p95 15 degrees, median 6).
-            assert np.median(spine["chest"]) < 10 and np.percentile(spine["chest"], 95) < 17, (label, mode)
+            # The subject bends its lumbar and thoracic spine 17.5 and 10 degrees in the crouch with its pelvis
+            # upright; the figure's spine follows the trunk line straight (measured chest p95 9.1 degrees at the
+            # deepest crouch, median 0.0; in world directions 15 and 5.9, the 5.9 its anatomy, see spine_errors).
+            for part in ("abdomen", "chest"):
+                assert np.median(spine[part]) < 10 and np.percentile(spine[part], 95) < 10, (label, mode, part)
             assert "warning" not in result.report
 
 
