@@ -8,11 +8,12 @@ keypoints, 2 px noise, both camera models, and the marker-video detection speed.
 With ../shared/real-assets (or ``TOOLKIT_SHARED_ASSETS``): walk.bvh, and a synthetic jump
 (a BVH written by tests/mocap_views.py, not motion capture), as subjects with their own
 proportions, two pinhole cameras 4 m away at 25 and 50 fps, exact and 2 px noise, captured
-with ``--keyframes all``, ``auto`` and ``auto:1e-6`` (auto's smoothing, every frame kept)
+with ``--keyframes all`` and ``auto`` (and, with noise, both again after ``--smooth savgol``)
 and baked onto PHF and the canonical figure: limb errors against the subject's keypoints,
-abdomen and chest against its own spine, the pelvis height at standing frames (walk: the
-T-pose first frame; jump: before the crouch and after the landing; no compensation),
-keyframes kept, and auto against all and against auto:1e-6.
+abdomen and chest against its own spine (its anatomy taken out, and in world directions,
+see ``mocap_views.spine_errors``), the pelvis height at standing frames (walk: the T-pose
+first frame; jump: before the crouch and after the landing; no compensation), keyframes
+kept, and auto against all (the same solve, same smoothing).
 """
 from __future__ import annotations
 
@@ -151,25 +152,24 @@ def walk_on_phf() -> dict:
                 for a, b in JUMP_STANDING_S:
                     standing |= (times >= a) & (times <= b)
             cams = pinhole_pair(points)
-            for noise in (0.0, 2.0):
+            for noise, smooth in ((0.0, None), (2.0, None), (2.0, "savgol")):
                 front, side = render(cams, points, noise)
                 poses = {}
-                for mode in ("all", "auto", "auto:1e-6"):
+                for mode in ("all", "auto"):
                     start = time.perf_counter()
                     result = capture_tracks(cams, front, side, "body25", video_fps=video_fps, fps=25,
-                                            keyframe_mode=mode)
+                                            keyframe_mode=mode, smooth=smooth)
                     seconds = time.perf_counter() - start
                     row = {"keyframes": result.report["keyframe_count"], "frames": result.report["frames"],
                            "frame_pairs_per_s": round(points.shape[0] / seconds, 1),
-                           "jitter_mm": result.report["keypoint_jitter_mm"],
-                           "auto_smoothing": result.report["auto_smoothing"]}
+                           "jitter_mm": result.report["keypoint_jitter_mm"], "hint": "hint" in result.report}
                     for name, figure in (("phf", phf), ("canonical", canonical)):
                         clip, _ = bake_motion(figure, result.tracks, fps=25)
                         limbs = figure_errors(figure, clip, truth_points)["limbs"]
                         spine = spine_errors(figure, clip, subject, truth_motion)
                         row[f"{name}_limbs_deg"] = [round(float(np.median(limbs)), 2),
                                                     round(float(np.percentile(limbs, 95)), 2)]
-                        for part in ("abdomen", "chest"):
+                        for part in ("abdomen", "chest", "abdomen_world", "chest_world"):
                             row[f"{name}_{part}_deg"] = [round(float(np.median(spine[part])), 2),
                                                          round(float(np.percentile(spine[part], 95)), 2)]
                         world = forward_kinematics(figure, clip)[..., :3, 3]
@@ -179,19 +179,19 @@ def walk_on_phf() -> dict:
                             n = min(world.shape[0], standing.size)
                             dev = world[:n, hip, 1][standing[:n]] - figure.rest_positions()[hip, 1]
                             row["phf_standing_pelvis_cm"] = round(100 * float(dev[np.argmax(np.abs(dev))]), 2)
-                    key = f"{label} {video_fps:g} fps, {noise:g} px, {mode}"
+                    key = f"{label} {video_fps:g} fps, {noise:g} px{', savgol' if smooth else ''}, {mode}"
                     rows[key] = row
-                    print(f"{key:40s} keys {row['keyframes']:3d}/{row['frames']}  PHF limbs {row['phf_limbs_deg']} "
-                          f"abdomen {row['phf_abdomen_deg']} chest {row['phf_chest_deg']}  "
-                          f"standing pelvis {row['phf_standing_pelvis_cm']:+.1f} cm"
-                          f"  canonical limbs {row['canonical_limbs_deg']}  ({row['frame_pairs_per_s']:.0f} "
-                          f"frame pairs/s)")
-                for other in ("all", "auto:1e-6"):
-                    g = gap(poses["auto"], poses[other])
-                    rows[f"{label} {video_fps:g} fps, {noise:g} px, auto vs {other}"] = {
-                        "median_deg": round(float(np.median(g)), 3), "p95_deg": round(float(np.percentile(g, 95)), 3)}
-                    print(f"{'':40s} auto against {other} on PHF: median {np.median(g):.3f} deg, "
-                          f"p95 {np.percentile(g, 95):.3f} deg")
+                    print(f"{key:44s} keys {row['keyframes']:3d}/{row['frames']}  PHF limbs {row['phf_limbs_deg']} "
+                          f"abdomen {row['phf_abdomen_deg']} chest {row['phf_chest_deg']} (world "
+                          f"{row['phf_abdomen_world_deg']} "
+                          f"{row['phf_chest_world_deg']})  standing pelvis {row['phf_standing_pelvis_cm']:+.1f} cm"
+                          f"  canonical limbs {row['canonical_limbs_deg']}  jitter {row['jitter_mm']} mm "
+                          f"({row['frame_pairs_per_s']:.0f} frame pairs/s)")
+                g = gap(poses["auto"], poses["all"])
+                rows[f"{label} {video_fps:g} fps, {noise:g} px{', savgol' if smooth else ''}, auto vs all"] = {
+                    "median_deg": round(float(np.median(g)), 3), "p95_deg": round(float(np.percentile(g, 95)), 3)}
+                print(f"{'':44s} auto against all on PHF: median {np.median(g):.3f} deg, "
+                      f"p95 {np.percentile(g, 95):.3f} deg")
     return rows
 
 

@@ -481,8 +481,8 @@ def test_a_jump_drives_any_figure_and_lands_it_on_its_feet(jump, noise, median, 
     """Limbs within the bounds, pelvis at the figure's own standing height before the crouch and after the
     landing (no compensation: the tracks' hip height, scaled by leg length), the flight 25 cm scaled to the figure.
 
-    Measured on PHF (50 fps): limbs 0.00/0.24 deg (all), 0.15/0.74 (auto, 37 of 160 keyframes) exact;
-    2.10/5.14 (all), 1.02/2.75 (auto, 121 of 160) with 2 px; standing pelvis within 0.0 / 2.1 / 0.5 cm.
+    Measured on PHF (50 fps): limbs 0.00/0.24 deg (all), 0.10/0.93 (auto, 31 of 160 keyframes) exact;
+    2.10/5.14 (all), 2.07/5.10 (auto, 152 of 160) with 2 px; standing pelvis within 0.0 / 2.1 / 2.1 cm.
     """
     for label, figure in _jump_figures():
         rest_hip = figure.rest_positions()[figure.index("hip")]
