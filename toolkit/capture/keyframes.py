@@ -70,7 +70,9 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
         and that of any set of joints, is within it for ``share`` <= 0.05; 0: every joint at
         every frame within it.
     cap : float
-        No joint's local rotation beyond ``cap * degrees``.
+        No joint's local rotation beyond ``cap * degrees``, or beyond ``cap`` times its own
+        median difference from the slerp of its two neighbouring frames where that is larger
+        (jitter that no slerp follows).
     meters : float, optional
         Largest distance of the interpolated pelvis; default ``radians(degrees) * 0.90``.
     parents : sequence of int, optional
@@ -82,9 +84,9 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
     -------
     numpy.ndarray of int
         Increasing frame indices, the first and the last frame included. Greedy: starting
-        from every frame, it drops the keyframe whose loss adds the fewest rotations beyond
-        ``degrees`` (then the smallest largest error) while the clip stays within ``share``,
-        ``cap`` and ``meters``.
+        from every frame, it drops the keyframe whose loss adds the fewest joint-frames
+        beyond ``degrees`` (then the one with the smallest largest error) while every joint
+        stays within ``share``, ``cap`` and ``meters``.
     """
     count = rotations.shape[0]
     if count <= 2:
@@ -95,31 +97,39 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
     world = None if parents is None else _compose(rotations, parents)
     meters = np.radians(degrees) * PELVIS_LEVER_M if meters is None else meters
     offsets = None if offsets is None else np.asarray(offsets, dtype=np.float64)
+
+    def errors(a: np.ndarray, b: np.ndarray, inner: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Frames ``inner`` slerped between keys ``a`` and ``b`` (arrays of frame indices, one per row):
+        the local and the compared (world, with ``parents``) errors (N, J) in degrees, and whether
+        the pelvis is within its bound (N,)."""
+        t = (inner - a) / (b - a)
+        q = quat_slerp(quats[a], quats[b], np.broadcast_to(t[:, None], (inner.size, joints)))
+        local = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q * quats[inner], axis=-1)), 0.0, 1.0)))
+        seen = local
+        if world is not None:
+            moved = _compose(quat_to_matrix(q), parents)
+            trace = np.einsum("fjik,fjik->fj", moved, world[inner])   # trace(moved^T solved)
+            seen = np.degrees(np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0)))
+        near = np.ones(inner.size, bool)
+        if offsets is not None:
+            path = offsets[a] + t[:, None] * (offsets[b] - offsets[a])
+            near = np.linalg.norm(path - offsets[inner], axis=-1) <= meters
+        return local, seen, near
+
+    # Every frame slerped from its two neighbours at once: the first losses on offer.
+    middle = np.arange(1, count - 1)
+    first_local, first_seen, first_near = errors(middle - 1, middle + 1, middle)
     # The cap: ``cap`` times the tolerance, or times each joint's own median change from the slerp of its two
     # neighbouring frames, whichever is larger (jittery keypoints make every solved frame jitter by that much).
-    middle = quat_slerp(quats[:-2], quats[2:], np.full(quats.shape[:2], 0.5)[:-2])
-    jitter = np.median(np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(middle * quats[1:-1], axis=-1)), 0, 1))), 0)
-    hard = np.minimum(cap * np.maximum(degrees, jitter), 180.0)
+    hard = np.minimum(cap * np.maximum(degrees, np.median(first_local, axis=0)), 180.0)
 
     def span(a: int, b: int) -> tuple[np.ndarray, float, bool]:
         """Frames between keys ``a`` and ``b``: per joint how many are beyond the tolerance (J,), the largest
         error (degrees), and whether no local rotation is beyond the cap and the pelvis within its bound."""
         inner = np.arange(a + 1, b)
-        t = (inner - a) / (b - a)
-        shape = quats[inner].shape
-        q = quat_slerp(np.broadcast_to(quats[a], shape), np.broadcast_to(quats[b], shape),
-                       np.broadcast_to(t[:, None], shape[:-1]))
-        cos = np.clip(np.abs(np.sum(q * quats[inner], axis=-1)), 0.0, 1.0)
-        error = np.degrees(2 * np.arccos(cos))
-        ok = bool(np.all(error <= hard))
-        if world is not None:
-            moved = _compose(quat_to_matrix(q), parents)
-            trace = np.einsum("fjik,fjik->fj", moved, world[inner])   # trace(moved^T solved)
-            error = np.degrees(np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0)))
-        if ok and offsets is not None:
-            path = offsets[a] + t[:, None] * (offsets[b] - offsets[a])
-            ok = bool(np.all(np.linalg.norm(path - offsets[inner], axis=-1) <= meters))
-        return np.count_nonzero(error > degrees, axis=0), float(error.max()), ok
+        local, seen, near = errors(np.full(inner.size, a), np.full(inner.size, b), inner)
+        return (np.count_nonzero(seen > degrees, axis=0), float(seen.max()),
+                bool(np.all(local <= hard) and np.all(near)))
 
     budget = int(np.floor(share * count))    # frames beyond the tolerance, per joint
     prev, following = np.arange(-1, count - 1), np.arange(1, count + 1)
@@ -129,16 +139,21 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
     heap: list[tuple[int, float, int, int]] = []
     pending: dict[int, np.ndarray] = {}
 
+    def push(k: int, n: np.ndarray, worst: float) -> None:
+        pending[k] = n
+        heapq.heappush(heap, (int(np.sum(n - beyond[prev[k], k] - beyond[k, following[k]])), worst, k,
+                              int(version[k])))
+
     def offer(k: int) -> None:
         version[k] += 1
-        a, b = prev[k], following[k]
-        n, worst, ok = span(a, b)
+        n, worst, ok = span(prev[k], following[k])
         if ok:
-            pending[k] = n
-            heapq.heappush(heap, (int(np.sum(n - beyond[a, k] - beyond[k, b])), worst, k, int(version[k])))
+            push(k, n, worst)
 
-    for k in range(1, count - 1):
-        offer(k)
+    first_ok = np.all(first_local <= hard, axis=1) & first_near
+    for i, k in enumerate(middle):
+        if first_ok[i]:
+            push(int(k), (first_seen[i] > degrees).astype(np.int64), float(first_seen[i].max()))
     used = none.copy()
     while heap:
         _, _, k, seen = heapq.heappop(heap)
