@@ -9,6 +9,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from mocap_views import figure_errors, pinhole_pair, read_subject, render, spine_errors, subject_keypoints
 from test_capture import CAMERAS, views
@@ -374,6 +376,44 @@ def test_auto_keyframes_bound_the_slerp_error(rng):
     keys = keyframes_within(noisy, None, 1.0)
     assert 90 <= keys.size < 100
     assert keyframes_within(noisy, None, 1.0, share=0).size == 100
+
+
+@given(seed=st.integers(0, 2**31), frames=st.integers(3, 60), joints=st.integers(1, 6),
+       tolerance=st.floats(0.2, 5.0), jitter=st.sampled_from([0.0, 0.5, 3.0]), share=st.sampled_from([0.0, 0.05]),
+       chain=st.booleans())
+def test_auto_keyframes_hold_their_bounds_on_any_motion(seed, frames, joints, tolerance, jitter, share, chain):
+    """The rule of ``--keyframes auto``, on any motion: the ends kept; per joint at most ``share`` of the frames
+    beyond the tolerance (world rotations down a chain, or local ones); no local rotation beyond 3x the
+    tolerance or 3x the joint's median difference from the slerp of its neighbours."""
+    from toolkit.ops.resample import sample_quaternions
+    from toolkit.transforms import matrix_to_quat, quat_to_matrix
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames) / 25
+    angles = np.sin(t[:, None, None] * rng.uniform(0.1, 2.0, (joints, 3)) * 2 * np.pi + rng.uniform(0, 6, (joints, 3)))
+    angles = angles * np.radians(60) + rng.normal(scale=np.radians(jitter) + 1e-12, size=angles.shape)
+    rotations = euler_to_matrix(angles.reshape(-1, 3), "ZYX").reshape(frames, joints, 3, 3)
+    parents = list(range(-1, joints - 1)) if chain else None
+    keys = keyframes_within(rotations, None, tolerance, share=share, parents=parents)
+    assert keys[0] == 0 and keys[-1] == frames - 1 and np.all(np.diff(keys) > 0)
+
+    def angle(a, b):
+        return np.degrees(np.arccos(np.clip((np.trace(np.swapaxes(a, -1, -2) @ b, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+
+    def world(local):
+        out = local.copy()
+        for j in range(1, joints):
+            out[:, j] = out[:, j - 1] @ local[:, j]
+        return out
+
+    back = quat_to_matrix(sample_quaternions(t[keys], matrix_to_quat(rotations[keys]), t))
+    seen = angle(world(back), world(rotations)) if chain else angle(back, rotations)
+    assert np.all(np.sum(seen > tolerance + 1e-6, axis=0) <= np.floor(share * frames))
+    q = matrix_to_quat(rotations)
+    middle = quat_to_matrix(sample_quaternions(np.array([0.0, 2.0]), np.stack([q[:-2], q[2:]]), np.array([1.0]))[0]) \
+        if frames > 2 else rotations[1:-1]
+    own = np.median(angle(middle, rotations[1:-1]), axis=0) if frames > 2 else np.zeros(joints)
+    assert np.all(angle(back, rotations) <= 3 * np.maximum(tolerance, own) + 1e-6)
 
 
 def test_cli_keyframes_auto_with_a_tolerance(tmp_path, capsys):
