@@ -98,38 +98,42 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
     meters = np.radians(degrees) * PELVIS_LEVER_M if meters is None else meters
     offsets = None if offsets is None else np.asarray(offsets, dtype=np.float64)
 
-    def errors(a: np.ndarray, b: np.ndarray, inner: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Frames ``inner`` slerped between keys ``a`` and ``b`` (arrays of frame indices, one per row):
-        the local and the compared (world, with ``parents``) errors (N, J) in degrees, and whether
-        the pelvis is within its bound (N,)."""
+    def slerped(a: np.ndarray, b: np.ndarray, inner: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Frames ``inner`` slerped between keys ``a`` and ``b`` (arrays of frame indices, one per row): the
+        quaternions (N, J, 4), their local errors (N, J) in degrees, and whether the pelvis is within its bound (N,)."""
         t = (inner - a) / (b - a)
         q = quat_slerp(quats[a], quats[b], np.broadcast_to(t[:, None], (inner.size, joints)))
         local = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q * quats[inner], axis=-1)), 0.0, 1.0)))
-        seen = local
-        if world is not None:
-            moved = _compose(quat_to_matrix(q), parents)
-            trace = np.einsum("fjik,fjik->fj", moved, world[inner])   # trace(moved^T solved)
-            seen = np.degrees(np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0)))
         near = np.ones(inner.size, bool)
         if offsets is not None:
             path = offsets[a] + t[:, None] * (offsets[b] - offsets[a])
             near = np.linalg.norm(path - offsets[inner], axis=-1) <= meters
-        return local, seen, near
+        return q, local, near
+
+    def compared(q: np.ndarray, local: np.ndarray, inner: np.ndarray) -> np.ndarray:
+        """The errors (N, J, degrees) the tolerance bounds: world rotations with ``parents``, else the local ones."""
+        if world is None:
+            return local
+        trace = np.einsum("fjik,fjik->fj", _compose(quat_to_matrix(q), parents), world[inner])  # trace(moved^T solved)
+        return np.degrees(np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0)))
 
     # Every frame slerped from its two neighbours at once: the first losses on offer.
     middle = np.arange(1, count - 1)
-    first_local, first_seen, first_near = errors(middle - 1, middle + 1, middle)
+    first_q, first_local, first_near = slerped(middle - 1, middle + 1, middle)
+    first_seen = compared(first_q, first_local, middle)
     # The cap: ``cap`` times the tolerance, or times each joint's own median change from the slerp of its two
     # neighbouring frames, whichever is larger (jittery keypoints make every solved frame jitter by that much).
     hard = np.minimum(cap * np.maximum(degrees, np.median(first_local, axis=0)), 180.0)
 
-    def span(a: int, b: int) -> tuple[np.ndarray, float, bool]:
-        """Frames between keys ``a`` and ``b``: per joint how many are beyond the tolerance (J,), the largest
-        error (degrees), and whether no local rotation is beyond the cap and the pelvis within its bound."""
+    def span(a: int, b: int) -> tuple[np.ndarray, float] | None:
+        """Frames between keys ``a`` and ``b``: per joint how many are beyond the tolerance (J,) and the largest
+        error (degrees); None if a local rotation is beyond the cap or the pelvis beyond its bound."""
         inner = np.arange(a + 1, b)
-        local, seen, near = errors(np.full(inner.size, a), np.full(inner.size, b), inner)
-        return (np.count_nonzero(seen > degrees, axis=0), float(seen.max()),
-                bool(np.all(local <= hard) and np.all(near)))
+        q, local, near = slerped(np.full(inner.size, a), np.full(inner.size, b), inner)
+        if not (np.all(local <= hard) and np.all(near)):
+            return None
+        seen = compared(q, local, inner)
+        return np.count_nonzero(seen > degrees, axis=0), float(seen.max())
 
     budget = int(np.floor(share * count))    # frames beyond the tolerance, per joint
     prev, following = np.arange(-1, count - 1), np.arange(1, count + 1)
@@ -146,9 +150,9 @@ def keyframes_within(rotations: np.ndarray, offsets: np.ndarray | None, degrees:
 
     def offer(k: int) -> None:
         version[k] += 1
-        n, worst, ok = span(prev[k], following[k])
-        if ok:
-            push(k, n, worst)
+        found = span(prev[k], following[k])
+        if found is not None:
+            push(k, *found)
 
     first_ok = np.all(first_local <= hard, axis=1) & first_near
     for i, k in enumerate(middle):
