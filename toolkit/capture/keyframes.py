@@ -3,8 +3,9 @@
 ``--keyframes`` modes: ``all``, ``every:N``, or ``auto[:DEGREES]`` (default 1 degree): the
 fewest keyframes such that, slerping between them, each joint's rotation is within
 ``DEGREES`` of the solved one at 95 % of the clip's frames (world rotations, the local ones
-composed down the skeleton, as the bones are seen; so every joint's 95th percentile, and
-that of any set of them, is within it), no joint's local rotation further than 3 x
+composed down the skeleton, as the bones are seen, when the joints' parents are given, as
+the capture pipeline gives them; so every joint's 95th percentile, and that of any set of
+them, is within it), no joint's local rotation further than 3 x
 ``DEGREES`` or 3 x its own median change from frame to frame (jitter no slerp can follow),
 and the pelvis within ``DEGREES`` times the canonical leg length, 0.90 m, of its solved
 position. ``auto`` needs every frame solved first: :func:`select_keyframes` takes the
