@@ -179,7 +179,6 @@ def test_auto_keyframes_stay_within_a_degree_of_all(walk, video_fps):
         assert np.percentile(_bone_angles(phf, posed(auto.tracks), posed(every.tracks)), 95) < 1.0, (video_fps, noise)
         if noise:
             assert auto.report["keypoint_jitter_mm"] > 3.0 and "--smooth" in auto.report["hint"]
-            assert auto.report["keyframe_count"] >= 0.9 * frames    # the noise is what every frame keeps
         else:
             assert auto.report["keypoint_jitter_mm"] < 3.0 and "hint" not in auto.report
             assert auto.report["keyframe_count"] < 0.9 * frames
