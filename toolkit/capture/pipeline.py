@@ -14,6 +14,7 @@ from ..model.keypoints import LAYOUTS
 from ..model.tracks import EulerTracks
 from ..ops.resample import frame_times, sample_quaternions
 from ..transforms import matrix_to_euler, matrix_to_quat, quat_to_matrix
+from .bones import limb_length_spread
 from .filters import fill_gaps, one_euro
 from .keyframes import parse_keyframe_mode, select_keyframes
 from .solve import apply_limits, solve_angles
@@ -106,7 +107,7 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
                   video_fps: float, fps: float = DEFAULT_FPS, keyframe_mode: str = "auto",
                   smooth: str | None = None,
                   limits: dict[str, dict[str, tuple[float, float]]] | None = None,
-                  fix_mirrors: bool = False) -> CaptureResult:
+                  fix_mirrors: bool = False, triangulation: str = "dlt") -> CaptureResult:
     """Euler tracks at ``fps`` from two or more synchronized views of keypoints, each with its camera.
 
     Optionally swaps back views the detector mirrored (left <-> right, :mod:`.mirror`),
@@ -129,6 +130,12 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
         Pixel x, y and confidence per keypoint of ``layout``, one array per camera.
     video_fps : float
         The views' frame rate (any; the tracks come out at ``fps``).
+    triangulation : str
+        ``"dlt"``: each joint and frame on its own (the points as the views give them);
+        ``"optimize"``: the DLT refined over the whole clip with constant segment lengths and
+        smooth motion as soft priors (:func:`.optimize.optimize_triangulation`; ``toolkit
+        track``'s default). The report keeps the DLT's reprojection and limb-length spread
+        (``reprojection_px_dlt``, ``limb_lengths_dlt``) beside those of the points used.
     """
     views = [np.asarray(v, dtype=np.float64) for v in views]
     cameras = list(cameras)
@@ -140,9 +147,22 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
         views, mirrored = fix_mirrored_views(cameras, views, layout)
     parse_keyframe_mode(keyframe_mode)
     names = LAYOUTS[layout]
-    tri = triangulate_views(cameras, views, names)
+    if triangulation not in ("dlt", "optimize"):
+        raise ValidationError(f"triangulation must be dlt or optimize, not {triangulation!r}")
     if smooth not in (None, "none", "savgol", "one-euro"):
         raise ValidationError(f"--smooth must be none, savgol or one-euro, not {smooth!r}")
+    tri = triangulate_views(cameras, views, names)
+    dlt = tri
+    optimized = None
+    if triangulation == "optimize":
+        from dataclasses import replace
+
+        from .optimize import optimize_triangulation, reprojection_of
+
+        optimized = optimize_triangulation(cameras, views, names, tri.points, tri.used, fps=video_fps)
+        view_error, error = reprojection_of(cameras, views, optimized.points, tri.used,
+                                            np.isfinite(tri.view_error))
+        tri = replace(tri, points=optimized.points, error=error, view_error=view_error)
     points, completed = complete_from_one_view(tri, cameras, views)
     triangulated = points.copy()
     points = fill_gaps(points)
@@ -184,6 +204,7 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
                 lengths[f"{a}-{b}"] = {"median_m": round(float(np.median(d)), 4),
                                        "spread_m": round(float(np.percentile(d, 95) - np.percentile(d, 5)), 4)}
     finite = tri.error[np.isfinite(tri.error)]
+    finite_dlt = dlt.error[np.isfinite(dlt.error)]
     report = {"frames": int(front.shape[0]), "views": len(views), "keyframes": keys.tolist(),
               "keyframe_count": int(keys.size),
               "keypoint_jitter_mm": round(1000 * jitter, 2) if np.isfinite(jitter) else None,
@@ -199,6 +220,15 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
                             "dropped_as_outlier": int(np.sum(~tri.used[..., v] & np.isfinite(tri.view_error[..., v])
                                                              & np.isfinite(tri.points[..., 0]))),
                             "mirrored_frames": int(mirrored[:, v].sum())} for v in range(len(views))]}
+    if optimized is not None:
+        # What the plain DLT gave, beside the optimized points' figures above.
+        report["triangulation"] = optimized.report
+        report["reprojection_px_dlt"] = {"median": round(float(np.median(finite_dlt)), 3) if finite_dlt.size else None,
+                                         "p95": round(float(np.percentile(finite_dlt, 95)), 3)
+                                         if finite_dlt.size else None}
+        report["limb_lengths_dlt"] = limb_length_spread(dlt.points, names)
+        jitter_dlt = keypoint_jitter(dlt.points)
+        report["keypoint_jitter_mm_dlt"] = round(1000 * jitter_dlt, 2) if np.isfinite(jitter_dlt) else None
     warnings = []
     if finite.size and np.median(finite) > 20:
         warnings.append(f"median reprojection error {np.median(finite):.1f} px: the calibration does not match "

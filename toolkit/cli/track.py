@@ -31,6 +31,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--constant-limbs", action="store_true",
                    help="write --points with each upper arm, forearm, thigh and shin at its median length over the "
                         "clip (directions kept; the report lists the frames more than 10%% off)")
+    p.add_argument("--triangulation", choices=("optimize", "dlt"), default="optimize",
+                   help="two or more views: optimize (default) solves the whole clip at once, the confidence-"
+                        "weighted robust reprojection error with each limb's length constant and the motion smooth "
+                        "as soft priors; dlt triangulates each joint and frame on its own. The report gives the "
+                        "DLT's figures either way (limb_lengths_dlt, reprojection_px_dlt)")
     p.add_argument("--keypoint-layout", choices=("body25", "coco18", "coco17"), default="body25")
     p.add_argument("--markers", type=Path,
                    help="videos show markers, not a plain person: a marker configuration "
@@ -136,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
                                                  fix_mirrors=not args.no_mirror_fix)
     result = capture_views(view_cameras, keypoints, layout, video_fps=video_fps, fps=args.rate,
                            keyframe_mode=args.keyframes, smooth=args.smooth, limits=limits,
-                           fix_mirrors=not args.no_mirror_fix)
+                           fix_mirrors=not args.no_mirror_fix, triangulation=args.triangulation)
     report = result.report
     for k, view in enumerate(views):
         entry = report["per_view"][k]
@@ -160,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
     from ..capture.bones import constant_limb_lengths
 
     held, report["limb_lengths"] = constant_limb_lengths(result.points, result.names)
-    report["points_limbs"] = "constant (median lengths)" if args.constant_limbs else "as triangulated"
+    report["points_limbs"] = ("constant (median lengths)" if args.constant_limbs
+                              else f"as triangulated ({'optimized' if args.triangulation == 'optimize' else 'DLT'})")
     files = {args.output: _tracks_bytes(result.tracks, args.output)}
     if args.points:
         from ..io.trc import MarkerTrajectories, trc_bytes
