@@ -94,15 +94,16 @@ def test_confidence_weights_and_missing_views(wave_points):
     assert np.isnan(triangulate_views(cams, one, BODY25).points[:, 0]).all()
 
 
+@pytest.mark.parametrize("triangulation", ["dlt", "optimize"])
 @pytest.mark.parametrize("count", [2, 4])
 @pytest.mark.parametrize("noise", [0.0, 2.0])
-def test_synthetic_accuracy_for_two_and_four_views(wave_points, count, noise):
+def test_synthetic_accuracy_for_two_and_four_views(wave_points, count, noise, triangulation):
     from test_capture import limb_errors
 
     skel, clip, points = wave_points
     cams = ring_cameras()[:count] if count == 4 else [ring_cameras()[0], ring_cameras()[3]]
     result = capture_views(cams, observe(cams, points, noise=noise), "body25", video_fps=25, fps=25,
-                           fix_mirrors=True)
+                           fix_mirrors=True, triangulation=triangulation)
     errors = limb_errors(skel, clip, result.tracks)
     assert np.median(errors) < (1.0 if noise == 0 else 3.0)
     assert all(v["mirrored_frames"] == 0 for v in result.report["per_view"])
@@ -255,7 +256,10 @@ def test_detect_command_writes_openpose_json_that_track_reads(tmp_path, capsys):
     person = json.loads(files[0].read_text())["people"][0]
     assert len(person["pose_keypoints_2d"]) == 75
     assert main(["track", "--view", str(out / "cam01"), "--view", str(out / "cam04"), "--calibration",
-                 str(CLIP / "calibration.json"), "--fps", "60", "-o", str(tmp_path / "t.csv")]) == 0
+                 str(CLIP / "calibration.json"), "--fps", "60", "-o", str(tmp_path / "t.csv"), "--triangulation",
+                 "dlt", "--report", str(tmp_path / "r.json")]) == 0
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["points_limbs"] == "as triangulated (DLT)" and "triangulation" not in report
     assert main(["detect", str(CLIP / "cam01.mp4"), "-o", str(tmp_path / "b"), "--layout", "blazepose33"]) == 0
     first = json.loads(sorted((tmp_path / "b" / "cam01").glob("*.json"))[0].read_text())
     assert len(first["people"][0]["pose_keypoints_2d"]) == 99
@@ -271,6 +275,7 @@ def test_track_from_videos_with_points_and_report(tmp_path, capsys):
                  "--write-calibration", str(tmp_path / "refined.toml"), "--constant-limbs"]) == 0
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["points_limbs"].startswith("constant") and set(report["limb_lengths"]) >= {"RElbow-RWrist"}
+    assert report["triangulation"]["method"] == "optimized" and "RElbow-RWrist" in report["limb_lengths_dlt"]
     assert report["video_fps"] == 60 and report["views"] == 3
     names = [v["name"] for v in report["per_view"]]
     assert names == ["cam01", "cam04", "cam02"] and report["per_view"][2]["mirrored_frames"] == 11
