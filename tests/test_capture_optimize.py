@@ -152,3 +152,32 @@ def test_demo_two_views_hold_their_limb_lengths(shared_assets):
         return float(np.median(e[np.isfinite(e)]))
 
     assert held_out(result.points) < held_out(dlt.points) + 1.0 < 30
+
+
+# --- refining the rotations: rounds, and a like-for-like reprojection -------------------------------------------
+
+def test_refinement_recovers_nudged_cameras_and_reports_like_for_like(wave):
+    import cv2
+
+    from toolkit.capture.refine import refine_rotations
+    from toolkit.model.camera import Camera
+
+    truth = ring_cameras()
+    views = observe(truth, wave, noise=1.0)
+    nudged = []
+    for k, cam in enumerate(truth):
+        turn = cv2.Rodrigues(np.radians([0.0, 0.8, 0.3]) * (k % 2))[0]      # cam02 and cam04 off by 0.85 deg
+        centre = -cam.R.T @ cam.t
+        R = turn @ cam.R
+        nudged.append(Camera(cam.name, cam.model, cam.size, R, -R @ centre, K=cam.K, dist=cam.dist))
+    worst = {}
+    for rounds in (1, 2):
+        refined, info = refine_rotations(nudged, views, "body25", rounds=rounds)
+        assert info["rounds"] == rounds and info["rotation_deg"][1] == pytest.approx(0.85, abs=0.2)
+        worst[rounds] = max(np.degrees(np.arccos(np.clip((np.trace(cam.R @ true.R.T) - 1) / 2, -1, 1)))
+                            for cam, true in zip(refined, truth))
+        assert info["reprojection_px_after"] < info["reprojection_px_before"]
+        assert info["reprojection_px_after_same_observations"] < info["reprojection_px_before"]
+        assert info["observations_dropped_after"] <= info["observations_dropped_before"]
+    # The second round, on the observations the first round's cameras no longer drop, gets nearer still.
+    assert worst[1] < 0.25 and worst[2] < 0.1 and worst[2] < worst[1]

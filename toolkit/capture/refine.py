@@ -29,8 +29,21 @@ def _rotated(camera: Camera, rvec: np.ndarray) -> Camera:
 
 def refine_rotations(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout: str, *,
                      fix_mirrors: bool = True, max_frames: int = 150, loss_px: float = 4.0,
-                     prior_px_per_degree: float = 2.0, min_confidence: float = 0.3) -> tuple[list[Camera], dict]:
+                     prior_px_per_degree: float = 2.0, min_confidence: float = 0.3,
+                     rounds: int = 2) -> tuple[list[Camera], dict]:
     """The cameras with refined rotations, and a report (degrees turned per camera, reprojection before/after).
+
+    The observations that take part are those the triangulation uses (outlier views
+    dropped); a calibration that is off makes many good observations look like outliers,
+    so after each round the points are triangulated again with the refined cameras and,
+    for ``rounds`` rounds, the refinement runs again on what they use then.
+
+    The report's ``reprojection_px_before`` / ``_after`` are the median reprojection of the
+    triangulated points with each set of cameras, each with its own outlier decisions:
+    refined cameras keep more observations (``observations_dropped_before`` / ``_after``),
+    and the ones they bring back are the harder ones, so that figure can rise while every
+    observation fits better; ``reprojection_px_after_same_observations`` is the refined
+    cameras' on the observations the given ones used, the like-for-like comparison.
 
     Parameters
     ----------
@@ -39,9 +52,6 @@ def refine_rotations(cameras: Sequence[Camera], views: Sequence[np.ndarray], lay
     max_frames : int
         At most this many frames, evenly spread over the clip, take part.
     """
-    from scipy.optimize import least_squares
-    from scipy.sparse import coo_matrix
-
     from ..model.keypoints import LAYOUTS
 
     cameras = list(cameras)
@@ -54,6 +64,41 @@ def refine_rotations(cameras: Sequence[Camera], views: Sequence[np.ndarray], lay
     frames = np.unique(np.linspace(0, F - 1, min(F, max_frames)).round().astype(int))
     views = [v[frames] for v in views]
     names = LAYOUTS[layout]
+    given = cameras
+    first = triangulate_views(cameras, views, names, min_confidence=min_confidence)
+    report: dict = {}
+    for _ in range(max(rounds, 1)):
+        cameras, report = _refine_round(cameras, views, names, loss_px=loss_px,
+                                        prior_px_per_degree=prior_px_per_degree, min_confidence=min_confidence)
+        if "note" in report:
+            break
+    turned = [round(float(np.degrees(np.arccos(np.clip((np.trace(c.R @ g.R.T) - 1) / 2, -1, 1)))), 3)
+              for c, g in zip(cameras, given)]
+    after_tri = triangulate_views(cameras, views, names, min_confidence=min_confidence)
+    masked = [v.copy() for v in views]
+    for k, v in enumerate(masked):
+        v[~first.used[..., k], 2] = 0.0
+    same = triangulate_views(cameras, masked, names, min_confidence=min_confidence, outlier_px=np.inf)
+    before = _median_or_none(first.error)
+    report.update(rotation_deg=turned, frames=int(frames.size), rounds=max(rounds, 1),
+                  reprojection_px_before=before, reprojection_px_after=_median_or_none(after_tri.error)
+                  if "note" not in report else before,
+                  reprojection_px_after_same_observations=_median_or_none(same.error),
+                  observations_dropped_before=first.outliers, observations_dropped_after=after_tri.outliers)
+    return cameras, report
+
+
+def _median_or_none(values: np.ndarray) -> float | None:
+    values = values[np.isfinite(values)]
+    return round(float(np.median(values)), 3) if values.size else None
+
+
+def _refine_round(cameras: list[Camera], views: list[np.ndarray], names: tuple[str, ...], *, loss_px: float,
+                  prior_px_per_degree: float, min_confidence: float) -> tuple[list[Camera], dict]:
+    """One bundle adjustment of the rotations and the points the triangulation with ``cameras`` uses."""
+    from scipy.optimize import least_squares
+    from scipy.sparse import coo_matrix
+
     tri = triangulate_views(cameras, views, names, min_confidence=min_confidence)
     good = np.isfinite(tri.points[..., 0])
     points0 = tri.points[good]                                         # (P, 3)
@@ -61,10 +106,8 @@ def refine_rotations(cameras: Sequence[Camera], views: Sequence[np.ndarray], lay
     observed = np.stack([v[good][:, :2] for v in views], axis=1)       # (P, V, 2)
     weight = np.stack([v[good][:, 2] for v in views], axis=1) * used   # (P, V)
     P, V = used.shape
-    before = float(np.median(tri.error[good])) if P else None
     if P < 10:
-        return cameras, {"rotation_deg": [0.0] * V, "points": int(P), "reprojection_px_before": before,
-                         "reprojection_px_after": before, "note": "too few triangulated keypoints to refine"}
+        return cameras, {"points": int(P), "note": "too few triangulated keypoints to refine"}
     rows_of = [np.nonzero(used[:, v])[0] for v in range(V)]
     prior = prior_px_per_degree * 180 / np.pi
 
@@ -98,10 +141,4 @@ def refine_rotations(cameras: Sequence[Camera], views: Sequence[np.ndarray], lay
     solution = least_squares(residuals, x0, jac_sparsity=sparsity, loss="soft_l1", f_scale=loss_px,
                              x_scale="jac", method="trf", tr_solver="lsmr", max_nfev=60)
     rvecs = solution.x[:3 * V].reshape(V, 3)
-    refined = [_rotated(c, r) for c, r in zip(cameras, rvecs)]
-    after_tri = triangulate_views(refined, views, names, min_confidence=min_confidence)
-    after = float(np.nanmedian(after_tri.error)) if np.isfinite(after_tri.error).any() else None
-    return refined, {"rotation_deg": [round(float(np.degrees(np.linalg.norm(r))), 3) for r in rvecs],
-                     "points": int(P), "frames": int(frames.size),
-                     "reprojection_px_before": round(before, 3), "reprojection_px_after": round(after, 3)
-                     if after is not None else None}
+    return [_rotated(c, r) for c, r in zip(cameras, rvecs)], {"points": int(P)}
