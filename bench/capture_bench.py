@@ -18,6 +18,7 @@ kept, and auto against all (the same solve, same smoothing).
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import json
 import sys
@@ -213,14 +214,14 @@ def four_synthetic_views() -> dict:
     ring = ring_cameras()
     rows = {}
     for label, cams in (("2 views", [ring[0], ring[3]]), ("4 views", ring)):
-        for noise in (0.0, 2.0):
+        for noise, triangulation in itertools.product((0.0, 2.0), ("dlt", "optimize")):
             result = capture_views(cams, observe(cams, points, noise=noise), "body25", video_fps=25, fps=25,
-                                   fix_mirrors=True)
+                                   fix_mirrors=True, triangulation=triangulation)
             errors = limb_errors(skel, clip, result.tracks)
-            key = f"ring, {label}, {noise:g} px"
+            key = f"ring, {label}, {noise:g} px, {triangulation}"
             rows[key] = {"median_deg": round(float(np.median(errors)), 3),
                          "p95_deg": round(float(np.percentile(errors, 95)), 3)}
-            print(f"{key:24s} median {rows[key]['median_deg']:6.3f} deg  p95 {rows[key]['p95_deg']:6.3f} deg")
+            print(f"{key:34s} median {rows[key]['median_deg']:6.3f} deg  p95 {rows[key]['p95_deg']:6.3f} deg")
     return rows
 
 
@@ -243,6 +244,7 @@ def real_footage(out: Path) -> dict:
     from toolkit.capture.detect import detect_video, detect_videos, to_layout
     from toolkit.capture.lift import lifted_points
     from toolkit.capture.mirror import fix_mirrored_views
+    from toolkit.capture.optimize import optimize_triangulation, reprojection_of
     from toolkit.capture.pipeline import capture_views
     from toolkit.capture.refine import refine_rotations
     from toolkit.capture.triangulate import triangulate_views
@@ -316,14 +318,27 @@ def real_footage(out: Path) -> dict:
                            "cam02": round(float(np.median(errs[0])), 2), "cam03": round(float(np.median(errs[1])), 2)}
         return out_
 
+    given_used = triangulate_views([cams[n] for n in order], fixed4, names).used
+
     def four(c: dict) -> tuple[np.ndarray, dict]:
-        tri = triangulate_views([c[n] for n in order], fixed4, names)
+        cs = [c[n] for n in order]
+        tri = triangulate_views(cs, fixed4, names)
         obs = tri.view_error[tri.used]
-        plain = triangulate_views([c[n] for n in order], fixed4, names, outlier_px=np.inf)
+        plain = triangulate_views(cs, fixed4, names, outlier_px=np.inf)
+        # Like for like: the observations the calibration as given keeps (its outlier decisions), with these cameras.
+        masked = [v.copy() for v in fixed4]
+        for k, v in enumerate(masked):
+            v[~given_used[..., k], 2] = 0.0
+        same = triangulate_views(cs, masked, names, outlier_px=np.inf)
+        opt = optimize_triangulation(cs, fixed4, names, tri.points, tri.used, fps=60)
+        _, opt_error = reprojection_of(cs, fixed4, opt.points, tri.used, np.isfinite(tri.view_error))
         return tri.points, {"median_px_per_point": round(float(np.nanmedian(tri.error)), 2),
                             "median_px_per_observation": round(float(np.median(obs[np.isfinite(obs)])), 2),
                             "observations_dropped_as_outliers": tri.outliers,
-                            "plain_dlt_median_px_per_point": round(float(np.nanmedian(plain.error)), 2)}
+                            "median_px_per_point_on_the_given_calibrations_observations":
+                                round(float(np.nanmedian(same.error)), 2),
+                            "plain_dlt_median_px_per_point": round(float(np.nanmedian(plain.error)), 2),
+                            "optimized_median_px_per_point": round(float(np.nanmedian(opt_error)), 2)}
 
     def lengths(points: np.ndarray) -> dict:
         spreads = {}
@@ -341,26 +356,37 @@ def real_footage(out: Path) -> dict:
             rows["refinement"] = info
         X4, rep4 = four(c)
         plain = triangulate_views([c["cam01"], c["cam04"]], [raw["cam01"], raw["cam04"]], names)
+        # The toolkit's two-view points: optimized over the clip (toolkit track's default) and plain DLT.
         two = capture_views([c["cam01"], c["cam04"]], [raw["cam01"], raw["cam04"]], "body25", video_fps=60, fps=25,
-                            fix_mirrors=True)
+                            fix_mirrors=True, triangulation="optimize")
+        two_dlt = capture_views([c["cam01"], c["cam04"]], [raw["cam01"], raw["cam04"]], "body25", video_fps=60,
+                                fps=25, fix_mirrors=True, triangulation="dlt")
         entry = {"four_view_reprojection": rep4,
                  "plain_dlt_cam01_cam04_held_out": held_out(c, plain.points),
                  "toolkit_cam01_cam04_held_out": held_out(c, two.points),
+                 "toolkit_dlt_cam01_cam04_held_out": held_out(c, two_dlt.points),
                  "two_view_vs_four_view_mm": round(float(np.nanmedian(np.linalg.norm(two.points - X4, axis=-1)))
                                                    * 1000, 1),
+                 "two_view_dlt_vs_four_view_mm": round(float(np.nanmedian(np.linalg.norm(two_dlt.points - X4,
+                                                                                         axis=-1))) * 1000, 1),
+                 "two_view_optimization": two.report["triangulation"],
+                 "two_view_reprojection_px": {"optimized": two.report["reprojection_px"],
+                                              "dlt": two.report["reprojection_px_dlt"]},
                  "limb_length_spread_pct_two_views": lengths(two.points),
+                 "limb_length_spread_pct_two_views_dlt": lengths(two_dlt.points),
                  # --constant-limbs: the spread after it is zero by construction; what it changed is what counts
-                 "constant_limbs_frames_more_than_10pct_off_two_views": {
-                     k: v["frames_off"] for k, v in constant_limb_lengths(two.points, names)[1].items()},
-                 "limb_length_spread_pct_two_views_constant": lengths(constant_limb_lengths(two.points, names)[0]),
+                 "constant_limbs_frames_more_than_10pct_off_two_views_dlt": {
+                     k: v["frames_off"] for k, v in constant_limb_lengths(two_dlt.points, names)[1].items()},
                  "limb_length_spread_pct_four_views": lengths(X4)}
         rows[label] = entry
         print(f"{label}: 4-view reprojection {rep4}; held-out cam02+cam03 from cam01+cam04: plain DLT "
               f"{entry['plain_dlt_cam01_cam04_held_out']}, toolkit {entry['toolkit_cam01_cam04_held_out']}; "
               f"2-view vs 4-view {entry['two_view_vs_four_view_mm']} mm")
-        print(f"  limb length spread (std/mean %), two views, as triangulated: "
-              f"{entry['limb_length_spread_pct_two_views']}; frames more than 10 % off the median "
-              f"(what --constant-limbs moves): {entry['constant_limbs_frames_more_than_10pct_off_two_views']}")
+        print(f"  held-out from cam01+cam04 as plain DLT in the toolkit: {entry['toolkit_dlt_cam01_cam04_held_out']}")
+        print(f"  limb length spread (std/mean %), two views, optimized (the default): "
+              f"{entry['limb_length_spread_pct_two_views']}; as a DLT triangulates them: "
+              f"{entry['limb_length_spread_pct_two_views_dlt']}; the optimization took "
+              f"{entry['two_view_optimization']['seconds']} s")
     # 4. One camera: BlazePose's own 3D, flexion against the (refined) four-view reconstruction; with the depth
     #    fit to constant limb lengths (what `toolkit track --view one.mp4` does) and without it (rays + BlazePose's
     #    relative depths only), and the signed gap per joint.
