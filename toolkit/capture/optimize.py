@@ -148,25 +148,17 @@ def optimize_triangulation(cameras: Sequence[Camera], views: Sequence[np.ndarray
     if P == 0:
         return OptimizedPoints(out, {}, {"method": "optimized", "points": 0, "note": "nothing to optimize"})
     # Observations: every (point, view) the point may use.
-    obs_p, obs_v, obs_xy, obs_w = [], [], [], []
-    for v, arr in enumerate(views):
-        arr = np.asarray(arr, dtype=np.float64)
-        ok = known & used[..., v] & np.all(np.isfinite(arr[..., :2]), axis=-1)
-        obs_p.append(pid[ok])
-        obs_v.append(np.full(int(ok.sum()), v))
-        obs_xy.append(arr[ok][:, :2])
-        obs_w.append(np.sqrt(np.clip(arr[ok][:, 2], 0.0, 1.0)) / pixel_sigma)
-    obs_p, obs_v = np.concatenate(obs_p), np.concatenate(obs_v)
-    obs_xy, obs_w = np.concatenate(obs_xy), np.concatenate(obs_w)
+    oks = [known & used[..., v] & np.all(np.isfinite(np.asarray(arr)[..., :2]), axis=-1) for v, arr in enumerate(views)]
+    obs_p = np.concatenate([pid[ok] for ok in oks])
+    obs_v = np.concatenate([np.full(int(ok.sum()), v) for v, ok in enumerate(oks)])
+    obs_xy = np.concatenate([np.asarray(arr, dtype=np.float64)[ok][:, :2] for arr, ok in zip(views, oks)])
+    obs_w = np.concatenate([np.sqrt(np.clip(np.asarray(arr, dtype=np.float64)[ok][:, 2], 0.0, 1.0)) / pixel_sigma
+                            for arr, ok in zip(views, oks)])
     by_view = [np.nonzero(obs_v == v)[0] for v in range(V)]
     # Segment-length residuals: one per (frame, segment) with both ends known.
-    seg_f, seg_s = [], []
-    for s, (a, b) in enumerate(segs):
-        f = np.nonzero(known[:, a] & known[:, b])[0]
-        seg_f.append(f)
-        seg_s.append(np.full(f.size, s))
-    seg_f = np.concatenate(seg_f) if segs else np.zeros(0, int)
-    seg_s = np.concatenate(seg_s) if segs else np.zeros(0, int)
+    frames_of = [np.nonzero(known[:, a] & known[:, b])[0] for a, b in segs]
+    seg_f = np.concatenate(frames_of) if segs else np.zeros(0, int)
+    seg_s = np.concatenate([np.full(f.size, s) for s, f in enumerate(frames_of)]) if segs else np.zeros(0, int)
     seg_a = np.array([segs[s][0] for s in seg_s], int)
     seg_b = np.array([segs[s][1] for s in seg_s], int)
     pa, pb = pid[seg_f, seg_a], pid[seg_f, seg_b]
