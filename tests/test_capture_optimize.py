@@ -59,22 +59,26 @@ def test_noise_comes_out_nearer_the_truth_with_steadier_limbs(wave):
     assert all(after[k]["spread_pct"] < before[k]["spread_pct"] for k in before)
 
 
-def test_a_wrist_detected_short_in_both_views_is_pulled_back_not_forced(wave):
-    """The wrist placed 6 cm toward the elbow in both views for 15 frames: the DLT's forearm shrinks by that
-    much; the optimisation lengthens it most of the way (a soft prior: the views still count, no 0 %)."""
+@pytest.mark.parametrize("change", [-0.06, 0.06])
+def test_a_wrist_detected_off_along_the_forearm_is_pulled_back_not_forced(wave, change):
+    """The wrist placed 6 cm toward (or away from) the elbow in both views for 15 frames: the DLT's forearm
+    shrinks (stretches) by that much; the optimisation takes most of it back (a soft prior: the views still
+    count, no 0 %)."""
     cams = two_views()
     views = observe(cams, wave, noise=1.0)
-    short = wave.copy()
+    moved = wave.copy()
     d = wave[20:35, WRIST] - wave[20:35, ELBOW]
-    short[20:35, WRIST] -= 0.06 * d / np.linalg.norm(d, axis=-1, keepdims=True)
+    moved[20:35, WRIST] += change * d / np.linalg.norm(d, axis=-1, keepdims=True)
     for cam, v in zip(cams, views):
-        v[20:35, WRIST, :2] = cam.project(short[20:35, WRIST])
+        v[20:35, WRIST, :2] = cam.project(moved[20:35, WRIST])
     tri, opt = solve(cams, views)
     true = float(forearm(wave)[0])
     assert limb_length_spread(tri.points, BODY25)["RElbow-RWrist"]["spread_pct"] > 8
     spread = limb_length_spread(opt.points, BODY25)["RElbow-RWrist"]["spread_pct"]
     assert 0.5 < spread < 5
-    assert np.min(forearm(opt.points)) > true - 0.04 > np.min(forearm(tri.points))
+    worst_dlt = np.max(np.abs(forearm(tri.points) - true))
+    worst_opt = np.max(np.abs(forearm(opt.points) - true))
+    assert worst_dlt > 0.05 and worst_opt < 0.04
     # The limbs it did not touch keep their lengths, and the rest of the body does not move for it.
     assert limb_length_spread(opt.points, BODY25)["LElbow-LWrist"]["spread_pct"] < 1
     assert np.nanmedian(np.linalg.norm(opt.points - wave, axis=-1)) < 0.01
