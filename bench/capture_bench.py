@@ -320,7 +320,7 @@ def real_footage(out: Path) -> dict:
 
     given_used = triangulate_views([cams[n] for n in order], fixed4, names).used
 
-    def four(c: dict) -> tuple[np.ndarray, dict]:
+    def four(c: dict) -> tuple[np.ndarray, dict, np.ndarray]:
         cs = [c[n] for n in order]
         tri = triangulate_views(cs, fixed4, names)
         obs = tri.view_error[tri.used]
@@ -338,7 +338,7 @@ def real_footage(out: Path) -> dict:
                             "median_px_per_point_on_the_given_calibrations_observations":
                                 round(float(np.nanmedian(same.error)), 2),
                             "plain_dlt_median_px_per_point": round(float(np.nanmedian(plain.error)), 2),
-                            "optimized_median_px_per_point": round(float(np.nanmedian(opt_error)), 2)}
+                            "optimized_median_px_per_point": round(float(np.nanmedian(opt_error)), 2)}, opt.points
 
     def lengths(points: np.ndarray) -> dict:
         spreads = {}
@@ -354,7 +354,7 @@ def real_footage(out: Path) -> dict:
             refined, info = refine_rotations([cams[n] for n in order], [raw[n] for n in order], "body25")
             c = dict(zip(order, refined))
             rows["refinement"] = info
-        X4, rep4 = four(c)
+        X4, rep4, X4_opt = four(c)
         plain = triangulate_views([c["cam01"], c["cam04"]], [raw["cam01"], raw["cam04"]], names)
         # The toolkit's two-view points: optimized over the clip (toolkit track's default) and plain DLT.
         two = capture_views([c["cam01"], c["cam04"]], [raw["cam01"], raw["cam04"]], "body25", video_fps=60, fps=25,
@@ -377,7 +377,8 @@ def real_footage(out: Path) -> dict:
                  # --constant-limbs: the spread after it is zero by construction; what it changed is what counts
                  "constant_limbs_frames_more_than_10pct_off_two_views_dlt": {
                      k: v["frames_off"] for k, v in constant_limb_lengths(two_dlt.points, names)[1].items()},
-                 "limb_length_spread_pct_four_views": lengths(X4)}
+                 "limb_length_spread_pct_four_views": lengths(X4),
+                 "limb_length_spread_pct_four_views_optimized": lengths(X4_opt)}
         rows[label] = entry
         print(f"{label}: 4-view reprojection {rep4}; held-out cam02+cam03 from cam01+cam04: plain DLT "
               f"{entry['plain_dlt_cam01_cam04_held_out']}, toolkit {entry['toolkit_cam01_cam04_held_out']}; "
