@@ -1,6 +1,7 @@
 """The fast paths of issue 16 give the same results as the plain ones: lazy CLI, lazy formats,
 chunked bakes (USD saved chunk by chunk, streamed .npz), scipy-free weight compaction."""
 import argparse
+import os
 import subprocess
 import sys
 
@@ -30,6 +31,17 @@ def test_light_commands_import_no_heavy_library(argv):
     heavy = {"pxr", "pygltflib", "scipy", "pyvista", "cv2"} & {m.split(".")[0] for m in loaded}
     assert not heavy
     assert "toolkit.cli.convert" not in loaded and "toolkit.cli.validate" not in loaded
+
+
+def test_cli_turns_numpy_huge_pages_off_before_numpy_is_imported():
+    code = ("import os, sys\nos.environ.pop('NUMPY_MADVISE_HUGEPAGE', None)\nimport toolkit.cli\n"
+            "assert 'numpy' not in sys.modules\nimport numpy\n"
+            "print(os.environ['NUMPY_MADVISE_HUGEPAGE'], numpy._core.multiarray._get_madvise_hugepage())")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.split() == ["0", "False"]
+    kept = subprocess.run([sys.executable, "-c", "import os, toolkit.cli; print(os.environ['NUMPY_MADVISE_HUGEPAGE'])"],
+                          capture_output=True, text=True, check=True, env={**os.environ, "NUMPY_MADVISE_HUGEPAGE": "1"})
+    assert kept.stdout.strip() == "1"   # a user's own setting wins
 
 
 def test_reading_a_glb_loads_only_the_gltf_module():

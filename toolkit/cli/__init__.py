@@ -12,11 +12,20 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from typing import Sequence
 
 from .. import __version__
 from ..errors import ToolkitError
+
+# Before anything imports numpy (it reads this once, at its import; nothing above imports it): no
+# transparent huge pages for numpy's arrays. numpy madvises every array of 4 MiB and more for them;
+# where the kernel's THP defrag is "madvise", each such first touch may compact memory and clears
+# 2 MiB at once, and on a virtual machine whose free memory the host has taken back this cost 1-3 s
+# of system time per 50k-vertex bake (bake-points 2.5 s wall with, 1.3 s without). A user's own
+# setting wins. See docs/performance.md ("Huge pages").
+os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 
 #: Command name -> (module under ``toolkit.cli``, the one-line help ``toolkit --help`` shows), in the order
 #: ``--help`` lists them. The help must be the one the module's ``add_parser`` gives (a test checks it).
