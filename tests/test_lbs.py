@@ -149,3 +149,23 @@ def test_lbs_equals_usdskel(seed):
         Skeleton(names=skel.names, parents=skel.parents, rest_local=pose_local))[0]))
     theirs = _usd_skinned_points(skel, skin, points, pose_local)
     assert np.max(np.abs(ours - theirs)) < 1e-6
+
+
+@given(st.integers(1, 60), st.integers(1, 5), st.integers(1, 17), st.integers(0, 2**32 - 1))
+def test_products_over_each_blocks_own_joints_equal_the_reference(vertices, influences, block, seed):
+    """Each vertex block multiplies only the joints it names (sorted by body part here, so blocks
+    see a few of the skeleton's joints, some none of another's); the result is the dense one's."""
+    from toolkit.ops.lbs import skin_point_chunks, skin_points_reference
+
+    rng = np.random.default_rng(seed)
+    skel = random_skeleton(rng, 9)
+    skin = random_skin(rng, vertices, 9, influences)
+    order = np.argsort(skin.joint_indices[:, 0], kind="stable")        # neighbouring vertices share joints
+    skin = Skin(joint_indices=skin.joint_indices[order], weights=skin.weights[order])
+    pts = rng.normal(size=(vertices, 3))
+    m = skinning_matrices(skel, np.stack([forward_kinematics(skel)[0]] * 3) @ compose_trs(
+        rng.normal(size=(3, 1, 3)), random_quats(rng, (3, 1))))
+    reference = skin_points_reference(pts, skin, m)
+    assert np.allclose(skin_points(pts, skin, m, chunk_vertices=block), reference, atol=1e-12)
+    chunks = [c.copy() for c in skin_point_chunks(pts, skin, m, dtype=np.float64, chunk_frames=2, chunk_vertices=block)]
+    assert np.allclose(np.concatenate(chunks), reference, atol=1e-12)

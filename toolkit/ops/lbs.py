@@ -43,6 +43,28 @@ def weight_matrix(skin: Skin, joint_count: int) -> "sparse.csr_matrix":
     return w
 
 
+def _block_operands(idx: np.ndarray, weights: np.ndarray, homogeneous: np.ndarray, rows: np.ndarray,
+                    start: int, stop: int, dtype: type) -> tuple[np.ndarray, np.ndarray]:
+    """The two operands of one vertex block's product, over only the joints the block uses.
+
+    ``A[v, (j, c)] = w_vj p_vc`` (repeated joints of a vertex add up) and the matching rows
+    ``S[(j, c), :]`` of ``rows`` (shape (J*4, F*3)), for the sorted joints ``j`` that
+    vertices ``start:stop`` name. Neighbouring vertices of a mesh mostly share a few
+    joints (about 4 of 56 per 2,000 vertices on the humanoid), so this product is a
+    fraction of the dense ``(n, J*4) @ (J*4, F*3)`` one; the columns left out are zeros.
+    """
+    n = stop - start
+    used, inverse = np.unique(idx[start:stop], return_inverse=True)
+    width = used.size * 4
+    cols = inverse.reshape(n, -1)[:, :, None] * 4 + np.arange(4)[None, None, :]          # (n, K, 4)
+    values = weights[start:stop, :, None] * homogeneous[start:stop, None, :]              # (n, K, 4)
+    flat = (np.arange(n)[:, None, None] * width + cols).reshape(-1)
+    a = np.bincount(flat, weights=values.reshape(-1), minlength=n * width).reshape(n, width)
+    if used.size * 4 == rows.shape[0]:
+        return a.astype(dtype, copy=False), rows
+    return a.astype(dtype, copy=False), rows.reshape(-1, 4, rows.shape[1])[used].reshape(width, rows.shape[1])
+
+
 def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: type = np.float64,
                 chunk_vertices: int = 4096) -> np.ndarray:
     """Skin rest points with per-joint skinning matrices.
@@ -55,8 +77,9 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: 
     All frames are skinned by one matrix product per chunk of vertices:
     ``out[v, (f, i)] = sum_(j, c) A[v, (j, c)] S[(j, c), (f, i)]`` with
     ``A[v, (j, c)] = w_vj p_vc`` (the weighted homogeneous point, 4 per joint) and
-    ``S`` the skinning matrices' rows. Temporary memory is bounded by
-    ``chunk_vertices``, not by frames times vertices.
+    ``S`` the skinning matrices' rows, restricted to the joints the chunk's
+    vertices name (the other columns of ``A`` are zero). Temporary memory is
+    bounded by ``chunk_vertices``, not by frames times vertices.
 
     Parameters
     ----------
@@ -90,17 +113,10 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: 
     rows: np.ndarray = np.ascontiguousarray(skinning[:, :, :3, :].transpose(1, 3, 0, 2).reshape(joints * 4, frames * 3),
                                 dtype=dtype)
     out: np.ndarray = np.empty((vertices, frames, 3), dtype=dtype)
-    weights = skin.weights
-    width = joints * 4
     for start in range(0, vertices, chunk_vertices):
         stop = min(vertices, start + chunk_vertices)
-        n = stop - start
-        local = np.arange(n)[:, None, None]
-        cols = idx[start:stop, :, None] * 4 + np.arange(4)[None, None, :]           # (n, K, 4)
-        values = weights[start:stop, :, None] * homogeneous[start:stop, None, :]   # (n, K, 4)
-        flat = (local * width + cols).reshape(-1)
-        a = np.bincount(flat, weights=values.reshape(-1), minlength=n * width).reshape(n, width)
-        np.matmul(a.astype(dtype, copy=False), rows, out=out[start:stop].reshape(n, frames * 3))
+        a, used_rows = _block_operands(idx, skin.weights, homogeneous, rows, start, stop, dtype)
+        np.matmul(a, used_rows, out=out[start:stop].reshape(stop - start, frames * 3))
     result = out.transpose(1, 0, 2)
     return result[0] if single else result
 
@@ -319,7 +335,6 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
     step = chunk_frames or frames_per_chunk(vertices, dtype=dtype)
     bound = points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
     homogeneous = np.hstack([bound, np.ones((vertices, 1))])
-    weights = skin.weights
     width = joints * 4
     cell = np.dtype((np.void, 3 * np.dtype(dtype).itemsize))   # one point as one element: a faster copy
     for f0 in range(0, frames, step):
@@ -338,12 +353,8 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
         for start in range(0, vertices, block_vertices):
             stop = min(vertices, start + block_vertices)
             n = stop - start
-            local = np.arange(n)[:, None, None]
-            cols = idx[start:stop, :, None] * 4 + np.arange(4)[None, None, :]           # (n, K, 4)
-            values = weights[start:stop, :, None] * homogeneous[start:stop, None, :]   # (n, K, 4)
-            a = np.bincount((local * width + cols).reshape(-1), weights=values.reshape(-1),
-                            minlength=n * width).reshape(n, width)
-            np.matmul(a.astype(dtype, copy=False), rows, out=block[:n])
+            a, used_rows = _block_operands(idx, skin.weights, homogeneous, rows, start, stop, dtype)
+            np.matmul(a, used_rows, out=block[:n])
             # The (n, frames) block of points, transposed into the frame-major chunk while it is in cache.
             cells[:, start:stop] = block[:n].view(cell).reshape(n, fc).T
             if bounds:
