@@ -33,12 +33,13 @@ def test_light_commands_import_no_heavy_library(argv):
     assert "toolkit.cli.convert" not in loaded and "toolkit.cli.validate" not in loaded
 
 
-def test_cli_turns_numpy_huge_pages_off_before_numpy_is_imported():
-    code = ("import os, sys\nos.environ.pop('NUMPY_MADVISE_HUGEPAGE', None)\nimport toolkit.cli\n"
-            "assert 'numpy' not in sys.modules\nimport numpy\n"
-            "print(os.environ['NUMPY_MADVISE_HUGEPAGE'], numpy._core.multiarray._get_madvise_hugepage())")
+def test_cli_sets_numpy_huge_pages_off_and_one_blas_thread_before_numpy_is_imported():
+    code = ("import os, sys\nos.environ.pop('NUMPY_MADVISE_HUGEPAGE', None)\nos.environ.pop('OPENBLAS_NUM_THREADS', None)\n"
+            "import toolkit.cli\nassert 'numpy' not in sys.modules\nimport numpy\n"
+            "print(os.environ['NUMPY_MADVISE_HUGEPAGE'], numpy._core.multiarray._get_madvise_hugepage(), "
+            "os.environ['OPENBLAS_NUM_THREADS'])")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert result.stdout.split() == ["0", "False"]
+    assert result.stdout.split() == ["0", "False", "1"]
     kept = subprocess.run([sys.executable, "-c", "import os, toolkit.cli; print(os.environ['NUMPY_MADVISE_HUGEPAGE'])"],
                           capture_output=True, text=True, check=True, env={**os.environ, "NUMPY_MADVISE_HUGEPAGE": "1"})
     assert kept.stdout.strip() == "1"   # a user's own setting wins

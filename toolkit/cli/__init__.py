@@ -26,6 +26,11 @@ from ..errors import ToolkitError
 # of system time per 50k-vertex bake (bake-points 2.5 s wall with, 1.3 s without). A user's own
 # setting wins. See docs/performance.md ("Huge pages").
 os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+# One OpenBLAS thread (read when numpy loads OpenBLAS). The toolkit's products are small or
+# memory-bound (the LBS product of a vertex block runs over the few joints it uses): a second
+# thread made the chunked bake no faster on an idle machine, and it spins in blas_thread_server
+# while waiting, so on a shared one it cost up to 0.5 s of CPU per 50k-vertex bake.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 #: Command name -> (module under ``toolkit.cli``, the one-line help ``toolkit --help`` shows), in the order
 #: ``--help`` lists them. The help must be the one the module's ``add_parser`` gives (a test checks it).
