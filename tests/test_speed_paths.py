@@ -223,3 +223,21 @@ def test_the_extension_table_names_the_module_of_every_built_in_format():
     assert builtin == {ext: m for ext, m in BUILTIN_EXTENSIONS.items() if ext in builtin}
     assert set(builtin) == set(BUILTIN_EXTENSIONS) - {e for e, m in BUILTIN_EXTENSIONS.items()
                                                       if m not in {*registered.values()}}
+
+
+def test_vt_arrays_by_memory_copy_equal_from_numpy():
+    from pxr import Vt
+
+    from toolkit.io.usd import vt_array
+
+    rng = np.random.default_rng(3)
+    cases = [(Vt.Vec3fArray, rng.normal(size=(5000, 3)).astype(np.float32)),
+             (Vt.Vec3fArray, rng.normal(size=(5000, 3))),                      # float64: converted by FromNumpy
+             (Vt.Vec3fArray, rng.normal(size=(3, 9000)).astype(np.float32).T),  # not contiguous
+             (Vt.Vec2fArray, rng.normal(size=(4096, 2)).astype(np.float32)),
+             (Vt.IntArray, rng.integers(-5, 10**6, size=9999).astype(np.int32)),
+             (Vt.FloatArray, rng.normal(size=4096).astype(np.float32)),
+             (Vt.Vec3fArray, np.zeros((0, 3), np.float32)), (Vt.Vec3fArray, np.ones((2, 3), np.float32))]
+    for vt_type, values in cases:
+        made = vt_array(vt_type, values)
+        assert type(made) is vt_type and made == vt_type.FromNumpy(np.ascontiguousarray(values))

@@ -66,6 +66,52 @@ def _prim_name(name: str, fallback: str) -> str:
     return clean
 
 
+#: Elements from which :func:`vt_array` copies memory instead of calling ``FromNumpy``.
+DIRECT_COPY_ELEMENTS = 4096
+_direct_copy: dict[tuple, bool] = {}
+
+
+def vt_array(vt_type: Any, values: np.ndarray) -> Any:
+    """``vt_type.FromNumpy(values)`` (e.g. ``Vt.Vec3fArray`` from (N, 3) float32), by one memory copy.
+
+    usd-core's ``FromNumpy`` converts element by element (about 10 ns per float: 0.3 s for the
+    points of a 50k-vertex, 250-frame cache). When the array's buffer is the VtArray's own storage
+    with ``values``' dtype and shape, a freshly sized (so unshared) array is filled with
+    ``memmove`` instead; whether that holds is probed once per type (write a pattern, compare with
+    ``FromNumpy``'s array) and anything else goes through ``FromNumpy``. Small arrays too.
+    """
+    import ctypes
+
+    values = np.asarray(values)
+    if values.size < DIRECT_COPY_ELEMENTS or not values.flags.c_contiguous:
+        return vt_type.FromNumpy(np.ascontiguousarray(values))
+    key = (vt_type, values.dtype.str, values.shape[1:])
+    if key not in _direct_copy:
+        _direct_copy[key] = _copies_directly(vt_type, values.dtype, values.shape[1:])
+    if not _direct_copy[key]:
+        return vt_type.FromNumpy(values)
+    array = vt_type(len(values))
+    ctypes.memmove(np.asarray(array).ctypes.data, values.ctypes.data, values.nbytes)
+    return array
+
+
+def _copies_directly(vt_type: Any, dtype: np.dtype, shape: tuple) -> bool:
+    """Whether filling ``np.asarray(vt_type(n))``'s memory fills the VtArray itself (see :func:`vt_array`)."""
+    import ctypes
+
+    try:
+        pattern = (np.arange(3 * int(np.prod(shape, dtype=np.int64)), dtype=np.float64) + 1).astype(dtype)
+        pattern = pattern.reshape((3,) + tuple(shape))
+        array = vt_type(3)
+        view = np.asarray(array)
+        if view.dtype != dtype or view.shape != pattern.shape or not view.flags.c_contiguous:
+            return False
+        ctypes.memmove(view.ctypes.data, pattern.ctypes.data, pattern.nbytes)
+        return bool(array == vt_type.FromNumpy(pattern)) and bool(np.array_equal(np.asarray(array), pattern))
+    except Exception:  # any other binding: the plain conversion
+        return False
+
+
 def _matrices(values: np.ndarray):
     Gf, _, _, _, _, _, Vt = _pxr()
     return Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(np.swapaxes(values, -1, -2)))
@@ -169,23 +215,23 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
         used_names.add(name)
         mesh_path = f"{root_path}/{name}"
         usd_mesh = UsdGeom.Mesh.Define(stage, mesh_path)
-        pts = Vt.Vec3fArray.FromNumpy(mesh.points.astype(np.float32))
+        pts = vt_array(Vt.Vec3fArray, mesh.points.astype(np.float32))
         _check(usd_mesh.CreatePointsAttr(pts), "author points", path)
-        _check(usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(
+        _check(usd_mesh.CreateFaceVertexCountsAttr(vt_array(Vt.IntArray,
             np.full(mesh.face_count, 3, dtype=np.int32))), "author faceVertexCounts", path)
-        _check(usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(
+        _check(usd_mesh.CreateFaceVertexIndicesAttr(vt_array(Vt.IntArray,
             mesh.faces.reshape(-1).astype(np.int32))), "author faceVertexIndices", path)
         usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         usd_mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
         usd_mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*mesh.points.min(0).tolist()),
                                                  Gf.Vec3f(*mesh.points.max(0).tolist())]))
         if mesh.normals is not None:
-            usd_mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(mesh.normals.astype(np.float32)))
+            usd_mesh.CreateNormalsAttr(vt_array(Vt.Vec3fArray, mesh.normals.astype(np.float32)))
             usd_mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
         if mesh.uvs is not None:
             st = UsdGeom.PrimvarsAPI(usd_mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
                                                             UsdGeom.Tokens.vertex)
-            _check(st.Set(Vt.Vec2fArray.FromNumpy(mesh.uvs.astype(np.float32))), "author primvars:st", path)
+            _check(st.Set(vt_array(Vt.Vec2fArray, mesh.uvs.astype(np.float32))), "author primvars:st", path)
         if mesh.face_groups is not None and mesh.group_names:
             for g, gname in enumerate(mesh.group_names):
                 faces = np.nonzero(mesh.face_groups == g)[0].astype(np.int32)
@@ -194,7 +240,7 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
                 subset = UsdGeom.Subset.Define(stage, f"{mesh_path}/{_prim_name(gname, 'part')}")
                 subset.CreateElementTypeAttr(UsdGeom.Tokens.face)
                 subset.CreateFamilyNameAttr(PART_FAMILY)
-                subset.CreateIndicesAttr(Vt.IntArray.FromNumpy(faces))
+                subset.CreateIndicesAttr(vt_array(Vt.IntArray, faces))
                 subset.GetPrim().SetCustomDataByKey("toolkit:group", gname)
             UsdGeom.Subset.SetFamilyType(usd_mesh, PART_FAMILY, UsdGeom.Tokens.partition)
         if mesh.materials:
@@ -215,7 +261,7 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
                     material = mesh.materials[int(mi)]
                     subset = UsdShade.MaterialBindingAPI(usd_mesh).CreateMaterialBindSubset(
                         _prim_name("mat_" + material.name, "mat"),
-                        Vt.IntArray.FromNumpy(np.nonzero(face_mat == mi)[0].astype(np.int32)))
+                        vt_array(Vt.IntArray, np.nonzero(face_mat == mi)[0].astype(np.int32)))
                     UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material_prims[id(material)])
         if skin is not None and skel_path is not None:
             compact = compact_influences(skin, max_influences=max_influences, normalize=True)
@@ -224,9 +270,9 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
             _check(binding.CreateSkeletonRel().SetTargets([Sdf.Path(skel_path)]), "bind skel:skeleton", path)
             idx = binding.CreateJointIndicesPrimvar(False, k)
             wts = binding.CreateJointWeightsPrimvar(False, k)
-            _check(idx.Set(Vt.IntArray.FromNumpy(compact.joint_indices.reshape(-1).astype(np.int32))),
+            _check(idx.Set(vt_array(Vt.IntArray, compact.joint_indices.reshape(-1).astype(np.int32))),
                    "author jointIndices", path)
-            _check(wts.Set(Vt.FloatArray.FromNumpy(compact.weights.reshape(-1).astype(np.float32))),
+            _check(wts.Set(vt_array(Vt.FloatArray, compact.weights.reshape(-1).astype(np.float32))),
                    "author jointWeights", path)
             _check(binding.CreateGeomBindTransformAttr(Gf.Matrix4d(*compact.geom_bind.T.reshape(-1).tolist())),
                    "author geomBindTransform", path)
@@ -258,18 +304,18 @@ def _author_blend_shapes(stage, mesh_prim, binding, mesh: Mesh, path: Path) -> N
             name += "_"
         used.add(name)
         usd_shape = UsdSkel.BlendShape.Define(stage, mesh_prim.GetPath().AppendChild(name))
-        _check(usd_shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(shape.offsets.astype(np.float32))),
+        _check(usd_shape.CreateOffsetsAttr(vt_array(Vt.Vec3fArray, shape.offsets.astype(np.float32))),
                "author BlendShape.offsets", path)
         if shape.indices is not None:
-            usd_shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(shape.indices.astype(np.int32)))
+            usd_shape.CreatePointIndicesAttr(vt_array(Vt.IntArray, shape.indices.astype(np.int32)))
         if shape.normal_offsets is not None:
-            usd_shape.CreateNormalOffsetsAttr(Vt.Vec3fArray.FromNumpy(shape.normal_offsets.astype(np.float32)))
+            usd_shape.CreateNormalOffsetsAttr(vt_array(Vt.Vec3fArray, shape.normal_offsets.astype(np.float32)))
         for b, between in enumerate(shape.inbetweens):
             inbetween = usd_shape.CreateInbetween(f"inbetween{b}")
             inbetween.SetWeight(float(between.weight))
-            inbetween.SetOffsets(Vt.Vec3fArray.FromNumpy(between.offsets.astype(np.float32)))
+            inbetween.SetOffsets(vt_array(Vt.Vec3fArray, between.offsets.astype(np.float32)))
             if between.normal_offsets is not None:
-                inbetween.SetNormalOffsets(Vt.Vec3fArray.FromNumpy(between.normal_offsets.astype(np.float32)))
+                inbetween.SetNormalOffsets(vt_array(Vt.Vec3fArray, between.normal_offsets.astype(np.float32)))
         usd_shape.GetPrim().SetCustomDataByKey("toolkit:defaultWeight", float(shape.default_weight))
         targets.append(usd_shape.GetPath())
     _check(binding.CreateBlendShapesAttr(Vt.TokenArray([s.name for s in mesh.blend_shapes])),
@@ -436,8 +482,8 @@ def _author_point_samples(layer, targets, codes: np.ndarray, path: Path, *, save
             with Sdf.ChangeBlock():
                 for i in range(len(chunk)):
                     code = float(codes[f])
-                    layer.SetTimeSample(points_path, code, Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(chunk[i])))
-                    layer.SetTimeSample(extent_path, code, Vt.Vec3fArray.FromNumpy(bounds[i]))
+                    layer.SetTimeSample(points_path, code, vt_array(Vt.Vec3fArray, chunk[i]))
+                    layer.SetTimeSample(extent_path, code, vt_array(Vt.Vec3fArray, bounds[i]))
                     f += 1
             if save:
                 _check(layer.Save(), "save the layer", path)   # crate appends the chunk and frees it
