@@ -28,7 +28,7 @@ def _imports_after(code: str) -> set[str]:
 @pytest.mark.parametrize("argv", [["skeleton"], ["--help"], ["skeleton", "--json"]])
 def test_light_commands_import_no_heavy_library(argv):
     loaded = _imports_after(f"from toolkit.cli import main\ntry:\n    main({argv!r})\nexcept SystemExit:\n    pass")
-    heavy = {"pxr", "pygltflib", "scipy", "pyvista", "cv2"} & {m.split(".")[0] for m in loaded}
+    heavy = {"numpy", "pxr", "pygltflib", "scipy", "pyvista", "cv2"} & {m.split(".")[0] for m in loaded}
     assert not heavy
     assert "toolkit.cli.convert" not in loaded and "toolkit.cli.validate" not in loaded
 

@@ -12,12 +12,12 @@ import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterable, Sequence
-
-import numpy as np
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 from .errors import InternalError, ReadError
-from .model import Skeleton
+
+if TYPE_CHECKING:  # numpy and the model are imported where used: `toolkit skeleton` needs neither
+    from .model import Skeleton
 
 
 def schema_dir() -> Path:
@@ -132,6 +132,10 @@ def canonical_skeleton() -> Skeleton:
         56 joints, parents first; rest local transforms are pure translations
         (rest orientations are the world axes), meters, +Y up, facing +Z.
     """
+    import numpy as np
+
+    from .model import Skeleton
+
     joints = canonical_joints()
     names = [j.name for j in joints]
     parents = np.array([-1 if j.parent is None else names.index(j.parent) for j in joints])
@@ -146,6 +150,8 @@ def canonical_skeleton() -> Skeleton:
 
 def bone_lengths() -> dict[str, float]:
     """Rest length of each canonical bone (head to tail), meters."""
+    import numpy as np
+
     return {j.name: float(np.linalg.norm(np.subtract(j.tail, j.head))) for j in canonical_joints()}
 
 
