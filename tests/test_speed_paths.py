@@ -45,6 +45,12 @@ def test_cli_sets_numpy_huge_pages_off_and_one_blas_thread_before_numpy_is_impor
     assert kept.stdout.strip() == "1"   # a user's own setting wins
 
 
+def test_bake_points_without_motion_loads_no_motion_or_poser_module():
+    loaded = _imports_after("from toolkit.cli import build_parser\nbuild_parser(only='bake-points')")
+    assert "toolkit.cli.bake_points" in loaded
+    assert not {"toolkit.pipeline", "toolkit.io.poser", "toolkit.ops.retarget"} & loaded
+
+
 def test_reading_a_glb_loads_only_the_gltf_module():
     loaded = _imports_after(f"from toolkit import io\nio.read({str(FIXTURES / 'humanoid-wave.glb')!r})")
     assert "toolkit.io.gltf" in loaded

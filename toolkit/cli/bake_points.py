@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import UsageError
 from ..ops.lbs import bake_skinning, pose_point_chunks
-from .convert import add_import_options, apply_motion, read_figure
+from .convert import add_import_options, read_figure
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -53,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     asset = read_figure(args)
     if args.motion is not None:
+        from ..pipeline import apply_motion
+
         asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation="foot-lock")
     index = asset.clip_index(args.clip, path=args.input) if args.clip is not None and args.motion is None else 0
     clip, skinning = bake_skinning(asset, clip=index, frames=_frames(args.frames))

@@ -4,16 +4,29 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from .. import io
 from ..errors import UsageError
 from ..model import Asset
 from ..ops.scene import pick_figure
-from ..pipeline import apply_motion, apply_saved_pose, clip_first, convert
 from .summary import asset_summary
 
 __all__ = ["add_parser", "add_import_options", "import_options", "apply_motion", "apply_saved_pose", "clip_first",
            "read_figure", "run"]
+
+
+#: Re-exported from :mod:`toolkit.pipeline`, which is imported on first use: its motion, mapping and
+#: Poser modules are not needed by ``bake-points``, ``info`` or ``inspect`` on a file without ``--motion``.
+_PIPELINE_NAMES = frozenset({"apply_motion", "apply_saved_pose", "clip_first", "convert"})
+
+
+def __getattr__(name: str) -> Any:
+    if name in _PIPELINE_NAMES:
+        from .. import pipeline
+
+        return getattr(pipeline, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -101,6 +114,8 @@ def read_figure(args: argparse.Namespace) -> Asset:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..pipeline import convert
+
     options = import_options(args)
     options.pop("max_influences", None)
     result = convert(args.input, args.output, motion=args.motion, fps=args.fps, compensation=args.compensation,

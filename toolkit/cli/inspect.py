@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..inspector import CAMERAS, COLORS, Inspector, has_display
-from .convert import add_import_options, apply_motion, read_figure
+from .convert import add_import_options, read_figure
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -65,6 +65,8 @@ def _times(ins: Inspector, frames: str | None) -> np.ndarray | None:
 def run(args: argparse.Namespace) -> int:
     asset = read_figure(args)
     if args.motion is not None:
+        from ..pipeline import apply_motion
+
         asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock")
     ins = Inspector(asset, clip=asset.clip_index(args.clip, path=args.input) if args.clip is not None and
                     args.motion is None else 0)
