@@ -247,3 +247,16 @@ def test_vt_arrays_by_memory_copy_equal_from_numpy():
     for vt_type, values in cases:
         made = vt_array(vt_type, values)
         assert type(made) is vt_type and made == vt_type.FromNumpy(np.ascontiguousarray(values))
+
+
+@pytest.mark.parametrize("name", ["humanoid-wave.glb", "poser/Runtime/Libraries/Character/toolkit/humanoid.cr2"])
+def test_gltf_json_without_pygltflib_to_json_is_the_same_bytes(name):
+    import json
+
+    from toolkit.io import gltf
+
+    asset = io.read(FIXTURES / name)
+    for options in (gltf.GltfWriteOptions(), gltf.GltfWriteOptions(max_influences=8)):
+        document, _ = gltf.to_document(asset, options)
+        expected = json.dumps(gltf._prune(json.loads(document.to_json())), separators=(",", ":")).encode()
+        assert gltf._json_bytes(document) == expected

@@ -444,8 +444,43 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
 
 
 def _json_bytes(gltf: pygltflib.GLTF2) -> bytes:
-    doc = json.loads(gltf.to_json())
-    return json.dumps(_prune(doc), separators=(",", ":")).encode("utf-8")
+    """The document's JSON: what ``json.loads(gltf.to_json())`` pruned by :func:`_prune` dumps, compactly.
+
+    pygltflib's ``to_json`` deep-copies every leaf through ``dataclasses``-style recursion and
+    then dumps; :func:`_plain` builds the same plain structure directly (a third of the time of
+    writing the PHF figure), and pygltflib's own ``delete_empty_keys`` and encoder are kept.
+    """
+    from pygltflib import JsonEncoder, delete_empty_keys
+
+    doc = _prune(delete_empty_keys(_plain(gltf)))
+    return json.dumps(doc, separators=(",", ":"), cls=JsonEncoder).encode("utf-8")
+
+
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _plain(value: Any) -> Any:
+    """pygltflib's ``gltf_asdict`` without its deep copies: dataclasses and ``Attributes`` as dicts,
+    tuples and lists as lists (as JSON gives them back), numpy values as Python ones."""
+    import dataclasses
+
+    from pygltflib import Attributes
+
+    if type(value) is Attributes:
+        return dict(value.__dict__)
+    cls = type(value)
+    if dataclasses.is_dataclass(cls):
+        names = _FIELD_NAMES.get(cls)
+        if names is None:
+            names = _FIELD_NAMES[cls] = tuple(f.name for f in dataclasses.fields(cls))
+        return {name: _plain(getattr(value, name)) for name in names}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {_plain(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (np.ndarray, np.generic)):
+        return value.tolist()
+    return value
 
 
 def _prune(value: Any) -> Any:
