@@ -129,6 +129,12 @@ def main() -> int:
     if not Path("/usr/bin/time").is_file():
         print("needs /usr/bin/time (Debian: apt-get install time)")
         return 2
+    # The toolkit's bytecode, as an installed wheel has it (pip compiles on install; usd-core's and
+    # bpy's modules are compiled): an editable checkout run with PYTHONDONTWRITEBYTECODE=1 would
+    # otherwise compile about 20 modules in every run (0.05-0.1 s of each convert).
+    import compileall
+
+    compileall.compile_dir(str(REPO / "toolkit"), quiet=1)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="toolkit-whole-", dir=out))
@@ -163,7 +169,8 @@ def main() -> int:
     lines = [f"Whole processes, {args.pairs} alternating pairs per row (A B A B ...), `/usr/bin/time -v`; "
              f"wall time and peak RSS are medians, the ratio is the median of the per-pair ratios "
              f"(min..max in brackets), CPU = user + system. Python {platform.python_version()}, "
-             f"{os.cpu_count()} cores, load average at the start {load_average()}.", "",
+             f"{os.cpu_count()} cores, load average at the start {load_average()}; the toolkit's bytecode "
+             f"compiled first, as installed.", "",
              "| job | toolkit | CPU | peak | alternative | wall | CPU | peak | ratio (wall) | ratio (CPU) | goal |",
              "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---|"]
     print("\n".join(lines))
