@@ -16,6 +16,12 @@ import numpy as np
 from ..errors import WriteError
 
 
+#: Bytes handed to one ``write``. One write of a whole 64 MiB chunk makes the kernel fill large
+#: page-cache folios, which on a virtual machine whose free memory the host has reclaimed cost 0.5-3 s
+#: of system time per 150 MB here; 1 MiB writes took 0.05 s every time (docs/performance.md).
+WRITE_BYTES = 2**20
+
+
 def write_npz_chunks(path: str | os.PathLike[str], times: np.ndarray,
                      meshes: list[tuple[str, int, Iterable[np.ndarray]]]) -> None:
     """Write an ``.npz`` point cache atomically from chunks of frames.
@@ -55,7 +61,9 @@ def write_npz_chunks(path: str | os.PathLike[str], times: np.ndarray,
                         if chunk.shape[1:] != (vertices, 3) or written + chunk.shape[0] > frames:
                             raise WriteError(f"mesh {name!r}: a chunk of shape {chunk.shape} does not fit "
                                              f"({frames}, {vertices}, 3)", path=path)
-                        member.write(memoryview(chunk.reshape(-1)).cast("B"))  # type: ignore[arg-type]  # arrays are buffers
+                        data = memoryview(chunk.reshape(-1)).cast("B")  # type: ignore[arg-type]  # arrays are buffers
+                        for start in range(0, len(data), WRITE_BYTES):
+                            member.write(data[start:start + WRITE_BYTES])
                         written += chunk.shape[0]
                     if written != frames:
                         raise WriteError(f"mesh {name!r}: {written} frames of points for {frames} times", path=path)
