@@ -9,6 +9,12 @@ from typing import Mapping
 from ..errors import WriteError
 
 
+#: Bytes handed to one ``write``: large writes make the kernel fill fresh large page-cache folios,
+#: which cost seconds of system time on a virtual machine whose free memory the host has reclaimed
+#: (see docs/performance.md, "Huge pages and large writes").
+WRITE_BYTES = 2**20
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -41,7 +47,9 @@ def write_files_atomically(files: Mapping[str, bytes] | Mapping[Path, bytes] | M
             fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
             staged.append((tmp, target))
             with os.fdopen(fd, "wb") as handle:
-                handle.write(data)
+                view = memoryview(data)
+                for start in range(0, len(view), WRITE_BYTES):   # see WRITE_BYTES
+                    handle.write(view[start:start + WRITE_BYTES])
             os.chmod(tmp, 0o666 & ~_umask())
         for tmp, target in reversed(staged):
             os.replace(tmp, target)

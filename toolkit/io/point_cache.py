@@ -18,7 +18,8 @@ from ..errors import WriteError
 
 #: Bytes handed to one ``write``. One write of a whole 64 MiB chunk makes the kernel fill large
 #: page-cache folios, which on a virtual machine whose free memory the host has reclaimed cost 0.5-3 s
-#: of system time per 150 MB here; 1 MiB writes took 0.05 s every time (docs/performance.md).
+#: of system time per 150 MB here; 1 MiB writes took 0.05 s every time (docs/performance.md,
+#: "Huge pages and large writes").
 WRITE_BYTES = 2**20
 
 
