@@ -270,12 +270,16 @@ def _target_accessor(buffers: _BufferBuilder, vertex_count: int, rows: np.ndarra
     """A VEC3 float accessor of ``vertex_count`` deltas, zero but at ``rows``: sparse when that is smaller."""
     dense = np.zeros((vertex_count, 3), dtype=np.float32)
     dense[rows] = values
-    keep = np.nonzero(np.any(dense != 0, axis=1))[0]
+    # Only ``rows`` can be non-zero: the kept rows and the bounds come from them, not from all vertices
+    # (PHF's 61 targets over 18k vertices: 0.07 s of reductions before). Same rows, same bounds.
+    rows = np.unique(np.asarray(rows, dtype=np.int64))
+    touched = dense[rows]
+    keep = rows[np.any(touched != 0, axis=1)]
     if keep.size * 2 >= vertex_count:
         return buffers.accessor(dense, "VEC3", target=pygltflib.ARRAY_BUFFER, minmax=True)
     acc = pygltflib.Accessor(componentType=pygltflib.FLOAT, count=vertex_count, type="VEC3", byteOffset=None,
-                             min=[float(x) for x in np.minimum(dense.min(axis=0), 0.0)] if keep.size else [0.0] * 3,
-                             max=[float(x) for x in np.maximum(dense.max(axis=0), 0.0)] if keep.size else [0.0] * 3)
+                             min=[float(x) for x in np.minimum(touched.min(axis=0), 0.0)] if keep.size else [0.0] * 3,
+                             max=[float(x) for x in np.maximum(touched.max(axis=0), 0.0)] if keep.size else [0.0] * 3)
     if keep.size:
         index_type = np.uint16 if vertex_count <= 65535 else np.uint32
         acc.sparse = pygltflib.Sparse(
