@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from hypothesis import given, strategies as st
 
 from toolkit import io
 from toolkit.errors import ReadError
@@ -69,3 +70,45 @@ def test_write_obj_round_trip(figure, tmp_path):
     back = to_mesh(parse_obj(path))
     assert back.vertex_count == mesh.vertex_count and back.group_names == mesh.group_names
     assert np.allclose(back.points, mesh.points[back.source_vertex], atol=1e-6)
+
+
+@given(st.lists(st.tuples(st.integers(3, 5), st.sampled_from(["v", "v/t", "v/t/n", "v//n"]), st.booleans()),
+                min_size=1, max_size=12),
+       st.booleans(), st.integers(0, 2**32 - 1))
+def test_face_corners_of_every_form_and_sign(faces, mixed, seed):
+    """Corners parsed all at once (one form throughout) or one by one (mixed forms) give the same
+    0-based indices; a negative index counts back from the vertices read before its face."""
+    rng = np.random.default_rng(seed)
+    lines, want_v, want_t = [], [], []
+    positions = texcoords = 0
+    for k, (count, form, negative) in enumerate(faces):
+        for _ in range(count):
+            lines += [f"v {rng.normal():.6f} 0 1", f"vt {rng.random():.6f} 0.5"]
+        positions += count
+        texcoords += count
+        this = form if mixed else faces[0][1]
+        corners = []
+        for c in range(count):
+            v, t = (rng.integers(-positions, 0), rng.integers(-texcoords, 0)) if negative else \
+                   (rng.integers(1, positions + 1), rng.integers(1, texcoords + 1))
+            corners.append(this.replace("v", str(v)).replace("t", str(t)).replace("n", "1"))
+            want_v.append(v - 1 if v > 0 else positions + v)
+            want_t.append(-1 if "t" not in this else (t - 1 if t > 0 else texcoords + t))
+        lines.append("f " + "  ".join(corners))
+    lines.append("vn 0 0 1")
+    data = parse_obj("mem.obj", text="\n".join(lines) + "\n")
+    assert data.corner_v.tolist() == want_v and data.corner_vt.tolist() == want_t
+    assert data.counts.tolist() == [count for count, _, _ in faces]
+
+
+@pytest.mark.parametrize("face, texcoords", [
+    ("f 1/1 2/x 3/1", None), ("f 1.5/1 2/1 3/1", None), ("f 1/1 2/1 3/", [0, 0, 0, 0, 0, -1]),
+    ("f 1/1/1 2/1 -1/1/1", [0, 0, 0, 0, 0, 0])])
+def test_corners_out_of_the_common_form_are_read_one_by_one(face, texcoords):
+    """An empty texture index or a mixed form is read as before; a malformed corner names its line."""
+    text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n" + face + "\n"
+    if texcoords is None:
+        with pytest.raises(ReadError, match="line 6: malformed face corner"):
+            parse_obj("mem.obj", text=text)
+    else:
+        assert parse_obj("mem.obj", text=text).corner_vt.tolist() == texcoords
