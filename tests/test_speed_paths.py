@@ -1,6 +1,7 @@
 """The fast paths of issue 16 give the same results as the plain ones: lazy CLI, lazy formats,
 chunked bakes (USD saved chunk by chunk, streamed .npz), scipy-free weight compaction."""
 import argparse
+import os
 import subprocess
 import sys
 
@@ -27,9 +28,27 @@ def _imports_after(code: str) -> set[str]:
 @pytest.mark.parametrize("argv", [["skeleton"], ["--help"], ["skeleton", "--json"]])
 def test_light_commands_import_no_heavy_library(argv):
     loaded = _imports_after(f"from toolkit.cli import main\ntry:\n    main({argv!r})\nexcept SystemExit:\n    pass")
-    heavy = {"pxr", "pygltflib", "scipy", "pyvista", "cv2"} & {m.split(".")[0] for m in loaded}
+    heavy = {"numpy", "pxr", "pygltflib", "scipy", "pyvista", "cv2"} & {m.split(".")[0] for m in loaded}
     assert not heavy
     assert "toolkit.cli.convert" not in loaded and "toolkit.cli.validate" not in loaded
+
+
+def test_cli_sets_numpy_huge_pages_off_and_one_blas_thread_before_numpy_is_imported():
+    code = ("import os, sys\nos.environ.pop('NUMPY_MADVISE_HUGEPAGE', None)\nos.environ.pop('OPENBLAS_NUM_THREADS', None)\n"
+            "import toolkit.cli\nassert 'numpy' not in sys.modules\nimport numpy\n"
+            "print(os.environ['NUMPY_MADVISE_HUGEPAGE'], numpy._core.multiarray._get_madvise_hugepage(), "
+            "os.environ['OPENBLAS_NUM_THREADS'])")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.split() == ["0", "False", "1"]
+    kept = subprocess.run([sys.executable, "-c", "import os, toolkit.cli; print(os.environ['NUMPY_MADVISE_HUGEPAGE'])"],
+                          capture_output=True, text=True, check=True, env={**os.environ, "NUMPY_MADVISE_HUGEPAGE": "1"})
+    assert kept.stdout.strip() == "1"   # a user's own setting wins
+
+
+def test_bake_points_without_motion_loads_no_motion_or_poser_module():
+    loaded = _imports_after("from toolkit.cli import build_parser\nbuild_parser(only='bake-points')")
+    assert "toolkit.cli.bake_points" in loaded
+    assert not {"toolkit.pipeline", "toolkit.io.poser", "toolkit.ops.retarget"} & loaded
 
 
 def test_reading_a_glb_loads_only_the_gltf_module():
@@ -210,3 +229,34 @@ def test_the_extension_table_names_the_module_of_every_built_in_format():
     assert builtin == {ext: m for ext, m in BUILTIN_EXTENSIONS.items() if ext in builtin}
     assert set(builtin) == set(BUILTIN_EXTENSIONS) - {e for e, m in BUILTIN_EXTENSIONS.items()
                                                       if m not in {*registered.values()}}
+
+
+def test_vt_arrays_by_memory_copy_equal_from_numpy():
+    from pxr import Vt
+
+    from toolkit.io.usd import vt_array
+
+    rng = np.random.default_rng(3)
+    cases = [(Vt.Vec3fArray, rng.normal(size=(5000, 3)).astype(np.float32)),
+             (Vt.Vec3fArray, rng.normal(size=(5000, 3))),                      # float64: converted by FromNumpy
+             (Vt.Vec3fArray, rng.normal(size=(3, 9000)).astype(np.float32).T),  # not contiguous
+             (Vt.Vec2fArray, rng.normal(size=(4096, 2)).astype(np.float32)),
+             (Vt.IntArray, rng.integers(-5, 10**6, size=9999).astype(np.int32)),
+             (Vt.FloatArray, rng.normal(size=4096).astype(np.float32)),
+             (Vt.Vec3fArray, np.zeros((0, 3), np.float32)), (Vt.Vec3fArray, np.ones((2, 3), np.float32))]
+    for vt_type, values in cases:
+        made = vt_array(vt_type, values)
+        assert type(made) is vt_type and made == vt_type.FromNumpy(np.ascontiguousarray(values))
+
+
+@pytest.mark.parametrize("name", ["humanoid-wave.glb", "poser/Runtime/Libraries/Character/toolkit/humanoid.cr2"])
+def test_gltf_json_without_pygltflib_to_json_is_the_same_bytes(name):
+    import json
+
+    from toolkit.io import gltf
+
+    asset = io.read(FIXTURES / name)
+    for options in (gltf.GltfWriteOptions(), gltf.GltfWriteOptions(max_influences=8)):
+        document, _ = gltf.to_document(asset, options)
+        expected = json.dumps(gltf._prune(json.loads(document.to_json())), separators=(",", ":")).encode()
+        assert gltf._json_bytes(document) == expected

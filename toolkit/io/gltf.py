@@ -270,12 +270,16 @@ def _target_accessor(buffers: _BufferBuilder, vertex_count: int, rows: np.ndarra
     """A VEC3 float accessor of ``vertex_count`` deltas, zero but at ``rows``: sparse when that is smaller."""
     dense = np.zeros((vertex_count, 3), dtype=np.float32)
     dense[rows] = values
-    keep = np.nonzero(np.any(dense != 0, axis=1))[0]
+    # Only ``rows`` can be non-zero: the kept rows and the bounds come from them, not from all vertices
+    # (PHF's 61 targets over 18k vertices: 0.07 s of reductions before). Same rows, same bounds.
+    rows = np.unique(np.asarray(rows, dtype=np.int64))
+    touched = dense[rows]
+    keep = rows[np.any(touched != 0, axis=1)]
     if keep.size * 2 >= vertex_count:
         return buffers.accessor(dense, "VEC3", target=pygltflib.ARRAY_BUFFER, minmax=True)
     acc = pygltflib.Accessor(componentType=pygltflib.FLOAT, count=vertex_count, type="VEC3", byteOffset=None,
-                             min=[float(x) for x in np.minimum(dense.min(axis=0), 0.0)] if keep.size else [0.0] * 3,
-                             max=[float(x) for x in np.maximum(dense.max(axis=0), 0.0)] if keep.size else [0.0] * 3)
+                             min=[float(x) for x in np.minimum(touched.min(axis=0), 0.0)] if keep.size else [0.0] * 3,
+                             max=[float(x) for x in np.maximum(touched.max(axis=0), 0.0)] if keep.size else [0.0] * 3)
     if keep.size:
         index_type = np.uint16 if vertex_count <= 65535 else np.uint32
         acc.sparse = pygltflib.Sparse(
@@ -444,8 +448,43 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
 
 
 def _json_bytes(gltf: pygltflib.GLTF2) -> bytes:
-    doc = json.loads(gltf.to_json())
-    return json.dumps(_prune(doc), separators=(",", ":")).encode("utf-8")
+    """The document's JSON: what ``json.loads(gltf.to_json())`` pruned by :func:`_prune` dumps, compactly.
+
+    pygltflib's ``to_json`` deep-copies every leaf through ``dataclasses``-style recursion and
+    then dumps; :func:`_plain` builds the same plain structure directly (a third of the time of
+    writing the PHF figure), and pygltflib's own ``delete_empty_keys`` and encoder are kept.
+    """
+    from pygltflib import JsonEncoder, delete_empty_keys
+
+    doc = _prune(delete_empty_keys(_plain(gltf)))
+    return json.dumps(doc, separators=(",", ":"), cls=JsonEncoder).encode("utf-8")
+
+
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _plain(value: Any) -> Any:
+    """pygltflib's ``gltf_asdict`` without its deep copies: dataclasses and ``Attributes`` as dicts,
+    tuples and lists as lists (as JSON gives them back), numpy values as Python ones."""
+    import dataclasses
+
+    from pygltflib import Attributes
+
+    if type(value) is Attributes:
+        return dict(value.__dict__)
+    cls = type(value)
+    if dataclasses.is_dataclass(cls):
+        names = _FIELD_NAMES.get(cls)
+        if names is None:
+            names = _FIELD_NAMES[cls] = tuple(f.name for f in dataclasses.fields(cls))
+        return {name: _plain(getattr(value, name)) for name in names}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {_plain(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (np.ndarray, np.generic)):
+        return value.tolist()
+    return value
 
 
 def _prune(value: Any) -> Any:
