@@ -427,3 +427,55 @@ def test_two_figures_with_separate_skins_survive_glb_and_usd(figure, tmp_path):
     baked = baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)])
     np.testing.assert_allclose(np.concatenate(list(baked.values()), axis=1), np.concatenate(ours, axis=1),
                                atol=1e-5)
+
+
+def _morph_only_gltf(path: Path) -> np.ndarray:
+    """A triangle with two morph targets, animated by a weights channel on its node; no skin, no joint
+    (the shape of Khronos' SimpleMorph sample). Returns the expected points per key, (keys, 3, 3)."""
+    base = np.array([[0, 0, 0], [1, 0, 0], [0.5, 0.5, 0]], np.float32)
+    deltas = np.array([[[0, 0, 0], [0, 0, 0], [-1, 0.5, 0]], [[0, 0, 0], [0, 0, 0], [0.5, 0.5, 0]]], np.float32)
+    times = np.array([0, 1, 2, 3, 4], np.float32)
+    weights = np.array([[0, 0], [1, 0], [0, 1], [1, 1], [0, 0]], np.float32)
+    blob = (base.tobytes() + deltas[0].tobytes() + deltas[1].tobytes() + np.array([0, 1, 2], np.uint16).tobytes()
+            + b"\0\0" + times.tobytes() + weights.tobytes())
+    views = [(0, 36), (36, 36), (72, 36), (108, 6), (116, 20), (136, 40)]
+    vec3 = dict(componentType=pygltflib.FLOAT, count=3, type="VEC3")
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0])],
+        nodes=[pygltflib.Node(mesh=0, translation=[0, 0, 1])],
+        meshes=[pygltflib.Mesh(weights=[0.5, 0.5], primitives=[pygltflib.Primitive(
+            attributes=pygltflib.Attributes(POSITION=0), indices=3, targets=[{"POSITION": 1}, {"POSITION": 2}])])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))],
+        bufferViews=[pygltflib.BufferView(buffer=0, byteOffset=o, byteLength=n) for o, n in views],
+        accessors=[pygltflib.Accessor(bufferView=0, min=[0, 0, 0], max=[1, 0.5, 0], **vec3),
+                   pygltflib.Accessor(bufferView=1, min=[-1, 0, 0], max=[0, 0.5, 0], **vec3),
+                   pygltflib.Accessor(bufferView=2, min=[0, 0, 0], max=[0.5, 0.5, 0], **vec3),
+                   pygltflib.Accessor(bufferView=3, componentType=pygltflib.UNSIGNED_SHORT, count=3, type="SCALAR"),
+                   pygltflib.Accessor(bufferView=4, componentType=pygltflib.FLOAT, count=5, type="SCALAR",
+                                      min=[0.0], max=[4.0]),
+                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=10, type="SCALAR")],
+        animations=[pygltflib.Animation(samplers=[pygltflib.AnimationSampler(input=4, output=5)],
+                                        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
+                                                  AnimationChannelTarget(node=0, path="weights"))])])
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    return base + np.einsum("ks,svc->kvc", weights, deltas) + [0, 0, 1]
+
+
+def test_a_morph_only_animation_without_a_skin_is_kept(tmp_path):
+    """A weights channel on an unskinned mesh node used to be dropped with the clip (no skeleton to carry it);
+    the node now becomes a one-joint rig, and glb, UsdSkel and our LBS all play the morph."""
+    source = tmp_path / "morph.glb"
+    expected = _morph_only_gltf(source)
+    asset = io.read(source)
+    assert len(asset.animations) == 1 and asset.animations[0].frame_count == 5
+    assert np.abs(skin_asset(asset)[0] - expected).max() < 1e-6
+    out = tmp_path / "back.glb"
+    io.write(asset, out)
+    assert_valid(out)
+    assert np.abs(skin_asset(io.read(out))[0] - expected).max() < 1e-6
+    usd_path = tmp_path / "morph.usda"
+    io.write(asset, usd_path)
+    assert validation_errors(usd_path) == []
+    clip = asset.animations[0]
+    baked = next(iter(baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)]).values()))
+    assert np.abs(baked - expected).max() < 1e-5

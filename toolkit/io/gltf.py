@@ -1003,8 +1003,13 @@ def _build_asset(rd: _Reader) -> Asset:
             above[n] = hit
     animated = {ch.target.node for a in (doc.animations or []) for ch in a.channels
                 if ch.target is not None and ch.target.node is not None and ch.target.path != "weights"}
-    if not skins and animated:  # an animated node hierarchy without a skin: keep it as a rig
-        for n in animated:
+    # Nodes whose morph weights are animated: without a skin they become a rig's joints too (a one-joint
+    # rig for a morph-only file), or the clip would have no skeleton to carry it and be lost.
+    morphed = {ch.target.node for a in (doc.animations or []) for ch in a.channels
+               if ch.target is not None and ch.target.path == "weights" and isinstance(ch.target.node, int)
+               and 0 <= ch.target.node < len(nodes) and nodes[ch.target.node].mesh is not None}
+    if not skins and (animated or morphed):  # an animated node hierarchy without a skin: keep it as a rig
+        for n in animated | morphed:
             joint_set.add(n)
             p = parent_of[n]
             while p >= 0 and nodes[p].mesh is None:
