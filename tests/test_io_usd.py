@@ -363,3 +363,35 @@ def test_every_clip_survives_usd_and_gltf_round_trips(figure, tmp_path):
         np.testing.assert_allclose(ours.times, theirs.times, atol=1e-6)
         np.testing.assert_allclose(np.abs(np.sum(ours.rotations * theirs.rotations, axis=-1)), 1.0, atol=1e-6)
         np.testing.assert_allclose(ours.translations, theirs.translations, atol=1e-6)
+
+
+@pytest.mark.parametrize("where", ["/Placeholder", "/AAA_First"])
+def test_a_skeleton_without_joints_is_skipped_not_fatal(figure, tmp_path, where):
+    """A stage holding, besides the figure, a Skeleton prim with no joints (as OpenUSD's own
+    jointInfluences.usda and populate.usda test files do) used to be refused whole ("a skeleton needs at
+    least one joint") when that empty skeleton came first. It is skipped, with a note, and the figure read."""
+    from pxr import Usd, UsdSkel
+
+    path = tmp_path / "figure.usda"
+    io.write(figure, path)
+    stage = Usd.Stage.Open(str(path))
+    UsdSkel.Skeleton.Define(stage, where)
+    stage.GetRootLayer().Save()
+    asset = io.read(path)
+    assert asset.skeleton.joint_count == figure.skeleton.joint_count
+    assert any("have no joints and are not read" in r and where in r for r in asset.metadata["report"])
+    io.write(figure, tmp_path / "plain.usda")
+    np.testing.assert_allclose(np.concatenate(skin_asset(asset), axis=1),
+                               np.concatenate(skin_asset(io.read(tmp_path / "plain.usda")), axis=1))
+
+
+def test_a_stage_whose_only_skeleton_is_empty_reads_as_no_rig(tmp_path):
+    from pxr import Usd, UsdSkel
+
+    path = tmp_path / "empty.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdSkel.Root.Define(stage, "/Root")
+    UsdSkel.Skeleton.Define(stage, "/Root/Skel")
+    stage.GetRootLayer().Save()
+    asset = io.read(path)
+    assert asset.skeleton is None and not asset.meshes

@@ -879,6 +879,12 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     cache = UsdSkel.Cache()
     report: list[str] = []
     skeletons, all_bindings = _stage_skeletons(stage, cache)
+    if figure is None:  # a Skeleton prim with no joints (a placeholder) is not the figure: skip it
+        empty = [str(s.GetPath()) for s in skeletons if not s.GetJointsAttr().Get()]
+        if empty:
+            report.append(f"{len(empty)} skeletons have no joints and are not read: {', '.join(empty[:5])}"
+                          f"{' ...' if len(empty) > 5 else ''}")
+            skeletons = [s for s in skeletons if str(s.GetPath()) not in empty]
     skel_prim = _pick_figure(skeletons, figure, path)
     bindings = all_bindings[str(skel_prim.GetPath())] if skel_prim is not None else []
     if skel_prim is not None and figure is not None:
