@@ -479,3 +479,46 @@ def test_a_morph_only_animation_without_a_skin_is_kept(tmp_path):
     clip = asset.animations[0]
     baked = next(iter(baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)]).values()))
     assert np.abs(baked - expected).max() < 1e-5
+
+
+def _split_per_node(doc: pygltflib.GLTF2, *, names: bool) -> None:
+    """Rewrite the document's first animation as one animation per target node, as COLLADA2GLTF does."""
+    anim = doc.animations[0]
+    by_node: dict[int, list] = {}
+    for ch in anim.channels:
+        by_node.setdefault(ch.target.node, []).append(ch)
+    split = []
+    for node, channels in by_node.items():
+        samplers = [anim.samplers[ch.sampler] for ch in channels]
+        split.append(pygltflib.Animation(
+            name=f"take_{node}" if names else None, samplers=samplers,
+            channels=[pygltflib.AnimationChannel(sampler=k, target=ch.target) for k, ch in enumerate(channels)]))
+    doc.animations = split
+
+
+def test_unnamed_per_node_animations_are_one_clip(figure, tmp_path):
+    """Khronos' CesiumMan (COLLADA2GLTF) keeps each joint's channels in an unnamed animation of its own;
+    read as separate clips, converting it to USD bound a clip that moved the hip only. They are one clip
+    now, deforming like the single-animation original; named takes stay separate clips."""
+    doc, blob = gltf.to_document(figure)
+    original = tmp_path / "one.glb"
+    original.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    _split_per_node(doc, names=False)
+    assert len(doc.animations) > 2
+    split = tmp_path / "split.glb"
+    split.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    asset = io.read(split)
+    assert len(asset.animations) == 1
+    np.testing.assert_allclose(np.concatenate(skin_asset(asset), axis=1),
+                               np.concatenate(skin_asset(io.read(original)), axis=1), atol=1e-9)
+    usd_path = tmp_path / "split.usda"
+    io.write(asset, usd_path)
+    clip = asset.animations[0]
+    baked = baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)])
+    np.testing.assert_allclose(np.concatenate(list(baked.values()), axis=1),
+                               np.concatenate(skin_asset(asset), axis=1), atol=1e-5)
+    doc, blob = gltf.to_document(figure)
+    _split_per_node(doc, names=True)
+    named = tmp_path / "named.glb"
+    named.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    assert len(io.read(named).animations) == len(doc.animations)

@@ -1104,7 +1104,7 @@ def _build_asset(rd: _Reader) -> Asset:
     if skeleton is not None:
         top_parent = {k: (world[parent_of[n]] if parent_of[n] >= 0 else np.eye(4))
                       for k, n in enumerate(joints) if skeleton.parents[k] < 0}
-        for a_index, anim in enumerate(doc.animations or []):
+        for a_index, anim in _merged_animations(rd, doc.animations or []):
             clip = _read_animation(rd, a_index, anim, joints, local, skeleton, top_parent,
                                    {n: meshes[k] for n, k in shape_meshes.items()})
             if clip is not None:
@@ -1364,6 +1364,44 @@ def _read_material(rd: _Reader, index: int) -> Material:
     return Material(name=mat.name or f"material_{index}", base_color=color, base_color_image=image,
                     metallic=float(pbr.metallicFactor if pbr and pbr.metallicFactor is not None else 1.0),
                     roughness=float(pbr.roughnessFactor if pbr and pbr.roughnessFactor is not None else 1.0))
+
+
+class _Channel:
+    def __init__(self, sampler: int, target: Any) -> None:
+        self.sampler, self.target = sampler, target
+
+
+class _MergedAnimation:
+    """Several glTF animations read as one: their samplers end to end, channels re-indexed."""
+
+    def __init__(self, animations: list) -> None:
+        self.name, self.extras = None, None
+        self.samplers: list = []
+        self.channels: list = []
+        for anim in animations:
+            base = len(self.samplers)
+            self.samplers.extend(anim.samplers or [])
+            self.channels.extend(_Channel(base + ch.sampler, ch.target) for ch in anim.channels or [])
+
+
+def _merged_animations(rd: _Reader, animations: list) -> list[tuple[int, Any]]:
+    """The animations to read as clips, with their indices. Exporters such as COLLADA2GLTF (Khronos'
+    CesiumMan, RiggedFigure) write each node's channels as an unnamed animation of its own, meant to play
+    together; read one by one, every clip would move a single joint. Unnamed animations whose channels
+    target disjoint (node, path) pairs are therefore one clip; named ones (takes: Fox's Survey, Walk, Run)
+    or overlapping ones stay separate."""
+    if len(animations) < 2 or any(a.name for a in animations) or \
+            any(isinstance(a.extras, dict) and a.extras.get("fps") for a in animations):
+        return list(enumerate(animations))
+    seen: set[tuple[Any, Any]] = set()
+    for anim in animations:
+        targets = {(ch.target.node, ch.target.path) for ch in anim.channels or [] if ch.target is not None}
+        if targets & seen:
+            return list(enumerate(animations))
+        seen |= targets
+    rd.report.append(f"{len(animations)} unnamed animations over distinct nodes are read as one clip "
+                     f"(an exporter's one-animation-per-node layout)")
+    return [(0, _MergedAnimation(animations))]
 
 
 def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints: list[int],
