@@ -522,3 +522,76 @@ def test_unnamed_per_node_animations_are_one_clip(figure, tmp_path):
     named = tmp_path / "named.glb"
     named.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
     assert len(io.read(named).animations) == len(doc.animations)
+
+
+def _append(doc: pygltflib.GLTF2, blob: bytes, array: np.ndarray, kind: str) -> tuple[bytes, int]:
+    """Add a float32 accessor (at the end of the single buffer) and return the new blob and its index."""
+    pad = b"\0" * (-len(blob) % 4)
+    data = np.ascontiguousarray(array, np.float32).tobytes()
+    doc.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob) + len(pad), byteLength=len(data)))
+    width = {"VEC3": 3, "MAT4": 16}[kind]
+    extra = {"min": array.min(axis=0).tolist(), "max": array.max(axis=0).tolist()} if kind == "VEC3" else {}
+    doc.accessors.append(pygltflib.Accessor(bufferView=len(doc.bufferViews) - 1, componentType=pygltflib.FLOAT,
+                                            count=array.size // width, type=kind, **extra))
+    blob = blob + pad + data
+    doc.buffers[0].byteLength = len(blob)
+    return blob, len(doc.accessors) - 1
+
+
+def test_a_second_skin_binding_the_same_joints_differently_deforms_by_its_own_matrices(figure, tmp_path):
+    """Two skins over the same joints with different inverse bind matrices (a garment authored in its own
+    space; RecursiveSkeletons): the model has one bind matrix per joint, and the reader used the last
+    skin's for every mesh, so the first mesh deformed wrongly with no word. The second mesh now gets the
+    geomBindTransform that turns the joints' bind into its own skin's (the first skin's binds are kept).
+    Reference: the same garment with its points moved into the first skin's space instead."""
+    offset = np.eye(4)
+    offset[:3, 3] = [0.05, -0.02, 0.1]
+    doc, blob = gltf.to_document(figure)
+    node = next(n for n in doc.nodes if n.mesh is not None)
+    skin = doc.skins[node.skin]
+    ibm = gltf_accessor(doc, blob, skin.inverseBindMatrices).reshape(-1, 4, 4).swapaxes(1, 2)
+    points = gltf_accessor(doc, blob, doc.meshes[node.mesh].primitives[0].attributes.POSITION)
+
+    blob_a, ibm_a = _append(doc, blob, (ibm @ offset).swapaxes(1, 2).reshape(-1, 16), "MAT4")
+    doc.skins.append(pygltflib.Skin(joints=list(skin.joints), inverseBindMatrices=ibm_a, skeleton=skin.skeleton))
+    doc.nodes.append(pygltflib.Node(name="garment", mesh=node.mesh, skin=len(doc.skins) - 1))
+    doc.scenes[0].nodes.append(len(doc.nodes) - 1)
+    own = tmp_path / "own_space.glb"
+    own.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob_a))
+
+    doc, blob = gltf.to_document(figure)
+    node = next(n for n in doc.nodes if n.mesh is not None)
+    moved = points @ offset[:3, :3].T + offset[:3, 3]
+    blob_b, position = _append(doc, blob, moved, "VEC3")
+    primitive = doc.meshes[node.mesh].primitives[0]
+    garment = pygltflib.Mesh(name="garment", primitives=[pygltflib.Primitive(
+        attributes=pygltflib.Attributes(POSITION=position, JOINTS_0=primitive.attributes.JOINTS_0,
+                                        WEIGHTS_0=primitive.attributes.WEIGHTS_0), indices=primitive.indices)])
+    doc.meshes.append(garment)
+    doc.nodes.append(pygltflib.Node(name="garment", mesh=len(doc.meshes) - 1, skin=node.skin))
+    doc.scenes[0].nodes.append(len(doc.nodes) - 1)
+    shared = tmp_path / "shared_space.glb"
+    shared.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob_b))
+
+    got, want = io.read(own), io.read(shared)
+    assert not any("deforms approximately" in r for r in got.metadata["report"])
+    np.testing.assert_allclose(np.concatenate(skin_asset(got), axis=1), np.concatenate(skin_asset(want), axis=1),
+                               atol=1e-5)
+    np.testing.assert_allclose(skin_asset(got)[0], skin_asset(io.read(tmp_path / "shared_space.glb"))[0],
+                               atol=1e-9)
+    usd_path = tmp_path / "own_space.usda"
+    io.write(got, usd_path)
+    assert validation_errors(usd_path) == []
+    clip = got.animations[0]
+    baked = baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)])
+    np.testing.assert_allclose(np.concatenate(list(baked.values()), axis=1),
+                               np.concatenate(skin_asset(got), axis=1), atol=1e-5)
+
+
+def gltf_accessor(doc: pygltflib.GLTF2, blob: bytes, index: int) -> np.ndarray:
+    """A float32 accessor of a document written by the toolkit (tightly packed), as (count, width)."""
+    accessor = doc.accessors[index]
+    view = doc.bufferViews[accessor.bufferView]
+    width = {"VEC3": 3, "MAT4": 16}[accessor.type]
+    start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
+    return np.frombuffer(blob, np.float32, accessor.count * width, start).reshape(accessor.count, width).astype(float)

@@ -1050,6 +1050,7 @@ def _build_asset(rd: _Reader) -> Asset:
     joints = _parents_first_order(joint_set, parent_of, [j for skin in skins for j in skin.joints or []])
     skeleton = None
     node_to_joint = {n: k for k, n in enumerate(joints)}
+    skin_binds: dict[int, dict[int, np.ndarray]] = {}  # skin -> joint -> that skin's bind matrix
     if joints:
         names = unique_names([nodes[n].name or f"joint_{n}" for n in joints])
         parents = np.array([node_to_joint.get(int(parent_of[n]), -1) for n in joints])
@@ -1065,7 +1066,9 @@ def _build_asset(rd: _Reader) -> Asset:
                                    f"skins[{k}]")
             bind_k = np.linalg.inv(ibm)
             for j, m in zip(skin.joints, bind_k):
-                bind[node_to_joint[j]] = m
+                if not any(node_to_joint[j] in other for other in skin_binds.values()):
+                    bind[node_to_joint[j]] = m  # the first skin that lists a joint binds it
+            skin_binds[k] = {node_to_joint[j]: m for j, m in zip(skin.joints, bind_k)}
         source = [(nodes[n].extras or {}).get("source_name") if isinstance(nodes[n].extras, dict) else None
                   for n in joints]
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest, bind_world=bind,
@@ -1085,6 +1088,8 @@ def _build_asset(rd: _Reader) -> Asset:
         mesh, skin = _read_mesh(rd, node.mesh, skin_index, node_to_joint, getattr(node, "weights", None) or None)
         if mesh.blend_shapes:
             shape_meshes[i] = len(meshes)
+        if skin is not None and skeleton is not None and skin_index in skin_binds:
+            skin = _skin_geom_bind(rd, skeleton, skin, skin_binds[skin_index], f"nodes[{i}] (skins[{skin_index}])")
         if skin is None:  # static mesh: bake its node's world transform
             m = world[i]
             pts = mesh.points @ m[:3, :3].T + m[:3, 3]
@@ -1114,6 +1119,33 @@ def _build_asset(rd: _Reader) -> Asset:
                  metadata={"source": str(rd.path), "source_format": "gltf", "units": "m", "up_axis": "Y",
                            "generator": doc.asset.generator if doc.asset else None, "report": rd.report,
                            "findings": rd.findings, **_scene_name(doc)})
+
+
+def _skin_geom_bind(rd: _Reader, skeleton: Skeleton, skin: Skin, own_bind: dict[int, np.ndarray],
+                    where: str) -> Skin:
+    """The skin with the geomBindTransform that makes the skeleton's bind matrices (one per joint, from
+    the first skin listing it) reproduce this mesh's own skin's inverse bind matrices: two skins may bind
+    the same joint differently (a garment authored in its own space, RecursiveSkeletons). glTF skins with
+    ``world(j) @ IBM_k(j)``, the model with ``world(j) @ inv(bind(j)) @ G``, so ``G = bind(j) @ IBM_k(j)``
+    for every joint the mesh uses. When no single G fits, the mesh follows its most weighted joint's and
+    the report says so."""
+    used = np.unique(skin.joint_indices[skin.weights > 0])
+    used = [int(j) for j in used if int(j) in own_bind]
+    if not used:
+        return skin
+    g = np.array([skeleton.bind_world[j] @ invert_affine(own_bind[j]) for j in used])
+    if np.allclose(g, np.eye(4), atol=1e-6):
+        return skin
+    totals = np.bincount(skin.joint_indices.ravel(), weights=skin.weights.ravel(),
+                         minlength=skeleton.joint_count)
+    main = int(np.argmax(totals[used]))
+    scale = max(1.0, float(np.abs(g[:, :3, 3]).max()))
+    off = [skeleton.names[j] for j, m in zip(used, g) if not np.allclose(m, g[main], atol=1e-6 * scale)]
+    if off:
+        rd.report.append(f"{where}: the skin binds joints {', '.join(off[:5])}{' ...' if len(off) > 5 else ''} "
+                         f"at other poses than another skin does; the mesh is bound as joint "
+                         f"{skeleton.names[used[main]]} says, and deforms approximately")
+    return replace(skin, geom_bind=g[main] @ skin.geom_bind)
 
 
 def _rigid_skin(node: int, parent_of: np.ndarray, node_to_joint: dict[int, int], skeleton: Skeleton | None,
