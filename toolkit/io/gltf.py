@@ -1427,6 +1427,9 @@ def _merged_animations(rd: _Reader, animations: list) -> list[tuple[int, Any]]:
         return list(enumerate(animations))
     seen: set[tuple[Any, Any]] = set()
     for anim in animations:
+        count = len(anim.samplers or [])
+        if any(not _is_int(ch.sampler) or not 0 <= ch.sampler < count for ch in anim.channels or []):
+            return list(enumerate(animations))  # a bad sampler index is reported against its own animation
         targets = {(ch.target.node, ch.target.path) for ch in anim.channels or [] if ch.target is not None}
         if targets & seen:
             return list(enumerate(animations))
