@@ -198,3 +198,44 @@ def test_spatial_checks_find_a_hand_vertex_on_the_foot(small):
     assert v in codes["SKIN_FAR_JOINT"].indices and "rFoot" in codes["SKIN_FAR_JOINT"].message
     assert "SKIN_ASYMMETRIC" in codes and v in codes["SKIN_ASYMMETRIC"].indices
     assert "SKIN_FAR_JOINT" not in {f.code for f in validate_asset(small).findings}
+
+
+def _cubic_rotations(asset, path: Path, *, bad_value: bool) -> Path:
+    """The asset's first rotation sampler as CUBICSPLINE: (in-tangent, value, out-tangent) per key, the
+    tangents far from unit length as they legitimately are (a third of the value)."""
+    import pygltflib
+
+    doc, blob = gltf.to_document(asset)
+    blob = bytearray(blob)
+    anim = doc.animations[0]
+    channel = next(ch for ch in anim.channels if ch.target.path == "rotation")
+    sampler = anim.samplers[channel.sampler]
+    values = _accessor_array(doc, blob, sampler.output).astype(np.float32)
+    if bad_value:
+        values = values.copy()
+        values[1] *= 0.5
+    tangents = values / 3.0
+    out = np.stack([tangents, values, tangents], axis=1).reshape(-1, 4)
+    blob += b"\0" * (-len(blob) % 4)
+    doc.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=out.nbytes))
+    blob += out.tobytes()
+    doc.buffers[0].byteLength = len(blob)
+    doc.accessors.append(pygltflib.Accessor(bufferView=len(doc.bufferViews) - 1, componentType=pygltflib.FLOAT,
+                                            count=out.shape[0], type="VEC4"))
+    anim.samplers.append(pygltflib.AnimationSampler(input=sampler.input, output=len(doc.accessors) - 1,
+                                                    interpolation="CUBICSPLINE"))
+    channel.sampler = len(anim.samplers) - 1
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), bytes(blob)))
+    return path
+
+
+def test_cubicspline_tangents_are_not_taken_for_rotations(small, tmp_path):
+    """The unit-quaternion check read every element of a CUBICSPLINE output, tangents included, so
+    spline-animated files the Khronos validator passes got ANIM_QUAT_NOT_UNIT errors. Only the values
+    are checked now, and a non-unit value is still an error."""
+    good = _cubic_rotations(small, tmp_path / "cubic.glb", bad_value=False)
+    assert khronos(good)[0]["issues"]["numErrors"] == 0
+    result = validate_file(good)
+    assert result.error is None and "ANIM_QUAT_NOT_UNIT" not in [f.code for f in result.findings]
+    bad = validate_file(_cubic_rotations(small, tmp_path / "bad.glb", bad_value=True))
+    assert "ANIM_QUAT_NOT_UNIT" in [f.code for f in bad.findings if f.severity == "error"]

@@ -1480,7 +1480,8 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
             rd.find(problem[0], "error", problem[1], where)
             return None
         if rd.options.raw and target.path == "rotation":
-            norms = np.linalg.norm(values, axis=1)
+            # CUBICSPLINE outputs interleave in-tangent, value, out-tangent: only the values are rotations.
+            norms = np.linalg.norm(values[1::3] if interp == "CUBICSPLINE" else values, axis=1)
             off = np.nonzero(np.abs(norms - 1.0) > 2e-3)[0]
             if off.size:
                 rd.find("ANIM_QUAT_NOT_UNIT", "error", f"sampler {ch.sampler}: rotation quaternions are not unit "
