@@ -427,3 +427,171 @@ def test_two_figures_with_separate_skins_survive_glb_and_usd(figure, tmp_path):
     baked = baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)])
     np.testing.assert_allclose(np.concatenate(list(baked.values()), axis=1), np.concatenate(ours, axis=1),
                                atol=1e-5)
+
+
+def _morph_only_gltf(path: Path) -> np.ndarray:
+    """A triangle with two morph targets, animated by a weights channel on its node; no skin, no joint
+    (the shape of Khronos' SimpleMorph sample). Returns the expected points per key, (keys, 3, 3)."""
+    base = np.array([[0, 0, 0], [1, 0, 0], [0.5, 0.5, 0]], np.float32)
+    deltas = np.array([[[0, 0, 0], [0, 0, 0], [-1, 0.5, 0]], [[0, 0, 0], [0, 0, 0], [0.5, 0.5, 0]]], np.float32)
+    times = np.array([0, 1, 2, 3, 4], np.float32)
+    weights = np.array([[0, 0], [1, 0], [0, 1], [1, 1], [0, 0]], np.float32)
+    blob = (base.tobytes() + deltas[0].tobytes() + deltas[1].tobytes() + np.array([0, 1, 2], np.uint16).tobytes()
+            + b"\0\0" + times.tobytes() + weights.tobytes())
+    views = [(0, 36), (36, 36), (72, 36), (108, 6), (116, 20), (136, 40)]
+    vec3 = dict(componentType=pygltflib.FLOAT, count=3, type="VEC3")
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0])],
+        nodes=[pygltflib.Node(mesh=0, translation=[0, 0, 1])],
+        meshes=[pygltflib.Mesh(weights=[0.5, 0.5], primitives=[pygltflib.Primitive(
+            attributes=pygltflib.Attributes(POSITION=0), indices=3, targets=[{"POSITION": 1}, {"POSITION": 2}])])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))],
+        bufferViews=[pygltflib.BufferView(buffer=0, byteOffset=o, byteLength=n) for o, n in views],
+        accessors=[pygltflib.Accessor(bufferView=0, min=[0, 0, 0], max=[1, 0.5, 0], **vec3),
+                   pygltflib.Accessor(bufferView=1, min=[-1, 0, 0], max=[0, 0.5, 0], **vec3),
+                   pygltflib.Accessor(bufferView=2, min=[0, 0, 0], max=[0.5, 0.5, 0], **vec3),
+                   pygltflib.Accessor(bufferView=3, componentType=pygltflib.UNSIGNED_SHORT, count=3, type="SCALAR"),
+                   pygltflib.Accessor(bufferView=4, componentType=pygltflib.FLOAT, count=5, type="SCALAR",
+                                      min=[0.0], max=[4.0]),
+                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=10, type="SCALAR")],
+        animations=[pygltflib.Animation(samplers=[pygltflib.AnimationSampler(input=4, output=5)],
+                                        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
+                                                  AnimationChannelTarget(node=0, path="weights"))])])
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    return base + np.einsum("ks,svc->kvc", weights, deltas) + [0, 0, 1]
+
+
+def test_a_morph_only_animation_without_a_skin_is_kept(tmp_path):
+    """A weights channel on an unskinned mesh node used to be dropped with the clip (no skeleton to carry it);
+    the node now becomes a one-joint rig, and glb, UsdSkel and our LBS all play the morph."""
+    source = tmp_path / "morph.glb"
+    expected = _morph_only_gltf(source)
+    asset = io.read(source)
+    assert len(asset.animations) == 1 and asset.animations[0].frame_count == 5
+    assert np.abs(skin_asset(asset)[0] - expected).max() < 1e-6
+    out = tmp_path / "back.glb"
+    io.write(asset, out)
+    assert_valid(out)
+    assert np.abs(skin_asset(io.read(out))[0] - expected).max() < 1e-6
+    usd_path = tmp_path / "morph.usda"
+    io.write(asset, usd_path)
+    assert validation_errors(usd_path) == []
+    clip = asset.animations[0]
+    baked = next(iter(baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)]).values()))
+    assert np.abs(baked - expected).max() < 1e-5
+
+
+def _split_per_node(doc: pygltflib.GLTF2, *, names: bool) -> None:
+    """Rewrite the document's first animation as one animation per target node, as COLLADA2GLTF does."""
+    anim = doc.animations[0]
+    by_node: dict[int, list] = {}
+    for ch in anim.channels:
+        by_node.setdefault(ch.target.node, []).append(ch)
+    split = []
+    for node, channels in by_node.items():
+        samplers = [anim.samplers[ch.sampler] for ch in channels]
+        split.append(pygltflib.Animation(
+            name=f"take_{node}" if names else None, samplers=samplers,
+            channels=[pygltflib.AnimationChannel(sampler=k, target=ch.target) for k, ch in enumerate(channels)]))
+    doc.animations = split
+
+
+def test_unnamed_per_node_animations_are_one_clip(figure, tmp_path):
+    """Khronos' CesiumMan (COLLADA2GLTF) keeps each joint's channels in an unnamed animation of its own;
+    read as separate clips, converting it to USD bound a clip that moved the hip only. They are one clip
+    now, deforming like the single-animation original; named takes stay separate clips."""
+    doc, blob = gltf.to_document(figure)
+    original = tmp_path / "one.glb"
+    original.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    _split_per_node(doc, names=False)
+    assert len(doc.animations) > 2
+    split = tmp_path / "split.glb"
+    split.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    asset = io.read(split)
+    assert len(asset.animations) == 1
+    np.testing.assert_allclose(np.concatenate(skin_asset(asset), axis=1),
+                               np.concatenate(skin_asset(io.read(original)), axis=1), atol=1e-9)
+    usd_path = tmp_path / "split.usda"
+    io.write(asset, usd_path)
+    clip = asset.animations[0]
+    baked = baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)])
+    np.testing.assert_allclose(np.concatenate(list(baked.values()), axis=1),
+                               np.concatenate(skin_asset(asset), axis=1), atol=1e-5)
+    doc, blob = gltf.to_document(figure)
+    _split_per_node(doc, names=True)
+    named = tmp_path / "named.glb"
+    named.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    assert len(io.read(named).animations) == len(doc.animations)
+
+
+def _append(doc: pygltflib.GLTF2, blob: bytes, array: np.ndarray, kind: str) -> tuple[bytes, int]:
+    """Add a float32 accessor (at the end of the single buffer) and return the new blob and its index."""
+    pad = b"\0" * (-len(blob) % 4)
+    data = np.ascontiguousarray(array, np.float32).tobytes()
+    doc.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob) + len(pad), byteLength=len(data)))
+    width = {"VEC3": 3, "MAT4": 16}[kind]
+    extra = {"min": array.min(axis=0).tolist(), "max": array.max(axis=0).tolist()} if kind == "VEC3" else {}
+    doc.accessors.append(pygltflib.Accessor(bufferView=len(doc.bufferViews) - 1, componentType=pygltflib.FLOAT,
+                                            count=array.size // width, type=kind, **extra))
+    blob = blob + pad + data
+    doc.buffers[0].byteLength = len(blob)
+    return blob, len(doc.accessors) - 1
+
+
+def test_a_second_skin_binding_the_same_joints_differently_deforms_by_its_own_matrices(figure, tmp_path):
+    """Two skins over the same joints with different inverse bind matrices (a garment authored in its own
+    space; RecursiveSkeletons): the model has one bind matrix per joint, and the reader used the last
+    skin's for every mesh, so the first mesh deformed wrongly with no word. The second mesh now gets the
+    geomBindTransform that turns the joints' bind into its own skin's (the first skin's binds are kept).
+    Reference: the same garment with its points moved into the first skin's space instead."""
+    offset = np.eye(4)
+    offset[:3, 3] = [0.05, -0.02, 0.1]
+    doc, blob = gltf.to_document(figure)
+    node = next(n for n in doc.nodes if n.mesh is not None)
+    skin = doc.skins[node.skin]
+    ibm = gltf_accessor(doc, blob, skin.inverseBindMatrices).reshape(-1, 4, 4).swapaxes(1, 2)
+    points = gltf_accessor(doc, blob, doc.meshes[node.mesh].primitives[0].attributes.POSITION)
+
+    blob_a, ibm_a = _append(doc, blob, (ibm @ offset).swapaxes(1, 2).reshape(-1, 16), "MAT4")
+    doc.skins.append(pygltflib.Skin(joints=list(skin.joints), inverseBindMatrices=ibm_a, skeleton=skin.skeleton))
+    doc.nodes.append(pygltflib.Node(name="garment", mesh=node.mesh, skin=len(doc.skins) - 1))
+    doc.scenes[0].nodes.append(len(doc.nodes) - 1)
+    own = tmp_path / "own_space.glb"
+    own.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob_a))
+
+    doc, blob = gltf.to_document(figure)
+    node = next(n for n in doc.nodes if n.mesh is not None)
+    moved = points @ offset[:3, :3].T + offset[:3, 3]
+    blob_b, position = _append(doc, blob, moved, "VEC3")
+    primitive = doc.meshes[node.mesh].primitives[0]
+    garment = pygltflib.Mesh(name="garment", primitives=[pygltflib.Primitive(
+        attributes=pygltflib.Attributes(POSITION=position, JOINTS_0=primitive.attributes.JOINTS_0,
+                                        WEIGHTS_0=primitive.attributes.WEIGHTS_0), indices=primitive.indices)])
+    doc.meshes.append(garment)
+    doc.nodes.append(pygltflib.Node(name="garment", mesh=len(doc.meshes) - 1, skin=node.skin))
+    doc.scenes[0].nodes.append(len(doc.nodes) - 1)
+    shared = tmp_path / "shared_space.glb"
+    shared.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob_b))
+
+    got, want = io.read(own), io.read(shared)
+    assert not any("deforms approximately" in r for r in got.metadata["report"])
+    np.testing.assert_allclose(np.concatenate(skin_asset(got), axis=1), np.concatenate(skin_asset(want), axis=1),
+                               atol=1e-5)
+    np.testing.assert_allclose(skin_asset(got)[0], skin_asset(io.read(tmp_path / "shared_space.glb"))[0],
+                               atol=1e-9)
+    usd_path = tmp_path / "own_space.usda"
+    io.write(got, usd_path)
+    assert validation_errors(usd_path) == []
+    clip = got.animations[0]
+    baked = baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)])
+    np.testing.assert_allclose(np.concatenate(list(baked.values()), axis=1),
+                               np.concatenate(skin_asset(got), axis=1), atol=1e-5)
+
+
+def gltf_accessor(doc: pygltflib.GLTF2, blob: bytes, index: int) -> np.ndarray:
+    """A float32 accessor of a document written by the toolkit (tightly packed), as (count, width)."""
+    accessor = doc.accessors[index]
+    view = doc.bufferViews[accessor.bufferView]
+    width = {"VEC3": 3, "MAT4": 16}[accessor.type]
+    start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
+    return np.frombuffer(blob, np.float32, accessor.count * width, start).reshape(accessor.count, width).astype(float)

@@ -1003,8 +1003,13 @@ def _build_asset(rd: _Reader) -> Asset:
             above[n] = hit
     animated = {ch.target.node for a in (doc.animations or []) for ch in a.channels
                 if ch.target is not None and ch.target.node is not None and ch.target.path != "weights"}
-    if not skins and animated:  # an animated node hierarchy without a skin: keep it as a rig
-        for n in animated:
+    # Nodes whose morph weights are animated: without a skin they become a rig's joints too (a one-joint
+    # rig for a morph-only file), or the clip would have no skeleton to carry it and be lost.
+    morphed = {ch.target.node for a in (doc.animations or []) for ch in a.channels
+               if ch.target is not None and ch.target.path == "weights" and isinstance(ch.target.node, int)
+               and 0 <= ch.target.node < len(nodes) and nodes[ch.target.node].mesh is not None}
+    if not skins and (animated or morphed):  # an animated node hierarchy without a skin: keep it as a rig
+        for n in animated | morphed:
             joint_set.add(n)
             p = parent_of[n]
             while p >= 0 and nodes[p].mesh is None:
@@ -1045,6 +1050,7 @@ def _build_asset(rd: _Reader) -> Asset:
     joints = _parents_first_order(joint_set, parent_of, [j for skin in skins for j in skin.joints or []])
     skeleton = None
     node_to_joint = {n: k for k, n in enumerate(joints)}
+    skin_binds: dict[int, dict[int, np.ndarray]] = {}  # skin -> joint -> that skin's bind matrix
     if joints:
         names = unique_names([nodes[n].name or f"joint_{n}" for n in joints])
         parents = np.array([node_to_joint.get(int(parent_of[n]), -1) for n in joints])
@@ -1060,7 +1066,9 @@ def _build_asset(rd: _Reader) -> Asset:
                                    f"skins[{k}]")
             bind_k = np.linalg.inv(ibm)
             for j, m in zip(skin.joints, bind_k):
-                bind[node_to_joint[j]] = m
+                if not any(node_to_joint[j] in other for other in skin_binds.values()):
+                    bind[node_to_joint[j]] = m  # the first skin that lists a joint binds it
+            skin_binds[k] = {node_to_joint[j]: m for j, m in zip(skin.joints, bind_k)}
         source = [(nodes[n].extras or {}).get("source_name") if isinstance(nodes[n].extras, dict) else None
                   for n in joints]
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest, bind_world=bind,
@@ -1080,6 +1088,8 @@ def _build_asset(rd: _Reader) -> Asset:
         mesh, skin = _read_mesh(rd, node.mesh, skin_index, node_to_joint, getattr(node, "weights", None) or None)
         if mesh.blend_shapes:
             shape_meshes[i] = len(meshes)
+        if skin is not None and skeleton is not None and skin_index in skin_binds:
+            skin = _skin_geom_bind(rd, skeleton, skin, skin_binds[skin_index], f"nodes[{i}] (skins[{skin_index}])")
         if skin is None:  # static mesh: bake its node's world transform
             m = world[i]
             pts = mesh.points @ m[:3, :3].T + m[:3, 3]
@@ -1099,7 +1109,7 @@ def _build_asset(rd: _Reader) -> Asset:
     if skeleton is not None:
         top_parent = {k: (world[parent_of[n]] if parent_of[n] >= 0 else np.eye(4))
                       for k, n in enumerate(joints) if skeleton.parents[k] < 0}
-        for a_index, anim in enumerate(doc.animations or []):
+        for a_index, anim in _merged_animations(rd, doc.animations or []):
             clip = _read_animation(rd, a_index, anim, joints, local, skeleton, top_parent,
                                    {n: meshes[k] for n, k in shape_meshes.items()})
             if clip is not None:
@@ -1109,6 +1119,33 @@ def _build_asset(rd: _Reader) -> Asset:
                  metadata={"source": str(rd.path), "source_format": "gltf", "units": "m", "up_axis": "Y",
                            "generator": doc.asset.generator if doc.asset else None, "report": rd.report,
                            "findings": rd.findings, **_scene_name(doc)})
+
+
+def _skin_geom_bind(rd: _Reader, skeleton: Skeleton, skin: Skin, own_bind: dict[int, np.ndarray],
+                    where: str) -> Skin:
+    """The skin with the geomBindTransform that makes the skeleton's bind matrices (one per joint, from
+    the first skin listing it) reproduce this mesh's own skin's inverse bind matrices: two skins may bind
+    the same joint differently (a garment authored in its own space, RecursiveSkeletons). glTF skins with
+    ``world(j) @ IBM_k(j)``, the model with ``world(j) @ inv(bind(j)) @ G``, so ``G = bind(j) @ IBM_k(j)``
+    for every joint the mesh uses. When no single G fits, the mesh follows its most weighted joint's and
+    the report says so."""
+    used = np.unique(skin.joint_indices[skin.weights > 0])
+    used = [int(j) for j in used if int(j) in own_bind]
+    if not used:
+        return skin
+    g = np.array([skeleton.bind_world[j] @ invert_affine(own_bind[j]) for j in used])
+    if np.allclose(g, np.eye(4), atol=1e-6):
+        return skin
+    totals = np.bincount(skin.joint_indices.ravel(), weights=skin.weights.ravel(),
+                         minlength=skeleton.joint_count)
+    main = int(np.argmax(totals[used]))
+    scale = max(1.0, float(np.abs(g[:, :3, 3]).max()))
+    off = [skeleton.names[j] for j, m in zip(used, g) if not np.allclose(m, g[main], atol=1e-6 * scale)]
+    if off:
+        rd.report.append(f"{where}: the skin binds joints {', '.join(off[:5])}{' ...' if len(off) > 5 else ''} "
+                         f"at other poses than another skin does; the mesh is bound as joint "
+                         f"{skeleton.names[used[main]]} says, and deforms approximately")
+    return replace(skin, geom_bind=g[main] @ skin.geom_bind)
 
 
 def _rigid_skin(node: int, parent_of: np.ndarray, node_to_joint: dict[int, int], skeleton: Skeleton | None,
@@ -1361,6 +1398,47 @@ def _read_material(rd: _Reader, index: int) -> Material:
                     roughness=float(pbr.roughnessFactor if pbr and pbr.roughnessFactor is not None else 1.0))
 
 
+class _Channel:
+    def __init__(self, sampler: int, target: Any) -> None:
+        self.sampler, self.target = sampler, target
+
+
+class _MergedAnimation:
+    """Several glTF animations read as one: their samplers end to end, channels re-indexed."""
+
+    def __init__(self, animations: list) -> None:
+        self.name, self.extras = None, None
+        self.samplers: list = []
+        self.channels: list = []
+        for anim in animations:
+            base = len(self.samplers)
+            self.samplers.extend(anim.samplers or [])
+            self.channels.extend(_Channel(base + ch.sampler, ch.target) for ch in anim.channels or [])
+
+
+def _merged_animations(rd: _Reader, animations: list) -> list[tuple[int, Any]]:
+    """The animations to read as clips, with their indices. Exporters such as COLLADA2GLTF (Khronos'
+    CesiumMan, RiggedFigure) write each node's channels as an unnamed animation of its own, meant to play
+    together; read one by one, every clip would move a single joint. Unnamed animations whose channels
+    target disjoint (node, path) pairs are therefore one clip; named ones (takes: Fox's Survey, Walk, Run)
+    or overlapping ones stay separate."""
+    if len(animations) < 2 or any(a.name for a in animations) or \
+            any(isinstance(a.extras, dict) and a.extras.get("fps") for a in animations):
+        return list(enumerate(animations))
+    seen: set[tuple[Any, Any]] = set()
+    for anim in animations:
+        count = len(anim.samplers or [])
+        if any(not _is_int(ch.sampler) or not 0 <= ch.sampler < count for ch in anim.channels or []):
+            return list(enumerate(animations))  # a bad sampler index is reported against its own animation
+        targets = {(ch.target.node, ch.target.path) for ch in anim.channels or [] if ch.target is not None}
+        if targets & seen:
+            return list(enumerate(animations))
+        seen |= targets
+    rd.report.append(f"{len(animations)} unnamed animations over distinct nodes are read as one clip "
+                     f"(an exporter's one-animation-per-node layout)")
+    return [(0, _MergedAnimation(animations))]
+
+
 def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints: list[int],
                     local: np.ndarray, skeleton: Skeleton, top_parent: dict[int, np.ndarray],
                     shape_meshes: dict[int, Mesh] | None = None) -> Animation | None:
@@ -1402,7 +1480,8 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
             rd.find(problem[0], "error", problem[1], where)
             return None
         if rd.options.raw and target.path == "rotation":
-            norms = np.linalg.norm(values, axis=1)
+            # CUBICSPLINE outputs interleave in-tangent, value, out-tangent: only the values are rotations.
+            norms = np.linalg.norm(values[1::3] if interp == "CUBICSPLINE" else values, axis=1)
             off = np.nonzero(np.abs(norms - 1.0) > 2e-3)[0]
             if off.size:
                 rd.find("ANIM_QUAT_NOT_UNIT", "error", f"sampler {ch.sampler}: rotation quaternions are not unit "
