@@ -13,6 +13,7 @@ from conftest import FIXTURES
 from toolkit import io
 from toolkit.cli import COMMANDS, build_parser, main
 from toolkit.io.usd import bake_points as usd_bake, time_codes
+from toolkit.errors import ValidationError
 from toolkit.model import Asset, Skin
 from toolkit.ops.lbs import bake_skinning, skin_asset, skin_point_chunks, skin_points
 from toolkit.ops.resample import sample_animation
@@ -87,6 +88,50 @@ def test_chunked_kernel_equals_the_whole_product():
     assert points.flags.c_contiguous and np.abs(points - whole).max() < 1e-6
     box = np.concatenate([b for _, b in parts])
     assert np.array_equal(box[:, 0], points.min(axis=1)) and np.array_equal(box[:, 1], points.max(axis=1))
+
+
+def test_chunked_kernel_into_given_arrays_equals_the_chunk_buffers():
+    asset = _short_figure(23)
+    _, skinning = bake_skinning(asset)
+    mesh, skin = asset.meshes[0], asset.skins[0]
+    plain = [(p.copy(), b) for p, b in skin_point_chunks(mesh.points, skin, skinning, chunk_frames=5,
+                                                        chunk_vertices=1000, bounds=True)]
+    asked = []
+
+    def out(first, count):
+        asked.append((first, count))
+        return [np.full((skin.vertex_count, 3), np.nan, dtype=np.float32) for _ in range(count)]
+
+    given = list(skin_point_chunks(mesh.points, skin, skinning, chunk_frames=5, chunk_vertices=1000,
+                                   bounds=True, out=out))
+    assert asked == [(0, 5), (5, 5), (10, 5), (15, 5), (20, 3)]
+    for (p, b), (arrays, box) in zip(plain, given):
+        assert isinstance(arrays, list) and len(arrays) == len(p)
+        assert np.array_equal(np.stack(arrays), p) and np.array_equal(box, b)   # bit for bit, every vertex written
+    with pytest.raises(ValidationError, match="writable C-contiguous"):
+        next(skin_point_chunks(mesh.points, skin, skinning, chunk_frames=5,
+                               out=lambda first, count: [np.zeros((3, 3), np.float32)] * count))
+
+
+@pytest.mark.parametrize("ext", [".usdc", ".usda"])
+def test_usd_bake_filled_in_place_is_the_same_file_as_by_copies(tmp_path, ext):
+    from toolkit.io.usd import PointSamples, write_point_cache_chunks
+    from toolkit.ops.lbs import pose_point_chunks
+
+    asset = _short_figure(30)
+    clip, skinning = bake_skinning(asset)
+    fps = asset.animations[0].fps
+    samples = PointSamples.create()
+    assert samples is not None   # usd-core's arrays expose their storage
+    write_point_cache_chunks(asset, tmp_path / f"copies{ext}", clip.times,
+                             [pose_point_chunks(m, s, skinning, clip, chunk_frames=7, bounds=True)
+                              for m, s in zip(asset.meshes, asset.skins)], fps)
+    write_point_cache_chunks(asset, tmp_path / f"in-place{ext}", clip.times,
+                             [pose_point_chunks(m, s, skinning, clip, chunk_frames=7, bounds=True,
+                                                out=samples.out(m.vertex_count))
+                              for m, s in zip(asset.meshes, asset.skins)], fps, samples=samples)
+    assert (tmp_path / f"copies{ext}").read_bytes() == (tmp_path / f"in-place{ext}").read_bytes()
+    assert not samples._made   # every array it made was taken by the writer
 
 
 @pytest.mark.parametrize("ext", [".usdc", ".usda"])

@@ -61,8 +61,8 @@ def run(args: argparse.Namespace) -> int:
     times = clip.times
     fps = asset.animations[index].fps
 
-    def chunks(mesh, skin, bounds=False):
-        return pose_point_chunks(mesh, skin, skinning, clip, chunk_frames=args.chunk_frames, bounds=bounds)
+    def chunks(mesh, skin, bounds=False, out=None):
+        return pose_point_chunks(mesh, skin, skinning, clip, chunk_frames=args.chunk_frames, bounds=bounds, out=out)
 
     skinned = [(mesh, skin) for mesh, skin in zip(asset.meshes, asset.skins) if skin is not None]
     if ext == ".npz":
@@ -70,11 +70,15 @@ def run(args: argparse.Namespace) -> int:
 
         write_npz_chunks(args.output, times, [(m.name, m.vertex_count, chunks(m, s)) for m, s in skinned])
     else:
-        from ..io.usd import write_point_cache_chunks
+        from ..io.usd import PointSamples, write_point_cache_chunks
 
+        # The skinning writes each frame straight into the VtArray that becomes its time sample.
+        samples = PointSamples.create()
         write_point_cache_chunks(asset, args.output, times,
-                                 [None if s is None else chunks(m, s, bounds=True) for m, s in zip(asset.meshes, asset.skins)],
-                                 fps)
+                                 [None if s is None else
+                                  chunks(m, s, bounds=True, out=samples and samples.out(m.vertex_count))
+                                  for m, s in zip(asset.meshes, asset.skins)],
+                                 fps, samples=samples)
     print(f"wrote {args.output}: {times.size} frames of {sum(m.vertex_count for m, _ in skinned)} points "
           f"in {time.perf_counter() - start:.2f} s")
     return 0

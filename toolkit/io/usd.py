@@ -25,7 +25,7 @@ import re
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -110,6 +110,57 @@ def _copies_directly(vt_type: Any, dtype: np.dtype, shape: tuple) -> bool:
         return bool(array == vt_type.FromNumpy(pattern)) and bool(np.array_equal(np.asarray(array), pattern))
     except Exception:  # any other binding: the plain conversion
         return False
+
+
+class PointSamples:
+    """``Vt.Vec3fArray`` samples whose storage a producer fills in place, for :func:`write_point_cache_chunks`.
+
+    :meth:`out` gives a mesh's ``out`` for :func:`toolkit.ops.lbs.skin_point_chunks`: asked for
+    ``count`` frames, it makes that many arrays of the mesh's points and returns writable (V, 3)
+    float32 numpy views of their storage; the writer takes the VtArray behind each view
+    (:meth:`take`) instead of copying the points into a new one (:func:`vt_array`: about 0.03 s per
+    100 frames of 50k points, and one pass less over them). Use :meth:`create`, which gives None
+    where a VtArray's buffer is not its storage (the same probe as :func:`vt_array`).
+    """
+
+    def __init__(self) -> None:
+        self._made: dict[int, tuple[Any, np.ndarray]] = {}
+
+    @classmethod
+    def create(cls) -> "PointSamples | None":
+        """An allocator, or None where this usd-core's arrays cannot be filled in place."""
+        _, _, _, _, _, _, Vt = _pxr()
+        dtype = np.dtype(np.float32)
+        key = (Vt.Vec3fArray, dtype.str, (3,))
+        if key not in _direct_copy:
+            _direct_copy[key] = _copies_directly(Vt.Vec3fArray, dtype, (3,))
+        return cls() if _direct_copy[key] else None
+
+    def out(self, vertices: int) -> Callable[[int, int], list[np.ndarray]]:
+        """``out(first_frame, count)`` for a mesh of ``vertices`` points (see the class)."""
+        import ctypes
+
+        _, _, _, _, _, _, Vt = _pxr()
+
+        def make(first: int, count: int) -> list[np.ndarray]:
+            views = []
+            for _ in range(count):
+                array = Vt.Vec3fArray(vertices)
+                if not vertices:
+                    view = np.empty((0, 3), dtype=np.float32)
+                else:
+                    raw = (ctypes.c_float * (vertices * 3)).from_address(np.asarray(array).ctypes.data)
+                    view = np.ctypeslib.as_array(raw).reshape(vertices, 3)
+                self._made[id(view)] = (array, view)   # the view is kept too, so its id stays unique
+                views.append(view)
+            return views
+
+        return make
+
+    def take(self, view: Any) -> Any:
+        """The VtArray whose storage ``view`` is (forgotten here from now on), else None."""
+        found = self._made.pop(id(view), None)
+        return None if found is None or found[1] is not view else found[0]
 
 
 def _matrices(values: np.ndarray):
@@ -404,7 +455,8 @@ def write_point_cache(asset: Asset, path: str | Path, times: np.ndarray, points:
 
 
 def write_point_cache_chunks(asset: Asset, path: str | Path, times: np.ndarray,
-                             chunks: list[Iterable[np.ndarray] | None], fps: float) -> None:
+                             chunks: list[Iterable[np.ndarray] | None], fps: float, *,
+                             samples: PointSamples | None = None) -> None:
     """:func:`write_point_cache` from consecutive chunks of frames, holding one chunk in memory at a time.
 
     ``.usdc`` and ``.usd`` (crate) files are saved after every chunk: the crate
@@ -425,7 +477,10 @@ def write_point_cache_chunks(asset: Asset, path: str | Path, times: np.ndarray,
         frames (None: the mesh is static). A chunk is consumed before the next is asked for.
         An item may also be ``(points, box)`` with the frames' bounding boxes, shape
         (F_chunk, 2, 3), when the producer has them (:func:`toolkit.ops.lbs.skin_point_chunks`).
+        A chunk may also be a sequence of (V, 3) arrays, one per frame.
     fps : float
+    samples : PointSamples, optional
+        The allocator the producers filled (their ``out``): its arrays are written as they are.
     """
     path = Path(path)
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
@@ -446,7 +501,7 @@ def write_point_cache_chunks(asset: Asset, path: str | Path, times: np.ndarray,
         targets.append((prim.GetPath(), posed))
     ext = path.suffix.lower()
     if ext not in (".usdc", ".usd"):
-        _author_point_samples(stage.GetRootLayer(), targets, codes, path, save=False)
+        _author_point_samples(stage.GetRootLayer(), targets, codes, path, save=False, samples=samples)
         _save(stage, path, files)
         return
     folder = _output_folder(path)
@@ -456,13 +511,14 @@ def write_point_cache_chunks(asset: Asset, path: str | Path, times: np.ndarray,
         _check(layer is not None, "create a crate layer", path)
         layer.TransferContent(stage.GetRootLayer())
         del stage
-        _author_point_samples(layer, targets, codes, path, save=True)
+        _author_point_samples(layer, targets, codes, path, save=True, samples=samples)
         _check(layer.Save(), "save the layer", path)
         del layer
         _install(layer_path, path, folder, files)
 
 
-def _author_point_samples(layer, targets, codes: np.ndarray, path: Path, *, save: bool) -> None:
+def _author_point_samples(layer, targets, codes: np.ndarray, path: Path, *, save: bool,
+                          samples: PointSamples | None = None) -> None:
     """``points`` and ``extent`` time samples per mesh, chunk by chunk (saving ``layer`` after each when ``save``)."""
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     for prim_path, posed in targets:
@@ -471,18 +527,29 @@ def _author_point_samples(layer, targets, codes: np.ndarray, path: Path, *, save
         f = 0
         for item in posed:
             chunk, bounds = item if isinstance(item, tuple) else (item, None)
-            chunk = np.asarray(chunk)
-            if chunk.dtype != np.float32:
-                chunk = chunk.astype(np.float32)
-            if f + len(chunk) > codes.size:
+            given = samples is not None and isinstance(chunk, (list, tuple))   # one (V, 3) array per frame
+            frames: list[np.ndarray] | np.ndarray
+            if isinstance(chunk, (list, tuple)):
+                frames = [p if isinstance(p, np.ndarray) and p.dtype == np.float32 else np.asarray(p, dtype=np.float32)
+                          for p in chunk]   # the same objects when float32 (PointSamples.take knows them)
+            else:
+                array = np.asarray(chunk)
+                frames = array if array.dtype == np.float32 else array.astype(np.float32)
+            if f + len(frames) > codes.size:
                 raise WriteError(f"more frames of points than the {codes.size} times", path=path)
             if bounds is None:
-                bounds = np.stack([chunk.min(axis=1), chunk.max(axis=1)], axis=1)   # (frames, 2, 3)
+                if isinstance(frames, list):
+                    bounds = np.array([[p.min(axis=0), p.max(axis=0)] for p in frames]).reshape(-1, 2, 3)
+                else:
+                    bounds = np.stack([frames.min(axis=1), frames.max(axis=1)], axis=1)   # (frames, 2, 3)
             bounds = np.ascontiguousarray(bounds, dtype=np.float32)
             with Sdf.ChangeBlock():
-                for i in range(len(chunk)):
+                for i in range(len(frames)):
                     code = float(codes[f])
-                    layer.SetTimeSample(points_path, code, vt_array(Vt.Vec3fArray, chunk[i]))
+                    value = samples.take(frames[i]) if given else None   # type: ignore[union-attr]
+                    if value is None:
+                        value = vt_array(Vt.Vec3fArray, frames[i])
+                    layer.SetTimeSample(points_path, code, value)
                     layer.SetTimeSample(extent_path, code, vt_array(Vt.Vec3fArray, bounds[i]))
                     f += 1
             if save:

@@ -1,7 +1,7 @@
 """Linear blend skinning, the paper's eq. 1: ``V = sum_i w_i M_{i,k} M_{i,0}^-1 V0``."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -288,7 +288,8 @@ def frames_per_chunk(vertices: int, *, dtype: type = np.float32, chunk_bytes: in
 
 def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: type = np.float32,
                       chunk_frames: int | None = None, chunk_vertices: int | None = None,
-                      bounds: bool = False) -> Iterator[np.ndarray] | Iterator[tuple[np.ndarray, np.ndarray]]:
+                      bounds: bool = False, out: "Callable[[int, int], Sequence[np.ndarray]] | None" = None
+                      ) -> Iterator[Any] | Iterator[tuple[Any, np.ndarray]]:
     """:func:`skin_points` of every frame, a chunk of frames at a time, each chunk frame-major and contiguous.
 
     The same product as :func:`skin_points` (eq. 1 as one matrix product per
@@ -314,12 +315,18 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
     bounds : bool, default: False
         Also yield each frame's bounding box (a point cache's ``extent``),
         reduced from the vertex-major blocks where that is cheap.
+    out : callable, optional
+        ``out(first_frame, count)`` -> ``count`` writable C-contiguous arrays of shape
+        (V, 3) and ``dtype``: each chunk's frames are written into those (e.g. the
+        storage of a writer's own arrays, :class:`toolkit.io.usd.PointSamples`) instead
+        of a chunk buffer, and that sequence is what is yielded. Same values either way.
 
     Yields
     ------
     numpy.ndarray, shape (F_chunk, V, 3)
-        Consecutive chunks covering all F frames, world-space meters. The
-        buffer is reused for the next chunk (copy a chunk to keep it). With
+        Consecutive chunks covering all F frames, world-space meters (with ``out``:
+        the sequence of its arrays). The buffer is reused for the next chunk (copy a
+        chunk to keep it). With
         ``bounds``, ``(points, box)`` with ``box`` of shape (F_chunk, 2, 3):
         per frame the minimum and maximum corner.
     """
@@ -344,10 +351,14 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
         rows: np.ndarray = np.ascontiguousarray(skinning[f0:f1, :, :3, :].transpose(1, 3, 0, 2).reshape(width, fc * 3),
                                     dtype=dtype)
         if f0 == 0 or fc != step:
-            buffer = np.empty((fc, vertices, 3), dtype=dtype)
-            cells = buffer.view(cell).reshape(fc, vertices)
+            if out is None:
+                buffer = np.empty((fc, vertices, 3), dtype=dtype)
+                cells = buffer.view(cell).reshape(fc, vertices)
             block_vertices = chunk_vertices or int(np.clip(2**18 // fc, 1024, 16384))
             block = np.empty((min(block_vertices, vertices), fc * 3), dtype=dtype)
+        if out is not None:
+            targets = _out_arrays(out(f0, fc), fc, vertices, dtype)
+            frame_cells = [t.view(cell).reshape(vertices) for t in targets]
         lower = np.full(fc * 3, np.inf, dtype=dtype)
         upper = np.full(fc * 3, -np.inf, dtype=dtype)
         for start in range(0, vertices, block_vertices):
@@ -356,14 +367,32 @@ def skin_point_chunks(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, d
             a, used_rows = _block_operands(idx, skin.weights, homogeneous, rows, start, stop, dtype)
             np.matmul(a, used_rows, out=block[:n])
             # The (n, frames) block of points, transposed into the frame-major chunk while it is in cache.
-            cells[:, start:stop] = block[:n].view(cell).reshape(n, fc).T
+            if out is None:
+                cells[:, start:stop] = block[:n].view(cell).reshape(n, fc).T
+            else:
+                by_vertex = block[:n].view(cell).reshape(n, fc)
+                for f, target in enumerate(frame_cells):
+                    target[start:stop] = by_vertex[:, f]
             if bounds:
                 np.minimum(lower, block[:n].min(axis=0), out=lower)
                 np.maximum(upper, block[:n].max(axis=0), out=upper)
+        chunk = buffer if out is None else targets
         if bounds:
-            yield buffer, np.stack([lower.reshape(fc, 3), upper.reshape(fc, 3)], axis=1)
+            yield chunk, np.stack([lower.reshape(fc, 3), upper.reshape(fc, 3)], axis=1)
         else:
-            yield buffer
+            yield chunk
+
+
+def _out_arrays(arrays: Sequence[np.ndarray], frames: int, vertices: int, dtype: type) -> list[np.ndarray]:
+    """The arrays an ``out`` of :func:`skin_point_chunks` gave, checked: ``frames`` writable (V, 3) ``dtype``."""
+    arrays = list(arrays)
+    if len(arrays) != frames:
+        raise ValidationError(f"out gave {len(arrays)} arrays for {frames} frames")
+    for a in arrays:
+        if (not isinstance(a, np.ndarray) or a.shape != (vertices, 3) or a.dtype != np.dtype(dtype)
+                or not a.flags.c_contiguous or not a.flags.writeable):
+            raise ValidationError(f"out must give writable C-contiguous ({vertices}, 3) {np.dtype(dtype)} arrays")
+    return arrays
 
 
 def with_blend_shapes(chunks: Iterator[np.ndarray], mesh: Mesh, skin: Skin, skinning: np.ndarray,
@@ -388,14 +417,16 @@ def with_blend_shapes(chunks: Iterator[np.ndarray], mesh: Mesh, skin: Skin, skin
 
 
 def pose_point_chunks(mesh: Mesh, skin: Skin, skinning: np.ndarray, animation: Animation, *,
-                      chunk_frames: int | None = None,
-                      bounds: bool = False) -> Iterator[np.ndarray] | Iterator[tuple[np.ndarray, np.ndarray]]:
+                      chunk_frames: int | None = None, bounds: bool = False,
+                      out: "Callable[[int, int], Sequence[np.ndarray]] | None" = None
+                      ) -> Iterator[Any] | Iterator[tuple[Any, np.ndarray]]:
     """:func:`pose_points` (float32) a chunk of frames at a time: what a point-cache writer consumes.
 
     Linear blend skinning goes through :func:`skin_point_chunks` (plus :func:`with_blend_shapes`);
     other methods (dual quaternions) through :func:`pose_points` on each chunk of frames. ``bounds``
     is honoured only for plain LBS (elsewhere the writer takes the extents itself); check with
-    ``isinstance(item, tuple)``.
+    ``isinstance(item, tuple)``. So is ``out`` (see :func:`skin_point_chunks`): elsewhere the
+    chunks are arrays of shape (F_chunk, V, 3).
     """
     if skin.method != DUAL_QUATERNION_SKINNING:
         if mesh.blend_shapes:
@@ -403,7 +434,8 @@ def pose_point_chunks(mesh: Mesh, skin: Skin, skinning: np.ndarray, animation: A
                                                            chunk_frames=chunk_frames),  # no bounds: plain arrays
                                          mesh, skin, skinning, animation)
         else:
-            yield from skin_point_chunks(mesh.points, skin, skinning, chunk_frames=chunk_frames, bounds=bounds)
+            yield from skin_point_chunks(mesh.points, skin, skinning, chunk_frames=chunk_frames, bounds=bounds,
+                                         out=out)
         return
     from dataclasses import replace
 
