@@ -7,7 +7,8 @@ Each row runs the two commands as whole processes, alternating (A B A B ...), ea
 resident set size). A row reports the median wall time of each side, the median of the
 per-pair ratios (toolkit / alternative) with their spread (min..max), and the median peak
 memory. Rows without an alternative have an absolute goal instead. The assets come from
-the toolkit's own generator (``bench/assets.py``); PHF rows need ``../shared/real-assets``;
+the toolkit's own generator (``bench/assets.py``); PHF rows need ``../shared/real-assets``
+(or the folder ``TOOLKIT_SHARED_ASSETS`` names);
 the Blender row needs bpy (``make interop``, or ``TOOLKIT_BPY_PYTHON``), the validator row
 ``tests/node`` (``make test``).
 
@@ -33,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import assets  # noqa: E402
 
-PHF = REPO.parent / "shared" / "real-assets" / "poser" / "PHF-LoRes.cr2"
+PHF = Path(os.environ.get("TOOLKIT_SHARED_ASSETS", REPO.parent / "shared" / "real-assets")) / "poser" / "PHF-LoRes.cr2"
 WAVE = REPO / "fixtures" / "motions" / "wave.csv"
 NODE_SCRIPT = REPO / "tests" / "node" / "validate.mjs"
 DOC = REPO / "docs" / "performance.md"
