@@ -3,6 +3,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import FIXTURES
 from toolkit import io, safety
@@ -46,6 +48,30 @@ def test_parser_handles_crlf_continuations_and_unknown_blocks():
     assert tree.first("version").first("number").args == ["4.01"]
     assert tree.first("figure").first("addChild").args == ["a:1", "b:1"]
     assert tree.first("mystery").children[0].key == "deep"
+
+
+def _tree(text: str, ignore: frozenset) -> tuple:
+    def dump(n):
+        return n.key, tuple(n.args), n.line, None if n.children is None else tuple(dump(c) for c in n.children)
+    try:
+        return dump(parse(text, "x.cr2", ignore=ignore))
+    except ReadError as exc:
+        return ("error", str(exc))
+
+
+_LINE_PARTS = ["{", "}", "actor a:1", "d 1 2 3 4", "\td\t5 0.1 0.2 0.3", "d", "d{", "k 0 1", "-1.5e2 3", ".5", "a:2",
+               ":x", "name Hip", "  ", "\x0c", "x {", "} y", "{ z 1 }", "hidden 1 }"]
+
+
+@settings(max_examples=300, deadline=None)
+@given(lines=st.lists(st.lists(st.sampled_from(_LINE_PARTS), max_size=3).map(" ".join), max_size=30),
+       ignore=st.sampled_from([frozenset(), frozenset({"d"})]))
+def test_parser_reads_lf_crlf_and_cr_files_alike(lines, ignore):
+    # LF and CRLF text is split in one go, lone-CR text line by line: same statements, lines and errors.
+    text = "\n".join(lines) + "\n"
+    expected = _tree(text, ignore)
+    assert _tree(text.replace("\n", "\r\n"), ignore) == expected
+    assert _tree(text.replace("\n", "\r"), ignore) == expected
 
 
 @pytest.mark.parametrize("text, message", [

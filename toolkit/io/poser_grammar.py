@@ -17,7 +17,7 @@ import re
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
 from ..errors import ReadError
 
@@ -122,56 +122,15 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
     stack = [root]
     budget = limit("statements")
     skip_d = "d" in ignore
-    number = 0
-
-    def flush(words: list[str]) -> None:
-        nonlocal budget
-        budget -= 1 + len(words) // 64
-        if budget < 0:
-            raise ReadError(f"more than {limit('statements')} statements (set TOOLKIT_MAX_STATEMENTS to "
-                            f"raise the limit)", path=path, where=f"line {number}")
-        block = stack[-1].children
-        if block and _is_continuation(words[0]) and block[-1].children is None:
-            block[-1].args.extend(words)
-        else:
-            block.append(Node(key=words[0], args=words[1:], line=number))
-
     collecting = gc.isenabled()
     gc.disable()  # millions of small nodes: the cyclic collector would rescan them over and over
     try:
-        for number, line in (_numbered_lines_without_deltas(text) if skip_d else enumerate(_lines(text), start=1)):
-            if "{" not in line and "}" not in line:  # most lines: one statement or a continuation
-                if skip_d and line.lstrip()[:2] in ("d ", "d\t"):
-                    continue
-                words = line.split()
-                if words:
-                    flush(words)
-                continue
-            words = []
-            for token in _TOKEN.findall(line):
-                if token == "{":
-                    if words:
-                        flush(words)
-                        words = []
-                    block = stack[-1].children
-                    if block and block[-1].children is None:
-                        owner = block[-1]
-                    else:
-                        owner = Node(key="", args=[], line=number)
-                        block.append(owner)
-                    owner.children = []
-                    stack.append(owner)
-                elif token == "}":
-                    if words:
-                        flush(words)
-                        words = []
-                    if len(stack) == 1:
-                        raise ReadError("unbalanced '}': no block is open here", path=path, where=f"line {number}")
-                    stack.pop()
-                else:
-                    words.append(token)
-            if words:
-                flush(words)
+        if "\r" not in text or not _LONE_CR.search(text):
+            # LF or CRLF: the lines in one C split; a CRLF line's "\r" is whitespace to the tokens.
+            _parse_lines(text.split("\n"), stack, budget, skip_d, path)
+        else:
+            _parse_numbered(_numbered_lines_without_deltas(text) if skip_d else enumerate(_lines(text), 1),
+                            stack, budget, skip_d, path)
     finally:
         if collecting:
             gc.enable()
@@ -189,6 +148,118 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
             merged.append(node)
     root.children = merged
     return root
+
+
+#: A CR line end not followed by LF (old Mac files): such text is read line by line in Python.
+_LONE_CR = re.compile(r"\r(?!\n)")
+
+#: Where a statement's first word makes it continue the previous statement: a number's first character.
+_NUMBER_START = frozenset("0123456789+-.")
+
+
+def _too_many(path: str | Path, number: int) -> ReadError:
+    from ..limits import limit
+
+    return ReadError(f"more than {limit('statements')} statements (set TOOLKIT_MAX_STATEMENTS to raise the limit)",
+                     path=path, where=f"line {number}")
+
+
+def _parse_lines(lines: list[str], stack: list[Node], budget: int, skip_d: bool, path: str | Path) -> None:
+    """Parse ``lines`` (line ``k`` is ``lines[k - 1]``) onto ``stack``, at most ``budget`` statements.
+
+    The hot loop of :func:`parse`, written for speed (a CR2 has tens of thousands of statements):
+    the statement of a line without braces is made inline; lines with braces go through the tokens.
+    """
+    for number, line in enumerate(lines, 1):
+        if "{" not in line and "}" not in line:  # most lines: one statement or a continuation
+            if skip_d and "d" in line and line.lstrip()[:2] in ("d ", "d\t"):
+                continue
+            words = line.split()
+            if not words:
+                continue
+            key = words[0]
+            budget -= 1 + len(words) // 64
+            if budget < 0:
+                raise _too_many(path, number)
+            block = stack[-1].children
+            if block and block[-1].children is None and (
+                    (key[0] in _NUMBER_START and _NUMBER.match(key)) or (":" in key and key[0] != ":")):
+                block[-1].args.extend(words)
+            else:
+                del words[0]
+                block.append(Node(key, words, number))
+            continue
+        brace = line.strip()
+        if brace == "{":  # a block of the statement before (most braces are alone on their line)
+            block = stack[-1].children
+            if block and block[-1].children is None:
+                owner = block[-1]
+            else:
+                owner = Node("", [], number)
+                block.append(owner)
+            owner.children = []
+            stack.append(owner)
+        elif brace == "}" and len(stack) > 1:
+            stack.pop()
+        else:
+            budget = _parse_braced(line, number, stack, budget, path)
+
+
+def _parse_numbered(lines: Iterable[tuple[int, str]], stack: list[Node], budget: int, skip_d: bool,
+                    path: str | Path) -> None:
+    """:func:`_parse_lines` for ``(line number, line)`` pairs (files with lone CR line ends)."""
+    for number, line in lines:
+        if "{" not in line and "}" not in line:
+            if skip_d and line.lstrip()[:2] in ("d ", "d\t"):
+                continue
+            words = line.split()
+            if words:
+                budget = _statement(words, number, stack, budget, path)
+            continue
+        budget = _parse_braced(line, number, stack, budget, path)
+
+
+def _statement(words: list[str], number: int, stack: list[Node], budget: int, path: str | Path) -> int:
+    """Add the statement ``words`` (of line ``number``) to the open block; returns the budget left."""
+    budget -= 1 + len(words) // 64
+    if budget < 0:
+        raise _too_many(path, number)
+    block = stack[-1].children
+    if block and _is_continuation(words[0]) and block[-1].children is None:
+        block[-1].args.extend(words)
+    else:
+        block.append(Node(key=words[0], args=words[1:], line=number))
+    return budget
+
+
+def _parse_braced(line: str, number: int, stack: list[Node], budget: int, path: str | Path) -> int:
+    """One line with braces: its statements, blocks opened and closed; returns the budget left."""
+    words: list[str] = []
+    for token in _TOKEN.findall(line):
+        if token == "{":
+            if words:
+                budget = _statement(words, number, stack, budget, path)
+                words = []
+            block = stack[-1].children
+            if block and block[-1].children is None:
+                owner = block[-1]
+            else:
+                owner = Node(key="", args=[], line=number)
+                block.append(owner)
+            owner.children = []
+            stack.append(owner)
+        elif token == "}":
+            if words:
+                budget = _statement(words, number, stack, budget, path)
+                words = []
+            if len(stack) == 1:
+                raise ReadError("unbalanced '}': no block is open here", path=path, where=f"line {number}")
+            stack.pop()
+        else:
+            words.append(token)
+    if words:
+        budget = _statement(words, number, stack, budget, path)
+    return budget
 
 
 def read_text(path: str | Path, *, max_bytes: int | None = None) -> str:
