@@ -305,3 +305,57 @@ def test_gltf_json_without_pygltflib_to_json_is_the_same_bytes(name):
         document, _ = gltf.to_document(asset, options)
         expected = json.dumps(gltf._prune(json.loads(document.to_json())), separators=(",", ":")).encode()
         assert gltf._json_bytes(document) == expected
+
+
+def test_writer_elements_mirror_pygltflib_dataclasses():
+    import dataclasses
+
+    import pygltflib
+
+    from toolkit.io import _gltf_elements
+
+    for name, element in _gltf_elements.ELEMENTS.items():
+        ours = [(field, default() if callable(default) else default) for field, default in element.FIELDS]
+        theirs = [(f.name, f.default if f.default is not dataclasses.MISSING else f.default_factory())
+                  for f in dataclasses.fields(getattr(pygltflib, name))]
+        if name == "Asset":  # pygltflib names itself as the generator; the writer always sets one
+            theirs = [(f, None if f == "generator" else d) for f, d in theirs]
+        ours = [(f, d() if isinstance(d, type) and issubclass(d, _gltf_elements.Element) else d) for f, d in ours]
+        assert [f for f, _ in ours] == [f for f, _ in theirs], name
+        for (field, mine), (_, default) in zip(ours, theirs):
+            if dataclasses.is_dataclass(default) or isinstance(default, pygltflib.Attributes):
+                continue  # GLTF2.asset, Primitive.attributes: compared as elements above
+            assert mine == default and type(mine) is type(default), (name, field)
+    for constant in ("FLOAT", "TRIANGLES", "ARRAY_BUFFER", "ELEMENT_ARRAY_BUFFER", "LINEAR", "LINEAR_MIPMAP_LINEAR"):
+        assert getattr(_gltf_elements, constant) == getattr(pygltflib, constant)
+
+
+@pytest.mark.parametrize("name", ["humanoid-wave.glb", "poser/Runtime/Libraries/Character/toolkit/humanoid.cr2",
+                                  "fbx/tiny-rig-embedded.fbx", "fbx/quad-blend-ascii.fbx", "fuzz/tiny.gltf"])
+def test_gltf_writer_without_pygltflib_writes_the_bytes_of_pygltflib_documents(name, tmp_path):
+    from toolkit.io import gltf
+
+    asset = io.read(FIXTURES / name)
+    for options in (gltf.GltfWriteOptions(), gltf.GltfWriteOptions(max_influences=8),
+                    gltf.GltfWriteOptions(embed=True)):
+        document, blob = gltf.to_document(asset, options)   # pygltflib's objects
+        for suffix in (".glb", ".gltf"):
+            files = gltf.to_files(asset, tmp_path / f"out{suffix}", options)
+            if suffix == ".glb":
+                assert files == {tmp_path / "out.glb": gltf.glb_bytes(gltf._json_bytes(document), blob)}
+            elif options.embed:
+                import base64
+
+                document.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
+                assert files == {tmp_path / "out.gltf": gltf._json_bytes(document)}
+                document.buffers[0].uri = None
+            else:
+                document.buffers[0].uri = "out.bin"
+                assert files == {tmp_path / "out.gltf": gltf._json_bytes(document), tmp_path / "out.bin": blob}
+                document.buffers[0].uri = None
+
+
+def test_writing_gltf_imports_no_pygltflib(tmp_path):
+    loaded = _imports_after(f"from toolkit import io\nio.write(io.read({str(FIXTURES / 'humanoid-wave.glb')!r}), "
+                            f"{str(tmp_path / 'out.glb')!r})")
+    assert "toolkit.io.gltf" in loaded and "pygltflib" not in loaded

@@ -35,6 +35,7 @@ from ..ops.validate import Finding
 from ..ops.weights import compact_influences, float32_unit_rows, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
 from . import register_format
+from . import _gltf_elements
 from ._atomic import write_files_atomically
 
 log = logging.getLogger(__name__)
@@ -93,8 +94,9 @@ class GltfWriteOptions:
 class _BufferBuilder:
     """Accumulates binary data, buffer views and accessors."""
 
-    def __init__(self, gltf: pygltflib.GLTF2) -> None:
+    def __init__(self, gltf: pygltflib.GLTF2, lib: Any) -> None:
         self.gltf = gltf
+        self.lib = lib  # the element classes: pygltflib's or toolkit.io._gltf_elements
         self.chunks: list[bytes] = []
         self.size = 0
 
@@ -103,7 +105,7 @@ class _BufferBuilder:
         if pad:
             self.chunks.append(b"\x00" * pad)
             self.size += pad
-        self.gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=self.size,
+        self.gltf.bufferViews.append(self.lib.BufferView(buffer=0, byteOffset=self.size,
                                                           byteLength=len(data), target=target,
                                                           byteStride=stride))
         self.chunks.append(data)
@@ -118,7 +120,7 @@ class _BufferBuilder:
         count = array.shape[0]
         if view is None:
             view = self.view(array.tobytes(), target=target)
-        acc = pygltflib.Accessor(bufferView=view, byteOffset=offset or None, componentType=component,
+        acc = self.lib.Accessor(bufferView=view, byteOffset=offset or None, componentType=component,
                                  count=count, type=kind, normalized=normalized or None)
         if minmax:
             flat = array.reshape(count, -1)
@@ -145,7 +147,8 @@ def _unit_float32(vectors: np.ndarray) -> np.ndarray:
 
 def _material(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, material: Material,
               base_dir: Path | None) -> int:
-    pbr = pygltflib.PbrMetallicRoughness(baseColorFactor=[float(c) for c in material.base_color],
+    gl = buffers.lib
+    pbr = gl.PbrMetallicRoughness(baseColorFactor=[float(c) for c in material.base_color],
                                           metallicFactor=float(material.metallic),
                                           roughnessFactor=float(material.roughness))
     image = material.image_bytes(base_dir)
@@ -153,15 +156,15 @@ def _material(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, material: Material
         data, suffix = image
         view = buffers.view(data)
         mime = "image/png" if suffix == ".png" else "image/jpeg"
-        gltf.images.append(pygltflib.Image(bufferView=view, mimeType=mime, name=material.name))
+        gltf.images.append(gl.Image(bufferView=view, mimeType=mime, name=material.name))
         if not gltf.samplers:
-            gltf.samplers.append(pygltflib.Sampler(magFilter=pygltflib.LINEAR, minFilter=pygltflib.LINEAR_MIPMAP_LINEAR))
-        gltf.textures.append(pygltflib.Texture(sampler=0, source=len(gltf.images) - 1))
-        pbr.baseColorTexture = pygltflib.TextureInfo(index=len(gltf.textures) - 1)
+            gltf.samplers.append(gl.Sampler(magFilter=gl.LINEAR, minFilter=gl.LINEAR_MIPMAP_LINEAR))
+        gltf.textures.append(gl.Texture(sampler=0, source=len(gltf.images) - 1))
+        pbr.baseColorTexture = gl.TextureInfo(index=len(gltf.textures) - 1)
     elif material.base_color_texture:
         log.warning("material %r: texture %s is missing or not PNG/JPEG; using its base color only",
                     material.name, material.base_color_texture)
-    gltf.materials.append(pygltflib.Material(name=material.name, pbrMetallicRoughness=pbr,
+    gltf.materials.append(gl.Material(name=material.name, pbrMetallicRoughness=pbr,
                                              doubleSided=False))
     return len(gltf.materials) - 1
 
@@ -196,8 +199,9 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
         points = points @ g[:3, :3].T + g[:3, 3]
         if normals is not None:
             normals = normals @ np.linalg.inv(g[:3, :3])  # inverse transpose, row vectors
-    target = pygltflib.ARRAY_BUFFER
-    attributes = pygltflib.Attributes()
+    gl = buffers.lib
+    target = gl.ARRAY_BUFFER
+    attributes = gl.Attributes()
     attributes.POSITION = buffers.accessor(points.astype(np.float32), "VEC3", target=target, minmax=True)
     if normals is not None:
         attributes.NORMAL = buffers.accessor(_unit_float32(normals), "VEC3", target=target)
@@ -242,14 +246,14 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
     ends = np.append(starts[1:], order.size)
     index_type = np.uint16 if mesh.vertex_count < 65535 else np.uint32
     all_indices = mesh.faces[order].astype(index_type)
-    view = buffers.view(all_indices.tobytes(), target=pygltflib.ELEMENT_ARRAY_BUFFER)
+    view = buffers.view(all_indices.tobytes(), target=gl.ELEMENT_ARRAY_BUFFER)
     primitives = []
     item = all_indices.dtype.itemsize * 3
     for k, start, end in zip(keys, starts, ends):
         m, g = divmod(int(k), len(mesh.group_names) + 1)
         indices = buffers.accessor(all_indices[start:end].reshape(-1), "SCALAR",
                                    view=view, offset=int(start) * item)
-        prim = pygltflib.Primitive(attributes=attributes, indices=indices, mode=pygltflib.TRIANGLES,
+        prim = gl.Primitive(attributes=attributes, indices=indices, mode=gl.TRIANGLES,
                                    targets=list(targets))
         if mesh.materials:
             prim.material = material_ids[m]
@@ -258,7 +262,7 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
         primitives.append(prim)
     if not primitives:
         raise UsageError(f"mesh {mesh.name!r} has no faces; glTF needs at least one primitive")
-    gmesh = pygltflib.Mesh(name=mesh.name, primitives=primitives)
+    gmesh = gl.Mesh(name=mesh.name, primitives=primitives)
     if mesh.blend_shapes:
         gmesh.weights = [float(s.default_weight) for s in mesh.blend_shapes]
         gmesh.extras = {"targetNames": [s.name for s in mesh.blend_shapes]}
@@ -268,6 +272,7 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
 
 def _target_accessor(buffers: _BufferBuilder, vertex_count: int, rows: np.ndarray, values: np.ndarray) -> int:
     """A VEC3 float accessor of ``vertex_count`` deltas, zero but at ``rows``: sparse when that is smaller."""
+    gl = buffers.lib
     dense = np.zeros((vertex_count, 3), dtype=np.float32)
     dense[rows] = values
     # Only ``rows`` can be non-zero: the kept rows and the bounds come from them, not from all vertices
@@ -276,17 +281,17 @@ def _target_accessor(buffers: _BufferBuilder, vertex_count: int, rows: np.ndarra
     touched = dense[rows]
     keep = rows[np.any(touched != 0, axis=1)]
     if keep.size * 2 >= vertex_count:
-        return buffers.accessor(dense, "VEC3", target=pygltflib.ARRAY_BUFFER, minmax=True)
-    acc = pygltflib.Accessor(componentType=pygltflib.FLOAT, count=vertex_count, type="VEC3", byteOffset=None,
+        return buffers.accessor(dense, "VEC3", target=gl.ARRAY_BUFFER, minmax=True)
+    acc = gl.Accessor(componentType=gl.FLOAT, count=vertex_count, type="VEC3", byteOffset=None,
                              min=[float(x) for x in np.minimum(touched.min(axis=0), 0.0)] if keep.size else [0.0] * 3,
                              max=[float(x) for x in np.maximum(touched.max(axis=0), 0.0)] if keep.size else [0.0] * 3)
     if keep.size:
         index_type = np.uint16 if vertex_count <= 65535 else np.uint32
-        acc.sparse = pygltflib.Sparse(
+        acc.sparse = gl.Sparse(
             count=int(keep.size),
-            indices=pygltflib.AccessorSparseIndices(bufferView=buffers.view(keep.astype(index_type).tobytes()),
+            indices=gl.AccessorSparseIndices(bufferView=buffers.view(keep.astype(index_type).tobytes()),
                                                     componentType=_COMPONENT_OF[np.dtype(index_type)]),
-            values=pygltflib.AccessorSparseValues(bufferView=buffers.view(dense[keep].tobytes())))
+            values=gl.AccessorSparseValues(bufferView=buffers.view(dense[keep].tobytes())))
     buffers.gltf.accessors.append(acc)
     return len(buffers.gltf.accessors) - 1
 
@@ -294,6 +299,7 @@ def _target_accessor(buffers: _BufferBuilder, vertex_count: int, rows: np.ndarra
 def _write_targets(buffers: _BufferBuilder, mesh: Mesh, g_linear: np.ndarray, *,
                    with_normals: bool) -> list[pygltflib.Attributes]:
     """Morph targets (POSITION and, where any shape has them, NORMAL deltas) of the mesh's blend shapes."""
+    gl = buffers.lib
     targets = []
     normals = with_normals and any(s.normal_offsets is not None for s in mesh.blend_shapes)
     normal_linear = np.linalg.inv(g_linear)  # inverse transpose, row vectors
@@ -302,7 +308,7 @@ def _write_targets(buffers: _BufferBuilder, mesh: Mesh, g_linear: np.ndarray, *,
             log.warning("mesh %r: blend shape %r has %d inbetweens; glTF has none, the full shape is kept",
                         mesh.name, shape.name, len(shape.inbetweens))
         rows = shape.vertex_indices(mesh.vertex_count)
-        target = pygltflib.Attributes(POSITION=_target_accessor(buffers, mesh.vertex_count, rows,
+        target = gl.Attributes(POSITION=_target_accessor(buffers, mesh.vertex_count, rows,
                                                                 shape.offsets @ g_linear.T))
         if normals:
             deltas = np.zeros((rows.size, 3)) if shape.normal_offsets is None else shape.normal_offsets @ normal_linear
@@ -318,6 +324,7 @@ def _differs(track: np.ndarray, rest: np.ndarray, tol: float = 1e-9) -> bool:
 def _write_animation(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, clip: Animation,
                      skeleton: Skeleton, joint_nodes: list[int],
                      shape_nodes: list[tuple[int, Mesh]] = ()) -> None:
+    gl = buffers.lib
     rest_t, rest_r, rest_s = decompose_trs(skeleton.rest_local)
     times = buffers.accessor(clip.times.astype(np.float32), "SCALAR", minmax=True)
     samplers, channels = [], []
@@ -334,9 +341,9 @@ def _write_animation(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, clip: Anima
             tracks.append(("scale", clip.scales[:, j].astype(np.float32), "VEC3"))
         for path, values, kind in tracks:
             output = buffers.accessor(values, kind)
-            samplers.append(pygltflib.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
-            channels.append(pygltflib.AnimationChannel(
-                sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=joint_nodes[j],
+            samplers.append(gl.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
+            channels.append(gl.AnimationChannel(
+                sampler=len(samplers) - 1, target=gl.AnimationChannelTarget(node=joint_nodes[j],
                                                                                    path=path)))
     for node, mesh in shape_nodes:
         if not set(clip.blend_shape_names) & {s.name for s in mesh.blend_shapes}:
@@ -345,15 +352,15 @@ def _write_animation(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, clip: Anima
 
         weights = mesh_blend_weights(mesh, clip, clip.frame_count).astype(np.float32).reshape(-1)
         output = buffers.accessor(weights, "SCALAR")
-        samplers.append(pygltflib.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
-        channels.append(pygltflib.AnimationChannel(
-            sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path="weights")))
+        samplers.append(gl.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
+        channels.append(gl.AnimationChannel(
+            sampler=len(samplers) - 1, target=gl.AnimationChannelTarget(node=node, path="weights")))
     if not channels:  # a clip that holds the rest pose still needs one channel
         output = buffers.accessor(_unit_float32(rotations[:, 0]), "VEC4")
-        samplers.append(pygltflib.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
-        channels.append(pygltflib.AnimationChannel(
-            sampler=0, target=pygltflib.AnimationChannelTarget(node=joint_nodes[0], path="rotation")))
-    gltf.animations.append(pygltflib.Animation(name=clip.name, samplers=samplers, channels=channels,
+        samplers.append(gl.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
+        channels.append(gl.AnimationChannel(
+            sampler=0, target=gl.AnimationChannelTarget(node=joint_nodes[0], path="rotation")))
+    gltf.animations.append(gl.Animation(name=clip.name, samplers=samplers, channels=channels,
                                                extras={"fps": clip.fps}))
 
 
@@ -373,10 +380,15 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
     (pygltflib.GLTF2, bytes)
         The document (buffer 0 has no URI yet) and the buffer's bytes.
     """
+    return _document(asset, options, base_dir, pygltflib)
+
+
+def _document(asset: Asset, options: GltfWriteOptions, base_dir: Path | None, gl: Any) -> tuple[Any, bytes]:
+    """:func:`to_document` with the element classes ``gl`` (pygltflib, or ``_gltf_elements`` for writing)."""
     if options.max_influences < 1 or options.max_influences > 8:
         raise UsageError(f"max_influences must be between 1 and 8, got {options.max_influences}")
-    gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator=f"toolkit {__version__}"))
-    buffers = _BufferBuilder(gltf)
+    gltf = gl.GLTF2(asset=gl.Asset(version="2.0", generator=f"toolkit {__version__}"))
+    buffers = _BufferBuilder(gltf, gl)
     scene_nodes: list[int] = []
     skeleton = asset.skeleton
     joint_nodes: list[int] = []
@@ -390,7 +402,7 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
             log.warning("skeleton rest transforms have shear; glTF nodes keep only their TRS part")
         joint_nodes = list(range(skeleton.joint_count))
         for j, name in enumerate(skeleton.names):
-            node = pygltflib.Node(name=name, translation=[float(x) for x in t[j]],
+            node = gl.Node(name=name, translation=[float(x) for x in t[j]],
                                   rotation=[float(x) for x in r[j]])
             if not np.allclose(s[j], 1.0):
                 node.scale = [float(x) for x in s[j]]
@@ -412,7 +424,7 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
             for k, root in enumerate(roots):
                 members = np.nonzero(figure_of == root)[0]
                 ibm = buffers.accessor(np.ascontiguousarray(inverse_bind[members]), "MAT4")
-                gltf.skins.append(pygltflib.Skin(name="skeleton" if len(roots) == 1 else f"skeleton_{k}",
+                gltf.skins.append(gl.Skin(name="skeleton" if len(roots) == 1 else f"skeleton_{k}",
                                                  inverseBindMatrices=ibm, skeleton=int(root),
                                                  joints=[joint_nodes[j] for j in members]))
                 local = np.full(skeleton.joint_count, -1, dtype=np.int64)
@@ -430,7 +442,7 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
         mesh_index = _write_mesh(gltf, buffers, mesh, skin,
                                  skeleton.joint_count if skeleton else 0, options, ids,
                                  skin_tables[skin_index] if skin_index is not None else None)
-        node = pygltflib.Node(name=mesh.name, mesh=mesh_index)
+        node = gl.Node(name=mesh.name, mesh=mesh_index)
         if skin is not None:
             node.skin = skin_index
         gltf.nodes.append(node)
@@ -440,10 +452,10 @@ def to_document(asset: Asset, options: GltfWriteOptions = GltfWriteOptions(), *,
     if skeleton is not None:
         for clip in asset.animations:
             _write_animation(gltf, buffers, clip, skeleton, joint_nodes, shape_nodes)
-    gltf.scenes.append(pygltflib.Scene(name=str(asset.metadata.get("name", "scene")), nodes=scene_nodes))
+    gltf.scenes.append(gl.Scene(name=str(asset.metadata.get("name", "scene")), nodes=scene_nodes))
     gltf.scene = 0
     blob = buffers.blob()
-    gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
+    gltf.buffers.append(gl.Buffer(byteLength=len(blob)))
     return gltf, blob
 
 
@@ -452,12 +464,22 @@ def _json_bytes(gltf: pygltflib.GLTF2) -> bytes:
 
     pygltflib's ``to_json`` deep-copies every leaf through ``dataclasses``-style recursion and
     then dumps; :func:`_plain` builds the same plain structure directly (a third of the time of
-    writing the PHF figure), and pygltflib's own ``delete_empty_keys`` and encoder are kept.
+    writing the PHF figure), then pygltflib's ``delete_empty_keys`` (its copy in
+    ``_gltf_elements``) and encoder. ``gltf`` is pygltflib's document or the writer's own
+    (``_gltf_elements``, which is what :func:`to_files` uses: no pygltflib import).
     """
-    from pygltflib import JsonEncoder, delete_empty_keys
+    doc = _prune(_gltf_elements.delete_empty_keys(_plain(gltf)))
+    return json.dumps(doc, separators=(",", ":"), cls=_JsonEncoder).encode("utf-8")
 
-    doc = _prune(delete_empty_keys(_plain(gltf)))
-    return json.dumps(doc, separators=(",", ":"), cls=JsonEncoder).encode("utf-8")
+
+class _JsonEncoder(json.JSONEncoder):
+    """pygltflib's encoder (dataclasses_json's), imported only for a value JSON cannot hold as it is
+    (the writer's are plain numbers, strings, lists and dicts)."""
+
+    def default(self, o: Any) -> Any:
+        from pygltflib import JsonEncoder
+
+        return JsonEncoder.default(self, o)
 
 
 _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
@@ -466,13 +488,13 @@ _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 def _plain(value: Any) -> Any:
     """pygltflib's ``gltf_asdict`` without its deep copies: dataclasses and ``Attributes`` as dicts,
     tuples and lists as lists (as JSON gives them back), numpy values as Python ones."""
+    cls = type(value)
+    if isinstance(value, _gltf_elements.Element):
+        return {name: _plain(v) for name, v in value.items()}
+    if cls is _gltf_elements.Attributes or (cls.__name__ == "Attributes" and cls.__module__ == "pygltflib"):
+        return dict(value.__dict__)
     import dataclasses
 
-    from pygltflib import Attributes
-
-    if type(value) is Attributes:
-        return dict(value.__dict__)
-    cls = type(value)
     if dataclasses.is_dataclass(cls):
         names = _FIELD_NAMES.get(cls)
         if names is None:
@@ -515,7 +537,8 @@ def to_files(asset: Asset, path: str | Path, options: GltfWriteOptions = GltfWri
     path = Path(path)
     source = asset.metadata.get("source")
     base_dir = Path(source).parent if isinstance(source, str) and Path(source).exists() else None
-    gltf, blob = to_document(asset, options, base_dir=base_dir)
+    # The toolkit's own element classes: the same JSON as pygltflib's objects give, without importing it.
+    gltf, blob = _document(asset, options, base_dir, _gltf_elements)
     if path.suffix.lower() == ".glb":
         return {path: glb_bytes(_json_bytes(gltf), blob)}
     if options.embed:
