@@ -50,6 +50,7 @@ from ..safety import OutsideRootError
 from ..ops.weights import compact_influences
 from . import register_format
 from .obj import parse_obj, to_mesh
+from ._gc import paused_gc
 from .poser_grammar import Node, numbers, parse, read_text
 from .poser_zones import ChannelZone, bend_weight, has_angles
 from .poser_zones import sphere_zone as sphere_zone  # re-exported: it lived here
@@ -823,6 +824,22 @@ def read(path: str | Path, *, geometry: str | Path | None = None, scale: float =
     path = Path(path)
     if rest not in ("figure", "t-pose"):
         raise UsageError(f"rest must be 'figure' or 't-pose', got {rest!r}")
+    with paused_gc():  # the statement tree, the OBJ's rows: freed before the collector runs again
+        asset = _read(path, geometry=geometry, scale=scale, max_influences=max_influences,
+                      canonical_only=canonical_only, require_canonical=require_canonical, angles=angles,
+                      morphs=morphs)
+    if rest == "t-pose":
+        if not asset.skeleton.metadata.get("canonical"):
+            raise UsageError("--rest t-pose needs a human figure that maps onto the canonical skeleton", path=path)
+        from ..ops.repose import repose_to_t_pose
+
+        asset, _ = repose_to_t_pose(asset)
+    return asset
+
+
+def _read(path: Path, *, geometry: str | Path | None, scale: float, max_influences: int, canonical_only: bool,
+          require_canonical: bool, angles: bool, morphs: str) -> Asset:
+    """:func:`read` up to the rest pose."""
     text = read_text(path)
     figure = parse_figure(path, text)
     obj_path = resolve_geometry(path, figure.geometry, geometry)
@@ -838,12 +855,6 @@ def read(path: str | Path, *, geometry: str | Path | None = None, scale: float =
     asset = build_asset(figure, mesh, scale=scale, max_influences=max_influences, canonical_only=canonical_only,
                         require_canonical=require_canonical, angles=angles)
     asset.metadata["report"].extend(shape_report)
-    if rest == "t-pose":
-        if not asset.skeleton.metadata.get("canonical"):
-            raise UsageError("--rest t-pose needs a human figure that maps onto the canonical skeleton", path=path)
-        from ..ops.repose import repose_to_t_pose
-
-        asset, _ = repose_to_t_pose(asset)
     return asset
 
 
