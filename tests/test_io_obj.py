@@ -112,3 +112,30 @@ def test_corners_out_of_the_common_form_are_read_one_by_one(face, texcoords):
             parse_obj("mem.obj", text=text)
     else:
         assert parse_obj("mem.obj", text=text).corner_vt.tolist() == texcoords
+
+
+_OBJ_LINES = ["v 0 0 0", "v 1 2 3", "vt 0.5 0.5", "vt 0.1", "vn 0 0 1", "g arm", "g", "usemtl red", "usemtl",
+              "f 1/1 2/2 3/1", "f 1 2 3", "f 1/1/1 2/2/1 3/1/1 1/2/1", "f 1//1 2//1 3//1", "f -1/-1 -2/1 1/1",
+              "f 0/1 1/1 2/1", "f 1/1 2/1", " f 1/1 2/2 3/1", "f\t1/1\t2/2\t3/1 ", "f 1/1 2/1 3/1 # c", "# note",
+              "", "s off", "mtllib x.mtl", "f 1/1 2/2 9/1", "f 1/3 2/2 3/1", "f 1/1 2/1 3/1 4"]
+
+
+@given(st.lists(st.sampled_from(_OBJ_LINES), max_size=25))
+def test_faces_read_in_bulk_equal_the_line_by_line_pass(lines):
+    """Whatever the lines, parse_obj (faces of one plain form in bulk) gives the line-by-line pass's
+    data, or its error."""
+    from toolkit.io import obj
+
+    def outcome(read):
+        try:
+            data = read()
+        except ReadError as exc:
+            return ("error", str(exc))
+        arrays = [getattr(data, f) for f in ("positions", "texcoords", "counts", "corner_v", "corner_vt",
+                                              "polygon_group", "polygon_material")]
+        return [(a.dtype.str, a.shape, a.tobytes()) for a in arrays], data.group_names, data.material_names, \
+            data.mtllibs
+
+    text = "\n".join(["v 0 1 0", "v 1 0 0", "v 0 0 1", "v 1 1 1", "vt 1 1", "vt 0 1", "vt 0 0"] + lines) + "\n"
+    exact = outcome(lambda: obj._parse_lines(obj.Path("mem.obj"), text.splitlines(), bulk_faces=False))
+    assert outcome(lambda: parse_obj("mem.obj", text=text)) == exact

@@ -12,6 +12,7 @@ A plain ``.obj`` whose groups are canonical body parts is auto-rigged by
 from __future__ import annotations
 
 import logging
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -63,6 +64,22 @@ def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
     # Counted before the per-line lists are built (a few fast scans of the text).
     check_limit("vertices", text.count("\nv ") + text.startswith("v "), "vertex count", path=path)
     check_limit("vertices", text.count("\nf ") + text.startswith("f "), "face count", path=path)
+    lines = text.splitlines()
+    try:
+        data = _parse_lines(path, lines, bulk_faces=True)
+    except ReadError:
+        data = None   # the line-by-line pass names the first fault in file order
+    return data if data is not None else _parse_lines(path, lines, bulk_faces=False)
+
+
+def _parse_lines(path: Path, lines: list[str], *, bulk_faces: bool) -> ObjData | None:
+    """:func:`parse_obj` of the text's lines.
+
+    ``bulk_faces``: the ``f`` lines (those starting with ``f`` and a blank) are kept aside and
+    converted together by :func:`_bulk_faces` (a Python step per face corner was most of
+    reading PHF's OBJ); None when they are not all of one plain form, for a line-by-line pass.
+    """
+    face_lines: list[str] = []
     positions: list[list[str]] = []
     texcoords: list[list[str]] = []
     counts: list[int] = []
@@ -74,7 +91,14 @@ def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
     materials: dict[str, int] = {}
     mtllibs: list[str] = []
     group, material = -1, -1
-    for number, line in enumerate(text.splitlines(), start=1):
+    for number, line in enumerate(lines, start=1):
+        if bulk_faces and line[:2] in ("f ", "f\t"):
+            face_lines.append(line)
+            if group < 0:
+                group = groups.setdefault("default", len(groups))
+            poly_group.append(group)
+            poly_mat.append(material)
+            continue
         if not line or line[0] == "#":
             continue
         parts = line.split()
@@ -88,6 +112,8 @@ def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
         elif key == "vt":
             texcoords.append((parts[1:3] + ["0"])[:2])
         elif key == "f":
+            if bulk_faces:
+                return None  # a face line that does not start the line: the line-by-line pass
             if len(parts) < 4:
                 raise ReadError("a face needs at least 3 corners", path=path, where=f"line {number}")
             try:
@@ -121,8 +147,15 @@ def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
         uv = np.array(texcoords, dtype=np.float64).reshape(-1, 2)
     except ValueError as exc:
         raise ReadError(f"non-numeric vertex data ({exc})", path=path) from None
-    cv = np.array(corner_v, dtype=np.int64)
-    ct = np.array(corner_vt, dtype=np.int64)
+    if bulk_faces:
+        faces = _bulk_faces(face_lines)
+        if faces is None:
+            return None
+        face_counts, cv, ct = faces
+    else:
+        face_counts = np.array(counts, dtype=np.int64)
+        cv = np.array(corner_v, dtype=np.int64)
+        ct = np.array(corner_vt, dtype=np.int64)
     if cv.size and (cv.min() < 0 or cv.max() >= len(pos)):
         bad = int(np.nonzero((cv < 0) | (cv >= len(pos)))[0][0])
         raise ReadError(f"face corner {bad} refers to vertex {int(cv[bad]) + 1}, but there are only "
@@ -134,10 +167,61 @@ def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
     if np.any(mat < 0):
         materials.setdefault("default", len(materials))
         mat[mat < 0] = materials["default"]
-    return ObjData(path=path, positions=pos, texcoords=uv, counts=np.array(counts, dtype=np.int64),
+    return ObjData(path=path, positions=pos, texcoords=uv, counts=face_counts,
                    corner_v=cv, corner_vt=ct, polygon_group=np.array(poly_group, dtype=np.int64),
                    polygon_material=mat, group_names=list(groups), material_names=list(materials),
                    mtllibs=mtllibs)
+
+
+#: Face corners of one form throughout (``v``, ``v/vt``, ``v/vt/vn``, ``v//vn``), by the slashes of the first
+#: corner: the corner's pattern, the numbers it holds and which of them is the texture vertex (None: none).
+#: At most 18 digits, so that indices stay int64 (a longer one is for the line-by-line pass to report).
+_INDEX = "[0-9]{1,18}"
+_CORNER_FORMS = {"": (_INDEX, 1, None), "/": (f"{_INDEX}/{_INDEX}", 2, 1),
+                 "//": (f"{_INDEX}/{_INDEX}/{_INDEX}", 3, 1), "/ /": (f"{_INDEX}//{_INDEX}", 2, None)}
+
+
+def _bulk_faces(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Corner counts, 0-based position and texture indices (-1: none) of ``f`` lines, all at once.
+
+    Only when every corner has the first corner's form with positive indices and every face at
+    least three corners (checked by one regular expression over the joined lines); else None.
+    The indices are read by one numpy text parse. Same values as the line-by-line pass.
+    """
+    import warnings
+
+    if not lines:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    words = lines[0].split()
+    first = words[1] if len(words) > 1 else ""
+    slashes = "/ /" if "//" in first else "/" * first.count("/")
+    if slashes not in _CORNER_FORMS:
+        return None
+    corner, width, vt_at = _CORNER_FORMS[slashes]
+    text = "\n".join(lines) + "\n"
+    if not re.fullmatch(rf"(?:f(?:[ \t]+{corner}){{3,}}[ \t]*\n)*", text):
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        try:
+            values = np.fromstring(text.replace("f", " ").replace("/", " "), dtype=np.int64, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    if values.size % width:
+        return None
+    values = values.reshape(-1, width)
+    if np.any(values[:, 0] == 0) or (vt_at is not None and np.any(values[:, vt_at] == 0)):
+        return None  # index 0 is no vertex: for the line-by-line pass to report
+    if slashes:  # a face's corners: its slashes over the form's
+        per_corner = 2 if width == 3 or vt_at is None else 1
+        counts = np.array([line.count("/") for line in lines], dtype=np.int64) // per_corner
+    else:
+        counts = np.array([len(line.split()) - 1 for line in lines], dtype=np.int64)
+    if int(counts.sum()) != values.shape[0]:
+        return None
+    ct = values[:, vt_at] - 1 if vt_at is not None else np.full(values.shape[0], -1, dtype=np.int64)
+    return counts, values[:, 0] - 1, ct
 
 
 def _read_mtl(obj_path: Path, libraries: list[str], root: Path | None = None) -> dict[str, Material]:
