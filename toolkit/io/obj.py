@@ -69,7 +69,10 @@ def parse_obj(path: str | Path, text: str | None = None) -> ObjData:
         data = _parse_lines(path, lines, bulk_faces=True)
     except ReadError:
         data = None   # the line-by-line pass names the first fault in file order
-    return data if data is not None else _parse_lines(path, lines, bulk_faces=False)
+    if data is None:
+        data = _parse_lines(path, lines, bulk_faces=False)
+    assert data is not None  # the line-by-line pass returns the data or raises
+    return data
 
 
 def _parse_lines(path: Path, lines: list[str], *, bulk_faces: bool) -> ObjData | None:
