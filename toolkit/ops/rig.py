@@ -138,10 +138,18 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
         # average over every group the OBJ vertex is in, or the seam tears open when the joint bends.
         source, copy = np.unique(mesh.source_vertex, return_inverse=True)
         copy = copy.reshape(-1)
+        # The rows of each OBJ vertex summed in row order, as np.add.at does (bit for bit), without its
+        # per-row dispatch: the k-th copies of all OBJ vertices at once, k = 0, 1, ... (a vertex has few).
+        order = np.argsort(copy, kind="stable")
+        grouped = copy[order]
+        starts = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1]])
+        rank = np.arange(order.size) - np.repeat(starts, np.diff(np.r_[starts, order.size]))
         total = np.zeros((source.size, jcount))
-        np.add.at(total, copy, weights)
+        for k in range(int(rank.max(initial=-1)) + 1):
+            rows = order[rank == k]
+            total[copy[rows]] += weights[rows]
         count = np.bincount(copy, weights=members, minlength=source.size)
-        return total[copy] / count[copy, None]
+        return (total / count[:, None])[copy]
     return weights / members[:, None]
 
 
