@@ -359,3 +359,24 @@ def test_writing_gltf_imports_no_pygltflib(tmp_path):
     loaded = _imports_after(f"from toolkit import io\nio.write(io.read({str(FIXTURES / 'humanoid-wave.glb')!r}), "
                             f"{str(tmp_path / 'out.glb')!r})")
     assert "toolkit.io.gltf" in loaded and "pygltflib" not in loaded
+
+
+_JSON_LEAVES = st.one_of(st.none(), st.sampled_from(["", "a", 0, 1.5, True, False]))
+_JSON_TREES = st.recursive(_JSON_LEAVES, lambda children: st.one_of(
+    st.lists(children, max_size=3),
+    st.dictionaries(st.sampled_from(["extensions", "extras", "name", "nodes", "a"]), children, max_size=4)),
+    max_leaves=20)
+
+
+@given(st.dictionaries(st.sampled_from(["extensions", "extras", "accessors", "x"]), _JSON_TREES, max_size=4))
+def test_one_pass_json_cleaning_equals_delete_empty_keys_then_prune(tree):
+    import copy
+
+    from pygltflib import delete_empty_keys
+
+    from toolkit.io import gltf
+
+    import json
+
+    ours = gltf._cleaned(copy.deepcopy(tree), True)
+    assert json.dumps(ours) == json.dumps(gltf._prune(delete_empty_keys(copy.deepcopy(tree))))  # order too

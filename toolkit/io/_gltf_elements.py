@@ -1,8 +1,8 @@
 """glTF JSON objects for the writer without pygltflib: its classes' fields, defaults and order.
 
 :func:`toolkit.io.gltf.to_files` builds its document from these and turns it into JSON as it
-would pygltflib's (``_plain`` -> ``delete_empty_keys`` -> ``_prune`` -> ``json.dumps``), so
-the bytes are the same, without importing pygltflib (dataclasses_json and marshmallow: about
+would pygltflib's (``_plain``, then ``delete_empty_keys`` and ``_prune`` in one pass,
+``json.dumps``), so the bytes are the same, without importing pygltflib (dataclasses_json and marshmallow: about
 0.05 s of every ``.glb``/``.gltf`` written) or running its dataclass machinery per object.
 :func:`toolkit.io.gltf.to_document` still returns pygltflib's objects, for callers that edit
 the document. The field lists mirror pygltflib 1.16 (``tests/test_io_gltf.py`` compares them
@@ -115,17 +115,3 @@ ELEMENTS: dict[str, type[Element]] = {cls.__name__: cls for cls in (
     TextureInfo, PbrMetallicRoughness, Material, Sampler, Node, Skin, Scene, Texture, Image, AnimationChannelTarget,
     AnimationSampler, AnimationChannel, Animation, GLTF2)}
 
-
-def delete_empty_keys(dictionary: dict) -> dict:
-    """pygltflib's ``delete_empty_keys``: drop ``None`` and empty values (strings too) recursively, in
-    place, except inside ``extensions``; returns ``dictionary``."""
-    for key, value in list(dictionary.items()):
-        if value is None or (hasattr(value, "__iter__") and len(value) == 0):
-            del dictionary[key]
-        elif isinstance(value, dict) and key != "extensions":
-            delete_empty_keys(value)
-        elif isinstance(value, list):
-            for item in value:
-                if isinstance(item, dict):
-                    delete_empty_keys(item)
-    return dictionary

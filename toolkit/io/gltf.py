@@ -464,12 +464,41 @@ def _json_bytes(gltf: pygltflib.GLTF2) -> bytes:
 
     pygltflib's ``to_json`` deep-copies every leaf through ``dataclasses``-style recursion and
     then dumps; :func:`_plain` builds the same plain structure directly (a third of the time of
-    writing the PHF figure), then pygltflib's ``delete_empty_keys`` (its copy in
-    ``_gltf_elements``) and encoder. ``gltf`` is pygltflib's document or the writer's own
-    (``_gltf_elements``, which is what :func:`to_files` uses: no pygltflib import).
+    writing the PHF figure), :func:`_cleaned` does pygltflib's ``delete_empty_keys`` and
+    :func:`_prune` in one pass, and pygltflib's encoder is kept for values JSON cannot hold.
+    ``gltf`` is pygltflib's document or the writer's own (``_gltf_elements``, which is what
+    :func:`to_files` uses: no pygltflib import).
     """
-    doc = _prune(_gltf_elements.delete_empty_keys(_plain(gltf)))
+    doc = _cleaned(_plain(gltf), True)
     return json.dumps(doc, separators=(",", ":"), cls=_JsonEncoder).encode("utf-8")
+
+
+def _cleaned(value: Any, reached: bool) -> Any:
+    """``_prune(delete_empty_keys(value))`` of a plain structure in one pass (a new structure).
+
+    ``reached``: ``delete_empty_keys`` visits this dict (or a list's dict items): it drops keys whose
+    value is None or empty (a string too) before looking inside; it does not enter ``extensions``
+    or lists nested in lists. :func:`_prune` then drops None, ``[]`` and ``{}`` everywhere, after
+    pruning the value.
+    """
+    if type(value) is dict:
+        out = {}
+        for key, item in value.items():
+            if reached and (item is None or (hasattr(item, "__iter__") and len(item) == 0)):
+                continue
+            kind = type(item)
+            if kind is dict:
+                item = _cleaned(item, reached and key != "extensions")
+            elif kind is list:
+                item = _cleaned(item, reached)
+            if item is None or item == [] or item == {}:
+                continue
+            out[key] = item
+        return out
+    if type(value) is list:
+        return [_cleaned(item, reached) if type(item) is dict else _cleaned(item, False) if type(item) is list
+                else item for item in value]
+    return value
 
 
 class _JsonEncoder(json.JSONEncoder):
@@ -489,6 +518,8 @@ def _plain(value: Any) -> Any:
     """pygltflib's ``gltf_asdict`` without its deep copies: dataclasses and ``Attributes`` as dicts,
     tuples and lists as lists (as JSON gives them back), numpy values as Python ones."""
     cls = type(value)
+    if cls is float or cls is int or cls is str or value is None:
+        return value
     if isinstance(value, _gltf_elements.Element):
         return {name: _plain(v) for name, v in value.items()}
     if cls is _gltf_elements.Attributes or (cls.__name__ == "Attributes" and cls.__module__ == "pygltflib"):
