@@ -3,6 +3,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, strategies as st
 
 from conftest import FIXTURES
 from toolkit import io
@@ -153,3 +154,13 @@ def test_pose_saved_applies_the_cr2s_own_keys(tmp_path):
     assert np.linalg.norm(world[hand, :3, 3] - rest[hand, :3, 3]) > 0.1  # the forearm turned 60 degrees
     assert main(["convert", str(saved), "--geometry", str(geometry), "--pose", "saved", "--motion",
                  str(FIXTURES / "motions" / "wave.csv"), "-o", str(tmp_path / "x.glb")]) == 2
+
+
+@given(st.lists(st.sampled_from(["actor", "prop", "hairProp", "figure", "targetGeom", " ", "\t", "\n", "\r\n", "\r",
+                                 "x", "_", "\u00e9", "1", "{", "propx", "actor:1", "\x0c", "\xa0"]), max_size=30))
+def test_morph_heads_found_by_string_search_as_by_the_regex(parts):
+    from toolkit.io import poser
+
+    text = "".join(parts)
+    assert poser._morph_heads(text) == [(m.start(), m.end(), m.group(1), m.group(2))
+                                        for m in poser._MORPH_HEADS.finditer(text)]

@@ -310,17 +310,17 @@ def morph_deltas(text: str) -> dict[tuple[str, str], np.ndarray]:
 
     out: dict[tuple[str, str], np.ndarray] = {}
     total = 0
-    heads = list(_MORPH_HEADS.finditer(text))
+    heads = _morph_heads(text)
     actor = None
-    for k, match in enumerate(heads):
-        kind, rest = match.group(1), match.group(2).split()
+    for k, (_, head_end, kind, line_rest) in enumerate(heads):
+        rest = line_rest.split()
         if kind != "targetGeom":
             actor = _bare(rest[0]) if kind == "actor" and rest else None
             continue
         if actor is None or not rest:
             continue
-        stop = heads[k + 1].start() if k + 1 < len(heads) else len(text)
-        start = text.find("deltas", match.end(), stop)
+        stop = heads[k + 1][0] if k + 1 < len(heads) else len(text)
+        start = text.find("deltas", head_end, stop)
         opened = text.find("{", start, stop) if start >= 0 else -1
         closed = text.find("}", opened, stop) if opened >= 0 else -1
         if closed < 0:
@@ -344,8 +344,41 @@ def morph_deltas(text: str) -> dict[tuple[str, str], np.ndarray]:
     return out
 
 
-#: The lines that open an actor, a prop, the figure block or a morph, for :func:`morph_deltas`.
+#: The lines that open an actor, a prop, the figure block or a morph, for :func:`morph_deltas`: the
+#: definition :func:`_morph_heads` finds faster (a test compares them).
 _MORPH_HEADS = re.compile(r"^[ \t]*(actor|prop|hairProp|figure|targetGeom)\b([^\r\n]*)", re.M)
+_HEAD_WORDS = ("actor", "prop", "hairProp", "figure", "targetGeom")
+
+
+def _morph_heads(text: str) -> list[tuple[int, int, str, str]]:
+    """What ``_MORPH_HEADS.finditer(text)`` finds, as ``(line start, line end, keyword, rest of the line)``.
+
+    Each keyword is found with ``str.find`` (a C scan; the regular expression tried every
+    position of a 4 MB CR2, 0.03-0.06 s on PHF) and kept where it starts its line after blanks
+    and ends a word.
+    """
+    found = []
+    for word in _HEAD_WORDS:
+        at = text.find(word)
+        while at >= 0:
+            after = at + len(word)
+            start = at
+            while start > 0 and text[start - 1] in " \t":
+                start -= 1
+            if (start == 0 or text[start - 1] == "\n") and not (after < len(text) and _WORD_CHAR(text[after])):
+                end = text.find("\n", after)
+                end = len(text) if end < 0 else end
+                cr = text.find("\r", after, end)
+                end = end if cr < 0 else cr
+                found.append((start, end, word, text[after:end]))
+            at = text.find(word, after)
+    found.sort()
+    return found
+
+
+def _WORD_CHAR(char: str) -> bool:
+    """A character ``\\b`` counts as part of a word (str patterns: Unicode word characters)."""
+    return char.isalnum() or char == "_"
 
 
 def morph_shapes(figure: PoserFigure, mesh: Mesh, deltas: dict[tuple[str, str], np.ndarray], *, scale: float,
