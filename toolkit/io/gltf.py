@@ -522,6 +522,8 @@ def _plain(value: Any) -> Any:
         return value
     if isinstance(value, _gltf_elements.Element):
         return {name: _plain(v) for name, v in value.items()}
+    if cls is list or cls is tuple:
+        return [_plain(v) for v in value]
     if cls is _gltf_elements.Attributes or (cls.__name__ == "Attributes" and cls.__module__ == "pygltflib"):
         return dict(value.__dict__)
     import dataclasses
