@@ -1221,8 +1221,11 @@ def _skin_geom_bind(rd: _Reader, skeleton: Skeleton, skin: Skin, own_bind: dict[
     ``world(j) @ IBM_k(j)``, the model with ``world(j) @ inv(bind(j)) @ G``, so ``G = bind(j) @ IBM_k(j)``
     for every joint the mesh uses. When no single G fits, the mesh follows its most weighted joint's and
     the report says so."""
-    used = np.unique(skin.joint_indices[skin.weights > 0])
-    used = [int(j) for j in used if int(j) in own_bind]
+    weighted = skin.joint_indices[skin.weights > 0]
+    # The joints with weight, ascending: a count per joint is a single pass where np.unique sorts.
+    present = (np.flatnonzero(np.bincount(weighted, minlength=skeleton.joint_count))
+               if weighted.size and weighted.min() >= 0 else np.unique(weighted))
+    used = [int(j) for j in present if int(j) in own_bind]
     if not used:
         return skin
     g = np.array([skeleton.bind_world[j] @ invert_affine(own_bind[j]) for j in used])
