@@ -152,18 +152,19 @@ def test_blender_deforms_two_figures_like_we_do(figure, tmp_path, ext):
     assert error < TOLERANCE
 
 
+@pytest.mark.parametrize("ext", [".glb", ".usdc", ".usda"])
 @pytest.mark.parametrize("j2_scale", [(1.5, 1.0, 1.0), (1.5, 1.5, 1.5)], ids=["nonuniform", "uniform"])
-def test_blender_scales_a_joint_below_a_node_between_joints_under_a_scaled_armature(tmp_path, j2_scale):
+def test_blender_scales_a_joint_below_a_node_between_joints_under_a_scaled_armature(tmp_path, j2_scale, ext):
     """A scaled, rotated Armature above the root, a plain node between two joints and a scale channel on
-    the joint below it: Blender deformed our .glb 0.035 m (non-uniform) / 0.13 m (uniform) off until the
-    writer bound the unused joint at its rest (the source itself imports right)."""
+    the joint below it: Blender deformed our .glb 0.035 m (non-uniform) / 0.13 m (uniform) off, and our
+    .usd 0.88 m, until the writers bound the unused joint at its rest (the source itself imports right)."""
     from armature_rig import write_armature_rig
 
     source = write_armature_rig(tmp_path / "rig.glb", j2_scale=j2_scale)
     asset = io.read(source)
-    path = tmp_path / "out.glb"
+    path = tmp_path / ("out" + ext)
     io.write(asset, path)
     frames = list(range(asset.animations[0].frame_count))
-    error = compare(asset, path, tmp_path, frames)
-    print(f"Blender, scaled joint below a node between joints ({j2_scale}): max |difference| {error:.3g} m")
+    error = compare(asset, path, tmp_path, frames)  # the rest pose first, then every frame
+    print(f"Blender {ext}, scaled joint below a node between joints ({j2_scale}): max |difference| {error:.3g} m")
     assert error < TOLERANCE

@@ -28,8 +28,9 @@ from ..ops.mapping import canonicalize_names
 from ..errors import ReadError, UsageError
 from ..conventions import DUAL_QUATERNION_SKINNING
 from ..limits import check_frames, check_limit, limit
-from ..model.skeleton import local_to_world, unique_names
+from ..model.skeleton import unique_names
 from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
+from ..ops.binds import binds_with_unused_at_rest, root_of_joints
 from ..ops.geometry import unit_normals
 from ..ops.validate import Finding
 from ..ops.weights import compact_influences, float32_unit_rows, weight_sum_problem
@@ -167,51 +168,6 @@ def _material(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, material: Material
     gltf.materials.append(gl.Material(name=material.name, pbrMetallicRoughness=pbr,
                                              doubleSided=False))
     return len(gltf.materials) - 1
-
-
-def _root_of_joints(parents: np.ndarray) -> np.ndarray:
-    """The root joint (J,) each joint hangs from (parents first)."""
-    root = np.arange(len(parents))
-    for j, p in enumerate(parents):
-        if p >= 0:
-            root[j] = root[p]
-    return root
-
-
-def _written_bind(skeleton: Skeleton, skins: list[Skin | None], rest_local: np.ndarray) -> np.ndarray:
-    """The bind matrices (J, 4, 4) whose inverses the writer stores as inverseBindMatrices.
-
-    A joint that no mesh vertex uses (a non-joint node between joints, an end site) may carry a bind
-    that is not in the same space as the used joints' binds (the reader takes its world transform, with
-    an Armature above the root, while a skin's binds are relative to the mesh). The spec ignores such a
-    joint's matrix, but Blender's importer builds each bone's rest from it, and an unused bone whose
-    rest disagrees with its node (rotated, scaled by the folded Armature) makes Blender convert a scaled
-    child joint's animation wrongly (0.035..0.13 m on a 1 m chain). So an unused joint is bound where its
-    rest pose puts it relative to the nearest used ancestor (else the first used joint of its
-    hierarchy): ``bind(j) = bind(u) @ inv(rest_world(u)) @ rest_world(j)``. Used joints keep their binds;
-    a hierarchy without used joints keeps its binds.
-    """
-    bind = np.array(skeleton.bind_world, dtype=np.float64)
-    used = np.zeros(skeleton.joint_count, dtype=bool)
-    for skin in skins:
-        if skin is not None:
-            used[np.unique(skin.joint_indices[skin.weights > 0])] = True
-    if used.all() or not used.any():
-        return bind
-    rest_world = local_to_world(skeleton.parents, rest_local)
-    figure_of = _root_of_joints(skeleton.parents)
-    anchor = np.full(skeleton.joint_count, -1, dtype=np.int64)  # nearest used ancestor-or-self
-    for j, p in enumerate(skeleton.parents):  # parents first
-        anchor[j] = j if used[j] else (anchor[p] if p >= 0 else -1)
-    for j in np.nonzero(~used)[0]:
-        u = int(anchor[j])
-        if u < 0:
-            in_figure = np.nonzero(used & (figure_of == figure_of[j]))[0]
-            if in_figure.size == 0:
-                continue
-            u = int(in_figure[0])
-        bind[j] = skeleton.bind_world[u] @ invert_affine(rest_world[u]) @ rest_world[j]
-    return bind
 
 
 def _skin_of_mesh(skin: Skin, tables: list[np.ndarray], figure_of: np.ndarray, roots: list[int],
@@ -453,10 +409,11 @@ def _document(asset: Asset, options: GltfWriteOptions, base_dir: Path | None, gl
         skinned = any(skin is not None for skin in asset.skins)
         # One glTF skin per joint hierarchy: a skeleton with several roots is several figures, and a
         # skin's joints must share a root (its ``skeleton``).
-        figure_of = _root_of_joints(skeleton.parents)
+        figure_of = root_of_joints(skeleton.parents)
         roots = skeleton.roots()
         if skinned:
-            inverse_bind = _column_major(invert_affine(_written_bind(skeleton, asset.skins, recomposed)))
+            binds = binds_with_unused_at_rest(skeleton, asset.skins, recomposed)
+            inverse_bind = _column_major(invert_affine(binds))
             for k, root in enumerate(roots):
                 members = np.nonzero(figure_of == root)[0]
                 ibm = buffers.accessor(np.ascontiguousarray(inverse_bind[members]), "MAT4")

@@ -34,6 +34,7 @@ from ..ops.mapping import canonicalize_names
 from ..conventions import DUAL_QUATERNION_SKINNING, LINEAR_BLEND_SKINNING
 from ..errors import ReadError, UsageError, WriteError
 from ..model import Animation, Asset, BlendShape, Inbetween, Material, Mesh, Skeleton, Skin
+from ..ops.binds import binds_with_unused_at_rest
 from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
 from ..limits import limit
@@ -241,7 +242,9 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
         usd_skel = UsdSkel.Skeleton.Define(stage, skel_path)
         joint_paths = Vt.TokenArray([_joint_path(p) for p in skeleton.paths()])
         _check(usd_skel.CreateJointsAttr(joint_paths), "author Skeleton.joints", path)
-        _check(usd_skel.CreateBindTransformsAttr(_matrices(skeleton.bind_world)),
+        # Unused joints bound at their rest relative to the used ones (Blender builds bones from these).
+        binds = binds_with_unused_at_rest(skeleton, asset.skins)
+        _check(usd_skel.CreateBindTransformsAttr(_matrices(binds)),
                "author bindTransforms", path)
         _check(usd_skel.CreateRestTransformsAttr(_matrices(skeleton.rest_local)),
                "author restTransforms", path)
