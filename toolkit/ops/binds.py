@@ -54,7 +54,7 @@ def binds_with_unused_at_rest(skeleton: Skeleton, skins: list[Skin | None],
     anchor = np.full(skeleton.joint_count, -1, dtype=np.int64)  # nearest used ancestor-or-self
     for j, p in enumerate(skeleton.parents):  # parents first
         anchor[j] = j if used[j] else (anchor[p] if p >= 0 else -1)
-    for j in np.nonzero(~used)[0]:
+    for j in np.nonzero(~used)[0].tolist():
         u = int(anchor[j])
         if u < 0:
             in_figure = np.nonzero(used & (figure_of == figure_of[j]))[0]
