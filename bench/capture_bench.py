@@ -105,8 +105,8 @@ def walk_on_phf() -> dict:
     """The acceptance cases of the rest-pose retarget (see the module docstring): walk.bvh and a synthetic jump."""
     import os
 
-    from mocap_views import (JUMP_STANDING_S, figure_errors, pinhole_pair, read_subject, render, spine_errors,
-                             subject_keypoints, write_jump_bvh)
+    from mocap_views import (JUMP_STANDING_S, bone_angles, figure_errors, pinhole_pair, read_subject, render,
+                             spine_errors, subject_keypoints, write_jump_bvh)
     from toolkit import io
     from toolkit.canonical import canonical_skeleton
     from toolkit.capture.pipeline import capture_tracks
@@ -123,18 +123,8 @@ def walk_on_phf() -> dict:
     canonical = canonical_skeleton()
     rows = {}
     scratch = Path(tempfile.mkdtemp())
-    pairs = (("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
-             ("lThigh", "lShin"), ("lShin", "lFoot"), ("rThigh", "rShin"), ("rShin", "rFoot"),
-             ("abdomen", "chest"), ("chest", "neck"))
-
     def gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        n = min(a.shape[0], b.shape[0])
-        out = []
-        for x, y in pairs:
-            da, db = a[:n, phf.index(y)] - a[:n, phf.index(x)], b[:n, phf.index(y)] - b[:n, phf.index(x)]
-            cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
-            out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
-        return np.concatenate(out)
+        return bone_angles(phf, a, phf, b).ravel()
 
     for label in ("walk", "jump (synthetic)"):
         for video_fps in (25.0, 50.0):

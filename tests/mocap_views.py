@@ -96,6 +96,22 @@ def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1, 1)))
 
 
+#: The bones (joint -> child joint) compared between posed figures: limbs, then the spine.
+BONE_PAIRS = [("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
+              ("lThigh", "lShin"), ("lShin", "lFoot"), ("rThigh", "rShin"), ("rShin", "rFoot"),
+              ("abdomen", "chest"), ("chest", "neck")]
+
+
+def bone_angles(skel_a: Skeleton, a: np.ndarray, skel_b: Skeleton, b: np.ndarray) -> np.ndarray:
+    """Angles (degrees) between the same bones (``BONE_PAIRS``) of two posed figures, shape (pairs, F).
+
+    ``a`` and ``b`` are joint positions (F, J, 3) of ``skel_a`` and ``skel_b``; the shorter clip sets F.
+    """
+    n = min(a.shape[0], b.shape[0])
+    return np.array([_angle(a[:n, skel_a.index(y)] - a[:n, skel_a.index(x)],
+                            b[:n, skel_b.index(y)] - b[:n, skel_b.index(x)]) for x, y in BONE_PAIRS])
+
+
 def figure_errors(figure: Skeleton, clip: Animation, points: np.ndarray, layout: str = "body25") -> dict:
     """Per-frame angles (degrees) between the figure's posed bones and the subject's keypoints.
 

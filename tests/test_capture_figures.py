@@ -12,7 +12,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mocap_views import figure_errors, pinhole_pair, read_subject, render, spine_errors, subject_keypoints
+from mocap_views import (BONE_PAIRS, bone_angles, figure_errors, pinhole_pair, read_subject, render, spine_errors,
+                         subject_keypoints)
 from test_capture import CAMERAS, views
 from toolkit import io
 from toolkit.canonical import canonical_skeleton
@@ -30,9 +31,6 @@ from toolkit.ops.fk import forward_kinematics
 from toolkit.transforms import axis_rotation, euler_to_matrix
 
 VIDEO_FPS = 50.0
-LIMB_PAIRS = [("lShldr", "lForeArm"), ("lForeArm", "lHand"), ("rShldr", "rForeArm"), ("rForeArm", "rHand"),
-              ("lThigh", "lShin"), ("lShin", "lFoot"), ("rThigh", "rShin"), ("rShin", "rFoot"),
-              ("abdomen", "chest"), ("chest", "neck")]
 
 
 @pytest.fixture(scope="module")
@@ -110,11 +108,8 @@ def test_phf_limbs_match_the_canonical_figure_exactly(walk):
     canonical = canonical_skeleton()
     a = forward_kinematics(phf, bake_motion(phf, tracks, fps=25)[0])[..., :3, 3]
     b = forward_kinematics(canonical, bake_tracks(canonical, tracks, fps=25))[..., :3, 3]
-    for x, y in LIMB_PAIRS:
-        da = a[:, phf.index(y)] - a[:, phf.index(x)]
-        db = b[:, canonical.index(y)] - b[:, canonical.index(x)]
-        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
-        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, x
+    for (x, _), angles in zip(BONE_PAIRS, bone_angles(phf, a, canonical, b)):
+        assert angles.max() < 1e-3, x
 
 
 @pytest.mark.parametrize("noise, mode", [(0.0, "auto"), (2.0, "all"), (2.0, "auto")])
@@ -137,14 +132,8 @@ def test_pelvis_height_at_the_standing_frame_is_the_figures_own(walk, noise, mod
 
 
 def _bone_angles(figure: Skeleton, a, b) -> np.ndarray:
-    """Angles (degrees) between the bones of LIMB_PAIRS of two posed copies of ``figure`` (F, J, 3) each."""
-    n = min(a.shape[0], b.shape[0])
-    out = []
-    for x, y in LIMB_PAIRS:
-        da, db = a[:n, figure.index(y)] - a[:n, figure.index(x)], b[:n, figure.index(y)] - b[:n, figure.index(x)]
-        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
-        out.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
-    return np.concatenate(out)
+    """Angles (degrees) between the bones of BONE_PAIRS of two posed copies of ``figure`` (F, J, 3) each."""
+    return bone_angles(figure, a, figure, b).ravel()
 
 
 @pytest.mark.parametrize("video_fps", [50.0, 25.0])
@@ -239,10 +228,8 @@ def test_tracks_mean_the_same_motion_on_an_a_pose_figure():
     moved, report = bake_motion(figure, tracks, fps=25)
     assert report is not None and report["synthesized"] == ["BODY"]   # the root: whole-figure channels only
     a, b = forward_kinematics(figure, moved)[..., :3, 3], forward_kinematics(canonical, reference)[..., :3, 3]
-    for x, y in LIMB_PAIRS:
-        da, db = a[:, figure.index(y)] - a[:, figure.index(x)], b[:, canonical.index(y)] - b[:, canonical.index(x)]
-        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
-        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-4, x
+    for (x, _), angles in zip(BONE_PAIRS, bone_angles(figure, a, canonical, b)):
+        assert angles.max() < 1e-4, x
     # The pelvis moves as on the canonical figure, scaled by leg length (0.99 m against 0.90 m).
     pelvis = canonical.index("hip")
     scale = report["translation_scale"]
@@ -454,10 +441,8 @@ def test_rest_only_decides_the_output_rest_pose(walk, tmp_path):
         posed, _ = apply_motion(figure, path, fps=25, compensation="none")
         poses.append((posed.skeleton, forward_kinematics(posed.skeleton, posed.animations[0])[..., :3, 3]))
     (sa, a), (sb, b) = poses
-    for x, y in LIMB_PAIRS:
-        da, db = a[:, sa.index(y)] - a[:, sa.index(x)], b[:, sb.index(y)] - b[:, sb.index(x)]
-        cos = np.sum(da * db, 1) / np.linalg.norm(da, axis=1) / np.linalg.norm(db, axis=1)
-        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-3, x
+    for (x, _), angles in zip(BONE_PAIRS, bone_angles(sa, a, sb, b)):
+        assert angles.max() < 1e-3, x
 
 
 @pytest.mark.parametrize("size", [0.8, 1.25])
