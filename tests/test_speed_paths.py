@@ -211,6 +211,19 @@ def test_numpy_compaction_equals_the_sparse_one(seed, k, joints):
     assert np.allclose(got.weights, ref_val, rtol=0, atol=1e-15)
 
 
+def _cached_points(path, mesh_name: str):
+    """A point cache's points (F, V, 3) and, for USD, its extents (F, 2, 3); ``.npz`` has no extents (None)."""
+    if path.suffix == ".npz":
+        return np.load(path)[mesh_name], None
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
+    codes = mesh.GetPointsAttr().GetTimeSamples()
+    return (np.array([mesh.GetPointsAttr().Get(c) for c in codes]),
+            np.array([mesh.GetExtentAttr().Get(c) for c in codes]))
+
+
 def test_chunked_bake_of_a_figure_with_blend_shapes_equals_the_whole_bake(figure, tmp_path):
     from test_blendshapes import shaped_figure
     from toolkit.ops.lbs import bake_points
@@ -224,15 +237,8 @@ def test_chunked_bake_of_a_figure_with_blend_shapes_equals_the_whole_bake(figure
     for ext in (".npz", ".usdc"):
         out = tmp_path / f"cache{ext}"
         assert main(["-q", "bake-points", str(source), "-o", str(out), "--chunk-frames", "6"]) == 0
-        if ext == ".npz":
-            got = np.load(out)[reread.meshes[0].name]
-        else:
-            from pxr import Usd, UsdGeom
-
-            stage = Usd.Stage.Open(str(out))
-            mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
-            got = np.array([mesh.GetPointsAttr().Get(c) for c in mesh.GetPointsAttr().GetTimeSamples()])
-            extent = np.array([mesh.GetExtentAttr().Get(c) for c in mesh.GetPointsAttr().GetTimeSamples()])
+        got, extent = _cached_points(out, reread.meshes[0].name)
+        if extent is not None:
             assert np.array_equal(extent[:, 1], got.max(axis=1))
         assert got.shape == expected.shape and np.abs(got - expected).max() < 1e-5
 
@@ -254,14 +260,7 @@ def test_chunked_bake_of_a_dual_quaternion_skin_equals_the_whole_bake(figure, tm
     for ext in (".npz", ".usdc"):
         out = tmp_path / f"cache{ext}"
         assert main(["-q", "bake-points", str(source), "-o", str(out), "--chunk-frames", "5"]) == 0
-        if ext == ".npz":
-            got = np.load(out)[reread.meshes[0].name]
-        else:
-            from pxr import Usd, UsdGeom
-
-            stage = Usd.Stage.Open(str(out))
-            mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
-            got = np.array([mesh.GetPointsAttr().Get(c) for c in mesh.GetPointsAttr().GetTimeSamples()])
+        got, _ = _cached_points(out, reread.meshes[0].name)
         assert got.shape == expected.shape and np.abs(got - expected).max() < 1e-5
 
 
