@@ -162,18 +162,8 @@ def run(args: argparse.Namespace) -> int:
         report["refine_calibration"] = {k: v for k, v in refined.items() if k != "rotation_deg"}
     if notes:
         report["notes"] = notes
-    from ..capture.bones import constant_limb_lengths
-
-    held, report["limb_lengths"] = constant_limb_lengths(result.points, result.names)
-    report["points_limbs"] = ("constant (median lengths)" if args.constant_limbs
-                              else f"as triangulated ({'optimized' if args.triangulation == 'optimize' else 'DLT'})")
-    files = {args.output: _tracks_bytes(result.tracks, args.output)}
-    if args.points:
-        from ..io.trc import MarkerTrajectories, trc_bytes
-
-        points = held if args.constant_limbs else result.points
-        files[args.points] = trc_bytes(MarkerTrajectories(result.names, points, result.points_fps),
-                                       args.points.name)
+    files = _tracks_and_points(args, result, report,
+                               f"as triangulated ({'optimized' if args.triangulation == 'optimize' else 'DLT'})")
     if args.write_calibration:
         files[args.write_calibration] = write_calibration(args.write_calibration,
                                                           {v.name: c for v, c in zip(views, view_cameras)})
@@ -196,6 +186,24 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _tracks_and_points(args, result, report: dict, measured: str) -> dict:
+    """The tracks file and, with ``--points``, the TRC (limbs at their median lengths with
+    ``--constant-limbs``), as ``{path: bytes}``; ``report`` gains ``limb_lengths`` and ``points_limbs``
+    (``measured``: how the points were made, when they are written as they are)."""
+    from ..capture.bones import constant_limb_lengths
+
+    held, report["limb_lengths"] = constant_limb_lengths(result.points, result.names)
+    report["points_limbs"] = "constant (median lengths)" if args.constant_limbs else measured
+    files = {args.output: _tracks_bytes(result.tracks, args.output)}
+    if args.points:
+        from ..io.trc import MarkerTrajectories, trc_bytes
+
+        points = held if args.constant_limbs else result.points
+        files[args.points] = trc_bytes(MarkerTrajectories(result.names, points, result.points_fps),
+                                       args.points.name)
+    return files
+
+
 def _run_one_view(args, view, cameras, video_fps, limits) -> int:
     """One video: BlazePose's own metric 3D landmarks lifted into tracks."""
     from ..capture.lift import lift_one_view
@@ -211,17 +219,7 @@ def _run_one_view(args, view, cameras, video_fps, limits) -> int:
                              f"{', '.join(cameras)})", path=args.calibration)
     result = lift_one_view(view.detection, camera, video_fps=video_fps, fps=args.rate, keyframe_mode=args.keyframes,
                            smooth=args.smooth, limits=limits)
-    from ..capture.bones import constant_limb_lengths
-
-    held, result.report["limb_lengths"] = constant_limb_lengths(result.points, result.names)
-    result.report["points_limbs"] = "constant (median lengths)" if args.constant_limbs else "as lifted"
-    files = {args.output: _tracks_bytes(result.tracks, args.output)}
-    if args.points:
-        from ..io.trc import MarkerTrajectories, trc_bytes
-
-        points = held if args.constant_limbs else result.points
-        files[args.points] = trc_bytes(MarkerTrajectories(result.names, points, result.points_fps),
-                                       args.points.name)
+    files = _tracks_and_points(args, result, result.report, "as lifted")
     if args.report:
         files[args.report] = (json.dumps(result.report, indent=2) + "\n").encode()
     write_files_atomically(files)
