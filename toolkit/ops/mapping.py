@@ -315,6 +315,15 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
 # Labeling a chain: every ordered assignment, scored by geometry and names
 
 
+def _lead_in_cost(lead: int | None, first: int) -> float:
+    """The cost of the optional joint between the spine and a limb's first bone (collar, buttock), at
+    chain position ``lead``, for the limb starting at ``first``: it must come before, best right before;
+    without one, a limb that does not start the chain costs 0.3."""
+    if lead is None:
+        return 0.3 if first > 0 else 0.0
+    return np.inf if lead >= first else 0.2 * (first - 1 - lead)
+
+
 def _assign(chain: Sequence[int], labels: Sequence[str], optional: set[str], cost, proposals
             ) -> tuple[dict[str, int], float]:
     """The best order-preserving assignment of ``labels`` to joints of ``chain`` (optional ones may be skipped)."""
@@ -406,14 +415,7 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
                 return np.inf
             c = 4.0 * abs(d_e / d_s - FOREARM_RATIO) + abs(d_s / L - 0.576)
             c += 0.0 if chain[ha] == hand else 0.3
-            col = a.get(f"{s}Collar")
-            if col is not None:
-                if col >= sh:
-                    return np.inf
-                c += 0.2 * (sh - 1 - col)
-            elif sh > 0:
-                c += 0.3
-            return c
+            return c + _lead_in_cost(a.get(f"{s}Collar"), sh)
 
         labels = [f"{s}Collar", f"{s}Shldr", f"{s}ForeArm", f"{s}Hand"]
         chosen, _ = _assign(chain, labels, {labels[0]}, arm_cost, proposals)
@@ -440,13 +442,8 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
             c += np.linalg.norm(_horizontal(pos[chain[ft]] - pos[chain[sh]])) / max(yk - yf, 1e-9)
             c += 2.0 * abs((yf - st.floor) / L - 0.05)
             c += abs(drop / L - 0.88)
-            but, toe = a.get(f"{s}Buttock"), a.get(f"{s}Toe")
-            if but is not None:
-                if but >= th:
-                    return np.inf
-                c += 0.2 * (th - 1 - but)
-            elif th > 0:
-                c += 0.3
+            c += _lead_in_cost(a.get(f"{s}Buttock"), th)
+            toe = a.get(f"{s}Toe")
             if toe is not None:
                 if toe <= ft:
                     return np.inf
