@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import Mapping
+from typing import IO, Mapping
 
 from ..errors import WriteError
 
@@ -13,6 +13,13 @@ from ..errors import WriteError
 #: which cost seconds of system time on a virtual machine whose free memory the host has reclaimed
 #: (see docs/performance.md, "Huge pages and large writes").
 WRITE_BYTES = 2**20
+
+
+def write_in_pieces(handle: IO[bytes], data: bytes | memoryview) -> None:
+    """``handle.write(data)`` in pieces of :data:`WRITE_BYTES` (see there why)."""
+    view = memoryview(data).cast("B")
+    for start in range(0, len(view), WRITE_BYTES):
+        handle.write(view[start:start + WRITE_BYTES])
 
 
 def _umask() -> int:
@@ -47,9 +54,7 @@ def write_files_atomically(files: Mapping[str, bytes] | Mapping[Path, bytes] | M
             fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
             staged.append((tmp, target))
             with os.fdopen(fd, "wb") as handle:
-                view = memoryview(data)
-                for start in range(0, len(view), WRITE_BYTES):   # see WRITE_BYTES
-                    handle.write(view[start:start + WRITE_BYTES])
+                write_in_pieces(handle, data)
             os.chmod(tmp, 0o666 & ~_umask())
         for tmp, target in reversed(staged):
             os.replace(tmp, target)

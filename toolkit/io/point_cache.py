@@ -14,13 +14,7 @@ from typing import Iterable
 import numpy as np
 
 from ..errors import WriteError
-
-
-#: Bytes handed to one ``write``. One write of a whole 64 MiB chunk makes the kernel fill large
-#: page-cache folios, which on a virtual machine whose free memory the host has reclaimed cost 0.5-3 s
-#: of system time per 150 MB here; 1 MiB writes took 0.05 s every time (docs/performance.md,
-#: "Huge pages and large writes").
-WRITE_BYTES = 2**20
+from ._atomic import write_in_pieces
 
 
 def write_npz_chunks(path: str | os.PathLike[str], times: np.ndarray,
@@ -62,9 +56,8 @@ def write_npz_chunks(path: str | os.PathLike[str], times: np.ndarray,
                         if chunk.shape[1:] != (vertices, 3) or written + chunk.shape[0] > frames:
                             raise WriteError(f"mesh {name!r}: a chunk of shape {chunk.shape} does not fit "
                                              f"({frames}, {vertices}, 3)", path=path)
-                        data = memoryview(chunk.reshape(-1)).cast("B")  # type: ignore[arg-type]  # arrays are buffers
-                        for start in range(0, len(data), WRITE_BYTES):
-                            member.write(data[start:start + WRITE_BYTES])
+                        # 1 MiB writes: one write of a whole 64 MiB chunk cost 0.5-3 s of system time here.
+                        write_in_pieces(member, memoryview(chunk.reshape(-1)))  # type: ignore[arg-type]  # arrays are buffers
                         written += chunk.shape[0]
                     if written != frames:
                         raise WriteError(f"mesh {name!r}: {written} frames of points for {frames} times", path=path)
