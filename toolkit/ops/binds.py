@@ -45,7 +45,7 @@ def binds_with_unused_at_rest(skeleton: Skeleton, skins: list[Skin | None],
     used = np.zeros(skeleton.joint_count, dtype=bool)
     for skin in skins:
         if skin is not None:
-            used[np.unique(skin.joint_indices[skin.weights > 0])] = True
+            used[skin.joint_indices[skin.weights > 0]] = True
     if used.all() or not used.any():
         return bind
     rest = skeleton.rest_local if rest_local is None else rest_local
