@@ -86,14 +86,19 @@ def vt_array(vt_type: Any, values: np.ndarray) -> Any:
     values = np.asarray(values)
     if values.size < DIRECT_COPY_ELEMENTS or not values.flags.c_contiguous:
         return vt_type.FromNumpy(np.ascontiguousarray(values))
-    key = (vt_type, values.dtype.str, values.shape[1:])
-    if key not in _direct_copy:
-        _direct_copy[key] = _copies_directly(vt_type, values.dtype, values.shape[1:])
-    if not _direct_copy[key]:
+    if not _fills_in_place(vt_type, values.dtype, values.shape[1:]):
         return vt_type.FromNumpy(values)
     array = vt_type(len(values))
     ctypes.memmove(np.asarray(array).ctypes.data, values.ctypes.data, values.nbytes)
     return array
+
+
+def _fills_in_place(vt_type: Any, dtype: np.dtype, shape: tuple) -> bool:
+    """:func:`_copies_directly`, probed once per VtArray type, element dtype and shape."""
+    key = (vt_type, dtype.str, shape)
+    if key not in _direct_copy:
+        _direct_copy[key] = _copies_directly(vt_type, dtype, shape)
+    return _direct_copy[key]
 
 
 def _copies_directly(vt_type: Any, dtype: np.dtype, shape: tuple) -> bool:
@@ -131,11 +136,7 @@ class PointSamples:
     def create(cls) -> "PointSamples | None":
         """An allocator, or None where this usd-core's arrays cannot be filled in place."""
         _, _, _, _, _, _, Vt = _pxr()
-        dtype = np.dtype(np.float32)
-        key = (Vt.Vec3fArray, dtype.str, (3,))
-        if key not in _direct_copy:
-            _direct_copy[key] = _copies_directly(Vt.Vec3fArray, dtype, (3,))
-        return cls() if _direct_copy[key] else None
+        return cls() if _fills_in_place(Vt.Vec3fArray, np.dtype(np.float32), (3,)) else None
 
     def out(self, vertices: int) -> Callable[[int, int], list[np.ndarray]]:
         """``out(first_frame, count)`` for a mesh of ``vertices`` points (see the class)."""
