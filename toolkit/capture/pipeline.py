@@ -58,7 +58,7 @@ def smooth_points(points: np.ndarray, window: int) -> np.ndarray:
     whole = np.all(np.isfinite(points), axis=(0, 2))
     points[:, whole] = savgol_filter(points[:, whole], window, 2, axis=0, mode="interp")
     return points
-from .triangulate import complete_from_one_view, triangulate_views
+from .triangulate import complete_from_one_view, error_summary, median_px, triangulate_views
 
 
 @dataclass
@@ -204,28 +204,24 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
                 lengths[f"{a}-{b}"] = {"median_m": round(float(np.median(d)), 4),
                                        "spread_m": round(float(np.percentile(d, 95) - np.percentile(d, 5)), 4)}
     finite = tri.error[np.isfinite(tri.error)]
-    finite_dlt = dlt.error[np.isfinite(dlt.error)]
     report = {"frames": int(front.shape[0]), "views": len(views), "keyframes": keys.tolist(),
               "keyframe_count": int(keys.size),
               "keypoint_jitter_mm": round(1000 * jitter, 2) if np.isfinite(jitter) else None,
               "solved_joints": solved,
               "body": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in body.items()},
               "completed_from_one_view": completed, "clamped_to_limits": clamped,
-              "reprojection_px": {"median": round(float(np.median(finite)), 3) if finite.size else None,
-                                  "p95": round(float(np.percentile(finite, 95)), 3) if finite.size else None},
+              "reprojection_px": error_summary(tri.error),
               "missing": {n: int(np.sum(~np.isfinite(tri.points[:, k, 0]))) for k, n in enumerate(names)
                           if np.any(~np.isfinite(tri.points[:, k, 0]))},
               "bone_lengths": lengths,
-              "per_view": [{"reprojection_px": _median(tri.view_error[..., v][tri.used[..., v]]),
+              "per_view": [{"reprojection_px": median_px(tri.view_error[..., v][tri.used[..., v]]),
                             "dropped_as_outlier": int(np.sum(~tri.used[..., v] & np.isfinite(tri.view_error[..., v])
                                                              & np.isfinite(tri.points[..., 0]))),
                             "mirrored_frames": int(mirrored[:, v].sum())} for v in range(len(views))]}
     if optimized is not None:
         # What the plain DLT gave, beside the optimized points' figures above.
         report["triangulation"] = optimized.report
-        report["reprojection_px_dlt"] = {"median": round(float(np.median(finite_dlt)), 3) if finite_dlt.size else None,
-                                         "p95": round(float(np.percentile(finite_dlt, 95)), 3)
-                                         if finite_dlt.size else None}
+        report["reprojection_px_dlt"] = error_summary(dlt.error)
         report["limb_lengths_dlt"] = limb_length_spread(dlt.points, names)
         jitter_dlt = keypoint_jitter(dlt.points)
         report["keypoint_jitter_mm_dlt"] = round(1000 * jitter_dlt, 2) if np.isfinite(jitter_dlt) else None
@@ -257,11 +253,6 @@ def _solved_parents(skeleton, solved_index: list[int]) -> list[int]:
             p = skeleton.parents[p]
         out.append(position[p] if p >= 0 else -1)
     return out
-
-
-def _median(values: np.ndarray) -> float | None:
-    values = values[np.isfinite(values)]
-    return round(float(np.median(values)), 3) if values.size else None
 
 
 def body_scale(points: np.ndarray, names: tuple[str, ...], skeleton) -> dict:

@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from ..model.camera import Camera
-from .triangulate import triangulate_views
+from .triangulate import median_px, triangulate_views
 
 
 def _rotated(camera: Camera, rvec: np.ndarray) -> Camera:
@@ -79,18 +79,13 @@ def refine_rotations(cameras: Sequence[Camera], views: Sequence[np.ndarray], lay
     for k, v in enumerate(masked):
         v[~first.used[..., k], 2] = 0.0
     same = triangulate_views(cameras, masked, names, min_confidence=min_confidence, outlier_px=np.inf)
-    before = _median_or_none(first.error)
+    before = median_px(first.error)
     report.update(rotation_deg=turned, frames=int(frames.size), rounds=max(rounds, 1),
-                  reprojection_px_before=before, reprojection_px_after=_median_or_none(after_tri.error)
+                  reprojection_px_before=before, reprojection_px_after=median_px(after_tri.error)
                   if "note" not in report else before,
-                  reprojection_px_after_same_observations=_median_or_none(same.error),
+                  reprojection_px_after_same_observations=median_px(same.error),
                   observations_dropped_before=first.outliers, observations_dropped_after=after_tri.outliers)
     return cameras, report
-
-
-def _median_or_none(values: np.ndarray) -> float | None:
-    values = values[np.isfinite(values)]
-    return round(float(np.median(values)), 3) if values.size else None
 
 
 def _refine_round(cameras: list[Camera], views: list[np.ndarray], names: tuple[str, ...], *, loss_px: float,

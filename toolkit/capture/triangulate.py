@@ -27,6 +27,19 @@ class Triangulation:
                                                       & np.isfinite(self.points[..., :1])))
 
 
+def median_px(errors: np.ndarray) -> float | None:
+    """The median of the finite reprojection errors (pixels), rounded to 0.001; None when there are none."""
+    errors = errors[np.isfinite(errors)]
+    return round(float(np.median(errors)), 3) if errors.size else None
+
+
+def error_summary(errors: np.ndarray) -> dict[str, float | None]:
+    """``{"median": ..., "p95": ...}`` of the finite reprojection errors (pixels, rounded; None when none)."""
+    finite = errors[np.isfinite(errors)]
+    return {"median": round(float(np.median(finite)), 3) if finite.size else None,
+            "p95": round(float(np.percentile(finite, 95)), 3) if finite.size else None}
+
+
 def _solve(rows: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Weighted DLT: rows (F, K, V, 2, 4), weights (F, K, V) -> points (F, K, 3) and a validity mask."""
     scale = np.linalg.norm(rows[..., :3], axis=-1, keepdims=True)
