@@ -27,11 +27,15 @@ def _local(node) -> np.ndarray:
                        np.array(node.scale or [1.0, 1.0, 1.0]))
 
 
-def write_armature_rig(path: Path, *, j2_scale=(1.5, 1.0, 1.0), armature_scale: float = 0.5) -> Path:
+def write_armature_rig(path: Path, *, j2_scale=(1.5, 1.0, 1.0), armature_scale: float = 0.5,
+                       quantized: bool = False) -> Path:
     """Write the rig as a .glb at ``path`` (spec-valid, Khronos-clean) and return ``path``.
 
     ``j2_scale`` is j2's scale at the clip's middle key (1 at the ends); ``armature_scale`` is the
-    Armature node's uniform scale.
+    Armature node's uniform scale. ``quantized`` stores the positions as normalized shorts
+    (``KHR_mesh_quantization``) with the dequantization scale (4) in the inverse bind matrices, as
+    ``gltf-transform quantize`` and ``gltfpack`` do for skinned meshes (a node's transform does not
+    apply to a skinned mesh).
     """
     import pygltflib
 
@@ -53,6 +57,13 @@ def write_armature_rig(path: Path, *, j2_scale=(1.5, 1.0, 1.0), armature_scale: 
     angles = np.arange(4) * np.pi / 2
     points = np.array([[np.cos(t) * 0.2, y, np.sin(t) * 0.2] for y in (0, 1, 2, 3) for t in angles],
                       dtype=np.float32)
+    position = (points, pygltflib.FLOAT)
+    if quantized:
+        extent = 4.0
+        padded = np.zeros((points.shape[0], 4), dtype=np.int16)  # vertex elements align to 4 bytes: stride 8
+        padded[:, :3] = np.round(points / extent * 32767)
+        position = (padded, pygltflib.SHORT)
+        ibm = ibm @ np.diag([extent, extent, extent, 1.0])
     faces = [i for r in range(3) for k in range(4)
              for a, c in [(r * 4 + k, r * 4 + (k + 1) % 4)] for i in (a, c, c + 4, a, c + 4, a + 4)]
     ring_joints = np.zeros((16, 4), dtype=np.uint8)
@@ -63,7 +74,7 @@ def write_armature_rig(path: Path, *, j2_scale=(1.5, 1.0, 1.0), armature_scale: 
         weights[v, :2] = [0.6, 0.4] if r < 2 else [1.0, 0.0]
     times = np.array([0.0, 0.5, 1.0], dtype=np.float32)
     arrays = [  # (data, componentType, type, target, minmax)
-        (points, pygltflib.FLOAT, "VEC3", pygltflib.ARRAY_BUFFER, True),
+        (position[0], position[1], "VEC3", pygltflib.ARRAY_BUFFER, True),
         (ring_joints, pygltflib.UNSIGNED_BYTE, "VEC4", pygltflib.ARRAY_BUFFER, False),
         (weights, pygltflib.FLOAT, "VEC4", pygltflib.ARRAY_BUFFER, False),
         (np.array(faces, dtype=np.uint16), pygltflib.UNSIGNED_SHORT, "SCALAR", pygltflib.ELEMENT_ARRAY_BUFFER, False),
@@ -80,11 +91,13 @@ def write_armature_rig(path: Path, *, j2_scale=(1.5, 1.0, 1.0), armature_scale: 
         while len(blob) % 4:
             blob += b"\0"
         data = np.ascontiguousarray(data)
-        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=data.nbytes, target=target))
+        padded = ctype == pygltflib.SHORT
+        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=data.nbytes, target=target,
+                                          byteStride=8 if padded else None))
         blob += data.tobytes()
-        rows = data.reshape(data.shape[0], -1)
+        rows = data.reshape(data.shape[0], -1)[:, :3] if padded else data.reshape(data.shape[0], -1)
         accessors.append(pygltflib.Accessor(bufferView=len(views) - 1, componentType=ctype, count=rows.shape[0],
-                                            type=kind, min=rows.min(0).tolist() if minmax else None,
+                                            type=kind, normalized=True if ctype == pygltflib.SHORT else None, min=rows.min(0).tolist() if minmax else None,
                                             max=rows.max(0).tolist() if minmax else None))
     sampler = [pygltflib.AnimationSampler(input=5, output=o, interpolation="LINEAR") for o in (6, 7, 8)]
     channels = [pygltflib.AnimationChannel(sampler=k, target=pygltflib.AnimationChannelTarget(node=n, path=p))
@@ -97,6 +110,8 @@ def write_armature_rig(path: Path, *, j2_scale=(1.5, 1.0, 1.0), armature_scale: 
         skins=[pygltflib.Skin(joints=joints, inverseBindMatrices=4)],
         animations=[pygltflib.Animation(name="take", samplers=sampler, channels=channels)],
         buffers=[pygltflib.Buffer(byteLength=len(blob))], bufferViews=views, accessors=accessors)
+    if quantized:
+        doc.extensionsUsed = doc.extensionsRequired = ["KHR_mesh_quantization"]
     doc.set_binary_blob(bytes(blob))
     doc.save_binary(str(path))
     return path

@@ -14,6 +14,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from toolkit import io
+from toolkit.ops.binds import binds_with_unused_at_rest, rigid_binds
 from toolkit.ops.lbs import skin_asset
 from toolkit.transforms import transform_points
 
@@ -36,10 +37,13 @@ def blender_points(path: Path, fps: float, times: list[float], tmp: Path) -> tup
 
 
 def compare(asset, path: Path, tmp: Path, frames: list[int]) -> float:
+    """Max |Blender - our LBS| over ``frames``, Blender's vertices matched to ours at bind: the points in bind
+    space, that of rigid binds when every bind shares a stretch (a quantized glTF's scale)."""
     clip = asset.animations[0]
     times = [float(clip.times[f]) for f in frames]
     rest, posed = blender_points(path, clip.fps, times, tmp)
-    ours_rest = np.concatenate([transform_points(s.geom_bind, m.points)
+    to_rigid = rigid_binds(binds_with_unused_at_rest(asset.skeleton, list(asset.skins)))[1]
+    ours_rest = np.concatenate([transform_points(to_rigid @ s.geom_bind, m.points)
                                 for m, s in zip(asset.meshes, asset.skins) if s is not None])
     ours = np.concatenate([p for p in skin_asset(asset) if p is not None], axis=1)[frames]
     # Blender may split or reorder vertices: match each of its vertices to ours in the rest pose.
@@ -167,4 +171,19 @@ def test_blender_scales_a_joint_below_a_node_between_joints_under_a_scaled_armat
     frames = list(range(asset.animations[0].frame_count))
     error = compare(asset, path, tmp_path, frames)  # the rest pose first, then every frame
     print(f"Blender {ext}, scaled joint below a node between joints ({j2_scale}): max |difference| {error:.3g} m")
+    assert error < TOLERANCE
+
+
+@pytest.mark.parametrize("ext", [".glb", ".usdc", ".usda"])
+def test_blender_deforms_a_quantized_gltf_like_we_do(tmp_path, ext):
+    """KHR_mesh_quantization positions with the dequantization scale in the inverse bind matrices (as
+    gltf-transform quantize writes skinned meshes): Blender deformed our .usd 0.9 m off (it drops the scale
+    of bindTransforms) until the USD writer moved that shared scale into geomBindTransform."""
+    from armature_rig import write_armature_rig
+
+    asset = io.read(write_armature_rig(tmp_path / "rig.glb", quantized=True))
+    path = tmp_path / ("out" + ext)
+    io.write(asset, path)
+    error = compare(asset, path, tmp_path, list(range(asset.animations[0].frame_count)))
+    print(f"Blender {ext}, quantized positions: max |difference| {error:.3g} m")
     assert error < TOLERANCE

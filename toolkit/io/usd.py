@@ -34,7 +34,7 @@ from ..ops.mapping import canonicalize_names
 from ..conventions import DUAL_QUATERNION_SKINNING, LINEAR_BLEND_SKINNING
 from ..errors import ReadError, UsageError, WriteError
 from ..model import Animation, Asset, BlendShape, Inbetween, Material, Mesh, Skeleton, Skin
-from ..ops.binds import binds_with_unused_at_rest
+from ..ops.binds import binds_with_unused_at_rest, rigid_binds
 from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
 from ..limits import limit
@@ -237,14 +237,16 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
         stage.SetStartTimeCode(float(codes[0]))
         stage.SetEndTimeCode(float(codes[-1]))
     skel_path = None
+    to_geom_bind = np.eye(4)
     anim_paths: list[str] = []
     if skeleton is not None:
         skel_path = f"{root_path}/Skel"
         usd_skel = UsdSkel.Skeleton.Define(stage, skel_path)
         joint_paths = Vt.TokenArray([_joint_path(p) for p in skeleton.paths()])
         _check(usd_skel.CreateJointsAttr(joint_paths), "author Skeleton.joints", path)
-        # Unused joints bound at their rest relative to the used ones (Blender builds bones from these).
-        binds = binds_with_unused_at_rest(skeleton, asset.skins)
+        # Unused joints bound at their rest relative to the used ones, and a stretch all binds share (quantized
+        # glTF) moved into every geomBindTransform: Blender builds bones from these and drops their scale.
+        binds, to_geom_bind = rigid_binds(binds_with_unused_at_rest(skeleton, asset.skins))
         _check(usd_skel.CreateBindTransformsAttr(_matrices(binds)),
                "author bindTransforms", path)
         _check(usd_skel.CreateRestTransformsAttr(_matrices(skeleton.rest_local)),
@@ -329,7 +331,8 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
                    "author jointIndices", path)
             _check(wts.Set(vt_array(Vt.FloatArray, compact.weights.reshape(-1).astype(np.float32))),
                    "author jointWeights", path)
-            _check(binding.CreateGeomBindTransformAttr(Gf.Matrix4d(*compact.geom_bind.T.reshape(-1).tolist())),
+            geom_bind = to_geom_bind @ compact.geom_bind
+            _check(binding.CreateGeomBindTransformAttr(Gf.Matrix4d(*geom_bind.T.reshape(-1).tolist())),
                    "author geomBindTransform", path)
             if skin.method == DUAL_QUATERNION_SKINNING:
                 binding.CreateSkinningMethodAttr(USD_DUAL_QUATERNION)

@@ -63,3 +63,52 @@ def binds_with_unused_at_rest(skeleton: Skeleton, skins: list[Skin | None],
             u = int(in_figure[0])
         bind[j] = skeleton.bind_world[u] @ invert_affine(rest_world[u]) @ rest_world[j]
     return bind
+
+
+def common_bind_stretch(bind_world: np.ndarray, *, tolerance: float = 1e-5) -> np.ndarray | None:
+    """The stretch ``S`` (4, 4) that every bind matrix shares, ``bind(j) = S @ B(j)`` with ``B(j)`` rigid.
+
+    A glTF whose positions are quantized (``KHR_mesh_quantization``, as ``gltfpack`` and
+    ``gltf-transform quantize`` write them) carries the dequantization scale in its inverse
+    bind matrices, so every joint's bind is scaled by the same matrix. Skinning does not mind,
+    but Blender's USD importer builds bones from ``bindTransforms`` and drops their scale.
+    ``S`` is the left polar factor ``sqrt(L L^T)`` of the binds' linear parts ``L``, with no
+    translation. Returns ``None`` when the binds are rigid already (``S`` within ``tolerance``
+    of the identity), when their stretches differ, or when a bind mirrors (negative determinant).
+
+    Parameters
+    ----------
+    bind_world : array_like, shape (J, 4, 4)
+        The skeleton's bind matrices (column vectors).
+    """
+    linear = np.asarray(bind_world, dtype=np.float64)[:, :3, :3]
+    if linear.shape[0] == 0 or np.any(np.linalg.det(linear) <= 0):
+        return None
+    squared = linear @ np.swapaxes(linear, 1, 2)                       # L L^T = S^2, per joint
+    size = max(float(np.abs(squared[0]).max()), 1e-300)
+    if np.abs(squared - squared[0]).max() > tolerance * size:
+        return None
+    values, vectors = np.linalg.eigh(squared[0])
+    if values.min() <= 0:
+        return None
+    stretch = np.eye(4)
+    stretch[:3, :3] = (vectors * np.sqrt(values)) @ vectors.T
+    if np.abs(stretch[:3, :3] - np.eye(3)).max() <= tolerance * max(1.0, float(np.sqrt(values.max()))):
+        return None
+    return stretch
+
+
+def rigid_binds(bind_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bind matrices without the stretch they share, and the matrix each skin's geomBind is to be multiplied by.
+
+    ``(binds, to_geom)``: ``binds(j) = inv(S) @ bind(j)`` and ``to_geom = inv(S)`` for
+    :func:`common_bind_stretch`'s ``S`` (both unchanged, ``to_geom`` the identity, when
+    there is none). Since ``inv(bind(j)) @ G = inv(binds(j)) @ (to_geom @ G)``, a skin whose
+    geomBind ``G`` becomes ``to_geom @ G`` deforms exactly as before.
+    """
+    bind = np.asarray(bind_world, dtype=np.float64)
+    stretch = common_bind_stretch(bind)
+    if stretch is None:
+        return bind, np.eye(4)
+    to_geom = invert_affine(stretch)
+    return to_geom @ bind, to_geom
