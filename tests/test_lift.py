@@ -127,3 +127,25 @@ def test_lifted_points_from_one_camera_recover_the_flexion(jump):
     assert flexion_error(fitted, truth25) < 0.75 * flexion_error(plain, truth25)
     # Every point stays on its pixel's ray: the image is matched exactly.
     assert np.nanmax(np.abs(camera.project(fitted) - camera.project(truth25))) < 0.01
+
+
+def test_thigh_and_shin_are_held_at_one_common_length(jump):
+    # A knee placed 4 cm up the leg: the thigh looks shorter and the shin longer, by as much. The fit holds both
+    # at their common mean (as far as the image allows: a segment cannot be shorter than it looks), unless told
+    # not to.
+    points, camera = jump
+    hip, knee, ankle = (BODY25.index(n) for n in ("LHip", "LKnee", "LAnkle"))
+    moved = points.copy()
+    thigh = points[:, hip] - points[:, knee]
+    moved[:, knee] += 0.04 * thigh / np.linalg.norm(thigh, axis=-1, keepdims=True)
+    rays, depth = camera_frame(moved, camera)
+    noisy = depth + np.random.default_rng(3).normal(scale=0.03, size=depth.shape)
+
+    def gap(z):
+        lengths = [np.median(np.linalg.norm(rays[:, a] * z[:, a, None] - rays[:, b] * z[:, b, None], axis=-1))
+                   for a, b in ((hip, knee), (knee, ankle))]
+        return lengths[1] - lengths[0]
+
+    separate = gap(fit_segment_depths(rays, noisy, noisy, np.ones(depth.shape), BODY25, equal=()))
+    pooled = gap(fit_segment_depths(rays, noisy, noisy, np.ones(depth.shape), BODY25))
+    assert separate > 0.06 and abs(pooled) < 0.5 * separate

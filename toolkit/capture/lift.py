@@ -6,7 +6,8 @@ keypoint is put on the ray through its pixel at the hips' depth (where the landm
 metric spread matches the image's) plus BlazePose's depth of that landmark relative to the
 hips: the image gives the directions, the detector the relative depths. Then, frame by
 frame, the depths along those rays are fitted (:func:`fit_segment_depths`) so that the
-limbs and the torso's sides keep their median lengths over the clip while each segment's
+limbs and the torso's sides keep their median lengths over the clip (each leg's thigh and shin
+one common length) while each segment's
 depth difference stays close to BlazePose's (the less visible its ends, the looser). A
 foreshortened limb in the image then gets the depth its length implies, where BlazePose
 alone tends to flatten it. Without a calibration, the landmarks are used as they are, the
@@ -29,8 +30,8 @@ from .detect import Detection, to_layout, world_to_layout
 from .pipeline import CaptureResult, capture_views
 
 LIMITATION = ("one view: a single view cannot resolve depth; it is BlazePose's learned estimate held to constant "
-              "limb lengths, not triangulated (elbow and knee flexion within a median 9-11 degrees of a four-view "
-              "reconstruction on real footage, a limb turned away from the camera up to 35 degrees off; body "
+              "limb lengths, not triangulated (elbow and knee flexion within a median 8-10.5 degrees of a four-view "
+              "reconstruction on real footage, a limb turned away from the camera up to 31 degrees off; body "
               "heading and root depth much less certain)")
 
 #: The segments whose lengths :func:`fit_segment_depths` holds at their clip medians: the limbs and the torso's sides.
@@ -83,9 +84,19 @@ def lifted_points(detection: Detection, camera: Camera | None = None, layout: st
     return out
 
 
+#: Groups of :data:`FIT_SEGMENTS` held at one common length, the mean of their clip medians: each leg's thigh
+#: (hip to knee) and shin (knee to ankle), anatomically about as long as each other (Winter's segment table:
+#: 0.245 and 0.246 of the body's height). One view often places the knee a few centimeters up or down the leg
+#: (it cannot see where along the leg the joint is when the leg points at it), which lengthens one of the two
+#: and shortens the other; their sum is robust to that. The arms are not pooled: the upper arm is longer.
+EQUAL_SEGMENTS: tuple[tuple[tuple[str, str], ...], ...] = (
+    (("LHip", "LKnee"), ("LKnee", "LAnkle")), (("RHip", "RKnee"), ("RKnee", "RAnkle")))
+
+
 def fit_segment_depths(rays: np.ndarray, depth: np.ndarray, relative_depth: np.ndarray, confidence: np.ndarray,
                        names: tuple[str, ...] | list[str], *, depth_sigma: float = 0.1, length_sigma: float = 0.02,
-                       iterations: int = 60, lengths: np.ndarray | None = None) -> np.ndarray:
+                       iterations: int = 60, lengths: np.ndarray | None = None,
+                       equal: tuple[tuple[tuple[str, str], ...], ...] = EQUAL_SEGMENTS) -> np.ndarray:
     """Depths (F, K) along the keypoints' rays that keep the limbs at their clip-median lengths.
 
     ``rays`` (F, K, 3) are the keypoints' viewing rays in the camera's axes, scaled to z = 1;
@@ -102,7 +113,9 @@ def fit_segment_depths(rays: np.ndarray, depth: np.ndarray, relative_depth: np.n
     so the image is matched exactly. A keypoint outside the segments (head, neck, mid-hip,
     hands, feet) moves in depth with the keypoints it hangs from. Frames where a segment's
     keypoint is missing (NaN) keep their starting depths. ``lengths`` (S,), meters, one per
-    segment of :data:`FIT_SEGMENTS` present in ``names``, replaces the clip medians.
+    segment of :data:`FIT_SEGMENTS` present in ``names``, replaces the clip medians. Without it, the
+    segments of each group of ``equal`` (default :data:`EQUAL_SEGMENTS`: thigh and shin) share the mean of
+    their clip medians.
     """
     names = list(names)
     segments = [(a, b) for a, b in FIT_SEGMENTS if a in names and b in names]
@@ -127,6 +140,10 @@ def fit_segment_depths(rays: np.ndarray, depth: np.ndarray, relative_depth: np.n
     start = R * z0[..., None]
     if lengths is None:
         lengths = np.median(np.linalg.norm(start[:, a] - start[:, b], axis=-1), axis=0)  # (S,)
+        for group in equal:
+            members = [segments.index(g) for g in group if g in segments]
+            if len(members) == len(group) > 1:
+                lengths[members] = lengths[members].mean()
     target = rel[:, a] - rel[:, b]
     mean0 = z0.mean(axis=1)
     rows = np.arange(n_seg)
