@@ -379,22 +379,26 @@ def real_footage(out: Path) -> dict:
               f"{entry['limb_length_spread_pct_two_views_dlt']}; the optimization took "
               f"{entry['two_view_optimization']['seconds']} s")
     # 4. One camera: BlazePose's own 3D, flexion against the (refined) four-view reconstruction; with the depth
-    #    fit to constant limb lengths (what `toolkit track --view one.mp4` does) and without it (rays + BlazePose's
-    #    relative depths only), and the signed gap per joint.
+    #    fit to constant limb lengths and the detector's mirror pass (what `toolkit track --view one.mp4` does),
+    #    without the mirror pass, and without the fit (rays + BlazePose's relative depths only), and the signed
+    #    gap per joint.
     joints = (("LShoulder", "LElbow", "LWrist"), ("RShoulder", "RElbow", "RWrist"), ("LHip", "LKnee", "LAnkle"),
               ("RHip", "RKnee", "RAnkle"))
-    for key, fit in (("one_view_flexion_vs_four_views_median_deg", True),
-                     ("one_view_flexion_vs_four_views_median_deg_without_length_fit", False)):
+    both_passes = detect_videos([videos / f"cam0{k}.mp4" for k in range(1, 5)], mirror_pass=True)
+    for key, fit, passes in (("one_view_flexion_vs_four_views_median_deg", True, both_passes),
+                             ("one_view_flexion_vs_four_views_median_deg_without_mirror_pass", True, detections),
+                             ("one_view_flexion_vs_four_views_median_deg_without_length_fit", False, both_passes)):
         lift, signed = {}, {}
-        for n, d in zip(order, detections):
+        for n, d in zip(order, passes):
             P = lifted_points(d, c[n], fit=fit)
             diffs = [_flexion(P, *joint) - _flexion(X4, *joint) for joint in joints]
             lift[n] = round(float(np.nanmedian(np.abs(np.concatenate(diffs)))), 2)
             signed[n] = {joint[1]: round(float(np.nanmedian(x)), 1) for joint, x in zip(joints, diffs)}
         rows[key] = lift
-        if fit:
+        if passes is both_passes and fit:
             rows["one_view_flexion_signed_median_deg"] = signed
-        print(f"one view lifted{'' if fit else ' (no length fit)'}: elbow and knee flexion vs four views, "
+        label = "" if passes is both_passes and fit else " (no mirror pass)" if fit else " (no length fit)"
+        print(f"one view lifted{label}: elbow and knee flexion vs four views, "
               f"median |diff| deg: {lift}; signed (lifted minus four views): {signed}")
     # 5. The one-video run as a user runs it (a fresh process: start-up, decode, detect, lift, solve, write).
     load = round(os.getloadavg()[0], 2)
@@ -404,9 +408,11 @@ def real_footage(out: Path) -> dict:
                           capture_output=True, text=True)
     wall = time.perf_counter() - wall
     assert done.returncode == 0, done.stderr
-    rows["one-video run (cam04, 100 frames)"] = {"seconds": round(wall, 2), "load_average_1min": load}
+    rows["one-video run (cam04, 100 frames)"] = {"seconds": round(wall, 2), "load_average_1min": load,
+                                                 "detector_fps_both_passes":
+                                                     json.loads((out / "one.json").read_text())["detector_fps"]}
     t0 = time.perf_counter()
-    lifted_points(detections[3], c["cam04"])
+    lifted_points(both_passes[3], c["cam04"])
     rows["one-video run (cam04, 100 frames)"]["lift_and_fit_seconds"] = round(time.perf_counter() - t0, 3)
     print(f"one-video run (cam04): {wall:.1f} s end to end (load average {load}); lifting with the length fit "
           f"{rows['one-video run (cam04, 100 frames)']['lift_and_fit_seconds']} s")

@@ -326,7 +326,7 @@ def test_one_video_is_lifted(tmp_path, capsys):
     assert "lifted from one view" in capsys.readouterr().out
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["views"] == 1 and "cannot resolve depth" in report["limitation"]
-    assert "limb and torso lengths" in report["depth"]
+    assert "limb and torso lengths" in report["depth"] and "mirrored frames" in report["depth"]
     assert report["points_limbs"] == "as lifted" and "LKnee-LAnkle" in report["limb_lengths"]
     points = read_trc(tmp_path / "one.trc").points
     legs = np.linalg.norm(points[:, BODY25.index("LHip")] - points[:, BODY25.index("LAnkle")], axis=-1)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from mocap_views import pinhole_pair, read_subject, subject_keypoints, write_jump_bvh
-from toolkit.capture.detect import Detection
+from toolkit.capture.detect import Detection, merge_mirror_pass
 from toolkit.capture.lift import fit_segment_depths, lifted_points
-from toolkit.model.keypoints import LAYOUTS
+from toolkit.model.keypoints import LAYOUTS, mirror_order
 
 BODY25 = LAYOUTS["body25"]
 FLEXION = (("LShoulder", "LElbow", "LWrist"), ("RShoulder", "RElbow", "RWrist"), ("LHip", "LKnee", "LAnkle"),
@@ -149,3 +149,50 @@ def test_thigh_and_shin_are_held_at_one_common_length(jump):
     separate = gap(fit_segment_depths(rays, noisy, noisy, np.ones(depth.shape), BODY25, equal=()))
     pooled = gap(fit_segment_depths(rays, noisy, noisy, np.ones(depth.shape), BODY25))
     assert separate > 0.06 and abs(pooled) < 0.5 * separate
+
+
+def _mirrored_pass(detection, width, depth_noise_m, seed):
+    """What BlazePose gives on the frames mirrored left to right: pixels at width - x, world x negated, left and
+    right swapped (the person in the mirrored frame has their left where the right was), its own depth noise."""
+    order = list(mirror_order("blazepose33"))
+    keypoints = detection.keypoints[:, order].copy()
+    keypoints[..., 0] = width - keypoints[..., 0]
+    world = detection.world[:, order].copy()
+    world[..., 0] *= -1
+    world[..., 2] += np.random.default_rng(seed).normal(scale=depth_noise_m, size=world.shape[:2])
+    return keypoints, world
+
+
+def test_the_mirror_pass_is_turned_back_and_averaged(jump):
+    truth25, camera = jump
+    truth33 = _as_blazepose33(truth25)
+    exact = _detection(truth33, camera, 0.0)
+    first = _detection(truth33, camera, 0.05, seed=4)
+    width = camera.size[0]
+    keypoints, world = _mirrored_pass(exact, width, 0.05, seed=5)
+    merged = merge_mirror_pass(first.keypoints, first.world, keypoints, world, width)
+    # x and y agree exactly after turning back; the depth noise of two independent passes averages down.
+    assert np.allclose(merged[..., :2], exact.world[..., :2])
+    before = np.std(first.world[..., 2] - exact.world[..., 2])
+    after = np.std(merged[..., 2] - exact.world[..., 2])
+    assert 0.6 * before < after < 0.8 * before                  # 1 / sqrt(2) of it
+    # The mirrored pass labelling a stretch of frames the wrong way round by itself changes nothing; frames where
+    # it found nobody keep the first pass's landmarks.
+    order = list(mirror_order("blazepose33"))
+    keypoints2, world2 = keypoints.copy(), world.copy()
+    keypoints2[10:20], world2[10:20] = keypoints[10:20][:, order], world[10:20][:, order]
+    keypoints2[30], world2[30] = 0.0, np.nan
+    again = merge_mirror_pass(first.keypoints, first.world, keypoints2, world2, width)
+    assert np.allclose(np.delete(again, 30, axis=0), np.delete(merged, 30, axis=0))
+    assert np.array_equal(again[30], first.world[30])
+
+
+def test_lifting_from_both_passes_is_closer_than_from_one(jump):
+    truth25, camera = jump
+    truth33 = _as_blazepose33(truth25)
+    first = _detection(truth33, camera, 0.05, seed=6)
+    keypoints, world = _mirrored_pass(_detection(truth33, camera, 0.0), camera.size[0], 0.05, seed=7)
+    both = Detection(path=None, keypoints=first.keypoints, mirror_pass=True, fps=30.0, size=camera.size, seconds=1.0,
+                     world=merge_mirror_pass(first.keypoints, first.world, keypoints, world, camera.size[0]))
+    assert flexion_error(lifted_points(both, camera), truth25) < 0.85 * flexion_error(lifted_points(first, camera),
+                                                                                        truth25)

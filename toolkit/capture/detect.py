@@ -59,6 +59,7 @@ class Detection:
     seconds: float             # time spent detecting (decoding included)
     dropped: int = 0           # re-detections taken for another person
     stride: int = 1            # every stride-th frame of the video was detected (fps is the video's / stride)
+    mirror_pass: bool = False  # world is the mean of each frame's and its horizontally mirrored copy's landmarks
 
     @property
     def found(self) -> np.ndarray:
@@ -162,8 +163,13 @@ def open_video(path: str | Path):
 
 
 def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence: float = 0.5,
-                 max_fps: float | None = None, max_side: int = 960) -> Detection:
+                 max_fps: float | None = None, max_side: int = 960, mirror_pass: bool = False) -> Detection:
     """BlazePose keypoints of the one person in every frame of a video.
+
+    With ``mirror_pass``, each frame is also detected mirrored left to right (a second tracker),
+    and the metric 3D landmarks are the mean of both (:func:`merge_mirror_pass`): the depth a
+    single view lifts from is then less the detector's bias, at twice the detector's time. The
+    pixel keypoints stay the first pass's.
 
     With ``max_fps``, a faster video is detected every ``floor(fps / max_fps)``-th frame
     (a 60 fps video at 30 fps for tracks at 24-30 fps); the detection's ``fps`` says the rate.
@@ -186,11 +192,13 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
     mediapipe = require_mediapipe()
     started = time.perf_counter()
     keypoints, world = [], []
+    mirrored_keypoints, mirrored_world = [], []
     dropped = 0
     last_box = None
-    with mediapipe.solutions.pose.Pose(static_image_mode=False, model_complexity=model_complexity,
-                                       smooth_landmarks=False, min_detection_confidence=min_confidence,
-                                       min_tracking_confidence=min_confidence) as pose:
+    options = dict(static_image_mode=False, model_complexity=model_complexity, smooth_landmarks=False,
+                   min_detection_confidence=min_confidence, min_tracking_confidence=min_confidence)
+    with mediapipe.solutions.pose.Pose(**options) as pose, \
+            (mediapipe.solutions.pose.Pose(**options) if mirror_pass else _no_pose()) as mirrored_pose:
         tracking = False
         index = -1
         while True:
@@ -206,7 +214,15 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
             if max(h, w) > max_side:   # BlazePose looks at 224-256 px crops: a smaller frame is as good, and cheaper
                 f = max_side / max(h, w)
                 image = cv2.resize(image, (round(w * f), round(h * f)), interpolation=cv2.INTER_AREA)
-            result = pose.process(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
+            rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+            result = pose.process(rgb)
+            if mirrored_pose is not None:
+                mirrored = mirrored_pose.process(np.ascontiguousarray(rgb[:, ::-1]))
+                found = mirrored.pose_landmarks is not None
+                mirrored_keypoints.append(np.array([(p.x * w, p.y * h, p.visibility) for p in
+                                                    mirrored.pose_landmarks.landmark]) if found else np.zeros((33, 3)))
+                mirrored_world.append(np.array([(p.x, p.y, p.z) for p in mirrored.pose_world_landmarks.landmark])
+                                      if found else np.full((33, 3), np.nan))
             if result.pose_landmarks is None:
                 keypoints.append(np.zeros((33, 3)))
                 world.append(np.full((33, 3), np.nan))
@@ -229,11 +245,50 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
     seconds = time.perf_counter() - started
     if not keypoints:
         raise ReadError("the video has no frames OpenCV can decode", path=path)
-    detection = Detection(path=path, keypoints=np.stack(keypoints), world=np.stack(world), fps=fps / stride,
-                          size=size, seconds=seconds, dropped=dropped, stride=stride)
+    keypoints, world = np.stack(keypoints), np.stack(world)
+    if mirror_pass:
+        world = merge_mirror_pass(keypoints, world, np.stack(mirrored_keypoints), np.stack(mirrored_world), size[0])
+    detection = Detection(path=path, keypoints=keypoints, world=world, fps=fps / stride, size=size,
+                          seconds=seconds, dropped=dropped, stride=stride, mirror_pass=mirror_pass)
     if not detection.found.any():
         raise ReadError(f"no person found in any of its {len(keypoints)} frames", path=path)
     return detection
+
+
+@contextmanager
+def _no_pose():
+    """Stands in for the mirrored pass's tracker when there is none."""
+    yield None
+
+
+def merge_mirror_pass(keypoints: np.ndarray, world: np.ndarray, mirrored_keypoints: np.ndarray,
+                      mirrored_world: np.ndarray, width: float) -> np.ndarray:
+    """The metric landmarks (F, 33, 3) averaged with those of the horizontally mirrored frames.
+
+    ``keypoints`` (F, 33, 3) and ``world`` (F, 33, 3) are BlazePose's on the frames as they are
+    (pixels and visibility; meters, camera axes); ``mirrored_keypoints`` and ``mirrored_world``
+    its output on the same frames mirrored left to right, in the mirrored frame's pixels
+    (``width`` pixels wide). The mirrored pass is turned back (x to ``width - x`` and to ``-x``,
+    left and right swapped) and, frame by frame, its labels are put the way round whose pixels
+    lie nearer the first pass's (either pass may have mirrored the body by itself). Frames where
+    either pass found no person keep the first pass's landmarks.
+    """
+    from ..model.keypoints import mirror_order
+
+    order = list(mirror_order("blazepose33"))
+    back = np.asarray(mirrored_keypoints, dtype=np.float64)[:, order].copy()
+    back[..., 0] = width - back[..., 0]
+    back_world = np.asarray(mirrored_world, dtype=np.float64)[:, order].copy()
+    back_world[..., 0] *= -1
+    kept = np.median(np.linalg.norm(back[..., :2] - keypoints[..., :2], axis=-1), axis=1)
+    swapped = np.median(np.linalg.norm(back[:, order, :2] - keypoints[..., :2], axis=-1), axis=1)
+    flip = swapped < kept
+    back_world[flip] = back_world[flip][:, order]
+    both = np.any(keypoints[..., 2] > 0, axis=1) & np.any(back[..., 2] > 0, axis=1) \
+        & np.all(np.isfinite(world), axis=(1, 2)) & np.all(np.isfinite(back_world), axis=(1, 2))
+    out = np.array(world, dtype=np.float64, copy=True)
+    out[both] = (out[both] + back_world[both]) / 2
+    return out
 
 
 def detect_videos(paths: list[Path], *, workers: int | None = None, **options) -> list[Detection]:

@@ -30,8 +30,8 @@ from .detect import Detection, to_layout, world_to_layout
 from .pipeline import CaptureResult, capture_views
 
 LIMITATION = ("one view: a single view cannot resolve depth; it is BlazePose's learned estimate held to constant "
-              "limb lengths, not triangulated (elbow and knee flexion within a median 8-10.5 degrees of a four-view "
-              "reconstruction on real footage, a limb turned away from the camera up to 31 degrees off; body "
+              "limb lengths, not triangulated (elbow and knee flexion within a median 7.4-9.6 degrees of a four-view "
+              "reconstruction on real footage, a limb turned away from the camera up to 29 degrees off; body "
               "heading and root depth much less certain)")
 
 #: The segments whose lengths :func:`fit_segment_depths` holds at their clip medians: the limbs and the torso's sides.
@@ -252,7 +252,8 @@ def lift_one_view(detection: Detection, camera: Camera | None = None, *, video_f
                   frames_with_person=int(detection.found.sum()), calibrated=camera is not None,
                   depth=("pixel rays, BlazePose's relative depths fitted to clip-median limb and torso lengths"
                          if camera is not None and camera.model == "pinhole"
-                         else "BlazePose's metric landmarks as they are"),
+                         else "BlazePose's metric landmarks as they are")
+                  + (" (landmarks averaged with the mirrored frames')" if detection.mirror_pass else ""),
                   detector_fps=round(detection.keypoints.shape[0] / max(detection.seconds, 1e-9), 1))
     points[~seen] = np.nan
     return CaptureResult(tracks=result.tracks, keyframes=result.keyframes, report=report, points=points,

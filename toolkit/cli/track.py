@@ -16,7 +16,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "synchronized calibrated views, triangulate them, solve the canonical joints' "
                                    "Euler angles (from the canonical T-pose) at every frame, keep the keyframes, "
                                    "slerp them to --rate fps and write a track file for `toolkit convert --motion`. One video alone is lifted from the detector's own "
-                                   "3D landmarks (with a calibration: on the pixels' rays, depths fitted to constant "
+                                   "3D landmarks (detected on each frame and its mirror image, averaged; with a calibration: on the pixels' rays, depths fitted to constant "
                                    "limb lengths; a single view cannot resolve depth, see the report's limitation).")
     p.add_argument("--front", type=Path, help="front view: a video, an OpenPose folder or a COCO-17 JSON file")
     p.add_argument("--side", type=Path, help="side view, the same kind")
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     if args.detect_fps < 0:
         raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {args.detect_fps:g}")
     views = load_views(specs, layout=args.keypoint_layout, markers=markers, keypoint_fps=args.fps,
-                        detect_fps=args.detect_fps or None)
+                        detect_fps=args.detect_fps or None, mirror_pass=len(specs) == 1)
     video_fps = check_rates(views) or DEFAULT_FPS      # the keypoints' rate (a detected video's may be decimated)
     if len(views) == 1:
         return _run_one_view(args, views[0], cameras, video_fps, limits)
