@@ -279,6 +279,7 @@ def test_track_from_videos_with_points_and_report(tmp_path, capsys):
     assert report["video_fps"] == 60 and report["views"] == 3
     names = [v["name"] for v in report["per_view"]]
     assert names == ["cam01", "cam04", "cam02"] and report["per_view"][2]["mirrored_frames"] == 11
+    assert all(v["people_in_view"] == 1 and v["other_person_dropped"] == 0 for v in report["per_view"])
     assert "the calibration 544x960" in report["per_view"][0]["notes"][0]
     assert report["refine_calibration"]["reprojection_px_after"] < report["refine_calibration"][
         "reprojection_px_before"]
@@ -331,6 +332,116 @@ def test_one_video_is_lifted(tmp_path, capsys):
     points = read_trc(tmp_path / "one.trc").points
     legs = np.linalg.norm(points[:, BODY25.index("LHip")] - points[:, BODY25.index("LAnkle")], axis=-1)
     assert 0.6 < np.median(legs) < 1.1
+
+
+# --- one person per video: composites of the clip with a second person -----------------------------------------
+
+def _clip_frames(name: str) -> list:
+    import cv2
+
+    capture = cv2.VideoCapture(str(CLIP / f"{name}.mp4"))
+    frames = []
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            return frames
+        frames.append(image)
+
+
+def _composite(frame, second: bool, subject_scale=1.0, second_scale=0.9, hidden=False):
+    """The subject (``frame``) on the left and, with ``second``, a mirrored copy scaled by ``second_scale`` on the
+    right, on black; ``hidden`` covers the subject with grey. The canvas is the same with or without the copy."""
+    import cv2
+
+    a = cv2.resize(frame, None, fx=subject_scale, fy=subject_scale, interpolation=cv2.INTER_AREA)
+    b = cv2.resize(frame[:, ::-1], None, fx=second_scale, fy=second_scale, interpolation=cv2.INTER_AREA)
+    canvas = np.zeros((frame.shape[0], a.shape[1] + b.shape[1], 3), np.uint8)
+    y = (frame.shape[0] - a.shape[0]) // 2
+    canvas[y:y + a.shape[0], :a.shape[1]] = 90 if hidden else a
+    if second:
+        y = (frame.shape[0] - b.shape[0]) // 2
+        canvas[y:y + b.shape[0], a.shape[1]:] = b
+    return canvas
+
+
+@pytest.fixture(scope="module")
+def two_people(tmp_path_factory):
+    """Detections of composites (lossless FFV1, 10 fps: the detector counts people every 5 frames) and of the same
+    pixels without the second person."""
+    import cv2
+
+    from toolkit.capture.detect import detect_videos
+
+    frames = _clip_frames("cam01")[:12]
+    folder = tmp_path_factory.mktemp("two_people")
+    hidden = (7, 8)
+    cases = {
+        "alone": [_composite(f, False) for f in frames],
+        "beside": [_composite(f, True) for f in frames],                          # from the start, smaller
+        "walks_in": [_composite(f, k >= 6) for k, f in enumerate(frames)],
+        "alone_small_hidden": [_composite(f, False, 0.85, 1.0, k in hidden) for k, f in enumerate(frames)],
+        # larger than the subject for frames 4-10, while the subject is hidden for two frames
+        "larger_while_hidden": [_composite(f, 4 <= k <= 10, 0.85, 1.0, k in hidden) for k, f in enumerate(frames)],
+    }
+    for name, images in cases.items():
+        writer = cv2.VideoWriter(str(folder / f"{name}.avi"), cv2.VideoWriter_fourcc(*"FFV1"), 10,
+                                 images[0].shape[1::-1])
+        for image in images:
+            writer.write(image)
+        writer.release()
+    return dict(zip(cases, detect_videos([folder / f"{name}.avi" for name in cases])))
+
+
+def _per_frame_px(a, b) -> np.ndarray:
+    """(F,) median distance between two detections' keypoints, pixels."""
+    return np.median(np.linalg.norm(a.keypoints[..., :2] - b.keypoints[..., :2], axis=-1), axis=1)
+
+
+def test_one_person_video_gives_mediapipes_own_keypoints(clip_detections):
+    """The graph cut in two gives, on a video with one person, what `solutions.pose.Pose` gives, to the bit."""
+    import cv2
+
+    from toolkit.capture.detect import require_mediapipe
+
+    mediapipe = require_mediapipe()
+    keypoints, world = [], []
+    with mediapipe.solutions.pose.Pose(static_image_mode=False, model_complexity=1, smooth_landmarks=False,
+                                       min_detection_confidence=0.5, min_tracking_confidence=0.5) as pose:
+        for image in _clip_frames("cam01"):
+            result = pose.process(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
+            keypoints.append([(p.x * 540, p.y * 960, p.visibility) for p in result.pose_landmarks.landmark])
+            world.append([(p.x, p.y, p.z) for p in result.pose_world_landmarks.landmark])
+    assert np.array_equal(clip_detections[0].keypoints, np.array(keypoints))
+    assert np.array_equal(clip_detections[0].world, np.array(world))
+    assert all(d.people == 1 and d.dropped == 0 for d in clip_detections)
+
+
+def test_a_smaller_second_person_from_the_start_is_not_followed(two_people):
+    # MediaPipe's own choice (its detector's best score) is the smaller copy here: 465-546 px off in every frame.
+    alone, beside = two_people["alone"], two_people["beside"]
+    assert beside.found.all() and beside.people == 2 and beside.dropped == 0
+    assert np.all(_per_frame_px(beside, alone) < 4)          # the subject in every frame (measured: 1.2-2.5 px)
+
+
+def test_a_second_person_walking_in_changes_nothing(two_people):
+    walks_in = two_people["walks_in"]
+    assert walks_in.found.all() and walks_in.people == 2 and walks_in.dropped == 0
+    assert np.all(_per_frame_px(walks_in, two_people["alone"]) < 1)
+
+
+def test_the_subject_hidden_beside_a_larger_person_is_found_again(two_people):
+    # Hidden in frames 7-8: MediaPipe's landmark model loses them at 7; at 8 its detector finds only the other
+    # person (larger than the subject), which the followed one must not become; at 9 the subject is back.
+    alone, other = two_people["alone_small_hidden"], two_people["larger_while_hidden"]
+    assert np.array_equal(other.found, alone.found) and not other.found[[7, 8]].any() and alone.found.sum() == 10
+    assert other.dropped == 1 and other.people == 2 and alone.people == 1
+    assert np.all(_per_frame_px(other, alone)[other.found] < 4)
+
+
+def test_detect_says_how_many_people_were_in_view(two_people, tmp_path, capsys):
+    path = two_people["beside"].path
+    assert main(["detect", str(path), "-o", str(tmp_path / "kp")]) == 0
+    assert "2 people in view: followed the largest, 0 frames with only someone else" in capsys.readouterr().out
 
 
 # --- bad input: exit 2, one line, no output -------------------------------------------------------------------

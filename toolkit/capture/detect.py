@@ -5,11 +5,27 @@ The detector is MediaPipe's BlazePose (``mediapipe==0.10.14``, whose wheel ships
 dependency: ``pip install "toolkit[video]"`` then ``pip install --no-deps mediapipe==0.10.14``
 (``make`` does both; docs/capture.md says why it is two steps).
 
-One person per video: MediaPipe's tracker follows the person it found from frame to frame
-(the region of interest of a frame comes from the landmarks of the previous one) and the
-person detector runs again only when the track is lost; a re-detection whose box lies more
-than one body height away from the last tracked box is taken for someone else and dropped
-(its frame counts as "no person").
+One person per video, the largest when first found, then the same one. MediaPipe's BlazePose
+graph runs its person detector when it follows nobody and keeps the first person of the list
+(the best score, not the largest: a smaller second person can come first), then follows that
+person from frame to frame (the region of interest of a frame comes from the landmarks of the
+previous one). We run the same graph cut in two at that choice (:class:`_BlazePose`, the
+solution's own subgraphs and options, so a one-person video gives the solution's keypoints to
+the bit): the person detector with everyone it finds, and the landmark model on the region we
+choose. The choice (:class:`_Follower`) is simple:
+
+- nobody followed yet: the largest person found (BlazePose's circle around the body);
+- following: the previous frame's landmarks place the region, as in MediaPipe's own tracking,
+  so a second person who walks in, or is larger for a few frames, changes nothing;
+- the followed person lost (the landmark model's presence below ``min_confidence``): at the next
+  detection, the person within one body size of where they were last seen and of 0.5-2 times
+  their size, the closest; when only other people are found, that frame has no person
+  (``Detection.dropped`` counts such frames) and we keep waiting for them.
+
+The person detector also looks twice a second of video while following, only to count the
+people in view (``Detection.people``, the most in one frame), said by ``toolkit detect`` and in
+the track report. Like MediaPipe's, the detector is made for a person who fills much of the
+frame: people far smaller than the largest (a bystander in the background) are not found at all.
 
 Keypoints are pixels ``(x, y)`` of the video's frames and a confidence, BlazePose's
 landmark visibility; the ``world`` landmarks are BlazePose's own metric 3D estimate
@@ -57,7 +73,8 @@ class Detection:
     fps: float
     size: tuple[int, int]      # frame width, height in pixels
     seconds: float             # time spent detecting (decoding included)
-    dropped: int = 0           # re-detections taken for another person
+    dropped: int = 0           # frames in which the person detector found only people other than the one followed
+    people: int = 1            # the most people the person detector found in one frame (looked twice a second)
     stride: int = 1            # every stride-th frame of the video was detected (fps is the video's / stride)
 
     @property
@@ -163,7 +180,7 @@ def open_video(path: str | Path):
 
 def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence: float = 0.5,
                  max_fps: float | None = None, max_side: int = 960) -> Detection:
-    """BlazePose keypoints of the one person in every frame of a video.
+    """BlazePose keypoints of the one person followed in every frame of a video (see the module's docstring).
 
     With ``max_fps``, a faster video is detected every ``floor(fps / max_fps)``-th frame
     (a 60 fps video at 30 fps for tracks at 24-30 fps); the detection's ``fps`` says the rate.
@@ -183,16 +200,14 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
     path = Path(path)
     capture, fps, size = open_video(path)
     stride = max(1, int(fps // max_fps)) if max_fps else 1
-    mediapipe = require_mediapipe()
+    check_every = max(1, round(fps / stride / 2))       # count the people in view twice a second of video
+    pose = _BlazePose(model_complexity, min_confidence)
     started = time.perf_counter()
     keypoints, world = [], []
-    dropped = 0
-    last_box = None
-    with mediapipe.solutions.pose.Pose(static_image_mode=False, model_complexity=model_complexity,
-                                       smooth_landmarks=False, min_detection_confidence=min_confidence,
-                                       min_tracking_confidence=min_confidence) as pose:
-        tracking = False
+    follower = _Follower()
+    try:
         index = -1
+        processed = 0
         while True:
             index += 1
             if index % stride:
@@ -206,34 +221,166 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
             if max(h, w) > max_side:   # BlazePose looks at 224-256 px crops: a smaller frame is as good, and cheaper
                 f = max_side / max(h, w)
                 image = cv2.resize(image, (round(w * f), round(h * f)), interpolation=cv2.INTER_AREA)
-            result = pose.process(cv2.cvtColor(image, cv2.COLOR_BGR2RGB))
-            if result.pose_landmarks is None:
+            rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+            roi = follower.roi
+            if roi is None or processed % check_every == 0:
+                roi = follower.choose(pose.people(rgb), (w, h))
+            processed += 1
+            found = pose.landmarks(rgb, roi)
+            if found is None:
+                follower.lost()
                 keypoints.append(np.zeros((33, 3)))
                 world.append(np.full((33, 3), np.nan))
-                tracking = False
                 continue
-            px = np.array([(p.x * w, p.y * h, p.visibility) for p in result.pose_landmarks.landmark])
-            box = np.concatenate([px[:, :2].min(axis=0), px[:, :2].max(axis=0)])
-            if not tracking and last_box is not None:
-                height = max(last_box[3] - last_box[1], 1.0)
-                jump = np.linalg.norm((box[:2] + box[2:]) / 2 - (last_box[:2] + last_box[2:]) / 2)
-                if jump > height:  # someone else: keep following the first person
-                    keypoints.append(np.zeros((33, 3)))
-                    world.append(np.full((33, 3), np.nan))
-                    dropped += 1
-                    continue
-            tracking, last_box = True, box
-            keypoints.append(px)
-            world.append(np.array([(p.x, p.y, p.z) for p in result.pose_world_landmarks.landmark]))
-    capture.release()
+            px, metric, next_roi = found
+            follower.followed(next_roi, (w, h))
+            keypoints.append(px * [w, h, 1.0])
+            world.append(metric)
+    finally:
+        capture.release()
+        pose.close()
     seconds = time.perf_counter() - started
     if not keypoints:
         raise ReadError("the video has no frames OpenCV can decode", path=path)
     detection = Detection(path=path, keypoints=np.stack(keypoints), world=np.stack(world), fps=fps / stride,
-                          size=size, seconds=seconds, dropped=dropped, stride=stride)
+                          size=size, seconds=seconds, dropped=follower.dropped, stride=stride,
+                          people=follower.people)
     if not detection.found.any():
         raise ReadError(f"no person found in any of its {len(keypoints)} frames", path=path)
     return detection
+
+
+# MediaPipe's own BlazePose graph (mediapipe/modules/pose_landmark/pose_landmark_cpu), cut in two at the place where
+# it keeps the first person of the detector's list: the person detector with every person it finds, and the landmark
+# model on the region of interest the caller gives (from the detector, or from the previous frame's landmarks). The
+# subgraphs and options are the solution's (smoothing off, as detect_video always ran it), so on a video with one
+# person the keypoints are the ones `solutions.pose.Pose` gives, to the bit.
+_PEOPLE_GRAPH = """
+input_stream: "image"
+output_stream: "rois"
+node { calculator: "PoseDetectionCpu" input_stream: "IMAGE:image" output_stream: "DETECTIONS:detections" }
+node { calculator: "ImagePropertiesCalculator" input_stream: "IMAGE_CPU:image" output_stream: "SIZE:image_size" }
+node { calculator: "AlignmentPointsRectsCalculator" input_stream: "DETECTIONS:detections"
+       input_stream: "IMAGE_SIZE:image_size" output_stream: "NORM_RECTS:raw_rois"
+       options { [mediapipe.DetectionsToRectsCalculatorOptions.ext] { rotation_vector_start_keypoint_index: 0
+                 rotation_vector_end_keypoint_index: 1 rotation_vector_target_angle_degrees: 90 } } }
+node { calculator: "RectTransformationCalculator" input_stream: "NORM_RECTS:raw_rois"
+       input_stream: "IMAGE_SIZE:image_size" output_stream: "rois"
+       options { [mediapipe.RectTransformationCalculatorOptions.ext] { scale_x: 1.25 scale_y: 1.25
+                 square_long: true } } }
+"""
+_LANDMARK_GRAPH = """
+input_stream: "image"
+input_stream: "roi"
+input_side_packet: "model_complexity"
+input_side_packet: "enable_segmentation"
+input_side_packet: "smooth_landmarks"
+output_stream: "landmarks"
+output_stream: "world"
+output_stream: "next_roi"
+node { calculator: "PoseLandmarkByRoiCpu" input_side_packet: "MODEL_COMPLEXITY:model_complexity"
+       input_side_packet: "ENABLE_SEGMENTATION:enable_segmentation" input_stream: "IMAGE:image"
+       input_stream: "ROI:roi" output_stream: "LANDMARKS:raw_landmarks"
+       output_stream: "AUXILIARY_LANDMARKS:raw_aux" output_stream: "WORLD_LANDMARKS:raw_world" }
+node { calculator: "ImagePropertiesCalculator" input_stream: "IMAGE_CPU:image" output_stream: "SIZE:image_size" }
+node { calculator: "PoseLandmarkFiltering" input_side_packet: "ENABLE:smooth_landmarks"
+       input_stream: "IMAGE_SIZE:image_size" input_stream: "NORM_LANDMARKS:raw_landmarks"
+       input_stream: "AUX_NORM_LANDMARKS:raw_aux" input_stream: "WORLD_LANDMARKS:raw_world"
+       output_stream: "FILTERED_NORM_LANDMARKS:landmarks" output_stream: "FILTERED_AUX_NORM_LANDMARKS:aux"
+       output_stream: "FILTERED_WORLD_LANDMARKS:world" }
+node { calculator: "PoseLandmarksToRoi" input_stream: "LANDMARKS:aux" input_stream: "IMAGE_SIZE:image_size"
+       output_stream: "ROI:next_roi" }
+"""
+
+
+class _BlazePose:
+    """BlazePose's person detector (every person) and its landmark model (one region), two MediaPipe graphs."""
+
+    def __init__(self, model_complexity: int, min_confidence: float):
+        require_mediapipe()
+        from google.protobuf import text_format
+        from mediapipe.framework import calculator_pb2
+        from mediapipe.python.solution_base import SolutionBase
+
+        def graph(text: str) -> calculator_pb2.CalculatorGraphConfig:
+            return text_format.Parse(text, calculator_pb2.CalculatorGraphConfig())
+
+        self._people = SolutionBase(graph_config=graph(_PEOPLE_GRAPH), outputs=["rois"], calculator_params={
+            "posedetectioncpu__TensorsToDetectionsCalculator.min_score_thresh": min_confidence})
+        try:
+            self._landmarks = SolutionBase(
+                graph_config=graph(_LANDMARK_GRAPH), outputs=["landmarks", "world", "next_roi"],
+                side_inputs={"model_complexity": model_complexity, "enable_segmentation": False,
+                             "smooth_landmarks": False},
+                calculator_params={"poselandmarkbyroicpu__tensorstoposelandmarksandsegmentation__"
+                                   "ThresholdingCalculator.threshold": min_confidence})
+        except BaseException:
+            self._people.close()
+            raise
+
+    def people(self, rgb: np.ndarray) -> list:
+        """The regions of interest (``NormalizedRect``: centre between the hips, a square side of 1.25 times
+        the circle around the body, its tilt) of everyone the person detector finds, its best first."""
+        return list(self._people.process(rgb).rois or [])
+
+    def landmarks(self, rgb: np.ndarray, roi) -> tuple[np.ndarray, np.ndarray, object] | None:
+        """(33, 3) landmarks (x, y as fractions of the frame, visibility), (33, 3) metric landmarks and the
+        region of the next frame, or None when the model finds no person in ``roi`` (or ``roi`` is None).
+
+        Every frame goes through the graph, with or without a region, as in MediaPipe's own graph: its
+        smoothing of the landmarks that place the next region starts again after a frame without a person.
+        """
+        out = self._landmarks.process({"image": rgb} if roi is None else {"image": rgb, "roi": roi})
+        if roi is None or out.landmarks is None or out.world is None:
+            return None
+        px = np.array([(p.x, p.y, p.visibility) for p in out.landmarks.landmark])
+        metric = np.array([(p.x, p.y, p.z) for p in out.world.landmark])
+        return px, metric, out.next_roi
+
+    def close(self) -> None:
+        self._people.close()
+        self._landmarks.close()
+
+
+def _region(roi, frame: tuple[int, int]) -> np.ndarray:
+    """A region of interest as pixels: centre x, centre y and body size (the circle around the body, its diameter)."""
+    w, h = frame
+    return np.array([roi.x_center * w, roi.y_center * h, roi.width * w / 1.25])
+
+
+class _Follower:
+    """Which of the people found is the one followed (see the module's docstring); counts what it saw."""
+
+    def __init__(self):
+        self.roi = None           # the next frame's region, from the followed person's landmarks
+        self.last = None          # (3,) the followed person's last region: centre x, y and body size, pixels
+        self.people = 0           # the most people the person detector found in one frame
+        self.dropped = 0          # frames in which only someone else was found
+
+    def choose(self, rois: list, frame: tuple[int, int]):
+        """The region to run the landmark model on this frame (None: nobody to follow here)."""
+        self.people = max(self.people, len(rois))
+        if self.roi is not None:              # following: the detector only counts
+            return self.roi
+        if not rois:
+            return None
+        regions = np.array([_region(r, frame) for r in rois])
+        if self.last is None:                 # the first person found: the largest
+            return rois[int(np.argmax(regions[:, 2]))]
+        distance = np.linalg.norm(regions[:, :2] - self.last[:2], axis=1)
+        ratio = regions[:, 2] / self.last[2]
+        same = (distance <= self.last[2]) & (ratio >= 0.5) & (ratio <= 2.0)
+        if not same.any():                    # only someone else: keep waiting for the followed person
+            self.dropped += 1
+            return None
+        return rois[int(np.argmin(np.where(same, distance, np.inf)))]
+
+    def followed(self, next_roi, frame: tuple[int, int]) -> None:
+        self.roi = next_roi
+        self.last = _region(next_roi, frame)
+
+    def lost(self) -> None:
+        self.roi = None
 
 
 def detect_videos(paths: list[Path], *, workers: int | None = None, **options) -> list[Detection]:

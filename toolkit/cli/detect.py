@@ -42,6 +42,10 @@ def run(args: argparse.Namespace) -> int:
     write_files_atomically(files)
     for detection in detections:
         frames = detection.keypoints.shape[0]
+        people = ""
+        if detection.people > 1:
+            people = (f"; {detection.people} people in view: followed the largest, "
+                      f"{detection.dropped} frames with only someone else")
         print(f"{detection.path.name}: a person in {int(detection.found.sum())} of {frames} frames "
-              f"({frames / max(detection.seconds, 1e-9):.1f} frames/s) -> {args.output / detection.path.stem}")
+              f"({frames / max(detection.seconds, 1e-9):.1f} frames/s{people}) -> {args.output / detection.path.stem}")
     return 0

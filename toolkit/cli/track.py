@@ -152,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
             entry.update(detector="BlazePose (mediapipe 0.10.14, full)",
                          frames_with_person=int(view.detection.found.sum()),
                          detector_fps=round(view.keypoints.shape[0] / max(view.detection.seconds, 1e-9), 1),
+                         people_in_view=view.detection.people,
                          other_person_dropped=view.detection.dropped)
         if view.notes:
             entry["notes"] = view.notes
