@@ -366,7 +366,7 @@ def _composite(frame, second: bool, subject_scale=1.0, second_scale=0.9, hidden=
 
 @pytest.fixture(scope="module")
 def two_people(tmp_path_factory):
-    """Detections of composites (lossless FFV1, 10 fps: the detector counts people every 5 frames) and of the same
+    """Detections of composites (lossless FFV1, 10 fps: the detector counts people every 10 frames) and of the same
     pixels without the second person."""
     import cv2
 

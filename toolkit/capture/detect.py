@@ -22,7 +22,7 @@ choose. The choice (:class:`_Follower`) is simple:
   their size, the closest; when only other people are found, that frame has no person
   (``Detection.dropped`` counts such frames) and we keep waiting for them.
 
-The person detector also looks twice a second of video while following, only to count the
+The person detector also looks once a second of video while following, only to count the
 people in view (``Detection.people``, the most in one frame), said by ``toolkit detect`` and in
 the track report. Like MediaPipe's, the detector is made for a person who fills much of the
 frame: people far smaller than the largest (a bystander in the background) are not found at all.
@@ -74,7 +74,7 @@ class Detection:
     size: tuple[int, int]      # frame width, height in pixels
     seconds: float             # time spent detecting (decoding included)
     dropped: int = 0           # frames in which the person detector found only people other than the one followed
-    people: int = 1            # the most people the person detector found in one frame (looked twice a second)
+    people: int = 1            # the most people the person detector found in one frame (looked once a second)
     stride: int = 1            # every stride-th frame of the video was detected (fps is the video's / stride)
 
     @property
@@ -200,7 +200,7 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
     path = Path(path)
     capture, fps, size = open_video(path)
     stride = max(1, int(fps // max_fps)) if max_fps else 1
-    check_every = max(1, round(fps / stride / 2))       # count the people in view twice a second of video
+    check_every = max(1, round(fps / stride))           # count the people in view once a second of video
     pose = _BlazePose(model_complexity, min_confidence)
     started = time.perf_counter()
     keypoints, world = [], []
