@@ -247,6 +247,23 @@ def test_detector_on_a_real_clip(clip_detections):
     assert 0.3 < np.median(thigh) < 0.55 and 0.3 < np.median(shin) < 0.55
 
 
+def test_the_mirror_pass_keeps_the_pixels_and_averages_the_depths(clip_detections):
+    """One-view lifting's second, mirrored detector pass on real frames: the same person in every frame, the
+    first pass's pixels unchanged, metric landmarks moved by averaging (not replaced, not mirrored)."""
+    from toolkit.capture.detect import detect_video
+
+    first = clip_detections[0]                                        # cam01, the plain pass
+    both = detect_video(CLIP / "cam01.mp4", mirror_pass=True)
+    assert both.mirror_pass and not first.mirror_pass and both.found.all()
+    np.testing.assert_array_equal(both.keypoints, first.keypoints)
+    moved = np.linalg.norm(both.world - first.world, axis=-1)           # (F, 33) meters
+    assert 0.001 < np.median(moved) < 0.05                              # averaged with a close second estimate
+    # the left and right of the metric landmarks stay the first pass's: the left hip is still its own hip
+    left, right = first.world[:, 23], first.world[:, 24]
+    merged_left = both.world[:, 23]
+    assert np.all(np.linalg.norm(merged_left - left, axis=-1) < np.linalg.norm(merged_left - right, axis=-1))
+
+
 def test_detect_command_writes_openpose_json_that_track_reads(tmp_path, capsys):
     out = tmp_path / "kp"
     assert main(["detect", str(CLIP / "cam01.mp4"), str(CLIP / "cam04.mp4"), "-o", str(out)]) == 0
