@@ -56,9 +56,79 @@ def _solve(rows: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return points, ok
 
 
+def polish_points(cameras: Sequence[Camera], pixels: np.ndarray, weights: np.ndarray, points: np.ndarray, *,
+                  iterations: int = 10, tolerance_m: float = 1e-7) -> np.ndarray:
+    """Each point moved to the minimum of its weighted reprojection error (the "gold standard" triangulation).
+
+    Minimises ``sum_v w_v |project_v(X) - x_v|^2`` (pixels squared) over the views with
+    ``w_v > 0``, separately for every point, by Levenberg-Marquardt started at ``points``
+    (a DLT's), vectorised over all points at once: the 2x3 Jacobian of every view by one
+    forward-difference step per coordinate through :meth:`Camera.project` (so lens
+    distortion is included), 3x3 normal equations solved per point, a step kept only where
+    it lowers that point's cost. Points seen by fewer than two views, or not finite, are
+    returned as they are.
+
+    Parameters
+    ----------
+    pixels : (F, K, V, 2) array
+        The observed pixels per view.
+    weights : (F, K, V) array
+        Each observation's weight (its confidence; 0 where the view is not used).
+    points : (F, K, 3) array
+        The starting points, meters.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    out = points.copy()
+    live = (np.sum(weights > 0, axis=-1) >= 2) & np.all(np.isfinite(points), axis=-1)
+    if not live.any():
+        return out
+    X = points[live]                                                    # (N, 3)
+    w = weights[live]                                                   # (N, V)
+    uv = np.where(w[..., None] > 0, pixels[live], 0.0)                  # (N, V, 2)
+    N, V = w.shape
+    step = 1e-6 * np.maximum(1.0, np.abs(X).max(axis=-1, keepdims=True))  # meters
+    offsets = np.concatenate([np.zeros((1, 3)), np.eye(3)])             # base + one step per coordinate
+
+    def residuals(Y: np.ndarray, idx: np.ndarray, h: np.ndarray | None = None) -> np.ndarray:
+        """(S, n, V, 2) weighted residuals of the points ``idx`` at Y (S = 1, or 4 with the steps h)."""
+        trial = Y[None] if h is None else Y[None] + offsets[:, None, :] * h[None]
+        res = np.stack([cam.project(trial) for cam in cameras], axis=2) - uv[idx][None]
+        return np.where(w[idx][None, ..., None] > 0, res * np.sqrt(w[idx])[None, ..., None], 0.0)
+
+    with np.errstate(invalid="ignore", over="ignore"):
+        cost = np.sum(residuals(X, np.arange(N))[0] ** 2, axis=(-1, -2))
+        damping = np.full(N, 1e-3)
+        active = np.isfinite(cost)
+        for _ in range(iterations):
+            if not active.any():
+                break
+            idx = np.nonzero(active)[0]
+            Y = X[idx]
+            r = residuals(Y, idx, step[idx])                            # (4, n, V, 2)
+            J = (r[1:] - r[:1]) / step[idx][None, :, :, None]           # (3, n, V, 2): d residual / d coordinate
+            J = J.reshape(3, len(idx), -1).transpose(1, 2, 0)           # (n, 2V, 3)
+            e = r[0].reshape(len(idx), -1)                              # (n, 2V)
+            H = J.transpose(0, 2, 1) @ J                                # (n, 3, 3)
+            g = np.einsum("nrc,nr->nc", J, e)
+            diag = np.einsum("nii->ni", H)
+            A = H + (damping[idx, None] * np.maximum(diag, 1e-12))[..., None] * np.eye(3)
+            ok = np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(g), axis=1)
+            delta = np.zeros_like(Y)
+            delta[ok] = -np.linalg.solve(A[ok], g[ok][..., None])[..., 0]
+            new_cost = np.sum(residuals(Y + delta, idx)[0] ** 2, axis=(-1, -2))
+            better = np.isfinite(new_cost) & (new_cost < cost[idx])
+            X[idx[better]] = Y[better] + delta[better]
+            cost[idx[better]] = new_cost[better]
+            damping[idx] = np.where(better, damping[idx] / 10, damping[idx] * 10)
+            small = np.linalg.norm(delta, axis=-1) < tolerance_m
+            active[idx[small | (damping[idx] > 1e8) | ~ok]] = False
+    out[live] = X
+    return out
+
+
 def triangulate_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], names: tuple[str, ...], *,
                       min_confidence: float = 0.05, outlier_px: float = 25.0,
-                      outlier_ratio: float = 2.5) -> Triangulation:
+                      outlier_ratio: float = 2.5, polish: bool = True) -> Triangulation:
     """Confidence-weighted linear (DLT) triangulation over every view that sees a joint, dropping outlier views.
 
     Each view adds two equations per keypoint, normalized and weighted by the keypoint's
@@ -66,6 +136,12 @@ def triangulate_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], na
     reprojection error is dropped for that joint and frame while that error exceeds both
     ``outlier_px`` pixels and ``outlier_ratio`` times the median of the other views', then
     the point is solved again (down to two views). Works for pinhole and orthographic cameras.
+
+    With ``polish`` (the default), each point is then moved to the minimum of its
+    confidence-weighted reprojection error over the views it kept (:func:`polish_points`,
+    the "gold standard" of Hartley & Zisserman): the DLT minimises an algebraic error, not
+    the pixels. The outlier decisions are the DLT's (each leave-one-out trial is a closed-form
+    solve; the polish moves a point by well under a pixel's worth, against a 25 px threshold).
 
     Parameters
     ----------
@@ -118,6 +194,9 @@ def triangulate_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], na
         f, k = np.nonzero(drop)
         weights[f, k, best_view[f, k]] = 0.0
         points, ok = _solve(rows, weights)
+        view_error = errors_of(points)
+    if polish:
+        points = polish_points(cameras, stack[..., :2], weights, points)
         view_error = errors_of(points)
     used = weights > 0
     view_error = np.where(seen, view_error, np.nan)
