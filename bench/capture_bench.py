@@ -237,7 +237,7 @@ def real_footage(out: Path) -> dict:
     from toolkit.capture.optimize import optimize_triangulation, reprojection_of
     from toolkit.capture.pipeline import capture_views
     from toolkit.capture.refine import refine_rotations
-    from toolkit.capture.triangulate import triangulate_views
+    from toolkit.capture.triangulate import polish_points, triangulate_views
     from toolkit.model.keypoints import LAYOUTS
 
     if not DEMO.is_dir():
@@ -315,6 +315,7 @@ def real_footage(out: Path) -> dict:
         tri = triangulate_views(cs, fixed4, names)
         obs = tri.view_error[tri.used]
         plain = triangulate_views(cs, fixed4, names, outlier_px=np.inf)
+        unpolished = triangulate_views(cs, fixed4, names, polish=False)
         # Like for like: the observations the calibration as given keeps (its outlier decisions), with these cameras.
         masked = [v.copy() for v in fixed4]
         for k, v in enumerate(masked):
@@ -328,6 +329,9 @@ def real_footage(out: Path) -> dict:
                             "median_px_per_point_on_the_given_calibrations_observations":
                                 round(float(np.nanmedian(same.error)), 2),
                             "plain_dlt_median_px_per_point": round(float(np.nanmedian(plain.error)), 2),
+                            "unpolished_dlt_median_px_per_point": round(float(np.nanmedian(unpolished.error)), 2),
+                            "unpolished_dlt_median_px_per_observation": round(float(np.median(
+                                unpolished.view_error[unpolished.used])), 2),
                             "optimized_median_px_per_point": round(float(np.nanmedian(opt_error)), 2)}, opt.points
 
     def lengths(points: np.ndarray) -> dict:
@@ -339,6 +343,17 @@ def real_footage(out: Path) -> dict:
             spreads[f"{a}-{b}"] = round(float(np.std(d) / np.mean(d) * 100), 2)
         return spreads
 
+    # The reprojection polish of the DLT alone: its CPU time for the four views' 100 frames x 25 keypoints.
+    tri4 = triangulate_views([cams[n] for n in order], fixed4, names, polish=False)
+    stack4 = np.stack(fixed4, axis=2)
+    weights4 = np.where(tri4.used, stack4[..., 2], 0.0)
+    c0 = cpu()
+    for _ in range(5):
+        polish_points([cams[n] for n in order], stack4[..., :2], weights4, tri4.points)
+    rows["polish of 100 frames x 25 keypoints x 4 views"] = {"cpu_seconds": round((cpu() - c0) / 5, 4),
+                                                              "points": int(np.isfinite(tri4.points[..., 0]).sum())}
+    print(f"reprojection polish (100 frames x 25 keypoints x 4 views): "
+          f"{rows['polish of 100 frames x 25 keypoints x 4 views']['cpu_seconds']} CPU s")
     for label, c in (("calibration as given", cams), ("refined (4 views)", None)):
         if c is None:
             refined, info = refine_rotations([cams[n] for n in order], [raw[n] for n in order], "body25")
