@@ -1,4 +1,5 @@
-"""3D keypoints from calibrated views: linear (DLT) triangulation and one-view completion."""
+"""3D keypoints from calibrated views: linear (DLT) triangulation polished to the reprojection minimum, and one-view
+completion."""
 from __future__ import annotations
 
 from dataclasses import dataclass
