@@ -141,8 +141,9 @@ def triangulate_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], na
     With ``polish`` (the default), each point is then moved to the minimum of its
     confidence-weighted reprojection error over the views it kept (:func:`polish_points`,
     the "gold standard" of Hartley & Zisserman): the DLT minimises an algebraic error, not
-    the pixels. The outlier decisions are the DLT's (each leave-one-out trial is a closed-form
-    solve; the polish moves a point by well under a pixel's worth, against a 25 px threshold).
+    the pixels. The outlier decisions are the DLT's (each leave-one-out trial stays a
+    closed-form solve; the polish moves a point by about a pixel's worth, against a 25 px
+    threshold).
 
     Parameters
     ----------
