@@ -49,6 +49,25 @@ def test_exact_views_stay_exact(wave):
     assert opt.report["method"] == "optimized" and opt.report["points"] == int(np.isfinite(wave[..., 0]).sum())
 
 
+def test_a_wrong_start_is_solved_back_to_the_exact_points(wave):
+    """Exact views, but the solve starts from points 2 cm (median) off and lengths off by as much: the answer
+    is known (the true points, up to the smoothness prior's millimeter at the wave's sharpest turns), so a
+    solver that returns its start, stops early or minimises something else fails here."""
+    cams = two_views()
+    views = observe(cams, wave)
+    tri = triangulate_views(cams, views, BODY25)
+    start = tri.points + np.random.default_rng(3).normal(0.0, 0.012, tri.points.shape)
+    assert np.nanmedian(np.linalg.norm(start - wave, axis=-1)) > 0.015
+    opt = optimize_triangulation(cams, views, BODY25, start, tri.used, fps=25.0)
+    moved = np.linalg.norm(opt.points - wave, axis=-1)
+    assert np.nanmedian(moved) < 2e-4 and np.nanmax(moved) < 3e-3
+    for a, b in segments_of(BODY25):
+        true = float(np.linalg.norm(wave[0, b] - wave[0, a]))
+        assert opt.lengths[f"{BODY25[a]}-{BODY25[b]}"] == pytest.approx(true, abs=1e-3)
+    report = opt.report
+    assert report["cost_after"] < 1e-3 * report["cost_before"] and report["evaluations"] <= 30
+
+
 def test_noise_comes_out_nearer_the_truth_with_steadier_limbs(wave):
     cams = two_views()
     tri, opt = solve(cams, observe(cams, wave, noise=2.0))

@@ -16,8 +16,9 @@ Every residual is in units of its own standard deviation (``pixel_sigma`` for th
 ``limb_sigma_m`` for the lengths, ``accel_sigma`` for the motion), so the weights are
 statements about the data, not tuning knobs: the priors move a point only where the views
 leave it free or disagree by more than the detector's noise. It is solved by
-Levenberg-Marquardt on a sparse Jacobian (:func:`levenberg_marquardt`): the reprojection block
-by one finite-difference step per coordinate for all points at once, the priors analytically.
+``scipy.optimize.least_squares`` (trust region reflective, LSMR on a sparse Jacobian): the
+reprojection block by one finite-difference step per coordinate for all points at once, the
+priors analytically.
 """
 from __future__ import annotations
 
@@ -61,57 +62,6 @@ def _robust(res: np.ndarray, scale: float) -> np.ndarray:
     return res * g[:, None]
 
 
-@dataclass
-class _Solution:
-    x: np.ndarray
-    cost: float
-    nfev: int
-
-
-def levenberg_marquardt(residuals, jacobian, x0: np.ndarray, *, max_nfev: int = 30,
-                        ftol: float = 1e-4) -> _Solution:
-    """Minimise ``0.5 |residuals(x)|^2`` from ``x0``: Levenberg-Marquardt steps from the sparse normal equations
-    ``(J^T J + mu diag(J^T J)) dx = -J^T r``, solved by sparse LU (SuperLU).
-
-    A direct sparse solve instead of ``scipy.optimize.least_squares``' iterative LSMR: its many
-    products of long vectors go through multi-threaded BLAS, which on a busy machine (more
-    threads than free cores) took seconds for what takes tens of milliseconds here. Stops after
-    ``max_nfev`` evaluations or when a step lowers the cost by less than ``ftol`` of it.
-    """
-    from scipy.sparse import diags
-    from scipy.sparse.linalg import splu
-
-    x = np.asarray(x0, dtype=np.float64).copy()
-    r = residuals(x)
-    cost = 0.5 * float(r @ r)
-    nfev, mu = 1, 1e-3
-    J = jacobian(x)
-    while nfev < max_nfev:
-        JT = J.T.tocsr()
-        A = (JT @ J).tocsc()
-        g = JT @ r
-        d = np.maximum(A.diagonal(), 1e-12)
-        # Symmetric positive definite: a minimum-degree ordering of A + A^T keeps the factor sparse.
-        step = splu(A + diags(mu * d, format="csc"), permc_spec="MMD_AT_PLUS_A",
-                    options={"SymmetricMode": True}).solve(-g)
-        trial = x + step
-        r_trial = residuals(trial)
-        nfev += 1
-        cost_trial = 0.5 * float(r_trial @ r_trial)
-        if np.isfinite(cost_trial) and cost_trial < cost:
-            done = cost - cost_trial < ftol * cost
-            x, r, cost = trial, r_trial, cost_trial
-            mu = max(mu / 3, 1e-9)
-            if done:
-                break
-            J = jacobian(x)
-        else:
-            mu *= 4
-            if mu > 1e8:
-                break
-    return _Solution(x, cost, nfev)
-
-
 def optimize_triangulation(cameras: Sequence[Camera], views: Sequence[np.ndarray], names: Sequence[str],
                            initial: np.ndarray, used: np.ndarray, *, fps: float, pixel_sigma: float = 4.0,
                            loss_sigmas: float = 2.0, limb_sigma_m: float = 0.01, accel_sigma: float = 40.0,
@@ -132,7 +82,32 @@ def optimize_triangulation(cameras: Sequence[Camera], views: Sequence[np.ndarray
         as a segment ``limb_sigma_m`` off its length or an acceleration ``accel_sigma`` m/s^2 off zero.
     loss_sigmas : float
         Reprojection residuals beyond this many ``pixel_sigma`` grow linearly, not quadratically (soft L1).
+    max_nfev : int
+        At most this many evaluations of the residuals; the solve also stops when a step lowers
+        the cost by less than 1e-4 of it (``ftol``).
+
+    What is minimised
+    -----------------
+    Over ``x`` = the P solved points (P = the keypoint-frames finite in ``initial``; x, y, z in meters,
+    ``3 P`` values) followed by the S segment lengths (meters, one per segment of :func:`segments_of`
+    present), ``0.5 |r(x)|^2`` where ``r`` stacks, all dimensionless (in standard deviations):
+
+    - per observation (a point in a view it may use, N of them), the 2D reprojection residual
+      (pixels) times ``sqrt(confidence) / pixel_sigma``, rescaled along itself so that its squared
+      norm is the soft-L1 loss of its length with scale ``loss_sigmas`` (:func:`_robust`: one loss
+      per 2D point, the same in every image direction): ``2 N`` values;
+    - per frame and segment with both ends solved, (distance of the ends - the segment's length)
+      / ``limb_sigma_m``;
+    - per keypoint, frame and axis with the frames before and after solved, the second difference
+      (meters per frame^2) divided by ``accel_sigma / fps^2``.
+
+    ``scipy.optimize.least_squares`` (``method="trf"``, ``tr_solver="lsmr"``, ``x_scale="jac"``,
+    ``loss="linear"``: the robust loss is already in ``r``; scipy's own ``soft_l1`` would act on each
+    residual on its own, the priors too, see docs/capture.md) minimises it from the DLT's points and
+    their median segment lengths, with the sparse Jacobian (rows of ``r`` by the ``3 P + S`` columns,
+    CSR) of ``jacobian`` below.
     """
+    from scipy.optimize import least_squares
     from scipy.sparse import csr_matrix
 
     start = time.perf_counter()
@@ -226,12 +201,14 @@ def optimize_triangulation(cameras: Sequence[Camera], views: Sequence[np.ndarray
 
     x0 = np.concatenate([initial[known].reshape(-1), lengths0])
     cost0 = float(0.5 * np.sum(residuals(x0) ** 2))
-    solution = levenberg_marquardt(residuals, jacobian, x0, max_nfev=max_nfev)
+    solution = least_squares(residuals, x0, jac=jacobian, method="trf", tr_solver="lsmr", x_scale="jac",
+                             loss="linear", ftol=1e-4, max_nfev=max_nfev)
     X = solution.x[:3 * P].reshape(P, 3)
     out[known] = X
     lengths = {f"{names[a]}-{names[b]}": round(float(length), 4) for (a, b), length in zip(segs, solution.x[3 * P:])}
     moved = np.linalg.norm(X - initial[known], axis=-1)
     report = {"method": "optimized", "points": P, "segments": S, "evaluations": int(solution.nfev),
+              "jacobians": int(solution.njev),
               "cost_before": round(cost0, 2), "cost_after": round(float(solution.cost), 2),
               "moved_mm": {"median": round(1000 * float(np.median(moved)), 2),
                            "p95": round(1000 * float(np.percentile(moved, 95)), 2),
