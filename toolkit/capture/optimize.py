@@ -86,11 +86,12 @@ def optimize_triangulation(cameras: Sequence[Camera], views: Sequence[np.ndarray
         At most this many evaluations of the residuals; the solve also stops when a step lowers
         the cost by less than 1e-4 of it (``ftol``).
 
-    What is minimised
-    -----------------
-    Over ``x`` = the P solved points (P = the keypoint-frames finite in ``initial``; x, y, z in meters,
-    ``3 P`` values) followed by the S segment lengths (meters, one per segment of :func:`segments_of`
-    present), ``0.5 |r(x)|^2`` where ``r`` stacks, all dimensionless (in standard deviations):
+    Notes
+    -----
+    What is minimised: over ``x`` = the P solved points (P = the keypoint-frames finite in
+    ``initial``; x, y, z in meters, ``3 P`` values) followed by the S segment lengths (meters, one
+    per segment of :func:`segments_of` present), ``0.5 |r(x)|^2`` where ``r`` stacks, all
+    dimensionless (in standard deviations):
 
     - per observation (a point in a view it may use, N of them), the 2D reprojection residual
       (pixels) times ``sqrt(confidence) / pixel_sigma``, rescaled along itself so that its squared
@@ -104,11 +105,13 @@ def optimize_triangulation(cameras: Sequence[Camera], views: Sequence[np.ndarray
     ``scipy.optimize.least_squares`` (``method="trf"``, ``tr_solver="lsmr"``, ``x_scale="jac"``,
     ``loss="linear"``: the robust loss is already in ``r``; scipy's own ``soft_l1`` would act on each
     residual on its own, the priors too, see docs/capture.md) minimises it from the DLT's points and
-    their median segment lengths, with the sparse Jacobian (rows of ``r`` by the ``3 P + S`` columns,
-    CSR) of ``jacobian`` below.
+    their median segment lengths, with the sparse Jacobian of ``r`` (CSR, ``len(r)`` by ``3 P + S``:
+    the reprojection rows by one finite-difference step per coordinate, the priors' analytically),
+    on one BLAS thread (``threadpoolctl``).
     """
     from scipy.optimize import least_squares
     from scipy.sparse import csr_matrix
+    from threadpoolctl import threadpool_limits
 
     start = time.perf_counter()
     initial = np.asarray(initial, dtype=np.float64)
@@ -201,8 +204,13 @@ def optimize_triangulation(cameras: Sequence[Camera], views: Sequence[np.ndarray
 
     x0 = np.concatenate([initial[known].reshape(-1), lengths0])
     cost0 = float(0.5 * np.sum(residuals(x0) ** 2))
-    solution = least_squares(residuals, x0, jac=jacobian, method="trf", tr_solver="lsmr", x_scale="jac",
-                             loss="linear", ftol=1e-4, max_nfev=max_nfev)
+    # One BLAS thread for the solve, whatever the caller's OpenBLAS setting: LSMR's products of
+    # vectors longer than 10,000 (the demo's 100 frames: 17,000 residuals) go multi-threaded, and
+    # on a shared machine the threads wait for each other: unpinned at load 7, 1.9-2.3 s for what
+    # takes 0.23 s with one thread (`toolkit track` pins OpenBLAS itself; this is for library callers).
+    with threadpool_limits(limits=1, user_api="blas"):
+        solution = least_squares(residuals, x0, jac=jacobian, method="trf", tr_solver="lsmr", x_scale="jac",
+                                 loss="linear", ftol=1e-4, max_nfev=max_nfev)
     X = solution.x[:3 * P].reshape(P, 3)
     out[known] = X
     lengths = {f"{names[a]}-{names[b]}": round(float(length), 4) for (a, b), length in zip(segs, solution.x[3 * P:])}
