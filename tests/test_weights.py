@@ -1,3 +1,5 @@
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -27,6 +29,15 @@ def test_vertex_without_weight_is_an_error_naming_it():
     skin = Skin(joint_indices=[[0], [1]], weights=[[1.0], [0.0]])
     with pytest.raises(ValidationError, match=r"vertices \[1\]"):
         compact_influences(skin)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, 1e308])   # 1e308 twice overflows the row's sum
+def test_weights_that_are_not_finite_are_an_error_naming_the_vertex(bad):
+    skin = Skin(joint_indices=[[0, 1], [1, 2], [0, 2]], weights=[[0.5, 0.5], [0.5, 0.5], [bad, 1e308]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                    # an error, not a numpy warning and NaN weights
+        with pytest.raises(ValidationError, match=r"vertices \[2\].*not finite"):
+            compact_influences(skin)
 
 
 @given(seed=st.integers(0, 2**31), k=st.integers(1, 8))

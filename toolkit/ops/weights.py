@@ -44,7 +44,12 @@ def compact_influences(skin: Skin, max_influences: int | None = None, *,
         idx = np.hstack([idx, np.zeros((v, k - width), dtype=np.int64)])
         val = np.hstack([val, np.zeros((v, k - width))])
     if normalize:
-        sums = val.sum(axis=1, keepdims=True)
+        with np.errstate(over="ignore", invalid="ignore"):   # NaN, infinity or huge weights: said below
+            sums = val.sum(axis=1, keepdims=True)
+        broken = np.nonzero(~np.isfinite(sums[:, 0]))[0]
+        if broken.size:
+            raise ValidationError(f"vertices {broken[:5].tolist()} ({broken.size} in all) have weights that "
+                                  f"are not finite numbers (NaN or infinity)")
         empty = np.nonzero(sums[:, 0] <= 0)[0]
         if empty.size:
             raise ValidationError(f"vertices {empty[:5].tolist()} ({empty.size} in all) have no "
