@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -213,9 +214,11 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
     mirrored_pose: _BlazePose | None = None
     mirrored_keypoints, mirrored_world = [], []
     follower, mirrored_follower = _Follower(), _Follower()
+    beside = None
     try:
-        if mirror_pass:
+        if mirror_pass:   # on a thread of its own, beside the first pass (MediaPipe's graphs release the GIL)
             mirrored_pose = _BlazePose(model_complexity, min_confidence)
+            beside = ThreadPoolExecutor(1, thread_name_prefix="toolkit-mirror-pass")
         index = -1
         processed = 0
         while True:
@@ -234,11 +237,15 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
             rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
             count = processed % check_every == 0
             processed += 1
-            if mirrored_pose is not None:
-                seen = _follow(mirrored_pose, mirrored_follower, np.ascontiguousarray(rgb[:, ::-1]), (w, h), count)
+            pending = None
+            if mirrored_pose is not None and beside is not None:
+                pending = beside.submit(_follow, mirrored_pose, mirrored_follower, np.ascontiguousarray(rgb[:, ::-1]),
+                                        (w, h), count)
+            found = _follow(pose, follower, rgb, (w, h), count)
+            if pending is not None:
+                seen = pending.result()
                 mirrored_keypoints.append(np.zeros((33, 3)) if seen is None else seen[0] * [w, h, 1.0])
                 mirrored_world.append(np.full((33, 3), np.nan) if seen is None else seen[1])
-            found = _follow(pose, follower, rgb, (w, h), count)
             if found is None:
                 keypoints.append(np.zeros((33, 3)))
                 world.append(np.full((33, 3), np.nan))
@@ -246,6 +253,8 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
             keypoints.append(found[0] * [w, h, 1.0])
             world.append(found[1])
     finally:
+        if beside is not None:
+            beside.shutdown(wait=True)
         capture.release()
         pose.close()
         if mirrored_pose is not None:
@@ -446,8 +455,6 @@ class _Follower:
 def detect_videos(paths: list[Path], *, workers: int | None = None, **options) -> list[Detection]:
     """:func:`detect_video` of several videos, run side by side on the machine's cores (threads: MediaPipe
     and OpenCV's decoder release the GIL)."""
-    from concurrent.futures import ThreadPoolExecutor
-
     for p in paths:                       # every input error before any work
         open_video(p)[0].release()
     require_mediapipe()
