@@ -2,7 +2,7 @@
 its confidence-weighted reprojection error, exact where the views are, untouched where fewer than two see it."""
 import numpy as np
 import pytest
-from scipy.optimize import least_squares
+from scipy.optimize import minimize
 
 from test_capture_real import BODY25, observe, ring_cameras
 from toolkit.canonical import canonical_skeleton
@@ -52,15 +52,22 @@ def test_polished_points_reproject_no_worse_than_the_dlt_and_are_the_minimum(poi
     after = weighted_cost(cams, views, polished.used, polished.points)[ok]
     assert np.all(after <= before * (1 + 1e-9) + 1e-9)
     assert np.median(after) < np.median(before)
-    # The minimum: a general least-squares solver started at the DLT finds the same point.
+    # The minimum, found independently of the polish's least_squares: a derivative-free simplex search
+    # (Nelder-Mead) on the same point's cost from the DLT's point, and no point 1 micrometer around
+    # (26 directions) is lower.
+    directions = np.array([d for d in np.ndindex(3, 3, 3) if d != (1, 1, 1)], float) - 1
+    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
     for f, k in [(0, 0), (5, BODY25.index("RWrist")), (11, BODY25.index("LAnkle"))]:
         conf = np.array([v[f, k, 2] for v in views])
 
-        def residuals(x):
-            return np.concatenate([(c.project(x) - v[f, k, :2]) * np.sqrt(w) for c, v, w in zip(cams, views, conf)])
+        def cost(x):
+            return sum(w * np.sum((c.project(x) - v[f, k, :2]) ** 2) for c, v, w in zip(cams, views, conf))
 
-        best = least_squares(residuals, dlt.points[f, k], xtol=1e-14, ftol=1e-14, gtol=1e-14).x
+        best = minimize(cost, dlt.points[f, k], method="Nelder-Mead",
+                        options={"xatol": 1e-9, "fatol": 1e-12}).x
         assert np.linalg.norm(polished.points[f, k] - best) < 1e-6
+        around = [cost(polished.points[f, k] + 1e-6 * d) for d in directions]
+        assert min(around) >= cost(polished.points[f, k]) - 1e-12
 
 
 @pytest.mark.parametrize("rig", ["distorted ring", "orthographic"])

@@ -58,16 +58,18 @@ def _solve(rows: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def polish_points(cameras: Sequence[Camera], pixels: np.ndarray, weights: np.ndarray, points: np.ndarray, *,
-                  iterations: int = 10, tolerance_m: float = 1e-7) -> np.ndarray:
+                  max_evaluations: int = 30) -> np.ndarray:
     """Each point moved to the minimum of its weighted reprojection error (the "gold standard" triangulation).
 
     Minimises ``sum_v w_v |project_v(X) - x_v|^2`` (pixels squared) over the views with
-    ``w_v > 0``, separately for every point, by Levenberg-Marquardt started at ``points``
-    (a DLT's), vectorised over all points at once: the 2x3 Jacobian of every view by one
-    forward-difference step per coordinate through :meth:`Camera.project` (so lens
-    distortion is included), 3x3 normal equations solved per point, a step kept only where
-    it lowers that point's cost. Points seen by fewer than two views, or not finite, are
-    returned as they are.
+    ``w_v > 0``, separately for every point, started at ``points`` (a DLT's). All points
+    are one call of ``scipy.optimize.least_squares`` (trust region reflective, LSMR on the
+    block-sparse Jacobian: 3 unknowns per point, meters; 2 residuals, pixels times
+    ``sqrt(w_v)``, per view it uses), whose Jacobian is one forward-difference step per
+    coordinate through :meth:`Camera.project` (so lens distortion is included). The
+    points are independent, so their sum is minimised where each point's own error is.
+    Points seen by fewer than two views, not finite, or projecting to a non-finite pixel
+    are returned as they are.
 
     Parameters
     ----------
@@ -77,53 +79,67 @@ def polish_points(cameras: Sequence[Camera], pixels: np.ndarray, weights: np.nda
         Each observation's weight (its confidence; 0 where the view is not used).
     points : (F, K, 3) array
         The starting points, meters.
+    max_evaluations : int
+        At most this many evaluations of the residuals (the demo's four views take 5).
     """
+    from scipy.optimize import least_squares
+    from scipy.sparse import csr_matrix
+    from threadpoolctl import threadpool_limits
+
     points = np.asarray(points, dtype=np.float64)
+    weights = np.asarray(weights, dtype=np.float64)
     out = points.copy()
     live = (np.sum(weights > 0, axis=-1) >= 2) & np.all(np.isfinite(points), axis=-1)
+    V = len(cameras)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        # A point that projects to a non-finite pixel in a view it uses (on a camera's plane) is left alone.
+        for v, cam in enumerate(cameras):
+            use = live & (weights[..., v] > 0)
+            live[use] &= np.all(np.isfinite(cam.project(points[use])), axis=-1)
     if not live.any():
         return out
-    X = points[live]                                                    # (N, 3)
+    X0 = points[live]                                                   # (N, 3)
     w = weights[live]                                                   # (N, V)
-    uv = np.where(w[..., None] > 0, pixels[live], 0.0)                  # (N, V, 2)
-    N, V = w.shape
-    step = 1e-6 * np.maximum(1.0, np.abs(X).max(axis=-1, keepdims=True))  # meters
-    offsets = np.concatenate([np.zeros((1, 3)), np.eye(3)])             # base + one step per coordinate
+    N = X0.shape[0]
+    obs_n, obs_v = np.nonzero(w > 0)                                    # the observations, M of them
+    by_view = [np.nonzero(obs_v == v)[0] for v in range(V)]
+    xy = pixels[live][obs_n, obs_v]                                     # (M, 2)
+    sw = np.sqrt(w[obs_n, obs_v])[:, None]                              # (M, 1)
+    M = obs_n.size
+    indptr = np.arange(0, 6 * M + 1, 3)                                 # CSR: 3 columns (the point's) per row
+    indices = np.repeat((3 * obs_n)[:, None, None] + np.arange(3), 2, axis=1).reshape(-1)
+    last: dict[str, np.ndarray] = {}
 
-    def residuals(Y: np.ndarray, idx: np.ndarray, h: np.ndarray | None = None) -> np.ndarray:
-        """(S, n, V, 2) weighted residuals of the points ``idx`` at Y (S = 1, or 4 with the steps h)."""
-        trial = Y[None] if h is None else Y[None] + offsets[:, None, :] * h[None]
-        res = np.stack([cam.project(trial) for cam in cameras], axis=2) - uv[idx][None]
-        return np.where(w[idx][None, ..., None] > 0, res * np.sqrt(w[idx])[None, ..., None], 0.0)
+    def project(trial: np.ndarray) -> np.ndarray:
+        """(..., M, 2) pixels of the observations' points (..., M, 3), each in its own view."""
+        pix = np.empty(trial.shape[:-1] + (2,))
+        for v in range(V):
+            if by_view[v].size:
+                pix[..., by_view[v], :] = cameras[v].project(trial[..., by_view[v], :])
+        return pix
 
-    with np.errstate(invalid="ignore", over="ignore"):
-        cost = np.sum(residuals(X, np.arange(N))[0] ** 2, axis=(-1, -2))
-        damping = np.full(N, 1e-3)
-        active = np.isfinite(cost)
-        for _ in range(iterations):
-            if not active.any():
-                break
-            idx = np.nonzero(active)[0]
-            Y = X[idx]
-            r = residuals(Y, idx, step[idx])                            # (4, n, V, 2)
-            J = (r[1:] - r[:1]) / step[idx][None, :, :, None]           # (3, n, V, 2): d residual / d coordinate
-            J = J.reshape(3, len(idx), -1).transpose(1, 2, 0)           # (n, 2V, 3)
-            e = r[0].reshape(len(idx), -1)                              # (n, 2V)
-            H = J.transpose(0, 2, 1) @ J                                # (n, 3, 3)
-            g = np.einsum("nrc,nr->nc", J, e)
-            diag = np.einsum("nii->ni", H)
-            A = H + (damping[idx, None] * np.maximum(diag, 1e-12))[..., None] * np.eye(3)
-            ok = np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(g), axis=1)
-            delta = np.zeros_like(Y)
-            delta[ok] = -np.linalg.solve(A[ok], g[ok][..., None])[..., 0]
-            new_cost = np.sum(residuals(Y + delta, idx)[0] ** 2, axis=(-1, -2))
-            better = np.isfinite(new_cost) & (new_cost < cost[idx])
-            X[idx[better]] = Y[better] + delta[better]
-            cost[idx[better]] = new_cost[better]
-            damping[idx] = np.where(better, damping[idx] / 10, damping[idx] * 10)
-            small = np.linalg.norm(delta, axis=-1) < tolerance_m
-            active[idx[small | (damping[idx] > 1e8) | ~ok]] = False
-    out[live] = X
+    def residuals(x: np.ndarray) -> np.ndarray:
+        base = project(x.reshape(N, 3)[obs_n])
+        last["x"], last["pixels"] = x.copy(), base
+        return ((base - xy) * sw).reshape(-1)
+
+    def jacobian(x: np.ndarray) -> csr_matrix:
+        X = x.reshape(N, 3)
+        # least_squares asks for the Jacobian where it last evaluated the residuals: reuse those pixels.
+        base = last["pixels"] if "x" in last and np.array_equal(last["x"], x) else project(X[obs_n])
+        step = (1e-6 * np.maximum(1.0, np.abs(X).max(axis=-1)))[obs_n]  # meters
+        trial = X[obs_n][None] + np.eye(3)[:, None, :] * step[None, :, None]
+        J = (project(trial) - base[None]) / step[None, :, None] * sw[None]  # (3, M, 2)
+        return csr_matrix((J.transpose(1, 2, 0).reshape(-1), indices, indptr), shape=(2 * M, 3 * N))
+
+    # Tolerances: LSMR's 1e-10 (its default 1e-6 leaves two-view points up to 0.04 mm short of their
+    # minimum, and more evaluations do not make up for it), ftol 1e-12 (the cost is a sum over all points).
+    # One BLAS thread, as in optimize.py: 4 views give ~16,000 residuals, past OpenBLAS's threading size.
+    with threadpool_limits(limits=1, user_api="blas"), np.errstate(invalid="ignore", over="ignore"):
+        solution = least_squares(residuals, X0.reshape(-1), jac=jacobian, method="trf", tr_solver="lsmr",
+                                 tr_options={"atol": 1e-10, "btol": 1e-10}, x_scale="jac",
+                                 ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_evaluations)
+    out[live] = solution.x.reshape(N, 3)
     return out
 
 
