@@ -86,8 +86,10 @@ def test_points_seen_by_fewer_than_two_views_are_untouched(points):
     weights[:, 0, 1:] = 0.0                                    # the nose seen by one view only
     weights[:, 1, :] = 0.0                                     # the neck by none
     start[:, 2] = np.nan                                       # the right shoulder has no starting point
+    start[:, 3] = -cams[0].R.T @ cams[0].t                     # the right elbow at a camera's center: no pixel there
     out = polish_points(cams, pixels, weights, start)
     assert np.array_equal(out[:, :2], start[:, :2]) and np.isnan(out[:, 2]).all()
+    assert np.array_equal(out[:, 3], start[:, 3])
     # The rest pulled back the 5 cm, to the same minimum as from the DLT.
     dlt = triangulate_views(cams, views, BODY25, polish=False).points
-    assert np.abs(out[:, 3:] - polish_points(cams, pixels, weights, dlt)[:, 3:]).max() < 1e-6
+    assert np.abs(out[:, 4:] - polish_points(cams, pixels, weights, dlt)[:, 4:]).max() < 1e-6
