@@ -91,24 +91,6 @@ def polish_points(cameras: Sequence[Camera], pixels: np.ndarray, weights: np.nda
     out = points.copy()
     live = (np.sum(weights > 0, axis=-1) >= 2) & np.all(np.isfinite(points), axis=-1)
     V = len(cameras)
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        # A point that projects to a non-finite pixel in a view it uses (on a camera's plane) is left alone.
-        for v, cam in enumerate(cameras):
-            use = live & (weights[..., v] > 0)
-            live[use] &= np.all(np.isfinite(cam.project(points[use])), axis=-1)
-    if not live.any():
-        return out
-    X0 = points[live]                                                   # (N, 3)
-    w = weights[live]                                                   # (N, V)
-    N = X0.shape[0]
-    obs_n, obs_v = np.nonzero(w > 0)                                    # the observations, M of them
-    by_view = [np.nonzero(obs_v == v)[0] for v in range(V)]
-    xy = pixels[live][obs_n, obs_v]                                     # (M, 2)
-    sw = np.sqrt(w[obs_n, obs_v])[:, None]                              # (M, 1)
-    M = obs_n.size
-    indptr = np.arange(0, 6 * M + 1, 3)                                 # CSR: 3 columns (the point's) per row
-    indices = np.repeat((3 * obs_n)[:, None, None] + np.arange(3), 2, axis=1).reshape(-1)
-    last: dict[str, np.ndarray] = {}
 
     def project(trial: np.ndarray) -> np.ndarray:
         """(..., M, 2) pixels of the observations' points (..., M, 3), each in its own view."""
@@ -118,26 +100,49 @@ def polish_points(cameras: Sequence[Camera], pixels: np.ndarray, weights: np.nda
                 pix[..., by_view[v], :] = cameras[v].project(trial[..., by_view[v], :])
         return pix
 
+    for _ in range(2):  # a second time only without the points that project to a non-finite pixel
+        if not live.any():
+            return out
+        X0 = points[live]                                               # (N, 3)
+        w = weights[live]                                               # (N, V)
+        N = X0.shape[0]
+        obs_n, obs_v = np.nonzero(w > 0)                                # the observations, M of them
+        by_view = [np.nonzero(obs_v == v)[0] for v in range(V)]
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            base0 = project(X0[obs_n])
+        bad = np.unique(obs_n[~np.all(np.isfinite(base0), axis=-1)])   # on a camera's plane, say: left alone
+        if not bad.size:
+            break
+        live[tuple(np.argwhere(live)[bad].T)] = False
+    xy = pixels[live][obs_n, obs_v]                                     # (M, 2)
+    sw = np.sqrt(w[obs_n, obs_v])[:, None]                              # (M, 1)
+    M = obs_n.size
+    indptr = np.arange(0, 6 * M + 1, 3)                                 # CSR: 3 columns (the point's) per row
+    indices = np.repeat((3 * obs_n)[:, None, None] + np.arange(3), 2, axis=1).reshape(-1)
+    last = {"x": X0.reshape(-1), "pixels": base0}                       # the pixels last computed, and where
+
+    def pixels_at(x: np.ndarray) -> np.ndarray:
+        if not np.array_equal(last["x"], x):
+            last["x"], last["pixels"] = x.copy(), project(x.reshape(N, 3)[obs_n])
+        return last["pixels"]
+
     def residuals(x: np.ndarray) -> np.ndarray:
-        base = project(x.reshape(N, 3)[obs_n])
-        last["x"], last["pixels"] = x.copy(), base
-        return ((base - xy) * sw).reshape(-1)
+        return ((pixels_at(x) - xy) * sw).reshape(-1)
 
     def jacobian(x: np.ndarray) -> csr_matrix:
         X = x.reshape(N, 3)
-        # least_squares asks for the Jacobian where it last evaluated the residuals: reuse those pixels.
-        base = last["pixels"] if "x" in last and np.array_equal(last["x"], x) else project(X[obs_n])
+        base = pixels_at(x)          # least_squares asks where it last evaluated the residuals: no new projection
         step = (1e-6 * np.maximum(1.0, np.abs(X).max(axis=-1)))[obs_n]  # meters
         trial = X[obs_n][None] + np.eye(3)[:, None, :] * step[None, :, None]
         J = (project(trial) - base[None]) / step[None, :, None] * sw[None]  # (3, M, 2)
         return csr_matrix((J.transpose(1, 2, 0).reshape(-1), indices, indptr), shape=(2 * M, 3 * N))
 
-    # Tolerances: LSMR's 1e-10 (its default 1e-6 leaves two-view points up to 0.04 mm short of their
+    # Tolerances: LSMR's 1e-8 (its default 1e-6 leaves two-view points up to 0.04 mm short of their
     # minimum, and more evaluations do not make up for it), ftol 1e-12 (the cost is a sum over all points).
     # One BLAS thread, as in optimize.py: 4 views give ~16,000 residuals, past OpenBLAS's threading size.
     with threadpool_limits(limits=1, user_api="blas"), np.errstate(invalid="ignore", over="ignore"):
         solution = least_squares(residuals, X0.reshape(-1), jac=jacobian, method="trf", tr_solver="lsmr",
-                                 tr_options={"atol": 1e-10, "btol": 1e-10}, x_scale="jac",
+                                 tr_options={"atol": 1e-8, "btol": 1e-8}, x_scale="jac",
                                  ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=max_evaluations)
     out[live] = solution.x.reshape(N, 3)
     return out
