@@ -93,6 +93,7 @@ def _refine_round(cameras: list[Camera], views: list[np.ndarray], names: tuple[s
     """One bundle adjustment of the rotations and the points the triangulation with ``cameras`` uses."""
     from scipy.optimize import least_squares
     from scipy.sparse import coo_matrix
+    from threadpoolctl import threadpool_limits
 
     tri = triangulate_views(cameras, views, names, min_confidence=min_confidence)
     good = np.isfinite(tri.points[..., 0])
@@ -133,7 +134,10 @@ def _refine_round(cameras: list[Camera], views: list[np.ndarray], names: tuple[s
                                                                            np.concatenate(c_idx))),
                           shape=(row + 3 * V, 3 * V + 3 * P)).tocsr()
     x0 = np.concatenate([np.zeros(3 * V), points0.reshape(-1)])
-    solution = least_squares(residuals, x0, jac_sparsity=sparsity, loss="soft_l1", f_scale=loss_px,
-                             x_scale="jac", method="trf", tr_solver="lsmr", max_nfev=60)
+    # One BLAS thread, as in optimize.py: with OpenBLAS's two, the demo's refinement (4 views, 100
+    # frames) took 3.75 CPU s against 2.51 for the same wall time and the same rotations (6e-8 apart).
+    with threadpool_limits(limits=1, user_api="blas"):
+        solution = least_squares(residuals, x0, jac_sparsity=sparsity, loss="soft_l1", f_scale=loss_px,
+                                 x_scale="jac", method="trf", tr_solver="lsmr", max_nfev=60)
     rvecs = solution.x[:3 * V].reshape(V, 3)
     return [_rotated(c, r) for c, r in zip(cameras, rvecs)], {"points": int(P)}
