@@ -17,15 +17,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+# As toolkit.cli sets them, before numpy is imported (docs/performance.md, "Huge pages"): on this VM numpy's
+# transparent huge pages made the first touch of a 250k-vertex output 3x slower (4.0-4.7 s against 1.3-1.5 s).
+os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from assets import cloud_asset, figure_asset  # bench/assets.py: the same assets as bench/whole.py
+import numpy as np  # noqa: E402
+
+from assets import cloud_asset, figure_asset  # noqa: E402 - bench/assets.py: the same assets as bench/whole.py
 
 
 def points_only(asset):
