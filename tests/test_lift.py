@@ -56,6 +56,33 @@ def test_exact_depths_stay_nearly_where_they_are(jump):
     assert flexion_error(rays * fitted[..., None], rays * depth[..., None]) < 0.5
 
 
+
+def test_a_rigid_figure_comes_back_to_its_exact_depths(jump):
+    # A rigid figure (the jump's first frame, turned and moved per frame) whose detector depths are exact, fitted to
+    # its true segment lengths from depths 2 cm off (noise of mean zero per frame over the fitted keypoints, so the
+    # mean depth is the truth's too): every residual is zero at the truth, and only there (the depth differences
+    # along the connected segments and the mean fix every depth), so the fit must come back to it.
+    from scipy.spatial.transform import Rotation
+
+    from toolkit.capture.lift import FIT_SEGMENTS
+
+    points, camera = jump
+    local0 = points[0] @ camera.R.T + camera.t                       # (K, 3) camera axes
+    centre = local0.mean(axis=0)
+    rng = np.random.default_rng(8)
+    turns = Rotation.from_euler("yx", np.c_[rng.uniform(-60, 60, 40), rng.uniform(-15, 15, 40)], degrees=True)
+    local = (local0 - centre) @ turns.as_matrix().transpose(0, 2, 1) + centre + rng.normal(scale=0.2, size=(40, 1, 3))
+    rays, depth = local / local[..., 2:], local[..., 2]
+    keys = sorted({BODY25.index(n) for seg in FIT_SEGMENTS for n in seg})
+    noise = rng.normal(scale=0.02, size=(40, len(keys)))
+    start = depth.copy()
+    start[:, keys] += noise - noise.mean(axis=1, keepdims=True)
+    lengths = np.array([np.linalg.norm(local0[BODY25.index(p)] - local0[BODY25.index(q)]) for p, q in FIT_SEGMENTS])
+    confidence = rng.uniform(0.5, 1.0, size=depth.shape)
+    fitted = fit_segment_depths(rays, start, depth, confidence, BODY25, lengths=lengths)
+    assert np.abs(start[:, keys] - depth[:, keys]).max() > 0.04
+    assert np.abs(fitted[:, keys] - depth[:, keys]).max() < 1e-6
+
 @pytest.mark.parametrize("noise_m, before_at_least, after_at_most", [(0.03, 6.0, 4.0), (0.05, 9.0, 7.0)])
 def test_noisy_detector_depths_are_pulled_to_constant_limbs(jump, noise_m, before_at_least, after_at_most):
     points, camera = jump
