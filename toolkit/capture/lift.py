@@ -166,12 +166,13 @@ def fit_segment_depths(rays: np.ndarray, depth: np.ndarray, relative_depth: np.n
 
     # A hand-written loop on purpose, not scipy.optimize.least_squares (measured 2026-12-15 on the demo's four
     # cameras, docs/capture.md): one least_squares call over all frames (trf, LSMR on the block-sparse Jacobian,
-    # the same residuals) shares one trust region between the frames, so 3 of 4 cameras stop at its 60-evaluation cap
-    # and takes 0.12 s against this loop's 0.06 s for 100 frames; its points are up to 94 mm (p99 16 mm; 204 mm
-    # without the mirror pass) from this loop's, and one bench row moves in its printed digit (cam03 without the
-    # mirror pass 7.64 -> 7.65 deg). Neither is the exact answer: at 60 iterations this loop stops up to 96 mm
-    # from the per-frame minima (MINPACK per frame at 1e-15); with 1000 iterations it reaches them (within 0.1 mm
-    # in 798 of 800 frames, the other two 0.10 and 1.2 mm), the flexion rows then within 0.03 deg of today's.
+    # the same residuals) shares one trust region between the frames: it stops at its 60-evaluation cap in 3 of
+    # the 4 cameras and takes 0.12 s against this loop's 0.06 s for 100 frames; its points are up to 94 mm
+    # (p99 16 mm; 204 mm without the mirror pass) from this loop's, and one bench row moves in its printed digit
+    # (cam03 without the mirror pass 7.64 -> 7.65 deg). Neither is the exact answer: at 60 iterations this loop
+    # stops up to 96 mm from the per-frame minima (MINPACK per frame at 1e-15); with 1000 iterations it reaches
+    # them (within 0.1 mm in 798 of 800 frames, the other two 0.10 and 1.2 mm), the flexion rows then within
+    # 0.03 deg of today's.
     z = z0.copy()
     e, J = residuals(z)
     cost = np.sum(e * e, axis=1)
