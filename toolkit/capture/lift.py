@@ -30,7 +30,7 @@ from .detect import Detection, to_layout, world_to_layout
 from .pipeline import CaptureResult, capture_views
 
 LIMITATION = ("one view: a single view cannot resolve depth; it is BlazePose's learned estimate held to constant "
-              "limb lengths, not triangulated (elbow and knee flexion within a median 7.4-9.6 degrees of a four-view "
+              "limb lengths, not triangulated (elbow and knee flexion within a median 7.5-9.7 degrees of a four-view "
               "reconstruction on real footage, a limb turned away from the camera up to 29 degrees off; body "
               "heading and root depth much less certain)")
 
