@@ -169,3 +169,22 @@ def test_products_over_each_blocks_own_joints_equal_the_reference(vertices, infl
     assert np.allclose(skin_points(pts, skin, m, chunk_vertices=block), reference, atol=1e-12)
     chunks = [c.copy() for c in skin_point_chunks(pts, skin, m, dtype=np.float64, chunk_frames=2, chunk_vertices=block)]
     assert np.allclose(np.concatenate(chunks), reference, atol=1e-12)
+
+
+def test_threads_over_vertex_blocks_give_the_single_threaded_result_to_the_bit(rng):
+    """Large products run over the vertex blocks on several threads (each writes its own rows)."""
+    from toolkit.ops.lbs import THREADED_WORK, kernel_threads, skin_points_reference
+
+    skel = random_skeleton(rng, 6)
+    skin = random_skin(rng, 300, 6, 3)
+    pts = rng.normal(size=(300, 3))
+    frames = 5
+    m = skinning_matrices(skel, np.stack([forward_kinematics(skel)[0]] * frames) @ compose_trs(
+        rng.normal(size=(frames, 1, 3)), random_quats(rng, (frames, 1))))
+    one = skin_points(pts, skin, m, chunk_vertices=16, threads=1)
+    for threads in (2, 3, 8):
+        np.testing.assert_array_equal(skin_points(pts, skin, m, chunk_vertices=16, threads=threads), one)
+    np.testing.assert_allclose(one, skin_points_reference(pts, skin, m), atol=1e-12)
+    assert kernel_threads(1, 10 * THREADED_WORK) == 1            # one block: no thread pool
+    assert kernel_threads(50, THREADED_WORK - 1) == 1            # too little work
+    assert 1 <= kernel_threads(50, THREADED_WORK) <= 8

@@ -1,6 +1,8 @@
 """Linear blend skinning, the paper's eq. 1: ``V = sum_i w_i M_{i,k} M_{i,0}^-1 V0``."""
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
 import numpy as np
@@ -65,8 +67,24 @@ def _block_operands(idx: np.ndarray, weights: np.ndarray, homogeneous: np.ndarra
     return a.astype(dtype, copy=False), rows.reshape(-1, 4, rows.shape[1])[used].reshape(width, rows.shape[1])
 
 
+#: Vertex-frames below which :func:`skin_points` stays on one thread (starting threads would cost more than it saves).
+THREADED_WORK = 2_000_000
+
+
+def kernel_threads(blocks: int, work: int) -> int:
+    """Threads for a skinning product of ``blocks`` vertex blocks and ``work`` vertex-frames: the cores this
+    process may use (at most 8), one below :data:`THREADED_WORK` or for a single block."""
+    if blocks < 2 or work < THREADED_WORK:
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:          # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, 8, blocks))
+
+
 def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: type = np.float64,
-                chunk_vertices: int = 4096) -> np.ndarray:
+                chunk_vertices: int = 4096, threads: int | None = None) -> np.ndarray:
     """Skin rest points with per-joint skinning matrices.
 
     Each point is first taken to bind space by ``skin.geom_bind``, then moved
@@ -91,6 +109,10 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: 
     dtype : numpy dtype, default: float64
         Precision of the product; float32 is about twice as fast (export precision).
     chunk_vertices : int, default: 4096
+    threads : int, optional
+        Threads over the vertex blocks (each writes its own rows of the output, so the result
+        is the same to the bit); default :func:`kernel_threads`: every core this process may
+        use for large products. The CLI pins OpenBLAS to one thread, so these are the only ones.
 
     Returns
     -------
@@ -113,10 +135,21 @@ def skin_points(points: np.ndarray, skin: Skin, skinning: np.ndarray, *, dtype: 
     rows: np.ndarray = np.ascontiguousarray(skinning[:, :, :3, :].transpose(1, 3, 0, 2).reshape(joints * 4, frames * 3),
                                 dtype=dtype)
     out: np.ndarray = np.empty((vertices, frames, 3), dtype=dtype)
-    for start in range(0, vertices, chunk_vertices):
+
+    def product(start: int) -> None:
         stop = min(vertices, start + chunk_vertices)
         a, used_rows = _block_operands(idx, skin.weights, homogeneous, rows, start, stop, dtype)
         np.matmul(a, used_rows, out=out[start:stop].reshape(stop - start, frames * 3))
+
+    starts = range(0, vertices, chunk_vertices)
+    workers = kernel_threads(len(starts), vertices * frames) if threads is None else max(1, min(threads, len(starts)))
+    if workers > 1:   # the blocks are independent and numpy's products release the GIL
+        with ThreadPoolExecutor(workers, thread_name_prefix="toolkit-lbs") as pool:
+            for _ in pool.map(product, starts):
+                pass
+    else:
+        for start in starts:
+            product(start)
     result = out.transpose(1, 0, 2)
     return result[0] if single else result
 
