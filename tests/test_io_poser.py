@@ -72,6 +72,17 @@ def test_parser_reads_lf_crlf_and_cr_files_alike(lines, ignore):
     expected = _tree(text, ignore)
     assert _tree(text.replace("\n", "\r\n"), ignore) == expected
     assert _tree(text.replace("\n", "\r"), ignore) == expected
+    # LF text split a slab of lines at a time (big files): the same, whatever the slab's size
+    import toolkit.io.poser_grammar as grammar
+
+    saved = grammar.SLAB_CHARACTERS
+    try:
+        for size in (1, 7, 40):
+            grammar.SLAB_CHARACTERS = size
+            assert _tree(text, ignore) == expected
+            assert _tree(text.replace("\n", "\r\n"), ignore) == expected
+    finally:
+        grammar.SLAB_CHARACTERS = saved
 
 
 @pytest.mark.parametrize("text, message", [

@@ -126,8 +126,9 @@ def parse(text: str, path: str | Path = "<text>", *, ignore: frozenset[str] = fr
     gc.disable()  # millions of small nodes: the cyclic collector would rescan them over and over
     try:
         if "\r" not in text or not _LONE_CR.search(text):
-            # LF or CRLF: the lines in one C split; a CRLF line's "\r" is whitespace to the tokens.
-            _parse_lines(text.split("\n"), stack, budget, skip_d, path)
+            # LF or CRLF: the lines by C splits, a slab at a time; a CRLF line's "\r" is whitespace to the tokens.
+            for first, lines in _line_slabs(text):
+                budget = _parse_lines(lines, stack, budget, skip_d, path, first)
         else:
             _parse_numbered(_numbered_lines_without_deltas(text) if skip_d else enumerate(_lines(text), 1),
                             stack, budget, skip_d, path)
@@ -164,13 +165,35 @@ def _too_many(path: str | Path, number: int) -> ReadError:
                      path=path, where=f"line {number}")
 
 
-def _parse_lines(lines: list[str], stack: list[Node], budget: int, skip_d: bool, path: str | Path) -> None:
-    """Parse ``lines`` (line ``k`` is ``lines[k - 1]``) onto ``stack``, at most ``budget`` statements.
+#: Characters of text split into lines at a time: a file of millions of short lines (a hostile one of 10 M
+#: lines took 0.9 GB as one list of lines) is held as a few million characters' worth of line strings.
+SLAB_CHARACTERS = 1 << 23
+
+
+def _line_slabs(text: str) -> Iterator[tuple[int, list[str]]]:
+    """``text.split("\n")`` in consecutive pieces of about :data:`SLAB_CHARACTERS` characters, cut at line
+    ends, each with the number of its first line (from 1)."""
+    size = max(1, SLAB_CHARACTERS)
+    start, number = 0, 1
+    while True:
+        end = text.find("\n", start + size) if start + size < len(text) else -1
+        lines = (text[start:] if end < 0 else text[start:end]).split("\n")
+        yield number, lines
+        if end < 0:
+            return
+        number += len(lines)
+        start = end + 1
+
+
+def _parse_lines(lines: list[str], stack: list[Node], budget: int, skip_d: bool, path: str | Path,
+                 first: int = 1) -> int:
+    """Parse ``lines`` (line ``first + k`` is ``lines[k]``) onto ``stack``, at most ``budget`` statements;
+    returns the budget left.
 
     The hot loop of :func:`parse`, written for speed (a CR2 has tens of thousands of statements):
     the statement of a line without braces is made inline; lines with braces go through the tokens.
     """
-    for number, line in enumerate(lines, 1):
+    for number, line in enumerate(lines, first):
         if "{" not in line and "}" not in line:  # most lines: one statement or a continuation
             if skip_d and "d" in line and line.lstrip()[:2] in ("d ", "d\t"):
                 continue
@@ -203,6 +226,7 @@ def _parse_lines(lines: list[str], stack: list[Node], budget: int, skip_d: bool,
             stack.pop()
         else:
             budget = _parse_braced(line, number, stack, budget, path)
+    return budget
 
 
 def _parse_numbered(lines: Iterable[tuple[int, str]], stack: list[Node], budget: int, skip_d: bool,
