@@ -200,6 +200,14 @@ def test_a_singular_rotation_is_an_error(tmp_path):
     (tmp_path / "c.qca.txt").write_text(xml)
     with pytest.raises(ReadError, match="camera 'cam01': transform: the rotation must be orthonormal"):
         read_calibration(tmp_path / "c.qca.txt")
+    # entries so large that R @ R.T overflows: the same error, not a numpy warning on the way
+    import warnings
+
+    (tmp_path / "big.qca.txt").write_text(_qualisys_xml(ring_cameras()[:1]).replace('r11="', 'r11="1e300" r11x="'))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ReadError, match="camera 'cam01': transform: the rotation must be orthonormal"):
+            read_calibration(tmp_path / "big.qca.txt")
 
 
 # --- TRC ------------------------------------------------------------------------------------------------------

@@ -41,7 +41,9 @@ def _matrix(value, shape: tuple[int, ...], path: Path, where: str) -> np.ndarray
 
 
 def _check_rotation(R: np.ndarray, path: Path, where: str) -> None:
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+    with np.errstate(over="ignore", invalid="ignore"):   # huge entries: an overflow is simply not orthonormal
+        orthonormal = bool(np.allclose(R @ R.T, np.eye(3), atol=1e-4)) and np.linalg.det(R) >= 0
+    if not orthonormal:
         raise ReadError("the rotation must be orthonormal with determinant +1 (it is singular or a reflection)",
                         path=path, where=where)
 
