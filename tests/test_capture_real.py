@@ -109,6 +109,20 @@ def test_synthetic_accuracy_for_two_and_four_views(wave_points, count, noise, tr
     assert all(v["mirrored_frames"] == 0 for v in result.report["per_view"])
 
 
+def test_a_calibration_that_does_not_match_the_views_is_warned_of(wave_points):
+    skel, clip, points = wave_points
+    cams = [ring_cameras()[0], ring_cameras()[3]]
+    views = observe(cams, points)
+    assert "calibration does not match" not in capture_views(cams, views, "body25", video_fps=25,
+                                                             fps=25).report.get("warning", "")
+    from dataclasses import replace
+
+    shifted = replace(cams[1], K=cams[1].K + [[0, 0, 0], [0, 0, 100], [0, 0, 0]])    # principal point 100 px off
+    result = capture_views([cams[0], shifted], views, "body25", video_fps=25, fps=25)
+    assert result.report["reprojection_px"]["median"] > 20
+    assert "calibration does not match the views" in result.report["warning"]
+
+
 # --- mirror fixing --------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("count", [2, 3])

@@ -203,7 +203,6 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
             if d.size:
                 lengths[f"{a}-{b}"] = {"median_m": round(float(np.median(d)), 4),
                                        "spread_m": round(float(np.percentile(d, 95) - np.percentile(d, 5)), 4)}
-    finite = tri.error[np.isfinite(tri.error)]
     report = {"frames": int(front.shape[0]), "views": len(views), "keyframes": keys.tolist(),
               "keyframe_count": int(keys.size),
               "keypoint_jitter_mm": round(1000 * jitter, 2) if np.isfinite(jitter) else None,
@@ -226,8 +225,9 @@ def capture_views(cameras: Sequence[Camera], views: Sequence[np.ndarray], layout
         jitter_dlt = keypoint_jitter(dlt.points)
         report["keypoint_jitter_mm_dlt"] = round(1000 * jitter_dlt, 2) if np.isfinite(jitter_dlt) else None
     warnings = []
-    if finite.size and np.median(finite) > 20:
-        warnings.append(f"median reprojection error {np.median(finite):.1f} px: the calibration does not match "
+    median = report["reprojection_px"]["median"]
+    if median is not None and median > 20:
+        warnings.append(f"median reprojection error {median:.1f} px: the calibration does not match "
                         f"the views (swapped front and side?)")
     if smooth in (None, "none") and np.isfinite(jitter) and jitter > JITTER_HINT_M:
         report["hint"] = (f"the keypoints jitter by {1000 * jitter:.1f} mm from frame to frame: --keyframes auto "
