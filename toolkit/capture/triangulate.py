@@ -37,8 +37,7 @@ def median_px(errors: np.ndarray) -> float | None:
 def error_summary(errors: np.ndarray) -> dict[str, float | None]:
     """``{"median": ..., "p95": ...}`` of the finite reprojection errors (pixels, rounded; None when none)."""
     finite = errors[np.isfinite(errors)]
-    return {"median": round(float(np.median(finite)), 3) if finite.size else None,
-            "p95": round(float(np.percentile(finite, 95)), 3) if finite.size else None}
+    return {"median": median_px(finite), "p95": round(float(np.percentile(finite, 95)), 3) if finite.size else None}
 
 
 def _solve(rows: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
