@@ -243,15 +243,8 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
                                         (w, h), count)
             found = _follow(pose, follower, rgb, (w, h), count)
             if pending is not None:
-                seen = pending.result()
-                mirrored_keypoints.append(np.zeros((33, 3)) if seen is None else seen[0] * [w, h, 1.0])
-                mirrored_world.append(np.full((33, 3), np.nan) if seen is None else seen[1])
-            if found is None:
-                keypoints.append(np.zeros((33, 3)))
-                world.append(np.full((33, 3), np.nan))
-                continue
-            keypoints.append(found[0] * [w, h, 1.0])
-            world.append(found[1])
+                _append_frame(pending.result(), (w, h), mirrored_keypoints, mirrored_world)
+            _append_frame(found, (w, h), keypoints, world)
     finally:
         if beside is not None:
             beside.shutdown(wait=True)
@@ -415,6 +408,17 @@ def _follow(pose: "_BlazePose", follower: "_Follower", rgb: np.ndarray, frame: t
     px, metric, next_roi = found
     follower.followed(next_roi, frame)
     return px, metric
+
+
+def _append_frame(found: tuple[np.ndarray, np.ndarray] | None, frame: tuple[int, int], keypoints: list, world: list
+                  ) -> None:
+    """A frame of :func:`_follow` appended: landmarks in pixels and metric ones, or zeros and NaN (no person)."""
+    if found is None:
+        keypoints.append(np.zeros((33, 3)))
+        world.append(np.full((33, 3), np.nan))
+    else:
+        keypoints.append(found[0] * [frame[0], frame[1], 1.0])
+        world.append(found[1])
 
 
 class _Follower:
