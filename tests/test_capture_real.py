@@ -286,6 +286,28 @@ def test_the_mirror_pass_keeps_the_pixels_and_averages_the_depths(clip_detection
     assert np.all(np.linalg.norm(merged_left - left, axis=-1) < np.linalg.norm(merged_left - right, axis=-1))
 
 
+def test_the_flip_test_averages_the_pixels_of_both_passes(clip_detections):
+    """Flip test-time augmentation on real frames: the same person in every frame, the pixels moved by a pixel or
+    two towards the mirrored pass's (not replaced, not mirrored), the metric landmarks the mirror pass's to the
+    bit, and the detection says how it was made."""
+    from toolkit.capture.detect import detect_video
+
+    first = clip_detections[0]                                        # cam01, the plain pass
+    flipped = detect_video(CLIP / "cam01.mp4", flip_test=True)
+    mirror = detect_video(CLIP / "cam01.mp4", mirror_pass=True)
+    assert flipped.flip_test and flipped.mirror_pass and not mirror.flip_test and not first.flip_test
+    assert flipped.found.all() and flipped.keypoints.shape == first.keypoints.shape
+    np.testing.assert_array_equal(flipped.world, mirror.world)       # the world part is the mirror pass's
+    np.testing.assert_array_equal(mirror.keypoints, first.keypoints)  # and that pass keeps the pixels
+    moved = np.linalg.norm(flipped.keypoints[..., :2] - first.keypoints[..., :2], axis=-1)   # (F, 33) px, 540x960
+    assert 0.2 < np.median(moved) < 5
+    assert not np.array_equal(flipped.keypoints[..., 2], first.keypoints[..., 2])   # visibilities averaged too
+    assert np.all((flipped.keypoints[..., 2] >= 0) & (flipped.keypoints[..., 2] <= 1))
+    lhip, rhip = first.keypoints[:, 23, :2], first.keypoints[:, 24, :2]
+    merged = flipped.keypoints[:, 23, :2]                              # the left hip is still the left hip
+    assert np.all(np.linalg.norm(merged - lhip, axis=-1) < np.linalg.norm(merged - rhip, axis=-1))
+
+
 def test_detect_command_writes_openpose_json_that_track_reads(tmp_path, capsys):
     out = tmp_path / "kp"
     assert main(["detect", str(CLIP / "cam01.mp4"), str(CLIP / "cam04.mp4"), "-o", str(out)]) == 0
@@ -319,6 +341,7 @@ def test_track_from_videos_with_points_and_report(tmp_path, capsys):
     names = [v["name"] for v in report["per_view"]]
     assert names == ["cam01", "cam04", "cam02"] and report["per_view"][2]["mirrored_frames"] == 11
     assert all(v["people_in_view"] == 1 and v["other_person_dropped"] == 0 for v in report["per_view"])
+    assert not any(v["flip_test"] for v in report["per_view"])          # not the default
     assert "the calibration 544x960" in report["per_view"][0]["notes"][0]
     assert report["refine_calibration"]["reprojection_px_after"] < report["refine_calibration"][
         "reprojection_px_before"]
@@ -331,6 +354,30 @@ def test_track_from_videos_with_points_and_report(tmp_path, capsys):
                              axis=-1)
     assert np.nanmax(forearm) - np.nanmin(forearm) < 1e-3 and np.isfinite(forearm).any()   # TRC: 3 decimals
     assert forearm[0] == pytest.approx(report["limb_lengths"]["RElbow-RWrist"]["median_m"], abs=1e-3)
+
+
+def test_the_flip_test_options_of_detect_and_track(tmp_path, capsys):
+    """`toolkit detect --flip-test` writes the averaged pixels (and says so); `toolkit track --flip-test` detects
+    every view that way, says so per view, and its views agree at least as well as without it on the clip."""
+    from toolkit.capture.detect import detect_video, to_layout
+
+    assert main(["detect", "--flip-test", str(CLIP / "cam04.mp4"), "-o", str(tmp_path / "kp")]) == 0
+    assert "flip test: each frame and its mirror image" in capsys.readouterr().out
+    files = sorted((tmp_path / "kp" / "cam04").glob("*.json"))
+    written = np.array([json.loads(f.read_text())["people"][0]["pose_keypoints_2d"] for f in files]).reshape(16, 25, 3)
+    flipped = to_layout(detect_video(CLIP / "cam04.mp4", flip_test=True).keypoints)
+    plain = to_layout(detect_video(CLIP / "cam04.mp4").keypoints)
+    np.testing.assert_allclose(written, flipped, atol=6e-4)             # 3 decimals in the files
+    assert np.abs(written - plain).max() > 0.1
+    reports = {}
+    for label, extra in (("plain", []), ("flip", ["--flip-test"])):
+        assert main(["track", "--detect-fps", "0", "--view", str(CLIP / "cam01.mp4"), "--view", str(CLIP / "cam04.mp4"),
+                     "--calibration", str(CLIP / "calibration.json"), "--triangulation", "dlt", "-o",
+                     str(tmp_path / f"{label}.csv"), "--report", str(tmp_path / f"{label}.json"), *extra]) == 0
+        reports[label] = json.loads((tmp_path / f"{label}.json").read_text())
+    assert [v["flip_test"] for v in reports["flip"]["per_view"]] == [True, True]
+    assert [v["flip_test"] for v in reports["plain"]["per_view"]] == [False, False]
+    assert reports["flip"]["reprojection_px"]["median"] < reports["plain"]["reprojection_px"]["median"]
 
 
 def test_constant_limb_lengths_keep_directions_and_list_the_frames_off(wave_points):
@@ -367,6 +414,7 @@ def test_one_video_is_lifted(tmp_path, capsys):
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["views"] == 1 and "cannot resolve depth" in report["limitation"]
     assert "limb and torso lengths" in report["depth"] and "mirrored frames" in report["depth"]
+    assert report["flip_test"] is False           # the one-view lift averages the landmarks, not the pixels
     assert report["points_limbs"] == "as lifted" and "LKnee-LAnkle" in report["limb_lengths"]
     points = read_trc(tmp_path / "one.trc").points
     legs = np.linalg.norm(points[:, BODY25.index("LHip")] - points[:, BODY25.index("LAnkle")], axis=-1)

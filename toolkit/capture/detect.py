@@ -78,6 +78,7 @@ class Detection:
     people: int = 1            # the most people the person detector found in one frame (looked once a second)
     stride: int = 1            # every stride-th frame of the video was detected (fps is the video's / stride)
     mirror_pass: bool = False  # world is the mean of each frame's and its horizontally mirrored copy's landmarks
+    flip_test: bool = False    # keypoints (pixels, visibility) too are that mean (:func:`merge_flip_test`)
 
     @property
     def found(self) -> np.ndarray:
@@ -181,13 +182,21 @@ def open_video(path: str | Path):
 
 
 def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence: float = 0.5,
-                 max_fps: float | None = None, max_side: int = 960, mirror_pass: bool = False) -> Detection:
+                 max_fps: float | None = None, max_side: int = 960, mirror_pass: bool = False,
+                 flip_test: bool = False) -> Detection:
     """BlazePose keypoints of the one person followed in every frame of a video (see the module's docstring).
 
     With ``mirror_pass``, each frame is also detected mirrored left to right (a second tracker),
     and the metric 3D landmarks are the mean of both (:func:`merge_mirror_pass`): the depth a
     single view lifts from is then less the detector's bias, at twice the detector's time. The
     pixel keypoints stay the first pass's.
+
+    With ``flip_test`` (flip test-time augmentation; implies the mirrored pass), the pixel
+    keypoints and their visibilities are the mean of both passes as well
+    (:func:`merge_flip_test`): two looks at each frame average down the detector's noise and
+    the part of its bias that is not mirror-symmetric, so the views of a calibrated rig agree
+    better (docs/capture.md has the figures), at about twice the detector's time. Frames where
+    either pass found nobody keep the first pass's keypoints and landmarks.
 
     With ``max_fps``, a faster video is detected every ``floor(fps / max_fps)``-th frame
     (a 60 fps video at 30 fps for tracks at 24-30 fps); the detection's ``fps`` says the rate.
@@ -216,7 +225,7 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
     follower, mirrored_follower = _Follower(), _Follower()
     beside = None
     try:
-        if mirror_pass:   # on a thread of its own, beside the first pass (MediaPipe's graphs release the GIL)
+        if mirror_pass or flip_test:   # a thread of its own, beside the first pass (MediaPipe's graphs release the GIL)
             mirrored_pose = _BlazePose(model_complexity, min_confidence)
             beside = ThreadPoolExecutor(1, thread_name_prefix="toolkit-mirror-pass")
         index = -1
@@ -256,11 +265,14 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
     if not keypoints:
         raise ReadError("the video has no frames OpenCV can decode", path=path)
     keypoints, world = np.stack(keypoints), np.stack(world)
-    if mirror_pass:
+    if flip_test:
+        keypoints, world = merge_flip_test(keypoints, world, np.stack(mirrored_keypoints), np.stack(mirrored_world),
+                                           size[0])
+    elif mirror_pass:
         world = merge_mirror_pass(keypoints, world, np.stack(mirrored_keypoints), np.stack(mirrored_world), size[0])
     detection = Detection(path=path, keypoints=keypoints, world=world, fps=fps / stride, size=size,
-                          seconds=seconds, dropped=follower.dropped, stride=stride, mirror_pass=mirror_pass,
-                          people=follower.people)
+                          seconds=seconds, dropped=follower.dropped, stride=stride,
+                          mirror_pass=mirror_pass or flip_test, flip_test=flip_test, people=follower.people)
     if not detection.found.any():
         raise ReadError(f"no person found in any of its {len(keypoints)} frames", path=path)
     return detection
@@ -276,11 +288,29 @@ def merge_mirror_pass(keypoints: np.ndarray, world: np.ndarray, mirrored_keypoin
     (``width`` pixels wide). The mirrored pass is turned back (x to ``width - x`` and to ``-x``,
     left and right swapped) and, frame by frame, its labels are put the way round whose pixels
     lie nearer the first pass's (either pass may have mirrored the body by itself). Frames where
-    either pass found no person keep the first pass's landmarks.
+    either pass found no person keep the first pass's landmarks. The world part of
+    :func:`merge_flip_test`, to the bit.
+    """
+    return merge_flip_test(keypoints, world, mirrored_keypoints, mirrored_world, width)[1]
+
+
+def merge_flip_test(keypoints: np.ndarray, world: np.ndarray, mirrored_keypoints: np.ndarray,
+                    mirrored_world: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flip test-time augmentation: keypoints (F, 33, 3) and metric landmarks (F, 33, 3), each the mean of
+    the first pass's and the mirrored pass's turned back.
+
+    The arguments are :func:`merge_mirror_pass`'s, and the pass is turned back and its labels put
+    the same way round as there (x to ``width - x`` pixels and to ``-x`` meters, left and right
+    swapped, then frame by frame whichever labelling lies nearer the first pass's pixels). Pixels
+    (x, y) and visibilities are averaged, as the metric landmarks are (the same values as
+    :func:`merge_mirror_pass`'s). Frames where either pass found no person (every visibility 0,
+    or a landmark not finite) keep the first pass's keypoints and landmarks. Nothing is changed
+    in place.
     """
     from ..model.keypoints import mirror_order
 
     order = list(mirror_order("blazepose33"))
+    keypoints = np.asarray(keypoints, dtype=np.float64)
     back = np.asarray(mirrored_keypoints, dtype=np.float64)[:, order].copy()
     back[..., 0] = width - back[..., 0]
     back_world = np.asarray(mirrored_world, dtype=np.float64)[:, order].copy()
@@ -289,11 +319,14 @@ def merge_mirror_pass(keypoints: np.ndarray, world: np.ndarray, mirrored_keypoin
     swapped = np.median(np.linalg.norm(back[:, order, :2] - keypoints[..., :2], axis=-1), axis=1)
     flip = swapped < kept
     back_world[flip] = back_world[flip][:, order]
+    back[flip] = back[flip][:, order]
     both = np.any(keypoints[..., 2] > 0, axis=1) & np.any(back[..., 2] > 0, axis=1) \
         & np.all(np.isfinite(world), axis=(1, 2)) & np.all(np.isfinite(back_world), axis=(1, 2))
     out = np.array(world, dtype=np.float64, copy=True)
     out[both] = (out[both] + back_world[both]) / 2
-    return out
+    points = keypoints.copy()
+    points[both] = (points[both] + back[both]) / 2
+    return points, out
 
 
 # MediaPipe's own BlazePose graph (mediapipe/modules/pose_landmark/pose_landmark_cpu), cut in two at the place where

@@ -263,6 +263,7 @@ def lift_one_view(detection: Detection, camera: Camera | None = None, *, video_f
                          if camera is not None and camera.model == "pinhole"
                          else "BlazePose's metric landmarks as they are")
                   + (" (landmarks averaged with the mirrored frames')" if detection.mirror_pass else ""),
+                  flip_test=detection.flip_test,
                   detector_fps=round(detection.keypoints.shape[0] / max(detection.seconds, 1e-9), 1))
     points[~seen] = np.nan
     return CaptureResult(tracks=result.tracks, keyframes=result.keyframes, report=report, points=points,

@@ -20,6 +20,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="keypoints as OpenPose BODY_25 (default) or BlazePose's own 33 landmarks")
     p.add_argument("--detect-fps", type=float, default=0.0,
                    help="detect faster videos at every k-th frame, k = floor(fps / this) (default 0: every frame)")
+    p.add_argument("--flip-test", action="store_true",
+                   help="run the detector on every frame and on its mirror image and average the pixels (flip "
+                        "test-time augmentation): about twice the detector's time, better agreement between views")
     p.set_defaults(run=run)
 
 
@@ -33,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("the output must be a folder", path=args.output)
     if args.detect_fps < 0:
         raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {args.detect_fps:g}")
-    detections = detect_videos(list(args.videos), max_fps=args.detect_fps or None)
+    detections = detect_videos(list(args.videos), max_fps=args.detect_fps or None, flip_test=args.flip_test)
     files = {}
     for detection in detections:
         files.update(openpose_files(detection, args.output, args.layout))
@@ -47,5 +50,7 @@ def run(args: argparse.Namespace) -> int:
             people = (f"; {detection.people} people in view: followed the largest, "
                       f"{detection.dropped} frames with only someone else")
         print(f"{detection.path.name}: a person in {int(detection.found.sum())} of {frames} frames "
-              f"({frames / max(detection.seconds, 1e-9):.1f} frames/s{people}) -> {args.output / detection.path.stem}")
+              f"({frames / max(detection.seconds, 1e-9):.1f} frames/s{people}"
+              f"{', flip test: each frame and its mirror image' if detection.flip_test else ''}) -> "
+              f"{args.output / detection.path.stem}")
     return 0

@@ -53,7 +53,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro); "
                         "never implied: worth it when the report's keypoint_jitter_mm is above 3")
     p.add_argument("--refine-calibration", action="store_true",
-                   help="refine the camera rotations from the subject's own keypoints over the clip")
+                   help="refine the camera rotations from the subject's own keypoints over the clip (best "
+                        "with --flip-test)")
+    p.add_argument("--flip-test", action="store_true",
+                   help="videos: run the detector on every frame and on its mirror image and average the "
+                        "pixels (flip test-time augmentation): about twice the detector's time, better agreement "
+                        "between the views")
     p.add_argument("--write-calibration", type=Path, metavar="OUT",
                    help="write the views' cameras (refined, with --refine-calibration) as .json or .toml")
     p.add_argument("--no-mirror-fix", action="store_true",
@@ -119,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     if args.detect_fps < 0:
         raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {args.detect_fps:g}")
     views = load_views(specs, layout=args.keypoint_layout, markers=markers, keypoint_fps=args.fps,
-                        detect_fps=args.detect_fps or None, mirror_pass=len(specs) == 1)
+                        detect_fps=args.detect_fps or None, mirror_pass=len(specs) == 1,
+                        flip_test=args.flip_test)
     video_fps = check_rates(views) or DEFAULT_FPS      # the keypoints' rate (a detected video's may be decimated)
     if len(views) == 1:
         return _run_one_view(args, views[0], cameras, video_fps, limits)
@@ -153,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
                          frames_with_person=int(view.detection.found.sum()),
                          detector_fps=round(view.keypoints.shape[0] / max(view.detection.seconds, 1e-9), 1),
                          people_in_view=view.detection.people,
-                         other_person_dropped=view.detection.dropped)
+                         other_person_dropped=view.detection.dropped, flip_test=view.detection.flip_test)
         if view.notes:
             entry["notes"] = view.notes
         if refined is not None:
