@@ -18,6 +18,7 @@ kept, and auto against all (the same solve, same smoothing).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import os
 import json
@@ -257,7 +258,8 @@ def real_footage(out: Path) -> dict:
     import subprocess
 
     toolkit_exe = Path(sys.executable).parent / "toolkit"
-    for label, extra in (("default (60 fps detected at 30)", []), ("every frame", ["--detect-fps", "0"])):
+    for label, extra in (("default (60 fps detected at 30)", []), ("every frame", ["--detect-fps", "0"]),
+                         ("flip test (60 fps detected at 30)", ["--flip-test"])):
         load = round(os.getloadavg()[0], 2)
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         wall = time.perf_counter()
@@ -285,6 +287,13 @@ def real_footage(out: Path) -> dict:
                               "load_average_1min": round(os.getloadavg()[0], 2)}
     print(f"detector alone (cam01, 1080x1920): {100 / one.seconds:.1f} frames/s, "
           f"{rows['detector alone']['frames_per_cpu_s']} frames per CPU second")
+    c0 = cpu()
+    one_flip = detect_video(videos / "cam01.mp4", flip_test=True)
+    rows["detector alone, flip test"] = {"frames_per_s": round(100 / one_flip.seconds, 1),
+                                         "frames_per_cpu_s": round(100 / (cpu() - c0), 1),
+                                         "load_average_1min": round(os.getloadavg()[0], 2)}
+    print(f"detector alone with the flip test (cam01, both passes, two threads): {100 / one_flip.seconds:.1f} "
+          f"frames/s, {rows['detector alone, flip test']['frames_per_cpu_s']} frames per CPU second")
     # 3. All four views, every frame.
     detections = detect_videos([videos / f"cam0{k}.mp4" for k in range(1, 5)])
     cams = read_calibration(calib)
@@ -297,7 +306,7 @@ def real_footage(out: Path) -> dict:
     frames_m = np.nonzero(swapped[:, 1])[0]
     print(f"mirror fixing (4 views): {rows['mirrored_frames_fixed']}; cam02 frames {frames_m.min()}-{frames_m.max()}")
 
-    def held_out(c: dict, points: np.ndarray) -> dict:
+    def held_out(c: dict, points: np.ndarray, raw: dict = raw, fixed: dict = fixed) -> dict:
         out_ = {}
         for against, label in ((raw, "vs_detector"), (fixed, "vs_detector_unmirrored")):
             errs = []
@@ -393,16 +402,62 @@ def real_footage(out: Path) -> dict:
               f"{entry['limb_length_spread_pct_two_views']}; as a DLT triangulates them: "
               f"{entry['limb_length_spread_pct_two_views_dlt']}; the optimization took "
               f"{entry['two_view_optimization']['seconds']} s")
+    # 3b. The same with the flip test (each frame and its mirror image detected, pixels averaged: --flip-test),
+    #     the held-out views compared with their own flip-test keypoints.
+    flipped = detect_videos([videos / f"cam0{k}.mp4" for k in range(1, 5)], flip_test=True)
+    raw_f = {n: to_layout(d.keypoints) for n, d in zip(order, flipped)}
+    fixed4_f, swapped_f = fix_mirrored_views([cams[n] for n in order], [raw_f[n] for n in order], "body25")
+    fixed_f = dict(zip(order, fixed4_f))
+    flip_rows: dict = {"mirrored_frames_fixed": {n: int(swapped_f[:, k].sum()) for k, n in enumerate(order)}}
+    given_used_f = None
+    for label, c_f in (("calibration as given", cams), ("refined (4 views)", None)):
+        if c_f is None:
+            refined_f, flip_rows["refinement"] = refine_rotations([cams[n] for n in order],
+                                                                  [raw_f[n] for n in order], "body25")
+            c_f = dict(zip(order, refined_f))
+        cs = [c_f[n] for n in order]
+        tri = triangulate_views(cs, fixed4_f, names)
+        if given_used_f is None:
+            given_used_f = tri.used
+        masked = [v.copy() for v in fixed4_f]
+        for k, v in enumerate(masked):
+            v[~given_used_f[..., k], 2] = 0.0
+        same = triangulate_views(cs, masked, names, outlier_px=np.inf)
+        obs = tri.view_error[tri.used]
+        pair = [raw_f["cam01"], raw_f["cam04"]]
+        two = capture_views([c_f["cam01"], c_f["cam04"]], pair, "body25", video_fps=60, fps=25, fix_mirrors=True,
+                            triangulation="optimize")
+        two_dlt = capture_views([c_f["cam01"], c_f["cam04"]], pair, "body25", video_fps=60, fps=25,
+                                fix_mirrors=True, triangulation="dlt")
+        flip_rows[label] = {
+            "four_view_reprojection": {
+                "median_px_per_point": round(float(np.nanmedian(tri.error)), 2),
+                "median_px_per_observation": round(float(np.median(obs[np.isfinite(obs)])), 2),
+                "observations_dropped_as_outliers": tri.outliers,
+                "median_px_per_point_on_the_given_calibrations_observations": round(float(np.nanmedian(same.error)),
+                                                                                    2)},
+            "toolkit_cam01_cam04_held_out": held_out(c_f, two.points, raw_f, fixed_f),
+            "toolkit_dlt_cam01_cam04_held_out": held_out(c_f, two_dlt.points, raw_f, fixed_f),
+            "two_view_reprojection_px": {"optimized": two.report["reprojection_px"],
+                                         "dlt": two.report["reprojection_px_dlt"]},
+            "limb_length_spread_pct_two_views": lengths(two.points)}
+        print(f"flip test, {label}: 4-view reprojection {flip_rows[label]['four_view_reprojection']}; held-out "
+              f"cam02+cam03 from cam01+cam04: toolkit {flip_rows[label]['toolkit_cam01_cam04_held_out']}, as DLT "
+              f"{flip_rows[label]['toolkit_dlt_cam01_cam04_held_out']}")
+    rows["flip test"] = flip_rows
     # 4. One camera: BlazePose's own 3D, flexion against the (refined) four-view reconstruction; with the depth
     #    fit to constant limb lengths and the detector's mirror pass (what `toolkit track --view one.mp4` does),
     #    without the mirror pass, and without the fit (rays + BlazePose's relative depths only), and the signed
     #    gap per joint.
     joints = (("LShoulder", "LElbow", "LWrist"), ("RShoulder", "RElbow", "RWrist"), ("LHip", "LKnee", "LAnkle"),
               ("RHip", "RKnee", "RAnkle"))
-    both_passes = detect_videos([videos / f"cam0{k}.mp4" for k in range(1, 5)], mirror_pass=True)
+    # The mirror pass's detections are the flip test's metric landmarks on the first pass's pixels: the two passes
+    # are the same to the bit (tests/test_capture_real.py checks it), so they are not detected a third time.
+    both_passes = [dataclasses.replace(d, world=f.world, mirror_pass=True) for d, f in zip(detections, flipped)]
     for key, fit, passes in (("one_view_flexion_vs_four_views_median_deg", True, both_passes),
                              ("one_view_flexion_vs_four_views_median_deg_without_mirror_pass", True, detections),
-                             ("one_view_flexion_vs_four_views_median_deg_without_length_fit", False, both_passes)):
+                             ("one_view_flexion_vs_four_views_median_deg_without_length_fit", False, both_passes),
+                             ("one_view_flexion_vs_four_views_median_deg_with_flip_test", True, flipped)):
         lift, signed = {}, {}
         for n, d in zip(order, passes):
             P = lifted_points(d, c[n], fit=fit)
@@ -412,7 +467,8 @@ def real_footage(out: Path) -> dict:
         rows[key] = lift
         if passes is both_passes and fit:
             rows["one_view_flexion_signed_median_deg"] = signed
-        label = "" if passes is both_passes and fit else " (no mirror pass)" if fit else " (no length fit)"
+        label = ("" if passes is both_passes and fit else " (flip test: pixels averaged too)" if passes is flipped
+                 else " (no mirror pass)" if fit else " (no length fit)")
         print(f"one view lifted{label}: elbow and knee flexion vs four views, "
               f"median |diff| deg: {lift}; signed (lifted minus four views): {signed}")
     # 5. The one-video run as a user runs it (a fresh process: start-up, decode, detect, lift, solve, write).
