@@ -356,7 +356,7 @@ def test_track_from_videos_with_points_and_report(tmp_path, capsys):
     assert forearm[0] == pytest.approx(report["limb_lengths"]["RElbow-RWrist"]["median_m"], abs=1e-3)
 
 
-def test_the_flip_test_options_of_detect_and_track(tmp_path, capsys):
+def test_the_flip_test_options_of_detect_and_track(clip_detections, tmp_path, capsys):
     """`toolkit detect --flip-test` writes the averaged pixels (and says so); `toolkit track --flip-test` detects
     every view that way, says so per view, and its views agree at least as well as without it on the clip."""
     from toolkit.capture.detect import detect_video, to_layout
@@ -366,7 +366,7 @@ def test_the_flip_test_options_of_detect_and_track(tmp_path, capsys):
     files = sorted((tmp_path / "kp" / "cam04").glob("*.json"))
     written = np.array([json.loads(f.read_text())["people"][0]["pose_keypoints_2d"] for f in files]).reshape(16, 25, 3)
     flipped = to_layout(detect_video(CLIP / "cam04.mp4", flip_test=True).keypoints)
-    plain = to_layout(detect_video(CLIP / "cam04.mp4").keypoints)
+    plain = to_layout(clip_detections[2].keypoints)                   # cam04 without the flip test
     np.testing.assert_allclose(written, flipped, atol=6e-4)             # 3 decimals in the files
     assert np.abs(written - plain).max() > 0.1
     reports = {}
