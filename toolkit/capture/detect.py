@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MissingDependencyError, ReadError
+from ..errors import MissingDependencyError, ReadError, UsageError
 from ..model.keypoints import LAYOUTS
 
 #: How to install the detector, said in one line when it is missing.
@@ -78,6 +78,7 @@ class Detection:
     people: int = 1            # the most people the person detector found in one frame (looked once a second)
     stride: int = 1            # every stride-th frame of the video was detected (fps is the video's / stride)
     mirror_pass: bool = False  # world is the mean of each frame's and its horizontally mirrored copy's landmarks
+    detector: str = "blazepose-full"  # which BlazePose landmark model (toolkit.capture.detectors)
 
     @property
     def found(self) -> np.ndarray:
@@ -181,8 +182,12 @@ def open_video(path: str | Path):
 
 
 def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence: float = 0.5,
-                 max_fps: float | None = None, max_side: int = 960, mirror_pass: bool = False) -> Detection:
+                 max_fps: float | None = None, max_side: int = 960, mirror_pass: bool = False,
+                 detector: str | None = None) -> Detection:
     """BlazePose keypoints of the one person followed in every frame of a video (see the module's docstring).
+
+    ``detector`` (a name of :data:`toolkit.capture.detectors.DETECTORS`: ``blazepose-full``, ``blazepose-heavy``)
+    chooses the landmark model, else ``model_complexity`` does (1 full, 2 heavy).
 
     With ``mirror_pass``, each frame is also detected mirrored left to right (a second tracker),
     and the metric 3D landmarks are the mean of both (:func:`merge_mirror_pass`): the depth a
@@ -200,10 +205,18 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
     ReadError
         The video cannot be opened or decoded, or no person is found in any frame.
     MissingDependencyError
-        MediaPipe is not installed (the message says how to install it).
+        MediaPipe, or the chosen detector's model, is not installed (the message says how to install it).
     """
     import cv2
 
+    from .detectors import DETECTORS, require_model
+
+    if detector is None:
+        detector = next((n for n, d in DETECTORS.items() if d.model_complexity == model_complexity), None)
+        if detector is None:
+            raise UsageError(f"model_complexity {model_complexity} is none of the detectors': "
+                             f"{', '.join(f'{d.model_complexity} ({n})' for n, d in DETECTORS.items())}")
+    model_complexity = require_model(detector).model_complexity
     path = Path(path)
     capture, fps, size = open_video(path)
     stride = max(1, int(fps // max_fps)) if max_fps else 1
@@ -260,7 +273,7 @@ def detect_video(path: str | Path, *, model_complexity: int = 1, min_confidence:
         world = merge_mirror_pass(keypoints, world, np.stack(mirrored_keypoints), np.stack(mirrored_world), size[0])
     detection = Detection(path=path, keypoints=keypoints, world=world, fps=fps / stride, size=size,
                           seconds=seconds, dropped=follower.dropped, stride=stride, mirror_pass=mirror_pass,
-                          people=follower.people)
+                          people=follower.people, detector=detector)
     if not detection.found.any():
         raise ReadError(f"no person found in any of its {len(keypoints)} frames", path=path)
     return detection
@@ -462,6 +475,10 @@ def detect_videos(paths: list[Path], *, workers: int | None = None, **options) -
     for p in paths:                       # every input error before any work
         open_video(p)[0].release()
     require_mediapipe()
+    if options.get("detector") is not None:
+        from .detectors import require_model
+
+        require_model(options["detector"])
     workers = workers or min(len(paths), os.cpu_count() or 1)
     with _quiet_native_stderr():
         if workers <= 1 or len(paths) == 1:
