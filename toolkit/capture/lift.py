@@ -27,6 +27,7 @@ from ..conventions import DEFAULT_FPS
 from ..model.camera import FRONT_R, SIDE_R, Camera
 from ..model.keypoints import LAYOUTS
 from .detect import Detection, to_layout, world_to_layout
+from .detectors import DETECTORS
 from .pipeline import CaptureResult, capture_views
 
 LIMITATION = ("one view: a single view cannot resolve depth; it is BlazePose's learned estimate held to constant "
@@ -263,6 +264,7 @@ def lift_one_view(detection: Detection, camera: Camera | None = None, *, video_f
                          if camera is not None and camera.model == "pinhole"
                          else "BlazePose's metric landmarks as they are")
                   + (" (landmarks averaged with the mirrored frames')" if detection.mirror_pass else ""),
+                  detector=DETECTORS[detection.detector].label,
                   detector_fps=round(detection.keypoints.shape[0] / max(detection.seconds, 1e-9), 1))
     points[~seen] = np.nan
     return CaptureResult(tracks=result.tracks, keyframes=result.keyframes, report=report, points=points,

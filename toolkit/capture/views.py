@@ -57,12 +57,13 @@ def is_video(path: Path) -> bool:
 
 def load_views(specs: list[tuple[str | None, Path]], *, layout: str = "body25", markers: dict | None = None,
                keypoint_fps: float | None = None, detect_fps: float | None = None,
-               mirror_pass: bool = False) -> list[View]:
+               mirror_pass: bool = False, detector: str | None = None) -> list[View]:
     """Read or detect every view's keypoints (videos detected side by side on the machine's cores).
 
     ``detect_fps``: videos faster than this are detected every ``floor(fps / detect_fps)``-th frame.
     ``mirror_pass``: also detect each frame mirrored, for the 3D landmarks a single view is lifted from
-    (see :func:`toolkit.capture.detect.detect_video`).
+    (see :func:`toolkit.capture.detect.detect_video`). ``detector``: which one (default ``blazepose-full``,
+    see :mod:`toolkit.capture.detectors`).
     """
     from .detect import detect_videos, to_layout
 
@@ -71,7 +72,8 @@ def load_views(specs: list[tuple[str | None, Path]], *, layout: str = "body25", 
     if detect:
         if layout not in ("body25",):
             raise UsageError(f"the detector gives body25 keypoints; --keypoint-layout {layout} is for keypoint files")
-        detections = detect_videos([specs[k][1] for k in detect], max_fps=detect_fps, mirror_pass=mirror_pass)
+        detections = detect_videos([specs[k][1] for k in detect], max_fps=detect_fps, mirror_pass=mirror_pass,
+                                   detector=detector)
         for k, detection in zip(detect, detections):
             name, path = specs[k]
             views[k] = View(name or view_name(path), path, to_layout(detection.keypoints, "body25"), "body25",

@@ -9,6 +9,8 @@ from ..io import write_files_atomically
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from ..capture.detectors import DEFAULT_DETECTOR, DETECTORS
+
     p = sub.add_parser("detect", help="videos of a person -> OpenPose-style keypoint JSON per frame",
                        description="Find the one person of each video with BlazePose (offline, CPU) and write "
                                    "DIR/<stem>/<stem>_000000000000_keypoints.json per frame "
@@ -18,6 +20,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="folder to write into")
     p.add_argument("--layout", choices=("body25", "blazepose33"), default="body25",
                    help="keypoints as OpenPose BODY_25 (default) or BlazePose's own 33 landmarks")
+    p.add_argument("--detector", choices=tuple(DETECTORS), default=DEFAULT_DETECTOR,
+                   help="for videos: BlazePose's full landmark model (default, in the mediapipe wheel) or its heavy "
+                        "one (a third of the speed, the views' keypoints agree better: docs/capture.md; install "
+                        "its model with `python -m toolkit.capture.detectors install blazepose-heavy`)")
     p.add_argument("--detect-fps", type=float, default=0.0,
                    help="detect faster videos at every k-th frame, k = floor(fps / this) (default 0: every frame)")
     p.set_defaults(run=run)
@@ -33,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("the output must be a folder", path=args.output)
     if args.detect_fps < 0:
         raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {args.detect_fps:g}")
-    detections = detect_videos(list(args.videos), max_fps=args.detect_fps or None)
+    detections = detect_videos(list(args.videos), max_fps=args.detect_fps or None, detector=args.detector)
     files = {}
     for detection in detections:
         files.update(openpose_files(detection, args.output, args.layout))

@@ -11,6 +11,8 @@ from ..io import write_files_atomically
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    from ..capture.detectors import DEFAULT_DETECTOR, DETECTORS
+
     p = sub.add_parser("track", help="calibrated views (videos or keypoints of a person) -> joint-angle tracks",
                        description="Detect (videos) or read (keypoint files) the 2D joints of two or more "
                                    "synchronized calibrated views, triangulate them, solve the canonical joints' "
@@ -41,6 +43,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="videos show markers, not a plain person: a marker configuration "
                         "(schemas/markers.schema.json), or 'aruco' for the default ArUco markers")
     p.add_argument("--fps", type=float, help="frame rate of keypoint folders (videos carry their own; default 25)")
+    p.add_argument("--detector", choices=tuple(DETECTORS), default=DEFAULT_DETECTOR,
+                   help="for videos: BlazePose's full landmark model (default, in the mediapipe wheel) or its heavy "
+                        "one (a third of the speed, the views' keypoints agree better: docs/capture.md; install "
+                        "its model with `python -m toolkit.capture.detectors install blazepose-heavy`)")
     p.add_argument("--detect-fps", type=float, default=30.0,
                    help="detect faster videos at every k-th frame, k = floor(fps / this) (default 30; 0: every frame)")
     p.add_argument("--rate", type=float, default=DEFAULT_FPS, help="output rate v, 24-30 (default 25)")
@@ -92,6 +98,7 @@ def _specs(args: argparse.Namespace) -> list[tuple[str | None, Path]]:
 
 def run(args: argparse.Namespace) -> int:
     from ..capture.calibration import read_calibration, write_calibration
+    from ..capture.detectors import DETECTORS
     from ..capture.pipeline import capture_views
     from ..capture.solve import read_limits
     from ..capture.views import (bind_cameras, check_rates, check_video_rates, common_span, fit_camera, is_video,
@@ -119,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
     if args.detect_fps < 0:
         raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {args.detect_fps:g}")
     views = load_views(specs, layout=args.keypoint_layout, markers=markers, keypoint_fps=args.fps,
-                        detect_fps=args.detect_fps or None, mirror_pass=len(specs) == 1)
+                        detect_fps=args.detect_fps or None, mirror_pass=len(specs) == 1,
+                        detector=args.detector)
     video_fps = check_rates(views) or DEFAULT_FPS      # the keypoints' rate (a detected video's may be decimated)
     if len(views) == 1:
         return _run_one_view(args, views[0], cameras, video_fps, limits)
@@ -149,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         if view.size:
             entry["size"] = list(view.size)
         if view.detection is not None:
-            entry.update(detector="BlazePose (mediapipe 0.10.14, full)",
+            entry.update(detector=DETECTORS[view.detection.detector].label,
                          frames_with_person=int(view.detection.found.sum()),
                          detector_fps=round(view.keypoints.shape[0] / max(view.detection.seconds, 1e-9), 1),
                          people_in_view=view.detection.people,
