@@ -7,6 +7,8 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 # BlazePose for `toolkit detect` / `toolkit track` on videos; --no-deps: see docs/capture.md.
 MEDIAPIPE := mediapipe==0.10.14
+# Its heavy landmark model (`--detector blazepose-heavy`), from the npm package @mediapipe/pose (npm pack).
+HEAVY_MODEL := $(PY) -m toolkit.capture.detectors install blazepose-heavy
 NODE_STAMP := tests/node/node_modules/.installed
 
 .PHONY: demo test unit typecheck docs smoke bench interop clean install-video
@@ -16,6 +18,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[test,docs,video]"
 	$(PY) -m pip install --quiet --no-deps "$(MEDIAPIPE)"
+	$(HEAVY_MODEL)
 	touch $(STAMP)
 
 $(NODE_STAMP): tests/node/package.json tests/node/package-lock.json
@@ -26,6 +29,7 @@ $(NODE_STAMP): tests/node/package.json tests/node/package-lock.json
 install-video:
 	$(PY) -m pip install --quiet -e ".[video]"
 	$(PY) -m pip install --quiet --no-deps "$(MEDIAPIPE)"
+	$(HEAVY_MODEL)
 
 test: typecheck docs smoke unit
 
