@@ -46,8 +46,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path(tempfile.mkdtemp(prefix="toolkit-capture-")))
     parser.add_argument("--real-only", action="store_true", help="only the real footage (../shared)")
+    parser.add_argument("--heavy-only", action="store_true",
+                        help="only the real footage's figures with BlazePose heavy (--detector blazepose-heavy)")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.heavy_only:
+        print(json.dumps({"benchmark": "capture-real-heavy", **heavy_detector(args.out)}))
+        return 0
     real = real_footage(args.out)
     if args.real_only:
         print(json.dumps({"benchmark": "capture-real", **real}))
@@ -431,6 +436,83 @@ def real_footage(out: Path) -> dict:
     rows["one-video run (cam04, 100 frames)"]["lift_and_fit_seconds"] = round(time.perf_counter() - t0, 3)
     print(f"one-video run (cam04): {wall:.1f} s end to end (load average {load}); lifting with the length fit "
           f"{rows['one-video run (cam04, 100 frames)']['lift_and_fit_seconds']} s")
+    # 6. The same four views with the heavy landmark model (`--detector blazepose-heavy`), when it is installed.
+    rows["heavy detector"] = heavy_detector(out)
+    return rows
+
+
+def heavy_detector(out: Path) -> dict:
+    """The demo's four views detected with BlazePose heavy: the detector's speed, the four-view reprojection
+    (calibration as given and refined, computed as for the full model above) and the held-out views, and the
+    four-view `toolkit track --refine-calibration` run."""
+    import subprocess
+
+    from toolkit.capture.calibration import read_calibration
+    from toolkit.capture.detect import detect_video, detect_videos, to_layout
+    from toolkit.capture.detectors import install_hint, model_folder
+    from toolkit.capture.mirror import fix_mirrored_views
+    from toolkit.capture.optimize import optimize_triangulation, reprojection_of
+    from toolkit.capture.refine import refine_rotations
+    from toolkit.capture.triangulate import triangulate_views
+    from toolkit.model.keypoints import LAYOUTS
+
+    folder = model_folder()
+    if not DEMO.is_dir() or folder is None or not (folder / "pose_landmark_heavy.tflite").is_file():
+        print(f"heavy detector skipped: {DEMO} not found" if not DEMO.is_dir() else
+              f"heavy detector skipped: {install_hint('blazepose-heavy')}")
+        return {}
+    names = LAYOUTS["body25"]
+    videos = DEMO / "videos"
+    calib = DEMO / "calibration" / "Calib.qca.txt"
+    order = ["cam01", "cam02", "cam03", "cam04"]
+    rows: dict = {}
+    one = detect_video(videos / "cam01.mp4", detector="blazepose-heavy")
+    rows["detector alone"] = {"frames_per_s": round(100 / one.seconds, 1),
+                              "load_average_1min": round(os.getloadavg()[0], 2)}
+    print(f"heavy detector alone (cam01, 1080x1920): {100 / one.seconds:.1f} frames/s")
+    detections = detect_videos([videos / f"{n}.mp4" for n in order], detector="blazepose-heavy")
+    cams = read_calibration(calib)
+    raw = [to_layout(d.keypoints) for d in detections]
+    fixed4, swapped = fix_mirrored_views([cams[n] for n in order], raw, "body25")
+    rows["frames_with_person"] = {n: int(d.found.sum()) for n, d in zip(order, detections)}
+    rows["mirrored_frames_fixed"] = {n: int(swapped[:, k].sum()) for k, n in enumerate(order)}
+    for label in ("calibration as given", "refined (4 views)"):
+        cs = [cams[n] for n in order]
+        if label != "calibration as given":
+            cs, info = refine_rotations(cs, raw, "body25")
+            rows["refinement_deg"] = info["rotation_deg"]
+        tri = triangulate_views(cs, fixed4, names)
+        obs = tri.view_error[tri.used]
+        opt = optimize_triangulation(cs, fixed4, names, tri.points, tri.used, fps=60)
+        _, opt_error = reprojection_of(cs, fixed4, opt.points, tri.used, np.isfinite(tri.view_error))
+        two = triangulate_views([cs[0], cs[3]], [raw[0], raw[3]], names)
+        errs = []
+        for k in (1, 2):
+            e = np.linalg.norm(cs[k].project(two.points) - raw[k][..., :2], axis=-1)
+            errs.append(e[(raw[k][..., 2] > 0.05) & np.isfinite(e)])
+        rows[label] = {"four_view_reprojection": {
+                           "median_px_per_point": round(float(np.nanmedian(tri.error)), 2),
+                           "median_px_per_observation": round(float(np.median(obs[np.isfinite(obs)])), 2),
+                           "observations_dropped_as_outliers": tri.outliers,
+                           "optimized_median_px_per_point": round(float(np.nanmedian(opt_error)), 2)},
+                       "plain_dlt_cam01_cam04_held_out_median_px": round(float(np.median(np.concatenate(errs))), 2)}
+        print(f"heavy, {label}: 4-view reprojection {rows[label]['four_view_reprojection']}; held-out cam02+cam03 "
+              f"from cam01+cam04, plain DLT: {rows[label]['plain_dlt_cam01_cam04_held_out_median_px']} px")
+    toolkit_exe = Path(sys.executable).parent / "toolkit"
+    views = [a for n in order for a in ("--view", str(videos / f"{n}.mp4"))]
+    wall = time.perf_counter()
+    done = subprocess.run([str(toolkit_exe), "-q", "track", *views, "--calibration", str(calib), "--refine-calibration",
+                           "--detector", "blazepose-heavy", "-o", str(out / "heavy.csv"), "--report",
+                           str(out / "heavy.json")], capture_output=True, text=True)
+    wall = time.perf_counter() - wall
+    assert done.returncode == 0, done.stderr
+    report = json.loads((out / "heavy.json").read_text())
+    rows["four-video track --refine-calibration"] = {
+        "seconds": round(wall, 2), "reprojection_px": report["reprojection_px"],
+        "reprojection_px_dlt": report["reprojection_px_dlt"],
+        "detector_fps_per_view": [v.get("detector_fps") for v in report["per_view"]]}
+    print(f"heavy, toolkit track of the four videos with --refine-calibration: {wall:.1f} s, reprojection "
+          f"{report['reprojection_px']} (DLT {report['reprojection_px_dlt']})")
     return rows
 
 
