@@ -87,6 +87,48 @@ def test_track_with_the_heavy_detector_says_so(tmp_path, capsys):
     assert report["reprojection_px"]["median"] < 4
 
 
+def test_auto_takes_heavy_only_to_refine_a_calibration(tmp_path, monkeypatch):
+    """``--detector auto`` (track's default): heavy for --refine-calibration when its model is there, full
+    otherwise; without the model a refinement runs full and says so. A name given is taken as it is."""
+    from toolkit.capture.detectors import resolve_detector
+
+    folder = tmp_path / "pose_landmark"
+    folder.mkdir()
+    monkeypatch.setattr(detectors, "model_folder", lambda: folder)
+    assert resolve_detector("auto", refine_calibration=False) == ("blazepose-full", None)
+    chosen, note = resolve_detector("auto", refine_calibration=True)
+    assert chosen == "blazepose-full" and "python -m toolkit.capture.detectors install blazepose-heavy" in note
+    (folder / HEAVY.model).write_bytes(b"model")
+    assert resolve_detector("auto", refine_calibration=True) == ("blazepose-heavy", None)
+    assert resolve_detector("auto", refine_calibration=False) == ("blazepose-full", None)
+    assert resolve_detector("blazepose-full", refine_calibration=True) == ("blazepose-full", None)
+    monkeypatch.setattr(detectors, "model_folder", lambda: None)               # no mediapipe at all
+    assert resolve_detector("auto", refine_calibration=True)[0] == "blazepose-full"
+    with pytest.raises(UsageError, match="unknown detector"):
+        resolve_detector("openpose", refine_calibration=False)
+
+
+def test_refining_without_the_heavy_model_runs_full_and_says_so(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(detectors, "model_folder", lambda: tmp_path / "empty")
+    assert main(["track", "--view", str(CLIP / "cam01.mp4"), "--view", str(CLIP / "cam04.mp4"), "--calibration",
+                 str(CLIP / "calibration.json"), "--refine-calibration", "--triangulation", "dlt",
+                 "-o", str(tmp_path / "t.csv"), "--report", str(tmp_path / "r.json")]) == 0
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert [v["detector"] for v in report["per_view"]] == [DETECTORS["blazepose-full"].label] * 2
+    assert any("blazepose-heavy" in n and "not installed" in n for n in report["notes"])
+    assert "note: --refine-calibration ran blazepose-full" in capsys.readouterr().out
+
+
+def test_refining_takes_the_heavy_detector_by_default(tmp_path):
+    installed_heavy_model()
+    assert main(["track", "--view", str(CLIP / "cam01.mp4"), "--view", str(CLIP / "cam04.mp4"), "--calibration",
+                 str(CLIP / "calibration.json"), "--refine-calibration", "--triangulation", "dlt",
+                 "-o", str(tmp_path / "t.csv"), "--report", str(tmp_path / "r.json")]) == 0
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert [v["detector"] for v in report["per_view"]] == [HEAVY.label] * 2
+    assert not any("not installed" in n for n in report.get("notes", []))
+
+
 @pytest.mark.parametrize("command", ["detect", "track"])
 def test_without_its_model_the_heavy_detector_says_how_to_install_it(tmp_path, capsys, monkeypatch, command):
     monkeypatch.setattr(detectors, "model_folder", lambda: tmp_path / "empty")     # a mediapipe without it

@@ -333,7 +333,8 @@ def test_track_from_videos_with_points_and_report(tmp_path, capsys):
     assert main(["track", "--detect-fps", "0", "--view", str(CLIP / "cam01.mp4"), "--view", str(CLIP / "cam04.mp4"), "--view",
                  str(CLIP / "cam02.mp4"), "--calibration", str(CLIP / "calibration.json"), "-o", str(out),
                  "--points", str(tmp_path / "p.trc"), "--report", str(tmp_path / "r.json"), "--refine-calibration",
-                 "--write-calibration", str(tmp_path / "refined.toml"), "--constant-limbs"]) == 0
+                 "--write-calibration", str(tmp_path / "refined.toml"), "--constant-limbs",
+                 "--detector", "blazepose-full"]) == 0      # full, the model that mirrors cam02 here (heavy does not)
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["points_limbs"].startswith("constant") and set(report["limb_lengths"]) >= {"RElbow-RWrist"}
     assert report["triangulation"]["method"] == "optimized" and "RElbow-RWrist" in report["limb_lengths_dlt"]

@@ -11,7 +11,7 @@ from ..io import write_files_atomically
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    from ..capture.detectors import DEFAULT_DETECTOR, DETECTORS
+    from ..capture.detectors import ACCURATE_DETECTOR, AUTO, DEFAULT_DETECTOR, DETECTORS
 
     p = sub.add_parser("track", help="calibrated views (videos or keypoints of a person) -> joint-angle tracks",
                        description="Detect (videos) or read (keypoint files) the 2D joints of two or more "
@@ -43,10 +43,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="videos show markers, not a plain person: a marker configuration "
                         "(schemas/markers.schema.json), or 'aruco' for the default ArUco markers")
     p.add_argument("--fps", type=float, help="frame rate of keypoint folders (videos carry their own; default 25)")
-    p.add_argument("--detector", choices=tuple(DETECTORS), default=DEFAULT_DETECTOR,
-                   help="for videos: BlazePose's full landmark model (default, in the mediapipe wheel) or its heavy "
-                        "one (a third of the speed, the views' keypoints agree better: docs/capture.md; install "
-                        "its model with `python -m toolkit.capture.detectors install blazepose-heavy`)")
+    p.add_argument("--detector", choices=(AUTO, *DETECTORS), default=AUTO,
+                   help=f"for videos: BlazePose's full landmark model ({DEFAULT_DETECTOR}, in the mediapipe wheel) or "
+                        f"its heavy one ({ACCURATE_DETECTOR}: a third of the speed, the views' keypoints agree "
+                        f"better, docs/capture.md; install its model with `python -m toolkit.capture.detectors "
+                        f"install {ACCURATE_DETECTOR}`). Default {AUTO}: {ACCURATE_DETECTOR} with "
+                        f"--refine-calibration when its model is installed, else {DEFAULT_DETECTOR}")
     p.add_argument("--detect-fps", type=float, default=30.0,
                    help="detect faster videos at every k-th frame, k = floor(fps / this) (default 30; 0: every frame)")
     p.add_argument("--rate", type=float, default=DEFAULT_FPS, help="output rate v, 24-30 (default 25)")
@@ -103,7 +105,7 @@ def _specs(args: argparse.Namespace) -> list[tuple[str | None, Path]]:
 
 def run(args: argparse.Namespace) -> int:
     from ..capture.calibration import read_calibration, write_calibration
-    from ..capture.detectors import DETECTORS
+    from ..capture.detectors import DETECTORS, resolve_detector
     from ..capture.pipeline import capture_views
     from ..capture.solve import read_limits
     from ..capture.views import (bind_cameras, check_rates, check_video_rates, common_span, fit_camera, is_video,
@@ -130,9 +132,10 @@ def run(args: argparse.Namespace) -> int:
         match_cameras([n or view_name(p) for n, p in specs], cameras, args.calibration, [p for _, p in specs])
     if args.detect_fps < 0:
         raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {args.detect_fps:g}")
+    detector, detector_note = resolve_detector(args.detector, refine_calibration=args.refine_calibration)
     views = load_views(specs, layout=args.keypoint_layout, markers=markers, keypoint_fps=args.fps,
                         detect_fps=args.detect_fps or None, mirror_pass=len(specs) == 1,
-                        flip_test=args.flip_test, detector=args.detector)
+                        flip_test=args.flip_test, detector=detector)
     video_fps = check_rates(views) or DEFAULT_FPS      # the keypoints' rate (a detected video's may be decimated)
     if len(views) == 1:
         return _run_one_view(args, views[0], cameras, video_fps, limits)
@@ -145,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
     keypoints, span_note = common_span(views)
     if span_note:
         notes.append(span_note)
+    if detector_note and any(view.detection is not None for view in views):
+        notes.append(detector_note)
     layout = views[0].layout
     refined = None
     if args.refine_calibration:
@@ -197,6 +202,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {report['warning']}")
     if "hint" in report:
         print(f"hint: {report['hint']}")
+    if detector_note and detector_note in notes:
+        print(f"note: {detector_note}")
     return 0
 
 
