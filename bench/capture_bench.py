@@ -493,19 +493,23 @@ def real_footage(out: Path) -> dict:
     print(f"one-video run (cam04): {wall:.1f} s end to end (load average {load}); lifting with the length fit "
           f"{rows['one-video run (cam04, 100 frames)']['lift_and_fit_seconds']} s")
     # 6. The same four views with the heavy landmark model (`--detector blazepose-heavy`), when it is installed.
-    rows["heavy detector"] = heavy_detector(out)
+    rows["heavy detector"] = heavy_detector(out, (X4, c))
     return rows
 
 
-def heavy_detector(out: Path) -> dict:
+def heavy_detector(out: Path, full_reference: tuple[np.ndarray, dict] | None = None) -> dict:
     """The demo's four views detected with BlazePose heavy: the detector's speed, the four-view reprojection
-    (calibration as given and refined, computed as for the full model above) and the held-out views, and the
-    four-view `toolkit track --refine-calibration` run."""
+    (calibration as given and refined, computed as for the full model above) and the held-out views, the
+    four-view `toolkit track --refine-calibration` run, and one view lifted (mirror pass and length fit, what
+    `toolkit track --view one.mp4 --detector blazepose-heavy` does) against heavy's own refined four-view points
+    and, given ``full_reference`` (the full model's refined four-view points and cameras), against those, with the
+    one-video run of cam04."""
     import subprocess
 
     from toolkit.capture.calibration import read_calibration
     from toolkit.capture.detect import detect_video, detect_videos, to_layout
     from toolkit.capture.detectors import install_hint, model_folder
+    from toolkit.capture.lift import lifted_points
     from toolkit.capture.mirror import fix_mirrored_views
     from toolkit.capture.optimize import optimize_triangulation, reprojection_of
     from toolkit.capture.refine import refine_rotations
@@ -526,7 +530,9 @@ def heavy_detector(out: Path) -> dict:
     rows["detector alone"] = {"frames_per_s": round(100 / one.seconds, 1),
                               "load_average_1min": round(os.getloadavg()[0], 2)}
     print(f"heavy detector alone (cam01, 1080x1920): {100 / one.seconds:.1f} frames/s")
-    detections = detect_videos([videos / f"{n}.mp4" for n in order], detector="blazepose-heavy")
+    # With the mirror pass: its pixels are the plain pass's to the bit (tests/test_capture_real.py), the metric
+    # landmarks those a one-view lift uses.
+    detections = detect_videos([videos / f"{n}.mp4" for n in order], detector="blazepose-heavy", mirror_pass=True)
     cams = read_calibration(calib)
     raw = [to_layout(d.keypoints) for d in detections]
     fixed4, swapped = fix_mirrored_views([cams[n] for n in order], raw, "body25")
@@ -554,6 +560,24 @@ def heavy_detector(out: Path) -> dict:
                        "plain_dlt_cam01_cam04_held_out_median_px": round(float(np.median(np.concatenate(errs))), 2)}
         print(f"heavy, {label}: 4-view reprojection {rows[label]['four_view_reprojection']}; held-out cam02+cam03 "
               f"from cam01+cam04, plain DLT: {rows[label]['plain_dlt_cam01_cam04_held_out_median_px']} px")
+    # One camera with heavy's landmarks (bench rows as in real_footage's section 4), against heavy's refined
+    # four-view points (tri.points, the cameras cs of the last round) and the full model's.
+    joints = (("LShoulder", "LElbow", "LWrist"), ("RShoulder", "RElbow", "RWrist"), ("LHip", "LKnee", "LAnkle"),
+              ("RHip", "RKnee", "RAnkle"))
+    references = [("", tri.points, dict(zip(order, cs)))]
+    if full_reference is not None:
+        references.append(("_vs_full", *full_reference))
+    for suffix, X4, c in references:
+        for key, fit in (("one_view_flexion_vs_four_views_median_deg", True),
+                         ("one_view_flexion_vs_four_views_median_deg_without_length_fit", False)):
+            lift = {}
+            for n, d in zip(order, detections):
+                P = lifted_points(d, c[n], fit=fit)
+                diffs = [_flexion(P, *joint) - _flexion(X4, *joint) for joint in joints]
+                lift[n] = round(float(np.nanmedian(np.abs(np.concatenate(diffs)))), 2)
+            rows[key + suffix] = lift
+            print(f"heavy, one view lifted{'' if fit else ' (no length fit)'}: elbow and knee flexion vs "
+                  f"{'the full model' if suffix else 'heavy'}'s four views, median |diff| deg: {lift}")
     toolkit_exe = Path(sys.executable).parent / "toolkit"
     views = [a for n in order for a in ("--view", str(videos / f"{n}.mp4"))]
     wall = time.perf_counter()
@@ -569,6 +593,17 @@ def heavy_detector(out: Path) -> dict:
         "detector_fps_per_view": [v.get("detector_fps") for v in report["per_view"]]}
     print(f"heavy, toolkit track of the four videos with --refine-calibration: {wall:.1f} s, reprojection "
           f"{report['reprojection_px']} (DLT {report['reprojection_px_dlt']})")
+    load = round(os.getloadavg()[0], 2)
+    wall = time.perf_counter()
+    done = subprocess.run([str(toolkit_exe), "-q", "track", "--view", str(videos / "cam04.mp4"), "--calibration",
+                           str(calib), "--detector", "blazepose-heavy", "-o", str(out / "one-heavy.csv"), "--report",
+                           str(out / "one-heavy.json")], capture_output=True, text=True)
+    wall = time.perf_counter() - wall
+    assert done.returncode == 0, done.stderr
+    rows["one-video run (cam04, 100 frames)"] = {"seconds": round(wall, 2), "load_average_1min": load,
+                                                 "detector_fps_both_passes":
+                                                     json.loads((out / "one-heavy.json").read_text())["detector_fps"]}
+    print(f"heavy, one-video run (cam04): {wall:.1f} s end to end (load average {load})")
     return rows
 
 
