@@ -115,6 +115,7 @@ def test_refining_without_the_heavy_model_runs_full_and_says_so(tmp_path, capsys
                  "-o", str(tmp_path / "t.csv"), "--report", str(tmp_path / "r.json")]) == 0
     report = json.loads((tmp_path / "r.json").read_text())
     assert [v["detector"] for v in report["per_view"]] == [DETECTORS["blazepose-full"].label] * 2
+    assert report["video_fps"] == 30                  # two views of the 60 fps clip: detected at 30 fps
     assert any("blazepose-heavy" in n and "not installed" in n for n in report["notes"])
     assert "note: --refine-calibration ran blazepose-full" in capsys.readouterr().out
 

@@ -411,9 +411,9 @@ def test_one_video_is_lifted(tmp_path, capsys):
     out = tmp_path / "one.csv"
     assert main(["track", "--view", str(CLIP / "cam04.mp4"), "--calibration", str(CLIP / "calibration.json"),
                  "-o", str(out), "--points", str(tmp_path / "one.trc"), "--report", str(tmp_path / "r.json")]) == 0
-    assert "lifted from one view" in capsys.readouterr().out
+    assert "lifted from one view (cam04, 60 fps)" in capsys.readouterr().out   # one view: every frame detected
     report = json.loads((tmp_path / "r.json").read_text())
-    assert report["views"] == 1 and "cannot resolve depth" in report["limitation"]
+    assert report["views"] == 1 and "cannot resolve depth" in report["limitation"] and report["frames"] == 16
     assert "limb and torso lengths" in report["depth"] and "mirrored frames" in report["depth"]
     assert report["flip_test"] is False           # the one-view lift averages the landmarks, not the pixels
     assert report["points_limbs"] == "as lifted" and "LKnee-LAnkle" in report["limb_lengths"]

@@ -10,6 +10,12 @@ from ..errors import UsageError
 from ..io import write_files_atomically
 
 
+#: ``--detect-fps`` of two or more views: a 60 fps video is detected at 30 fps (tracks are 24-30 fps). One view is
+#: detected at every frame: on the Pose2Sim demo's 60 fps cam02 the lift's flexion is 9.7 degrees from the four
+#: views' with every frame, 11.6 with every other one (docs/capture.md).
+MULTI_VIEW_DETECT_FPS = 30.0
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     from ..capture.detectors import ACCURATE_DETECTOR, AUTO, DEFAULT_DETECTOR, DETECTORS
 
@@ -49,8 +55,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         f"better, docs/capture.md; install its model with `python -m toolkit.capture.detectors "
                         f"install {ACCURATE_DETECTOR}`). Default {AUTO}: {ACCURATE_DETECTOR} with "
                         f"--refine-calibration when its model is installed, else {DEFAULT_DETECTOR}")
-    p.add_argument("--detect-fps", type=float, default=30.0,
-                   help="detect faster videos at every k-th frame, k = floor(fps / this) (default 30; 0: every frame)")
+    p.add_argument("--detect-fps", type=float, default=None,
+                   help="detect faster videos at every k-th frame, k = floor(fps / this) (0: every frame; default "
+                        f"{MULTI_VIEW_DETECT_FPS:g} for two or more views, every frame for one view, whose lift "
+                        "checks left and right and fits the limb lengths over time)")
     p.add_argument("--rate", type=float, default=DEFAULT_FPS, help="output rate v, 24-30 (default 25)")
     p.add_argument("--keyframes", default="auto",
                    help="auto[:DEGREES] (default auto = 1 degree: the fewest frames whose slerp keeps each "
@@ -130,11 +138,13 @@ def run(args: argparse.Namespace) -> int:
     check_video_rates([p for _, p in specs if is_video(p)])
     if cameras is not None and len(specs) > 1:
         match_cameras([n or view_name(p) for n, p in specs], cameras, args.calibration, [p for _, p in specs])
-    if args.detect_fps < 0:
-        raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {args.detect_fps:g}")
+    detect_fps = args.detect_fps if args.detect_fps is not None else (
+        MULTI_VIEW_DETECT_FPS if len(specs) > 1 else 0.0)
+    if detect_fps < 0:
+        raise UsageError(f"--detect-fps must be positive (or 0 for every frame), not {detect_fps:g}")
     detector, detector_note = resolve_detector(args.detector, refine_calibration=args.refine_calibration)
     views = load_views(specs, layout=args.keypoint_layout, markers=markers, keypoint_fps=args.fps,
-                        detect_fps=args.detect_fps or None, mirror_pass=len(specs) == 1,
+                        detect_fps=detect_fps or None, mirror_pass=len(specs) == 1,
                         flip_test=args.flip_test, detector=detector)
     video_fps = check_rates(views) or DEFAULT_FPS      # the keypoints' rate (a detected video's may be decimated)
     if len(views) == 1:
