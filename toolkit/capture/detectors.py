@@ -46,6 +46,9 @@ DETECTORS: dict[str, Detector] = {
                                 "59e42d71bcd44cbdbabc419f0ff76686595fd265419566bd4009ef703ea8e1fe"),
 }
 DEFAULT_DETECTOR = "blazepose-full"
+#: The largest model file read out of a package's tarball (heavy's is 27.7 MB), so that a hostile tarball cannot
+#: make the installer hold gigabytes before the SHA-256 check refuses them.
+MAX_MODEL_BYTES = 256 * 2**20
 #: ``toolkit track --detector auto`` (its default): the most accurate detector installed for a run that fits the
 #: cameras to the subject's keypoints (``--refine-calibration``, a once-per-rig step where the views' agreement is
 #: the point), the default one otherwise (where the speed of every run counts).
@@ -137,6 +140,9 @@ def model_bytes(tarball: str | Path, name: str = "blazepose-heavy") -> bytes:
             handle = archive.extractfile(member) if member.isfile() else None
             if handle is None:
                 raise ReadError(f"{choice.member} is not a regular file", path=tarball)
+            if member.size > MAX_MODEL_BYTES:   # read whole before its digest is known: bounded first
+                raise ReadError(f"{choice.member} is {member.size} bytes, more than the {MAX_MODEL_BYTES} a "
+                                f"model may have", path=tarball)
             data = handle.read()
     except (OSError, tarfile.TarError) as exc:
         raise ReadError(f"cannot read the package tarball ({exc})", path=tarball) from None
