@@ -69,8 +69,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="filter the 3D joints over time before solving (Savitzky-Golay, or One-Euro); "
                         "never implied: worth it when the report's keypoint_jitter_mm is above 3")
     p.add_argument("--refine-calibration", action="store_true",
-                   help="refine the camera rotations from the subject's own keypoints over the clip (best "
-                        "with --flip-test)")
+                   help="refine the camera rotations from the subject's own keypoints over the clip (with "
+                        "--detector auto, on BlazePose heavy's keypoints when its model is installed)")
     p.add_argument("--flip-test", action="store_true",
                    help="videos: run the detector on every frame and on its mirror image and average the "
                         "pixels (flip test-time augmentation): about twice the detector's time, better agreement "
