@@ -16,7 +16,7 @@ NODE_STAMP := tests/node/node_modules/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test,docs,video]"
+	$(PY) -m pip install --quiet -e ".[test,docs,video,draco]"
 	$(PY) -m pip install --quiet --no-deps "$(MEDIAPIPE)"
 	$(HEAVY_MODEL)
 	touch $(STAMP)

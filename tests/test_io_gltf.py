@@ -243,11 +243,11 @@ def test_textures_are_embedded(figure, tmp_path):
 
 def test_unsupported_required_extensions_are_refused(figure, tmp_path):
     doc, blob = gltf.to_document(figure)
-    doc.extensionsRequired = ["KHR_draco_mesh_compression"]
-    doc.extensionsUsed = ["KHR_draco_mesh_compression"]
-    (tmp_path / "draco.glb").write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
-    with pytest.raises(ReadError, match="requires glTF extensions .*KHR_draco_mesh_compression"):
-        io.read(tmp_path / "draco.glb")
+    doc.extensionsRequired = ["EXT_meshopt_compression"]
+    doc.extensionsUsed = ["EXT_meshopt_compression"]
+    (tmp_path / "meshopt.glb").write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    with pytest.raises(ReadError, match="requires glTF extensions .*EXT_meshopt_compression"):
+        io.read(tmp_path / "meshopt.glb")
 
 
 @pytest.mark.parametrize("name", ["RiggedSimple.glb", "RiggedFigure.glb", "SimpleSkin.gltf"])

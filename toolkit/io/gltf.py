@@ -36,7 +36,7 @@ from ..ops.validate import Finding
 from ..ops.weights import compact_influences, float32_unit_rows, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
 from . import register_format
-from . import _gltf_elements
+from . import _draco, _gltf_elements
 from ._atomic import write_files_atomically
 
 log = logging.getLogger(__name__)
@@ -618,6 +618,8 @@ class _Reader:
         self.buffers = [self._buffer(i, b, glb_blob) for i, b in enumerate(doc.buffers)]
         self.report: list[str] = []
         self.findings: list[Finding] = []
+        #: Values of the accessors of the Draco-compressed primitive being read, by accessor index.
+        self.decoded: dict[int, np.ndarray] = {}
 
     def find(self, code: str, severity: str, message: str, where: str, indices=(), count: int = 0) -> None:
         self.findings.append(Finding(code=code, severity=severity, message=message, location=where,
@@ -696,6 +698,8 @@ class _Reader:
 
     def accessor(self, index: int) -> np.ndarray:
         """An accessor's values as float64 (normalized integers scaled to 0..1) or int64."""
+        if self.decoded and _is_int(index) and index in self.decoded:
+            return self.decoded[index].copy()
         where = f"accessors[{index}]"
         try:
             acc = self.doc.accessors[index]
@@ -1004,7 +1008,12 @@ SUPPORTED_REQUIRED_EXTENSIONS = {"KHR_mesh_quantization", "KHR_texture_transform
 
 def _build_asset(rd: _Reader) -> Asset:
     doc = rd.doc
-    unsupported = sorted(set(doc.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS)
+    required = set(doc.extensionsRequired or [])
+    if _draco.EXTENSION in required:
+        if not _draco.available():
+            raise _draco.missing_error(rd.path, "extensionsRequired")
+        required.discard(_draco.EXTENSION)
+    unsupported = sorted(required - SUPPORTED_REQUIRED_EXTENSIONS)
     if unsupported:
         raise ReadError(f"the file requires glTF extensions this reader does not support: {', '.join(unsupported)} "
                         f"(decompress it first, e.g. with gltf-transform)", path=rd.path, where="extensionsRequired")
@@ -1273,7 +1282,8 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         if attrs.POSITION is None:
             raise rd.error("primitive has no POSITION", f"{where}.primitives[{p_index}]")
         targets = _target_attributes(prim)
-        key = (tuple(sorted((k, v) for k, v in attrs.__dict__.items() if v is not None)), targets)
+        draco_faces, draco_view = _draco_primitive(rd, prim, f"{where}.primitives[{p_index}]")
+        key = (tuple(sorted((k, v) for k, v in attrs.__dict__.items() if v is not None)), targets, draco_view)
         if key not in vertex_sets:
             data = {"points": rd.accessor(attrs.POSITION)}
             for k, (position, normal) in enumerate(targets):
@@ -1298,10 +1308,13 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
                 data["weights"] = np.hstack(weight_sets)
             vertex_sets[key] = data
         count = vertex_sets[key]["points"].shape[0]
-        if prim.indices is not None:
+        if draco_faces is not None:
+            idx = draco_faces
+        elif prim.indices is not None:
             idx = _int_accessor(rd, prim.indices, "indices")[:, 0]
         else:
             idx = np.arange(count)
+        rd.decoded = {}
         if idx.size % 3:
             raise rd.error(f"{idx.size} indices is not a multiple of 3", f"{where}.primitives[{p_index}]")
         if idx.size and (idx.min() < 0 or idx.max() >= count):
@@ -1397,6 +1410,83 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         log.warning("%s: %s: %s; normalized", rd.path, where, message)
     skin = compact_influences(Skin(joint_indices=mapped, weights=ww), normalize=True)
     return mesh, skin
+
+
+def _draco_primitive(rd: _Reader, prim: Any, where: str) -> tuple[np.ndarray | None, int | None]:
+    """A ``KHR_draco_mesh_compression`` primitive decoded: its attributes' values go to ``rd.decoded``
+    under their accessors (converted as their accessors declare, so the reader sees what an uncompressed
+    file gives), and the result is its flat triangle indices and the Draco bufferView. ``(None, None)``
+    for a primitive without the extension (or with it, not required, and DracoPy missing: its
+    accessors then hold uncompressed data as the extension demands)."""
+    ext = prim.extensions.get(_draco.EXTENSION) if isinstance(prim.extensions, dict) else None
+    if ext is None:
+        return None, None
+    where = f"{where}.extensions.{_draco.EXTENSION}"
+    if not _draco.available():
+        if _draco.EXTENSION not in (rd.doc.extensionsRequired or []):
+            return None, None
+        raise _draco.missing_error(rd.path, where)
+    names = ext.get("attributes") if isinstance(ext, dict) else None
+    view_index = ext.get("bufferView") if isinstance(ext, dict) else None
+    views = rd.doc.bufferViews or []
+    if not _is_int(view_index) or not 0 <= view_index < len(views) or not isinstance(names, dict):
+        raise rd.error("needs a bufferView that exists and an attributes object", where)
+    view = views[view_index]
+    start = view.byteOffset or 0
+    counts = [rd.doc.accessors[i].count for n, i in prim.attributes.__dict__.items()
+              if n in names and _is_int(i) and 0 <= i < len(rd.doc.accessors or [])]
+    index_count = None
+    if _is_int(prim.indices) and 0 <= prim.indices < len(rd.doc.accessors or []):
+        index_count = rd.doc.accessors[prim.indices].count
+        if index_count % 3:
+            raise rd.error(f"{index_count} indices is not a multiple of 3", where)
+    mesh = _draco.decode(memoryview(rd.buffers[view.buffer])[start:start + view.byteLength], rd.path, where,
+                         points=max(counts, default=0), faces=None if index_count is None else index_count // 3)
+    decoded: dict[int, np.ndarray] = {}
+    for name, index in prim.attributes.__dict__.items():
+        if index is None or name not in names:
+            continue  # an attribute the extension leaves uncompressed is read from its bufferView
+        uid = names[name]
+        if not _is_int(uid) or uid not in mesh.attributes:
+            raise rd.error(f"{name}: the Draco data has no attribute with id {uid!r}", where)
+        decoded[index] = _draco_values(rd, index, mesh.attributes[uid], f"{name} (Draco attribute {uid})", where)
+    faces = mesh.faces.reshape(-1)
+    if prim.indices is not None:
+        decoded[prim.indices] = _draco_values(rd, prim.indices, faces.reshape(-1, 1), "indices", where)
+        component = rd.doc.accessors[prim.indices].componentType
+        if component not in (_UNSIGNED_BYTE, _UNSIGNED_SHORT, _UNSIGNED_INT):
+            raise rd.error(f"indices must be unsigned integers, not componentType {component}",
+                           f"accessors[{prim.indices}]")
+    rd.decoded = decoded
+    return faces, view_index
+
+
+def _draco_values(rd: _Reader, index: int, values: np.ndarray, what: str, where: str) -> np.ndarray:
+    """Decoded Draco values as :meth:`_Reader.accessor` gives accessor ``index``'s: its count, width and
+    componentType are checked, normalized integers scaled to 0..1, others float64 or int64."""
+    if not _is_int(index) or not 0 <= index < len(rd.doc.accessors or []):
+        raise rd.error(f"{what}: no such accessor {index!r}", where)
+    acc = rd.doc.accessors[index]
+    if acc.componentType not in _COMPONENT or acc.type not in _WIDTH:
+        raise rd.error(f"{what}: accessor {index} has componentType {acc.componentType!r} and type "
+                       f"{acc.type!r}", where)
+    dtype = np.dtype(_COMPONENT[acc.componentType])
+    shape = (acc.count, _WIDTH[acc.type])
+    if values.shape != shape:
+        raise rd.error(f"{what}: decoded {values.shape[0]} values of {values.shape[1]} components, accessor "
+                       f"{index} declares {shape[0]} of {shape[1]}", where)
+    if dtype.kind == "f":
+        with np.errstate(invalid="ignore"):
+            return values.astype(np.float64)
+    if values.dtype.kind == "f" and not np.all(np.isfinite(values) & (values == np.round(values))):
+        raise rd.error(f"{what}: decoded non-integer values for integer accessor {index}", where)
+    info = np.iinfo(dtype)
+    if values.size and (values.min() < info.min or values.max() > info.max):
+        raise rd.error(f"{what}: decoded values {values.min()}..{values.max()} do not fit accessor {index}'s "
+                       f"{dtype.name}", where)
+    if acc.normalized:
+        return np.maximum(values.astype(np.float64) / float(info.max), -1.0)
+    return values.astype(np.int64)
 
 
 def _target_attributes(prim: pygltflib.Primitive) -> tuple[tuple[int | None, int | None], ...]:
