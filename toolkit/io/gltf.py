@@ -1002,6 +1002,7 @@ def _parents_first_order(joint_set: set[int], parent_of: np.ndarray, preferred: 
 
 
 #: Extensions a file may require that this reader handles (quantized accessors decode like any other).
+#: ``KHR_draco_mesh_compression`` is handled too when DracoPy is installed (``toolkit[draco]``).
 SUPPORTED_REQUIRED_EXTENSIONS = {"KHR_mesh_quantization", "KHR_texture_transform", "KHR_materials_unlit",
                                  "KHR_materials_emissive_strength"}
 
