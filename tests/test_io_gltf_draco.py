@@ -129,6 +129,11 @@ def test_decoded_counts_must_match_the_accessors(compressed, tmp_path):
                                         r"accessor (?!\1)\d+"):
         io.read(_join(doc, blob, tmp_path / "indices.glb"))
     doc, blob = _split(path)
+    prim = doc["meshes"][0]["primitives"][5]
+    prim["targets"] = [{"POSITION": prim["attributes"]["NORMAL"]}]
+    with pytest.raises(ReadError, match=r"primitives\[5\].*morph targets is not supported"):
+        io.read(_join(doc, blob, tmp_path / "targets.glb"))
+    doc, blob = _split(path)
     doc["meshes"][0]["primitives"][1]["extensions"][EXT]["attributes"]["JOINTS_0"] = 17
     with pytest.raises(ReadError, match=r"primitives\[1\].*JOINTS_0: the Draco data has no attribute with id 17"):
         io.read(_join(doc, blob, tmp_path / "id.glb"))
@@ -164,9 +169,10 @@ def test_without_dracopy_the_error_says_how_to_install(compressed, tmp_path, mon
     assert len(err.splitlines()) == 1 and 'pip install "toolkit[draco]"' in err
 
 
-def _skinned_quad_glb(path, *, draco):
+def _skinned_quad_glb(path, *, draco, fallback=False):
     """Two triangles skinned to two joints: JOINTS_0 unsigned short, WEIGHTS_0 normalized unsigned byte; the
-    primitive Draco-compressed by DracoPy's encoder (generic attributes by unique id) or stored plainly."""
+    primitive Draco-compressed by DracoPy's encoder (generic attributes by unique id) or stored plainly, or
+    both (``fallback``: the extension used, not required, the accessors holding the uncompressed data too)."""
     points = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
     faces = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)
     joints = np.array([[0, 1, 0, 0], [0, 1, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.uint16)
@@ -183,7 +189,7 @@ def _skinned_quad_glb(path, *, draco):
 
     def accessor(array, component, kind, **extra):
         entry = {"componentType": component, "count": len(array), "type": kind, **extra}
-        if not draco:
+        if not draco or fallback:
             entry["bufferView"] = view(np.ascontiguousarray(array).tobytes())
         accessors.append(entry)
         return len(accessors) - 1
@@ -207,7 +213,9 @@ def _skinned_quad_glb(path, *, draco):
            "meshes": [{"primitives": [primitive]}], "accessors": accessors, "bufferViews": views,
            "buffers": [{"byteLength": len(blob)}]}
     if draco:
-        doc["extensionsUsed"] = doc["extensionsRequired"] = [EXT]
+        doc["extensionsUsed"] = [EXT]
+        if not fallback:
+            doc["extensionsRequired"] = [EXT]
     path.write_bytes(gltf.glb_bytes(json.dumps(doc).encode(), blob))
     return path
 
@@ -220,3 +228,18 @@ def test_dracopy_encoded_generic_attributes_decode_as_their_accessors_declare(tm
     assert np.array_equal(packed.skins[0].joint_indices, plain.skins[0].joint_indices)
     assert np.array_equal(packed.skins[0].weights, plain.skins[0].weights)
     assert np.allclose(plain.skins[0].weights.sum(axis=1), 1.0)
+
+
+def test_an_optional_draco_extension_reads_the_fallback_without_dracopy(tmp_path, monkeypatch):
+    path = _skinned_quad_glb(tmp_path / "both.glb", draco=True, fallback=True)
+    calls, decode = [], DracoPy.decode
+    monkeypatch.setattr(DracoPy, "decode", lambda data: calls.append(len(data)) or decode(data))
+    decoded = gltf.read(path, strict=True)
+    assert len(calls) == 1  # with DracoPy the compressed data is read
+    monkeypatch.setitem(sys.modules, "DracoPy", None)
+    fallback = gltf.read(path, strict=True)
+    assert np.abs(decoded.meshes[0].points - fallback.meshes[0].points).max() < 1e-4
+    assert np.array_equal(decoded.skins[0].joint_indices, fallback.skins[0].joint_indices)
+    assert np.array_equal(decoded.skins[0].weights, fallback.skins[0].weights)
+    with pytest.raises(ReadError, match="toolkit\\[draco\\]"):
+        gltf.read(_skinned_quad_glb(tmp_path / "required.glb", draco=True))

@@ -1432,6 +1432,9 @@ def _draco_primitive(rd: _Reader, prim: Any, where: str) -> tuple[np.ndarray | N
     views = rd.doc.bufferViews or []
     if not _is_int(view_index) or not 0 <= view_index < len(views) or not isinstance(names, dict):
         raise rd.error("needs a bufferView that exists and an attributes object", where)
+    if prim.targets:
+        raise rd.error("a Draco-compressed primitive with morph targets is not supported (Draco reorders the "
+                       "vertices, the extension leaves the targets in the original order)", where)
     view = views[view_index]
     start = view.byteOffset or 0
     counts = [rd.doc.accessors[i].count for n, i in prim.attributes.__dict__.items()
