@@ -401,3 +401,18 @@ def test_rest_t_pose_turns_an_a_pose_figure_back(tmp_path):
     # The option on the reader: the fixture is already a T-pose, so nothing turns.
     same = io.read(FIGURE, rest="t-pose")
     assert np.allclose(same.meshes[0].points, t_pose.meshes[0].points, atol=1e-5)
+
+
+@pytest.mark.parametrize("value", ["1e200 0 0", "0 -1e7 0", "0 0 inf"])
+def test_a_joint_position_beyond_any_figure_is_refused_with_its_line(tmp_path, value):
+    """Finite but absurd coordinates (found by the fuzz test: 1e200 made a bone's squared length overflow) are a
+    ReadError naming the actor, the statement and its line, not a numpy overflow further on."""
+    text = (FIXTURES / "fuzz" / "cubes.cr2").read_text()
+    assert "\tendPoint 1 0 0\n" in text
+    bad = tmp_path / "bad.cr2"
+    bad.write_text(text.replace("\tendPoint 1 0 0\n", f"\tendPoint {value}\n", 1))
+    line = text[:text.index("\tendPoint 1 0 0\n")].count("\n") + 1
+    with pytest.raises(ReadError, match=rf"line {line}: actor '\w+' endPoint .* is not a position"):
+        io.read(bad, geometry=FIXTURES / "fuzz" / "cubes.obj", scale=1.0)
+    (tmp_path / "ok.cr2").write_text(text)
+    io.read(tmp_path / "ok.cr2", geometry=FIXTURES / "fuzz" / "cubes.obj", scale=1.0)   # the file as it was reads

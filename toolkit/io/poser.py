@@ -196,7 +196,10 @@ def parse_figure(path: str | Path, text: str | None = None) -> PoserFigure:
         for key, attr in (("origin", "origin"), ("endPoint", "end_point"), ("orientation", "orientation")):
             found = node.first(key)
             if found is not None:
-                setattr(actor, attr, np.array(numbers(found, 3, path, f"actor {name!r} {key}")))
+                value = np.array(numbers(found, 3, path, f"actor {name!r} {key}"))
+                if key != "orientation":
+                    _check_position(value, f"actor {name!r} {key}", path, found.line)
+                setattr(actor, attr, value)
         for wmap in node.all("weightMap"):
             entries = {}
             for row in wmap.all("v"):
@@ -475,7 +478,23 @@ def _read_zone(channel: Node, actor: Actor, path: Path) -> None:
                          ("sphereMatsRaw", zone.outer), ("startPt", zone.start), ("endPt", zone.end)):
         if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
             raise ReadError(f"{where} {label} is not finite", path=path, where=f"line {channel.line}")
+    for label, value in (("center", zone.center), ("startPt", zone.start), ("endPt", zone.end)):
+        if value is not None:
+            _check_position(value, f"{where} {label}", path, channel.line)
     actor.zones.append(zone)
+
+
+#: The largest coordinate a figure's joint positions may have, Poser native units (1e6 PNU is 2,600 km): larger
+#: finite values are no figure's, and squaring them (a bone's length) overflows float64.
+MAX_POSITION_PNU = 1e6
+
+
+def _check_position(value: np.ndarray, what: str, path: Path, line: int) -> None:
+    """A ReadError unless every coordinate of ``value`` is finite and within :data:`MAX_POSITION_PNU`."""
+    value = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(value)) or np.any(np.abs(value) > MAX_POSITION_PNU):
+        raise ReadError(f"{what} {' '.join(f'{x:g}' for x in value.ravel())} is not a position (each coordinate "
+                        f"finite and within ±{MAX_POSITION_PNU:g} PNU)", path=path, where=f"line {line}")
 
 
 def _read_prop(node: Node, props: dict[str, PoserProp], path: Path, key: str | None = None) -> None:
