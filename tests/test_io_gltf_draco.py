@@ -169,7 +169,7 @@ def test_without_dracopy_the_error_says_how_to_install(compressed, tmp_path, mon
     assert len(err.splitlines()) == 1 and 'pip install "toolkit[draco]"' in err
 
 
-def _skinned_quad_glb(path, *, draco, fallback=False):
+def _skinned_quad_glb(path, *, draco, fallback=False, index_component=5125):
     """Two triangles skinned to two joints: JOINTS_0 unsigned short, WEIGHTS_0 normalized unsigned byte; the
     primitive Draco-compressed by DracoPy's encoder (generic attributes by unique id) or stored plainly, or
     both (``fallback``: the extension used, not required, the accessors holding the uncompressed data too)."""
@@ -197,7 +197,7 @@ def _skinned_quad_glb(path, *, draco, fallback=False):
     attributes = {"POSITION": accessor(points, 5126, "VEC3", min=[0, 0, 0], max=[1, 1, 0]),
                   "JOINTS_0": accessor(joints, 5123, "VEC4"),
                   "WEIGHTS_0": accessor(weights, 5121, "VEC4", normalized=True)}
-    primitive = {"attributes": attributes, "indices": accessor(faces.reshape(-1), 5125, "SCALAR")}
+    primitive = {"attributes": attributes, "indices": accessor(faces.reshape(-1), index_component, "SCALAR")}
     if draco:
         data = DracoPy.encode(points, faces, quantization_bits=16, preserve_order=True,
                               generic_attributes={7: joints, 9: weights})
@@ -228,6 +228,12 @@ def test_dracopy_encoded_generic_attributes_decode_as_their_accessors_declare(tm
     assert np.array_equal(packed.skins[0].joint_indices, plain.skins[0].joint_indices)
     assert np.array_equal(packed.skins[0].weights, plain.skins[0].weights)
     assert np.allclose(plain.skins[0].weights.sum(axis=1), 1.0)
+
+
+def test_decoded_draco_indices_must_be_unsigned_as_any_others(tmp_path):
+    path = _skinned_quad_glb(tmp_path / "signed.glb", draco=True, index_component=5122)   # SHORT
+    with pytest.raises(ReadError, match=r"accessors\[3\]: indices must be unsigned integers, not componentType 5122"):
+        gltf.read(path)
 
 
 def test_an_optional_draco_extension_reads_the_fallback_without_dracopy(tmp_path, monkeypatch):

@@ -109,8 +109,7 @@ def require_model(name: str) -> Detector:
     missing mediapipe is left to :func:`toolkit.capture.detect.require_mediapipe` to say.
     """
     choice = detector(name)
-    folder = model_folder()
-    if choice.package is not None and folder is not None and not (folder / choice.model).is_file():
+    if model_folder() is not None and not model_installed(name):
         raise MissingDependencyError(install_hint(name))
     return choice
 

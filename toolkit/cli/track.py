@@ -158,7 +158,9 @@ def run(args: argparse.Namespace) -> int:
     keypoints, span_note = common_span(views)
     if span_note:
         notes.append(span_note)
-    if detector_note and any(view.detection is not None for view in views):
+    if not any(view.detection is not None for view in views):
+        detector_note = None                          # keypoint files: no detector ran
+    if detector_note:
         notes.append(detector_note)
     layout = views[0].layout
     refined = None
@@ -212,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {report['warning']}")
     if "hint" in report:
         print(f"hint: {report['hint']}")
-    if detector_note and detector_note in notes:
+    if detector_note:
         print(f"note: {detector_note}")
     return 0
 

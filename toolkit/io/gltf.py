@@ -762,15 +762,20 @@ class _Reader:
             values = values.astype(vals.dtype)
             values[idx] = vals
             return values
-        if acc.normalized and dtype.kind in "iu":
-            scale = float(np.iinfo(dtype).max)
-            return np.maximum(values.astype(np.float64) / scale, -1.0)
-        if dtype.kind == "f":
-            # A signalling NaN in the file raises the FP "invalid" flag on widening; the
-            # non-finite values are reported by the checks downstream, not here.
-            with np.errstate(invalid="ignore"):
-                return values.astype(np.float64)
-        return values.astype(np.int64)
+        return _widened(values, dtype, bool(acc.normalized))
+
+
+def _widened(values: np.ndarray, dtype: np.dtype, normalized: bool) -> np.ndarray:
+    """Values of an accessor of componentType ``dtype`` as :meth:`_Reader.accessor` gives them: normalized
+    integers scaled to 0..1 (-1..1 signed), floats as float64, other integers as int64."""
+    if normalized and dtype.kind in "iu":
+        return np.maximum(values.astype(np.float64) / float(np.iinfo(dtype).max), -1.0)
+    if dtype.kind == "f":
+        # A signalling NaN in the file raises the FP "invalid" flag on widening; the
+        # non-finite values are reported by the checks downstream, not here.
+        with np.errstate(invalid="ignore"):
+            return values.astype(np.float64)
+    return values.astype(np.int64)
 
 
 def _int_accessor(rd: "_Reader", index: int, what: str) -> np.ndarray:
@@ -1309,10 +1314,10 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
                 data["weights"] = np.hstack(weight_sets)
             vertex_sets[key] = data
         count = vertex_sets[key]["points"].shape[0]
-        if draco_faces is not None:
-            idx = draco_faces
-        elif prim.indices is not None:
+        if prim.indices is not None:   # a Draco primitive's decoded ones too (rd.decoded)
             idx = _int_accessor(rd, prim.indices, "indices")[:, 0]
+        elif draco_faces is not None:
+            idx = draco_faces
         else:
             idx = np.arange(count)
         rd.decoded = {}
@@ -1455,12 +1460,8 @@ def _draco_primitive(rd: _Reader, prim: Any, where: str) -> tuple[np.ndarray | N
             raise rd.error(f"{name}: the Draco data has no attribute with id {uid!r}", where)
         decoded[index] = _draco_values(rd, index, mesh.attributes[uid], f"{name} (Draco attribute {uid})", where)
     faces = mesh.faces.reshape(-1)
-    if prim.indices is not None:
+    if prim.indices is not None:   # read back through _int_accessor, which checks they are unsigned
         decoded[prim.indices] = _draco_values(rd, prim.indices, faces.reshape(-1, 1), "indices", where)
-        component = rd.doc.accessors[prim.indices].componentType
-        if component not in (_UNSIGNED_BYTE, _UNSIGNED_SHORT, _UNSIGNED_INT):
-            raise rd.error(f"indices must be unsigned integers, not componentType {component}",
-                           f"accessors[{prim.indices}]")
     rd.decoded = decoded
     return faces, view_index
 
@@ -1479,18 +1480,14 @@ def _draco_values(rd: _Reader, index: int, values: np.ndarray, what: str, where:
     if values.shape != shape:
         raise rd.error(f"{what}: decoded {values.shape[0]} values of {values.shape[1]} components, accessor "
                        f"{index} declares {shape[0]} of {shape[1]}", where)
-    if dtype.kind == "f":
-        with np.errstate(invalid="ignore"):
-            return values.astype(np.float64)
-    if values.dtype.kind == "f" and not np.all(np.isfinite(values) & (values == np.round(values))):
-        raise rd.error(f"{what}: decoded non-integer values for integer accessor {index}", where)
-    info = np.iinfo(dtype)
-    if values.size and (values.min() < info.min or values.max() > info.max):
-        raise rd.error(f"{what}: decoded values {values.min()}..{values.max()} do not fit accessor {index}'s "
-                       f"{dtype.name}", where)
-    if acc.normalized:
-        return np.maximum(values.astype(np.float64) / float(info.max), -1.0)
-    return values.astype(np.int64)
+    if dtype.kind == "i" or dtype.kind == "u":
+        if values.dtype.kind == "f" and not np.all(np.isfinite(values) & (values == np.round(values))):
+            raise rd.error(f"{what}: decoded non-integer values for integer accessor {index}", where)
+        info = np.iinfo(dtype)
+        if values.size and (values.min() < info.min or values.max() > info.max):
+            raise rd.error(f"{what}: decoded values {values.min()}..{values.max()} do not fit accessor {index}'s "
+                           f"{dtype.name}", where)
+    return _widened(values, dtype, bool(acc.normalized))
 
 
 def _target_attributes(prim: pygltflib.Primitive) -> tuple[tuple[int | None, int | None], ...]:
