@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from toolkit import __version__
 from toolkit.cli import main
 
@@ -40,6 +42,53 @@ def test_python_m_entry_point():
     result = subprocess.run([sys.executable, "-m", "toolkit", "skeleton", "--json"], capture_output=True,
                             text=True, check=False)
     assert result.returncode == 0 and json.loads(result.stdout)["joint_count"] == 56
+
+
+def test_console_flushes_output_and_keeps_exit_codes(tmp_path, capsys):
+    """The command ends with os._exit after main: piped (block-buffered) output must still all arrive."""
+    assert main(["skeleton"]) == 0
+    expected = capsys.readouterr().out
+    done = subprocess.run([sys.executable, "-m", "toolkit", "skeleton"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout == expected and done.stderr == ""
+    missing = subprocess.run([sys.executable, "-m", "toolkit", "convert", str(tmp_path / "none.glb"), "-o",
+                              str(tmp_path / "out.usda")], capture_output=True, text=True)
+    assert missing.returncode == 2 and "no such file" in missing.stderr and not (tmp_path / "out.usda").exists()
+
+
+_ALLOCATE = """
+import resource, sys
+import numpy as np
+from toolkit.cli import tune_malloc
+tuned = tune_malloc() if sys.argv[1] == "tune" else None
+def faults():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+np.ones(5 * 2**20)
+before = faults()
+for _ in range(8):   # 40 MiB blocks: by glibc's default each is a fresh mapping, faulted in again
+    block = np.ones(5 * 2**20)
+    del block
+print(tuned, faults() - before)
+"""
+
+
+def test_tune_malloc_keeps_freed_blocks_for_reuse():
+    import os
+
+    if not os.confstr("CS_GNU_LIBC_VERSION"):
+        pytest.skip("glibc only (mallopt)")
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("MALLOC_", "GLIBC_TUNABLES"))}
+    env["NUMPY_MADVISE_HUGEPAGE"] = "0"   # 4 KiB pages, so the faults count the pages touched
+
+    def run(mode: str, **extra: str) -> tuple[str, int]:
+        out = subprocess.run([sys.executable, "-c", _ALLOCATE, mode], capture_output=True, text=True, check=True,
+                             env={**env, **extra}).stdout.split()
+        return out[0], int(out[1])
+
+    tuned, tuned_faults = run("tune")
+    plain, plain_faults = run("plain")
+    assert tuned == "True" and plain == "None"
+    assert plain_faults > 8 * 5000 and tuned_faults < 1000, (plain_faults, tuned_faults)
+    assert run("tune", MALLOC_TRIM_THRESHOLD_="131072")[0] == "False"   # the user's own setting wins
 
 
 def test_convert_writes_and_summarizes(tmp_path, capsys):

@@ -1,6 +1,4 @@
 """``python -m toolkit``: the command-line interface."""
-import sys
+from .cli import console
 
-from .cli import main
-
-sys.exit(main())
+console()

@@ -32,6 +32,11 @@ os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 # while waiting, so on a shared one it cost up to 0.5 s of CPU per 50k-vertex bake.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+#: glibc malloc settings of a command (bytes): blocks below ``M_MMAP_THRESHOLD`` come from the heap,
+#: and up to ``M_TRIM_THRESHOLD`` of freed heap stays with the process for reuse.
+MALLOC_SETTINGS = {"M_MMAP_THRESHOLD": 64 * 2**20, "M_TRIM_THRESHOLD": 256 * 2**20}
+_MALLOPT_CODES = {"M_TRIM_THRESHOLD": -1, "M_MMAP_THRESHOLD": -3}
+
 #: Command name -> (module under ``toolkit.cli``, the one-line help ``toolkit --help`` shows), in the order
 #: ``--help`` lists them. The help must be the one the module's ``add_parser`` gives (a test checks it).
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -115,6 +120,51 @@ def _configure_logging(verbose: int, quiet: bool) -> None:
     log.propagate = False
 
 
+def tune_malloc() -> bool:
+    """Apply :data:`MALLOC_SETTINGS` with glibc's ``mallopt``; False where it is not glibc or the user set their own.
+
+    By default glibc gives every block of 128 KiB and more its own mapping, returned to the system
+    when freed, and trims the heap as soon as 128 KiB are free at its top; the next block of that size
+    then faults its pages in again, zeroed by the kernel. OpenUSD's .usda parser and numpy's
+    temporaries do that thousands of times: a 50k-vertex bake took 55,000 page faults and 0.3 s of
+    system time, 36,000 and 0.15-0.2 s with these settings (docs/performance.md, "Memory allocator").
+    ``MALLOC_MMAP_THRESHOLD_``, ``MALLOC_TRIM_THRESHOLD_`` or ``GLIBC_TUNABLES`` in the environment win.
+    """
+    if any(name in os.environ for name in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "GLIBC_TUNABLES")):
+        return False
+    try:
+        if not os.confstr("CS_GNU_LIBC_VERSION"):
+            return False
+    except (ValueError, OSError, AttributeError):   # not glibc (musl, macOS, Windows)
+        return False
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+    return all(mallopt(_MALLOPT_CODES[name], value) == 1 for name, value in MALLOC_SETTINGS.items())
+
+
+def console() -> None:
+    """The ``toolkit`` command (and ``python -m toolkit``): :func:`main`, then the process ends at once.
+
+    When a command returns, its outputs are closed and renamed into place; what is left of a normal
+    exit is the interpreter freeing its objects one by one (OpenUSD's layers, types and plugins,
+    numpy's arrays): 0.05 s of a 50k-vertex convert. So the standard streams and log handlers are
+    flushed and the process exits with ``os._exit`` and main's code. Library callers use :func:`main`.
+    """
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (``toolkit info | head``) or a closed stream
+            pass
+    logging.shutdown()
+    os._exit(code)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI and return its exit code (never raises for bad input)."""
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -135,6 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    tune_malloc()
     from .safety_options import safety_session
 
     try:
