@@ -91,6 +91,12 @@ def test_tune_malloc_keeps_freed_blocks_for_reuse():
     assert run("tune", MALLOC_TRIM_THRESHOLD_="131072")[0] == "False"   # the user's own setting wins
 
 
+def test_malloc_tuned_commands_are_commands():
+    from toolkit.cli import COMMANDS, MALLOC_TUNED_COMMANDS
+
+    assert MALLOC_TUNED_COMMANDS <= set(COMMANDS) and "track" not in MALLOC_TUNED_COMMANDS
+
+
 def test_convert_writes_and_summarizes(tmp_path, capsys):
     from conftest import FIXTURES
 

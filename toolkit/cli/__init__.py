@@ -35,6 +35,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 #: glibc malloc settings of a command (bytes): blocks below ``M_MMAP_THRESHOLD`` come from the heap,
 #: and up to ``M_TRIM_THRESHOLD`` of freed heap stays with the process for reuse.
 MALLOC_SETTINGS = {"M_MMAP_THRESHOLD": 64 * 2**20, "M_TRIM_THRESHOLD": 256 * 2**20}
+#: The commands :func:`tune_malloc` is applied to: the asset commands. Not the capture ones: a two-video
+#: ``track`` ran no faster with it and peaked 83 MiB higher (its detector's threads keep their own heaps).
+MALLOC_TUNED_COMMANDS = frozenset({"bake-points", "batch", "convert", "info", "inspect", "validate"})
 _MALLOPT_CODES = {"M_TRIM_THRESHOLD": -1, "M_MMAP_THRESHOLD": -3}
 
 #: Command name -> (module under ``toolkit.cli``, the one-line help ``toolkit --help`` shows), in the order
@@ -185,7 +188,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.command:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
-    tune_malloc()
+    if args.command in MALLOC_TUNED_COMMANDS:
+        tune_malloc()
     from .safety_options import safety_session
 
     try:
