@@ -595,3 +595,27 @@ def gltf_accessor(doc: pygltflib.GLTF2, blob: bytes, index: int) -> np.ndarray:
     width = {"VEC3": 3, "MAT4": 16}[accessor.type]
     start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
     return np.frombuffer(blob, np.float32, accessor.count * width, start).reshape(accessor.count, width).astype(float)
+
+
+def test_a_clip_without_extras_fps_keeps_the_frame_rate_of_its_keys(tmp_path, figure):
+    """Blender's exporter writes a 24 fps scene's keys at k/24 s, no ``extras.fps``, and different keys per
+    channel (or STEP): the reader resampled such clips at 25 fps, between the file's own samples."""
+    import dataclasses
+
+    clip24 = dataclasses.replace(figure.animations[0], fps=24.0,
+                                 times=np.arange(figure.animations[0].frame_count) / 24.0)
+    doc, blob = gltf.to_document(Asset(skeleton=figure.skeleton, meshes=figure.meshes, skins=figure.skins,
+                                       animations=(clip24,)))
+    doc.animations[0].extras = {}
+    doc.animations[0].samplers[0].interpolation = "STEP"  # the channels no longer share one LINEAR key set
+    doc.buffers[0].uri = "s.bin"
+    (tmp_path / "s.bin").write_bytes(blob)
+    (tmp_path / "s.gltf").write_bytes(gltf._json_bytes(doc))
+    clip = io.read(tmp_path / "s.gltf").animations[0]
+    assert clip.fps == 24.0 and clip.frame_count == clip24.frame_count
+    assert np.allclose(clip.times, clip24.times)
+    j = figure.skeleton.index(doc.nodes[doc.animations[0].channels[1].target.node].name)
+    assert np.allclose(np.abs(np.sum(clip.rotations[:, j] * clip24.rotations[:, j], axis=-1)), 1.0, atol=1e-6)
+    assert gltf.key_rate([np.array([0.0, 0.4, 1.0])]) == 25.0  # on the default grid: unchanged
+    assert gltf.key_rate([np.array([0.0, 1 / 30, 0.5])]) == 30.0
+    assert gltf.key_rate([np.array([0.0, 0.0123])]) == 25.0  # on no common grid: the default

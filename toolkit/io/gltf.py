@@ -19,7 +19,7 @@ import logging
 import struct
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -172,13 +172,43 @@ def _material(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, material: Material
 
 def _skin_of_mesh(skin: Skin, tables: list[np.ndarray], figure_of: np.ndarray, roots: list[int],
                   name: str) -> int:
-    """The glTF skin (one per joint hierarchy) whose joints a mesh's influences use."""
+    """The glTF skin (one per group of joint hierarchies, :func:`_root_groups`) whose joints a mesh uses."""
     used = np.unique(skin.joint_indices[skin.weights > 0])
     figures = sorted({int(figure_of[j]) for j in used}) or [int(figure_of[0])]
-    if len(figures) > 1:
+    found = {k for k, table in enumerate(tables) for r in figures if table[r] >= 0}
+    if len(found) != 1:  # not reached: _root_groups put every mesh's roots into one group
         raise UsageError(f"mesh {name!r} is skinned to joints of {len(figures)} separate hierarchies "
                          f"(roots {figures}); a glTF skin's joints need one common root")
-    return roots.index(figures[0])
+    return found.pop()
+
+
+def _root_groups(skins: Iterable[Skin | None], figure_of: np.ndarray, roots: list[int]) -> list[list[int]]:
+    """The skeleton's roots grouped so that every mesh's joints lie in one group, in root order.
+
+    A glTF skin's joints need one common root. A mesh whose influences reach joints of several
+    hierarchies (Blender's exporter adds a ``neutral_bone`` root for vertices without weights) gets
+    one skin over all of them, below a plain node the writer adds as their common parent.
+    """
+    group = {r: r for r in roots}
+
+    def find(r: int) -> int:
+        while group[r] != r:
+            r = group[r]
+        return r
+
+    for skin in skins:
+        if skin is None:
+            continue
+        used = np.unique(skin.joint_indices[skin.weights > 0])
+        figures = sorted({int(figure_of[j]) for j in used})
+        for other in figures[1:]:
+            a, b = find(figures[0]), find(other)
+            if a != b:
+                group[max(a, b)] = min(a, b)
+    out: dict[int, list[int]] = {}
+    for r in roots:
+        out.setdefault(find(r), []).append(r)
+    return list(out.values())
 
 
 def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin: Skin | None,
@@ -414,11 +444,18 @@ def _document(asset: Asset, options: GltfWriteOptions, base_dir: Path | None, gl
         if skinned:
             binds = binds_with_unused_at_rest(skeleton, asset.skins, recomposed)
             inverse_bind = _column_major(invert_affine(binds))
-            for k, root in enumerate(roots):
-                members = np.nonzero(figure_of == root)[0]
+            groups = _root_groups(asset.skins, figure_of, roots)
+            for k, members_roots in enumerate(groups):
+                members = np.nonzero(np.isin(figure_of, members_roots))[0]
+                top = int(members_roots[0])
+                if len(members_roots) > 1:  # their common root: a plain node at identity above them
+                    gltf.nodes.append(gl.Node(name="skeleton" if len(groups) == 1 else f"skeleton_{k}",
+                                              children=[int(r) for r in members_roots]))
+                    top = len(gltf.nodes) - 1
+                    scene_nodes[:] = [n for n in scene_nodes if n not in members_roots] + [top]
                 ibm = buffers.accessor(np.ascontiguousarray(inverse_bind[members]), "MAT4")
-                gltf.skins.append(gl.Skin(name="skeleton" if len(roots) == 1 else f"skeleton_{k}",
-                                                 inverseBindMatrices=ibm, skeleton=int(root),
+                gltf.skins.append(gl.Skin(name="skeleton" if len(groups) == 1 else f"skeleton_{k}",
+                                                 inverseBindMatrices=ibm, skeleton=top,
                                                  joints=[joint_nodes[j] for j in members]))
                 local = np.full(skeleton.joint_count, -1, dtype=np.int64)
                 local[members] = np.arange(members.size)
@@ -593,7 +630,8 @@ class GltfReadOptions:
     fps : float, optional
         Sample rate for animations whose channels do not share one set of key
         times (and for STEP/CUBICSPLINE channels). Default: the clip's
-        ``extras.fps``, else 25.
+        ``extras.fps``, else the common rate (25, 24, 30, ...) whose grid every key
+        lies on (:func:`key_rate`), else 25.
     strict : bool, default: False
         Weights that do not sum to 1 are an error instead of being normalized.
     raw : bool, default: False
@@ -605,6 +643,28 @@ class GltfReadOptions:
     fps: float | None = None
     strict: bool = False
     raw: bool = False
+
+
+# Frame rates a clip's keys are tried on when the file names none: the default first, then the common ones.
+KEY_RATES = (25.0, 24.0, 30.0, 48.0, 50.0, 60.0, 100.0, 120.0)
+
+
+def key_rate(key_times: list[np.ndarray]) -> float:
+    """The frame rate (frames/s) whose grid every key time (seconds) lies on, else 25.
+
+    glTF stores seconds, not frames: Blender's exporter samples a 24 fps scene at k/24 s
+    and, optimizing, keeps different keys per channel. Resampling such a clip at 25 fps
+    would interpolate between its samples; on its own grid every key is kept as written.
+    The tolerance (1e-3 frame plus float32 rounding of the time) accepts float32 times.
+    """
+    times = np.concatenate([np.asarray(k, dtype=np.float64).ravel() for k in key_times]) if key_times else np.zeros(0)
+    if times.size == 0 or not np.all(np.isfinite(times)):
+        return 25.0
+    for rate in KEY_RATES:
+        frames = times * rate
+        if np.all(np.abs(frames - np.round(frames)) < 1e-3 + np.abs(frames) * 2e-7):
+            return rate
+    return 25.0
 
 
 class _Reader:
@@ -1633,7 +1693,7 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
     if not channels:
         return None
     extras = anim.extras if isinstance(anim.extras, dict) else {}
-    fps = rd.options.fps or extras.get("fps") or 25.0
+    fps = rd.options.fps or extras.get("fps") or key_rate([c[2] for c in channels])
     if not isinstance(fps, (int, float)) or isinstance(fps, bool) or not 0 < fps <= 1000:
         raise rd.error(f"extras.fps must be a number of frames per second in 0..1000, got {fps!r}", where)
     fps = float(fps)
