@@ -48,8 +48,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="output frame rate; with --motion 24 to 30 (default: the tracks' own, else 25)")
     p.add_argument("--compensation", choices=("none", "paper", "foot-lock"),
                    help="pelvis translation compensation for --motion (default foot-lock)")
-    p.add_argument("--max-influences", type=int, choices=(4, 8), default=4,
-                   help="influences per vertex written to glTF (default 4)")
+    p.add_argument("--max-influences", type=int, choices=(4, 8),
+                   help="influences per vertex written to glTF (default 4); a USD output keeps them all "
+                        "unless this is given")
     p.add_argument("--embed", action="store_true", help=".gltf: embed the buffer as a data URI")
     p.add_argument("--strict", action="store_true",
                    help="fail on weights that do not sum to 1 instead of normalizing them, and on a motion whose "

@@ -969,7 +969,10 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     skeleton = None
     animations: list[Animation] = []
     skel_world = np.eye(4)
-    xcache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    # Exporters (Blender's) author every xformOp as time samples only, with no default value: at the
+    # Default time code those ops are absent (identity). Static transforms are read at the earliest time,
+    # the first sample of a sampled op and the default of any other, as a consumer showing frame 0 does.
+    xcache = UsdGeom.XformCache(Usd.TimeCode.EarliestTime())
     if skel_prim is not None:
         skel_query = cache.GetSkelQuery(skel_prim)
         topology = skel_query.GetTopology()
@@ -1020,11 +1023,15 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
         skeleton, mapped = canonicalize_names(skeleton)
         if mapped:
             report.append(mapped)
+        moving = _skeleton_world_samples(skel_prim.GetPrim())
+
         def to_clip(anim_prim, samples: list[float], locals_usd: np.ndarray,
                     shapes: tuple[tuple[str, ...], np.ndarray | None] = ((), None)) -> Animation:
             """A clip from joint-local matrices (F, J, 4, 4) in the stage's space and skeleton order."""
             locals_ = conv @ locals_usd[:, perm] @ conv_inv
-            locals_[:, roots_mask] = to_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
+            # An animated transform above the Skeleton (an armature object's keys) moves the roots per frame.
+            frame_world = (conv @ moving(samples))[:, None] if moving is not None else to_world
+            locals_[:, roots_mask] = frame_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
             tra, rot, scl = decompose_trs(locals_)
             name = anim_prim.GetCustomDataByKey("toolkit:name") if anim_prim else None
             custom_fps = anim_prim.GetCustomDataByKey("toolkit:fps") if anim_prim else None
@@ -1102,6 +1109,29 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                            "report": report, "findings": findings, "skeleton_count": len(skeletons)})
 
 
+
+
+def _skeleton_world_samples(prim) -> Callable[[list[float]], np.ndarray] | None:
+    """``times -> (F, 4, 4)`` local-to-world of ``prim`` at those time codes, or ``None`` when no
+    transform on it or above it may vary over time (UsdSkel poses a skeleton in its prim's space at
+    each time, so an animated SkelRoot or Xform above the Skeleton moves the whole figure)."""
+    from pxr import Usd, UsdGeom
+
+    p = prim
+    varying = False
+    while p and not p.IsPseudoRoot():
+        if p.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(p).TransformMightBeTimeVarying():
+            varying = True
+            break
+        p = p.GetParent()
+    if not varying:
+        return None
+
+    def at(times: list[float]) -> np.ndarray:
+        codes = [Usd.TimeCode(t) for t in times] if times else [Usd.TimeCode.EarliestTime()]
+        return _to_numpy_matrices([UsdGeom.XformCache(c).GetLocalToWorldTransform(prim) for c in codes])
+
+    return at
 
 
 def _read_other_animation(cache, prim, skel_order: list[str], rest_usd: np.ndarray
@@ -1288,8 +1318,10 @@ def _stage_findings(stage) -> list[Finding]:
             samples = {n: tuple(a.GetTimeSamples()) for n, a in attrs.items() if a.GetNumTimeSamples()}
             if len(set(samples.values())) > 1:
                 counts = ", ".join(f"{n} {len(v)}" for n, v in samples.items())
-                out.append(Finding("USD_ANIM_SAMPLES_DIFFER", "error", f"translations, rotations and scales are not "
-                                   f"sampled at the same time codes ({counts})", where))
+                # Valid UsdSkel (each attribute interpolates on its own; Blender writes it for constant keys and
+                # unkeyed channels), read at the union of the codes: worth knowing, not wrong.
+                out.append(Finding("USD_ANIM_SAMPLES_DIFFER", "warning", f"translations, rotations and scales are "
+                                   f"not sampled at the same time codes ({counts}); read at all of them", where))
     tcps, fps = stage.GetTimeCodesPerSecond(), stage.GetFramesPerSecond()
     if stage.GetRootLayer().HasTimeCodesPerSecond() or stage.GetRootLayer().HasFramesPerSecond():
         if abs(tcps - fps) > 1e-9:

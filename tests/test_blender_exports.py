@@ -1,0 +1,166 @@
+"""What Blender's own exporters write, rebuilt at test time, read and converted as Blender and UsdSkel see it.
+
+Found by exporting rigged scenes from Blender 4.5 (bpy.ops.export_scene.gltf, bpy.ops.wm.usd_export) and
+comparing the toolkit's deformation with Blender's (tests/interop/test_blender_exports.py does it with
+Blender itself when it is installed). Each case here reproduces one trait of those files without Blender.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from armature_rig import write_armature_rig
+from rigs import random_quats, random_skeleton, random_skin
+from toolkit import io
+from toolkit.model import Animation, Asset, Mesh, Skeleton, Skin
+from toolkit.ops.lbs import skin_asset
+from usd_reference import baked_points, validation_errors
+
+
+def _world_baked(path, codes: list[float]) -> np.ndarray:
+    """BakeSkinning's points (in each mesh's own space) taken to the stage's world, all meshes, (T, N, 3)."""
+    from pxr import Usd, UsdGeom
+
+    baked = baked_points(path, codes)
+    stage = Usd.Stage.Open(str(path))
+    out = []
+    for name, points in baked.items():
+        prim = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and p.GetName() == name)
+        frames = []
+        for t, p in zip(codes, points):
+            m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(t))).T
+            frames.append(p @ m[:3, :3].T + m[:3, 3])
+        out.append(np.stack(frames))
+    return np.concatenate(out, axis=1)
+
+
+def _our_world(asset) -> np.ndarray:
+    return np.concatenate([p for p in skin_asset(asset) if p is not None], axis=1)
+
+
+@pytest.mark.parametrize("animated", [False, True], ids=["static", "animated"])
+def test_an_armature_transform_authored_as_time_samples_only_is_read(tmp_path, animated):
+    """Blender's USD exporter writes the armature object's transform (the SkelRoot's xformOps) as time
+    samples with no default value; read at the Default time those ops were absent, and the figure sat at
+    the stage origin, unrotated and unscaled (3.2 m off Blender and BakeSkinning on a rotated, scaled,
+    moved armature). An armature object with keys moves the whole figure per frame."""
+    from pxr import Gf, Usd, UsdGeom, UsdSkel
+
+    asset = io.read(write_armature_rig(tmp_path / "rig.glb"))
+    path = tmp_path / "blender.usda"
+    io.write(asset, path)
+    stage = Usd.Stage.Open(str(path))
+    root = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Root))
+    xf = UsdGeom.Xformable(root)
+    translate, rotate, scale = xf.AddTranslateOp(), xf.AddRotateXYZOp(), xf.AddScaleOp()
+    codes = [float(c) for c in stage.GetPrimAtPath(root.GetPath()).GetStage().GetPrimAtPath(
+        next(p.GetPath() for p in stage.Traverse() if p.IsA(UsdSkel.Animation))).GetAttribute(
+        "rotations").GetTimeSamples()]
+    for k, t in enumerate(codes if animated else codes[:1]):
+        translate.Set(Gf.Vec3d(1.0 + 0.5 * k, -2.0, 0.5), t)
+        rotate.Set(Gf.Vec3f(90.0, 0.0, 30.0 + 10 * k), t)
+        scale.Set(Gf.Vec3f(0.5, 0.5, 0.5), t)
+    stage.Save()
+    assert validation_errors(path) == []
+    expected = _world_baked(path, codes)
+    ours = _our_world(io.read(path))
+    assert np.abs(expected[0]).max() > 0.5  # the transform moved the figure away from where it was bound
+    assert np.abs(ours - expected).max() < 1e-5
+    out = tmp_path / "out.usdc"
+    io.write(io.read(path), out)  # converted, the figure stays where Blender shows it
+    assert np.abs(_world_baked(out, codes) - expected).max() < 1e-5
+
+
+def _six_influence_asset() -> Asset:
+    rng = np.random.default_rng(6)
+    skeleton = random_skeleton(rng, 8)
+    points = rng.uniform(-1, 1, (30, 3))
+    faces = np.array([[i, (i + 1) % 30, (i + 2) % 30] for i in range(0, 30, 3)])
+    skin = random_skin(rng, 30, 8, 6)
+    frames = 4
+    clip = Animation(name="take", fps=24.0, times=np.arange(frames) / 24.0,
+                     rotations=random_quats(rng, (frames, 8)),
+                     translations=np.broadcast_to(skeleton.rest_local[:, :3, 3], (frames, 8, 3)).copy())
+    return Asset(skeleton=skeleton, meshes=(Mesh(name="body", points=points, faces=faces),), skins=(skin,),
+                 animations=(clip,))
+
+
+def test_convert_keeps_more_than_four_influences_in_usd(tmp_path):
+    """Blender exports every influence (``export_all_influences``, and its USD exporter always): ``toolkit
+    convert`` cut them to 4 for a USD output too (the --max-influences default meant for glTF), moving a
+    6-influence Blender rig 0.012 m; UsdSkel takes any count per point."""
+    from toolkit.pipeline import convert
+
+    source = tmp_path / "six.glb"
+    io.write(_six_influence_asset(), source, max_influences=8)
+    asset = io.read(source)
+    assert asset.skins[0].influences == 6
+    out = tmp_path / "six.usdc"
+    convert(source, out)
+    assert io.read(out).skins[0].influences == 6
+    clip = asset.animations[0]
+    codes = [float(c) for c in np.round(clip.times * clip.fps)]
+    assert np.abs(_world_baked(out, codes) - _our_world(asset)).max() < 1e-5
+    glb = tmp_path / "four.glb"
+    convert(source, glb)  # glTF keeps its documented default of 4
+    assert io.read(glb).skins[0].influences == 4
+    convert(source, tmp_path / "four.usda", max_influences=4)  # and an explicit limit still applies
+    assert io.read(tmp_path / "four.usda").skins[0].influences == 4
+
+
+def test_a_skin_over_two_root_joints_is_written_with_a_common_root(tmp_path):
+    """Blender's glTF exporter adds a ``neutral_bone`` root joint for vertices without weights: one mesh
+    skinned to two root hierarchies. Converting such a .glb to .glb failed ("a glTF skin's joints need one
+    common root"); the writer now puts both roots under a plain node, and Khronos finds no error."""
+    from gltf_validator import assert_valid
+
+    asset = io.read(write_armature_rig(tmp_path / "rig.glb"))
+    skel = asset.skeleton
+    neutral = Skeleton(names=list(skel.names) + ["neutral_bone"], parents=np.append(skel.parents, -1),
+                       rest_local=np.concatenate([skel.rest_local, np.eye(4)[None]]),
+                       bind_world=np.concatenate([skel.bind_world, np.eye(4)[None]]))
+    skin = asset.skins[0]
+    idx, w = skin.joint_indices.copy(), skin.weights.copy()
+    idx[:4], w[:4] = skel.joint_count, np.eye(w.shape[1])[0]  # the bottom ring: only the neutral bone
+    clips = tuple(dataclasses.replace(
+        c, rotations=np.concatenate([c.rotations, np.tile([1.0, 0, 0, 0], (c.frame_count, 1, 1))], axis=1),
+        translations=np.concatenate([c.translations, np.zeros((c.frame_count, 1, 3))], axis=1),
+        scales=None if c.scales is None else np.concatenate([c.scales, np.ones((c.frame_count, 1, 3))], axis=1))
+        for c in asset.animations)
+    two_roots = Asset(skeleton=neutral, meshes=asset.meshes,
+                      skins=(Skin(joint_indices=idx, weights=w, geom_bind=skin.geom_bind),), animations=clips)
+    out = tmp_path / "out.glb"
+    io.write(two_roots, out)
+    assert_valid(out)
+    back = io.read(out)
+    assert np.abs(_our_world(back) - _our_world(two_roots)).max() < 1e-5
+    assert np.abs(_our_world(two_roots)[:, :4] - _our_world(two_roots)[:1, :4]).max() < 1e-9  # held still
+
+
+def test_usd_channels_sampled_at_different_times_are_valid_and_read_as_usdskel_does(tmp_path):
+    """Blender's USD exporter writes only the samples a channel needs (a constant-interpolation key is two
+    samples, an unkeyed channel none): translations, rotations and scales at different time codes are
+    valid UsdSkel. ``toolkit validate`` called it an error (exit 1 on Blender's own file); a warning now,
+    and the reader's clip deforms as BakeSkinning does at every code."""
+    from pxr import Usd, UsdSkel
+
+    from toolkit.validation import validate_file
+
+    asset = io.read(write_armature_rig(tmp_path / "rig.glb"))
+    path = tmp_path / "sparse.usda"
+    io.write(asset, path)
+    stage = Usd.Stage.Open(str(path))
+    anim = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Animation))
+    translations = anim.GetAttribute("translations")
+    codes = translations.GetTimeSamples()
+    for t in codes[1:-1]:  # translations keep their ends only: USD interpolates between them
+        translations.ClearAtTime(t)
+    stage.Save()
+    findings = validate_file(path).findings
+    assert [f.code for f in findings if f.severity == "error"] == []
+    assert "USD_ANIM_SAMPLES_DIFFER" in [f.code for f in findings]
+    ours = io.read(path)
+    expected = _world_baked(path, [float(c) for c in codes])
+    assert np.abs(_our_world(ours) - expected).max() < 1e-5
