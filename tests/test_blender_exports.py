@@ -164,3 +164,46 @@ def test_usd_channels_sampled_at_different_times_are_valid_and_read_as_usdskel_d
     ours = io.read(path)
     expected = _world_baked(path, [float(c) for c in codes])
     assert np.abs(_our_world(ours) - expected).max() < 1e-5
+
+
+def test_a_usd_mesh_whose_animated_transform_follows_a_joint_moves_with_it(tmp_path):
+    """Blender's USD exporter writes a mesh parented to a bone as an Xform with the bone's motion baked into
+    time samples (USD cannot parent to a joint). Read as static geometry it stood still while the figure
+    moved (0.15 m off Blender); it is read as rigidly bound to the joint it follows, and so converts to a
+    .glb (Khronos-clean) that moves the same."""
+    from pxr import Gf, Usd, UsdGeom, UsdSkel
+
+    from gltf_validator import assert_valid
+    from toolkit.ops.fk import forward_kinematics
+
+    asset = io.read(write_armature_rig(tmp_path / "rig.glb"))
+    path = tmp_path / "prop.usda"
+    io.write(asset, path)
+    back = io.read(path)
+    clip = back.animations[0]
+    j = back.skeleton.index("j2")
+    world = forward_kinematics(back.skeleton, clip)[:, j]
+    offset = np.eye(4)
+    offset[:3, 3] = [0.1, 0.2, 0.0]
+    stage = Usd.Stage.Open(str(path))
+    root = next(p for p in stage.Traverse() if p.IsA(UsdSkel.Root))
+    holder = UsdGeom.Xform.Define(stage, root.GetPath().AppendChild("Prop"))
+    op = holder.AddTransformOp()
+    codes = np.round(clip.times * clip.fps)
+    for t, m in zip(codes, world):
+        op.Set(Gf.Matrix4d((m @ offset).T.tolist()), float(t))
+    tri = UsdGeom.Mesh.Define(stage, holder.GetPath().AppendChild("Prop"))
+    points = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], float)
+    tri.GetPointsAttr().Set([Gf.Vec3f(*p) for p in points])
+    tri.GetFaceVertexCountsAttr().Set([3])
+    tri.GetFaceVertexIndicesAttr().Set([0, 1, 2])
+    stage.Save()
+    ours = io.read(path)
+    k = [m.name for m in ours.meshes].index("Prop")
+    expected = (world @ offset)[:, None, :3, :3] @ points[None, :, :, None]
+    expected = expected[..., 0] + (world @ offset)[:, None, :3, 3]
+    assert np.abs(skin_asset(ours)[k] - expected).max() < 1e-5
+    glb = tmp_path / "prop.glb"
+    io.write(ours, glb)
+    assert_valid(glb)
+    assert np.abs(skin_asset(io.read(glb))[k] - expected).max() < 1e-5

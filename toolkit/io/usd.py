@@ -1100,10 +1100,16 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     for prim in stage.Traverse():
         if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
             world = conv @ _to_numpy_matrices([xcache.GetLocalToWorldTransform(prim)])[0]
-            mesh = _read_mesh_geometry(prim, world, path)
+            follows = _follows_joint(prim, skeleton, animations[0], tcps, conv) if animations else None
+            mesh = _read_mesh_geometry(prim, world if follows is None else follows[1], path)
             if mesh is not None:
                 meshes.append(mesh)
-                skins.append(None)
+                skins.append(None if follows is None else Skin(
+                    joint_indices=np.full((mesh.vertex_count, 1), follows[0], dtype=np.int64),
+                    weights=np.ones((mesh.vertex_count, 1))))
+                if follows is not None:
+                    report.append(f"{prim.GetPath()}: its animated transform follows joint "
+                                  f"{skeleton.names[follows[0]]!r}; read as rigidly bound to it")
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(animations),
                  metadata={"source": str(path), "source_format": "usd", "units": "m", "up_axis": "Y",
                            "report": report, "findings": findings, "skeleton_count": len(skeletons)})
@@ -1132,6 +1138,37 @@ def _skeleton_world_samples(prim) -> Callable[[list[float]], np.ndarray] | None:
         return _to_numpy_matrices([UsdGeom.XformCache(c).GetLocalToWorldTransform(prim) for c in codes])
 
     return at
+
+
+def _follows_joint(prim, skeleton: Skeleton | None, clip: Animation, tcps: float,
+                   conv: np.ndarray) -> tuple[int, np.ndarray] | None:
+    """``(joint, bind-space transform of the mesh's points)`` for an unbound mesh whose time-sampled
+    transform moves rigidly with one joint over ``clip``, else ``None``.
+
+    USD has no parenting to a joint: Blender's exporter writes a mesh parented to a bone as an
+    Xform with the bone's motion baked into time samples. As a static mesh it would stand still
+    while the figure moves (0.15 m off Blender); bound with weight 1 to the joint it follows, it
+    moves as in Blender, in glTF (a child node of the joint) and under UsdSkel once written.
+    """
+    from pxr import Usd, UsdGeom
+
+    if skeleton is None or clip.frame_count < 2 or not UsdGeom.Xformable(prim).TransformMightBeTimeVarying() \
+            and not _skeleton_world_samples(prim):
+        return None
+    from ..ops.fk import forward_kinematics
+
+    codes = clip.times * tcps
+    mesh_world = conv @ _to_numpy_matrices([UsdGeom.XformCache(Usd.TimeCode(float(c))).GetLocalToWorldTransform(prim)
+                                            for c in codes])
+    joints = forward_kinematics(skeleton, clip)  # (F, J, 4, 4), our space
+    with np.errstate(all="ignore"):
+        offsets = np.linalg.inv(joints) @ mesh_world[:, None]  # (F, J, 4, 4): constant for the followed joint
+    spread = np.nan_to_num(np.abs(offsets - offsets[:1]).max(axis=(0, 2, 3)), nan=np.inf)
+    moved = np.abs(mesh_world - mesh_world[:1]).max()
+    j = int(np.argmin(spread))
+    if moved < 1e-6 or spread[j] > 1e-4 * max(1.0, float(np.abs(offsets[0, j]).max())):
+        return None
+    return j, skeleton.bind_world[j] @ offsets[0, j]
 
 
 def _read_other_animation(cache, prim, skel_order: list[str], rest_usd: np.ndarray
