@@ -125,7 +125,7 @@ def test_a_skin_over_two_root_joints_is_written_with_a_common_root(tmp_path):
     idx, w = skin.joint_indices.copy(), skin.weights.copy()
     idx[:4], w[:4] = skel.joint_count, np.eye(w.shape[1])[0]  # the bottom ring: only the neutral bone
     clips = tuple(dataclasses.replace(
-        c, rotations=np.concatenate([c.rotations, np.tile([1.0, 0, 0, 0], (c.frame_count, 1, 1))], axis=1),
+        c, rotations=np.concatenate([c.rotations, np.tile([0, 0, 0, 1.0], (c.frame_count, 1, 1))], axis=1),
         translations=np.concatenate([c.translations, np.zeros((c.frame_count, 1, 3))], axis=1),
         scales=None if c.scales is None else np.concatenate([c.scales, np.ones((c.frame_count, 1, 3))], axis=1))
         for c in asset.animations)
@@ -136,7 +136,8 @@ def test_a_skin_over_two_root_joints_is_written_with_a_common_root(tmp_path):
     assert_valid(out)
     back = io.read(out)
     assert np.abs(_our_world(back) - _our_world(two_roots)).max() < 1e-5
-    assert np.abs(_our_world(two_roots)[:, :4] - _our_world(two_roots)[:1, :4]).max() < 1e-9  # held still
+    rest = np.concatenate([p for p in skin_asset(two_roots, None)], axis=1)
+    assert np.abs(_our_world(two_roots)[:, :4] - rest[:, :4]).max() < 1e-9  # the neutral bone holds them still
 
 
 def test_usd_channels_sampled_at_different_times_are_valid_and_read_as_usdskel_does(tmp_path):
@@ -207,3 +208,40 @@ def test_a_usd_mesh_whose_animated_transform_follows_a_joint_moves_with_it(tmp_p
     io.write(ours, glb)
     assert_valid(glb)
     assert np.abs(skin_asset(io.read(glb))[k] - expected).max() < 1e-5
+
+
+def test_usd_points_without_weights_stay_in_place_as_in_blender(tmp_path):
+    """Blender's USD exporter writes vertices in no vertex group as all-zero influences (Blender leaves them
+    where they are; UsdSkel collapses them onto the skeleton's origin). The reader refused the file ("no
+    positive weight to normalize"); it binds them to an added ``neutral_bone`` root, as Blender's glTF
+    exporter does, and the .glb and .usdc it writes deform like Blender (UsdSkel agreeing)."""
+    from pxr import Usd, UsdGeom
+
+    from gltf_validator import assert_valid
+
+    asset = io.read(write_armature_rig(tmp_path / "rig.glb"))
+    path = tmp_path / "unweighted.usda"
+    io.write(asset, path)
+    stage = Usd.Stage.Open(str(path))
+    mesh = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+    weights = mesh.GetAttribute("primvars:skel:jointWeights")
+    size = weights.GetMetadata("elementSize")
+    w = np.array(weights.Get()).reshape(-1, size)
+    w[:4] = 0.0  # the bottom ring
+    weights.Set(w.ravel().tolist())
+    stage.Save()
+    ours = io.read(path)
+    assert ours.skeleton.names[-1] == "neutral_bone"
+    moved = _our_world(ours)
+    rest = UsdGeom.Mesh(mesh).GetPointsAttr().Get()
+    assert np.abs(moved[:, :4] - np.array(rest)[None, :4]).max() < 1e-6
+    expected = _our_world(asset)
+    assert np.abs(moved[:, 4:] - expected[:, 4:]).max() < 1e-5 and np.abs(expected[:, :4] - moved[:, :4]).max() > 0.01
+    glb, usdc = tmp_path / "out.glb", tmp_path / "out.usdc"
+    io.write(ours, glb)
+    io.write(ours, usdc)
+    assert_valid(glb)
+    assert validation_errors(usdc) == []
+    assert np.abs(_our_world(io.read(glb)) - moved).max() < 1e-5
+    clip = ours.animations[0]
+    assert np.abs(_world_baked(usdc, [float(c) for c in np.round(clip.times * clip.fps)]) - moved).max() < 1e-5

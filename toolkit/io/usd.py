@@ -969,6 +969,8 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     skeleton = None
     animations: list[Animation] = []
     skel_world = np.eye(4)
+    to_world = conv
+    moving = None
     # Exporters (Blender's) author every xformOp as time samples only, with no default value: at the
     # Default time code those ops are absent (identity). Static transforms are read at the earliest time,
     # the first sample of a sampled op and the default of any other, as a consumer showing frame 0 does.
@@ -1093,6 +1095,12 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             meshes.append(mesh)
             skins.append(skin)
             bound_paths.add(prim.GetPath())
+    if skeleton is not None and any(k is not None and np.any(k.joint_indices == skeleton.joint_count) for k in skins):
+        skeleton, animations = _with_neutral_joint(skeleton, animations, to_world,
+                                                   None if moving is None else (lambda t: conv @ moving(t)), tcps)
+        report.append(f"vertices without weights are bound to a joint {skeleton.names[-1]!r} added at the "
+                      f"skeleton's own transform: they stay where they are, as in Blender (UsdSkel would "
+                      f"collapse them onto the skeleton's origin)")
     # Meshes another figure's skeleton skins belong to that figure (read with it), not static geometry here.
     other_figures = {q.GetPrim().GetPath() for key, found in all_bindings.items()
                      if skel_prim is None or key != str(skel_prim.GetPath())
@@ -1138,6 +1146,35 @@ def _skeleton_world_samples(prim) -> Callable[[list[float]], np.ndarray] | None:
         return _to_numpy_matrices([UsdGeom.XformCache(c).GetLocalToWorldTransform(prim) for c in codes])
 
     return at
+
+
+def _with_neutral_joint(skeleton: Skeleton, animations: list[Animation], to_world: np.ndarray,
+                        moving: Callable[[list[float]], np.ndarray] | None, tcps: float
+                        ) -> tuple[Skeleton, list[Animation]]:
+    """``skeleton`` with one more root joint, bound and resting at ``to_world`` (the skeleton prim's
+    world, our space), and every clip holding it there (or following ``moving``, time codes -> (F, 4, 4)).
+
+    Points bound to it alone keep their place relative to the skeleton prim, as Blender's armature
+    modifier leaves vertices without weights (its glTF exporter adds the same ``neutral_bone``).
+    """
+    name = "neutral_bone"
+    while name in skeleton.names:
+        name += "_"
+    grown = replace(skeleton, names=tuple(skeleton.names) + (name,), parents=np.append(skeleton.parents, -1),
+                    rest_local=np.concatenate([skeleton.rest_local, to_world[None]]),
+                    bind_world=np.concatenate([skeleton.bind_world, to_world[None]]),
+                    source_names=None if skeleton.source_names is None
+                    else tuple(skeleton.source_names) + (name,))
+    clips = []
+    for clip in animations:
+        frames = clip.frame_count
+        local = moving(list(clip.times * tcps)) if moving is not None else np.broadcast_to(to_world, (frames, 4, 4))
+        t, r, sc = decompose_trs(np.asarray(local))
+        scales = clip.scales if clip.scales is not None else np.ones(clip.translations.shape)
+        clips.append(replace(clip, rotations=np.concatenate([clip.rotations, r[:, None]], axis=1),
+                             translations=np.concatenate([clip.translations, t[:, None]], axis=1),
+                             scales=np.concatenate([scales, sc[:, None]], axis=1)))
+    return grown, clips
 
 
 def _follows_joint(prim, skeleton: Skeleton | None, clip: Animation, tcps: float,
@@ -1595,6 +1632,13 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
         raise ReadError("jointIndices outside the skeleton's joints", path=path, where=where)
     inv_perm = np.argsort(perm)
     idx = inv_perm[idx]
+    empty = ~np.any(w > 0, axis=1)
+    if np.any(empty) and not raw:
+        # Blender exports vertices no group weights as all-zero influences; Blender keeps them in place.
+        # Bound to the joint _read_stage adds after the skeleton's (index len(perm)), they stay put.
+        idx[empty], w[empty] = len(perm), 0.0
+        w[empty, 0] = 1.0
+        report.append(f"{where}: {int(empty.sum())} points have no weight (e.g. {np.flatnonzero(empty)[:5].tolist()})")
     message = None if raw else weight_sum_problem(w, 1e-5, "points")
     if message:
         if strict:
