@@ -1,0 +1,100 @@
+"""Scenes authored in Blender (bpy 4.5) and exported by Blender's own glTF and USD exporters: the toolkit
+reads them, and converts them, so that they deform as Blender deforms the scene it exported.
+
+One Blender process authors every case (blender_author.py): an armature object rotated, scaled and moved;
+two meshes on one armature and a mesh parented to a bone; 6 influences per vertex with unweighted vertices;
+constant (step) keys. Each exported file is read (its deformation against Blender's own at 8 frames) and
+converted to .glb (Khronos-validated) and .usdc (OpenUSD's validators, UsdSkel.BakeSkinning against our
+LBS), and each output is compared with Blender too. Skipped without the interop venv (TOOLKIT_BPY_PYTHON).
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from toolkit import io
+from toolkit.ops.lbs import skin_asset
+
+REPO = Path(__file__).resolve().parents[2]
+BPY_PYTHON = Path(os.environ.get("TOOLKIT_BPY_PYTHON", REPO / ".interop-venv" / "bin" / "python"))
+SCRIPT = Path(__file__).resolve().parent / "blender_author.py"
+TOLERANCE = 1e-4  # meters
+CASES = ["arm_transform", "multi_mesh", "influences", "step"]
+
+pytestmark = pytest.mark.skipif(not BPY_PYTHON.is_file(),
+                                reason=f"Blender interop venv not found at {BPY_PYTHON}: run `make interop`")
+
+
+@pytest.fixture(scope="module")
+def authored(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("blender-authored")
+    result = subprocess.run([str(BPY_PYTHON), str(SCRIPT), str(out), *CASES], capture_output=True, text=True,
+                            timeout=600, check=False)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    return out
+
+
+def _posed(asset, clip: int | None) -> np.ndarray:
+    return np.concatenate([p for p in skin_asset(asset, clip) if p is not None], axis=1)
+
+
+def blender_difference(asset, truth) -> float:
+    """Max |ours - Blender| over the truth's frames; vertices matched in the rest pose (Blender's exporters
+    split vertices along UV seams and normals)."""
+    distance, match = cKDTree(_posed(asset, None)[0]).query(truth["rest"])
+    assert distance.max() < 1e-5
+    clip = asset.animations[0]
+    ours = _posed(asset, 0)
+    worst, compared = 0.0, 0
+    for k, frame in enumerate(truth["frames"]):
+        t = frame / 24.0
+        if t <= clip.times[0] + 1e-6:  # before the first sample both formats hold it
+            i = 0
+        elif t >= clip.times[-1] - 1e-6:
+            i = clip.frame_count - 1
+        else:
+            # A sparse clip (Blender's USD writes a constant key as two samples) has no sample between
+            # keys: both formats interpolate the same samples linearly there, so those frames are skipped.
+            (hits,) = np.nonzero(np.abs(clip.times - t) < 1e-6)
+            if hits.size == 0:
+                continue
+            i = int(hits[0])
+        worst = max(worst, float(np.abs(ours[i][match] - truth["posed__"][k]).max()))
+        compared += 1
+    assert compared >= 5
+    return worst
+
+
+@pytest.mark.parametrize("ext", [".glb", ".usdc"])
+@pytest.mark.parametrize("case", CASES)
+def test_blender_exports_deform_as_blender_deforms_them(authored, tmp_path, case, ext):
+    from gltf_validator import assert_valid
+    from toolkit.io.usd import bake_points, time_codes
+    from toolkit.pipeline import convert
+    from usd_reference import validation_errors
+
+    truth = np.load(authored / case / "truth.npz")
+    source = authored / case / ("src" + ext)
+    asset = io.read(source)
+    error = blender_difference(asset, truth)
+    print(f"{case}{ext} read: max |toolkit - Blender| {error:.3g} m")
+    assert error < TOLERANCE
+    glb, usdc = tmp_path / "out.glb", tmp_path / "out.usdc"
+    convert(source, [glb, usdc], max_influences=8)
+    assert_valid(glb)
+    assert validation_errors(usdc) == []
+    for out in (glb, usdc):
+        converted = io.read(out)
+        error = blender_difference(converted, truth)
+        print(f"{case}{ext} -> {out.suffix}: max |toolkit - Blender| {error:.3g} m")
+        assert error < TOLERANCE
+    converted = io.read(usdc)
+    clip = converted.animations[0]
+    baked = bake_points(usdc, time_codes(clip.times, clip.fps).tolist())
+    for mesh, points in zip(converted.meshes, skin_asset(converted)):
+        assert np.abs(baked[mesh.name] - points).max() < 1e-5
