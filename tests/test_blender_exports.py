@@ -245,3 +245,32 @@ def test_usd_points_without_weights_stay_in_place_as_in_blender(tmp_path):
     assert np.abs(_our_world(io.read(glb)) - moved).max() < 1e-5
     clip = ours.animations[0]
     assert np.abs(_world_baked(usdc, [float(c) for c in np.round(clip.times * clip.fps)]) - moved).max() < 1e-5
+
+
+@pytest.mark.parametrize("delta, flagged", [(6e-7, False), (3e-6, True)])
+def test_weight_sums_of_many_influences_are_judged_as_khronos_does(tmp_path, delta, flagged):
+    """The Khronos validator sums a vertex's weights in float32 and allows 2e-7 per non-zero weight;
+    ``toolkit validate`` allowed 1.2e-7 in all and called Blender's 6-influence export (sums 1 +- a few
+    float32 ulps, Khronos-clean) an error."""
+    import pygltflib
+
+    from gltf_validator import validate
+    from toolkit.validation import validate_file
+
+    source = tmp_path / "six.glb"
+    io.write(_six_influence_asset(), source, max_influences=8)
+    doc = pygltflib.GLTF2().load(str(source))
+    blob = bytearray(doc.binary_blob())
+    accessor = doc.accessors[doc.meshes[0].primitives[0].attributes.WEIGHTS_0]
+    view = doc.bufferViews[accessor.bufferView]
+    start = view.byteOffset + (accessor.byteOffset or 0)
+    weights = np.frombuffer(bytes(blob[start:start + accessor.count * 16]), dtype=np.float32).reshape(-1, 4).copy()
+    weights[:, 0] += np.float32(delta)
+    blob[start:start + weights.nbytes] = weights.tobytes()
+    doc.set_binary_blob(bytes(blob))
+    path = tmp_path / "sums.glb"
+    doc.save_binary(str(path))
+    khronos = [m["code"] for m in validate(path)[0]["issues"]["messages"] if m["severity"] == 0]
+    ours = [f.code for f in validate_file(path).findings if f.severity == "error"]
+    assert ("ACCESSOR_WEIGHTS_NON_NORMALIZED" in khronos) == flagged
+    assert ("SKIN_WEIGHT_SUM" in ours) == flagged

@@ -21,8 +21,9 @@ from .errors import ToolkitError
 from .model import Skin
 from .ops.validate import DEFAULT_WEIGHT_TOLERANCE, Finding, validate_asset
 
-#: The Khronos glTF-Validator flags a float32 weight sum more than one float32 ulp (2^-23) from 1.
-GLTF_WEIGHT_TOLERANCE = 1.2e-7
+#: The Khronos glTF-Validator sums a vertex's weights in float32 and allows 2e-7 per non-zero weight
+#: (gltf-validator 2.0.0-dev.3.10); a fixed 1.2e-7 flagged Blender's 6-influence exports it accepts.
+GLTF_WEIGHT_TOLERANCE = 2e-7
 TRACK_EXTENSIONS = (".csv", ".json", ".pz2", ".p2z")
 SEVERITIES = ("error", "warning", "info")
 
@@ -122,7 +123,8 @@ def _validate_file(path: Path, *, max_influences: int | None, weight_tolerance: 
                 GLTF_WEIGHT_TOLERANCE if gltf else DEFAULT_WEIGHT_TOLERANCE)
             asset = io.read(path, raw=True)
             findings = list(validate_asset(asset, max_influences=max_influences, tolerance=tolerance,
-                                           spatial=spatial).findings)
+                                           spatial=spatial,
+                                           per_influence=gltf and weight_tolerance is None).findings)
     except OutsideRootError as exc:  # a reference the file cannot be read without
         findings = [Finding(OUTSIDE_CODE, "error", exc.message, location=exc.where or "")]
     except ToolkitError as exc:

@@ -18,7 +18,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", type=Path, metavar="REPORT", help="write the report here instead of stdout")
     p.add_argument("--max-influences", type=int, metavar="K", help="flag vertices with more influences")
     p.add_argument("--weight-tolerance", type=float, metavar="E",
-                   help="allowed |sum - 1| (default: 1.2e-7 for glTF, as the Khronos validator; 1e-5 otherwise)")
+                   help="allowed |sum - 1| (default: 2e-7 per non-zero weight for glTF, as the Khronos validator; "
+                        "1e-5 otherwise)")
     p.add_argument("--rules", nargs="+", metavar="CODE", help="only these check codes (prefixes, e.g. SKIN_ ANIM_)")
     p.add_argument("--no-spatial", action="store_true", help="skip the far-joint and asymmetry checks")
     p.add_argument("--warnings-as-errors", action="store_true", help="fail on warnings too")

@@ -77,8 +77,16 @@ def _finding(code: str, severity: str, message: str, location: str, mask: np.nda
                    indices=tuple(int(i) for i in hits[:SHOWN_INDICES]), count=int(hits.size))
 
 
+def _khronos_order(width: int) -> list[int]:
+    """The order the Khronos validator adds a vertex's weights in: component 0 of every
+    ``WEIGHTS_n`` set, then component 1, ... (our columns hold set 0's four, then set 1's)."""
+    sets = max(1, -(-width // 4))
+    return [s * 4 + c for c in range(4) for s in range(sets) if s * 4 + c < width]
+
+
 def validate_skin(skin: Skin, joint_count: int, *, max_influences: int | None = None,
-                  tolerance: float = DEFAULT_WEIGHT_TOLERANCE, location: str = "") -> list[Finding]:
+                  tolerance: float = DEFAULT_WEIGHT_TOLERANCE, location: str = "",
+                  per_influence: bool = False) -> list[Finding]:
     """Check one skin's weights.
 
     Parameters
@@ -92,6 +100,10 @@ def validate_skin(skin: Skin, joint_count: int, *, max_influences: int | None = 
         Allowed ``|sum(w) - 1|`` per vertex.
     location : str
         Prefix for the findings (``"mesh 'body'"``).
+    per_influence : bool, default: False
+        The Khronos glTF-Validator's rule: the weights are summed in float32, slot by slot,
+        and ``tolerance`` is allowed per non-zero weight (2e-7 each there), so a vertex with 6
+        influences (Blender's ``export_all_influences``) may be off by 1.2e-6.
 
     Returns
     -------
@@ -107,6 +119,13 @@ def validate_skin(skin: Skin, joint_count: int, *, max_influences: int | None = 
     wf = np.where(finite, w, 0.0)
     nonzero = wf != 0
     sums = wf.sum(axis=1)
+    allowed: float | np.ndarray = tolerance
+    if per_influence:
+        acc = np.zeros(wf.shape[0], dtype=np.float32)
+        for column in _khronos_order(wf.shape[1]):
+            acc = (acc + wf[:, column].astype(np.float32)).astype(np.float32)
+        sums = acc.astype(np.float64)
+        allowed = tolerance * np.count_nonzero(wf > 0, axis=1)
     out_of_range = (idx < 0) | (idx >= joint_count)
     # Duplicates: the same joint in two non-zero slots of one vertex.
     keyed = np.where(nonzero, idx, -1 - np.arange(idx.shape[1])[None, :])
@@ -123,7 +142,7 @@ def validate_skin(skin: Skin, joint_count: int, *, max_influences: int | None = 
         _finding("SKIN_WEIGHT_SUM", "error",
                  f"weights do not sum to 1 within {tolerance:g} (LBS eq. 2); sums "
                  f"{float(sums.min()):.6g}..{float(sums.max()):.6g}", location,
-                 (np.abs(sums - 1.0) > tolerance) & (counts > 0)),
+                 (np.abs(sums - 1.0) > allowed) & (counts > 0)),
         _finding("SKIN_NO_INFLUENCE", "error", "vertex has no non-zero influence", location, counts == 0),
         _finding("SKIN_JOINT_OUT_OF_RANGE", "error",
                  f"joint index outside 0..{joint_count - 1}", location, np.any(out_of_range & nonzero, axis=1)),
@@ -339,7 +358,8 @@ def validate_animation(skeleton: Skeleton, clip: Animation, *, video_fps: bool =
 
 
 def validate_asset(asset: Asset, *, max_influences: int | None = None,
-                   tolerance: float = DEFAULT_WEIGHT_TOLERANCE, spatial: bool = True) -> Report:
+                   tolerance: float = DEFAULT_WEIGHT_TOLERANCE, spatial: bool = True,
+                   per_influence: bool = False) -> Report:
     """Every check on ``asset``: skins, spatial sanity, skeleton, animations, and the reader's own findings.
 
     Parameters
@@ -351,6 +371,9 @@ def validate_asset(asset: Asset, *, max_influences: int | None = None,
         Allowed ``|sum of weights - 1|``.
     spatial : bool
         Also check that vertices lie near the bones that move them.
+    per_influence : bool
+        ``tolerance`` per non-zero weight, summed in float32 (the Khronos rule; see
+        :func:`validate_skin`).
 
     Returns
     -------
@@ -376,7 +399,7 @@ def validate_asset(asset: Asset, *, max_influences: int | None = None,
             continue
         location = f"mesh {mesh.name!r}"
         for f in validate_skin(skin, joint_count, max_influences=max_influences, tolerance=tolerance,
-                               location=location):
+                               location=location, per_influence=per_influence):
             if f.code != "SKIN_UNUSED_JOINT":
                 findings.append(f)
         if spatial:
