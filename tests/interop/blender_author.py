@@ -147,6 +147,31 @@ def case_arm_transform(out):
     wave(arm)
 
 
+def case_arm_transform_cm(out):
+    """An FBX-style armature: 0.01 scale, +90 X, the mesh parented with its own offset."""
+    bones = [(n, tuple(100 * c for c in h), tuple(100 * c for c in t), p, d, r) for n, h, t, p, d, r in chain()]
+    arm = armature("Armature", bones, rot=(math.radians(90), 0, 0), scale=(0.01, 0.01, 0.01))
+    body = column("Body", height=300.0, radius=20.0)
+    skin(body, arm, ["b0", "b1", "b2"], [50, 150, 250])
+    # the weights above use metres: redo for cm
+    for g in list(body.vertex_groups):
+        body.vertex_groups.remove(g)
+    groups = [body.vertex_groups.new(name=b) for b in ("b0", "b1", "b2")]
+    for v in body.data.vertices:
+        w = np.exp(-((v.co.z / 100 - np.array([0.5, 1.5, 2.5])) ** 2) / 0.5)
+        w /= w.sum()
+        for g, wi in zip(groups, w):
+            g.add([v.index], float(wi), "REPLACE")
+    body.parent = arm
+    body.matrix_parent_inverse = Matrix.Identity(4)
+    body.location = (0, 0, 0)
+    for f, a in ((0, 0), (10, 30), (20, -15)):
+        key_rot(arm, "b1", f, (1, 0, 0), a)
+        key_rot(arm, "b2", f, (0, 1, 0), a)
+    key_loc(arm, "b0", 0, (0, 0, 0))
+    key_loc(arm, "b0", 20, (30, 10, 20))
+
+
 def case_multi_mesh(out):
     arm = armature("Armature", chain())
     a = column("Left", x=-0.5)

@@ -1,7 +1,8 @@
 """Scenes authored in Blender (bpy 4.5) and exported by Blender's own glTF and USD exporters: the toolkit
 reads them, and converts them, so that they deform as Blender deforms the scene it exported.
 
-One Blender process authors every case (blender_author.py): an armature object rotated, scaled and moved;
+One Blender process authors every case (blender_author.py): an armature object rotated, scaled and moved
+(and one scaled 0.01 over bones in centimeters, as FBX rigs come into Blender);
 two meshes on one armature and a mesh parented to a bone; 6 influences per vertex with unweighted vertices;
 constant (step) keys. Each exported file is read (its deformation against Blender's own at 8 frames) and
 converted to .glb (Khronos-validated) and .usdc (OpenUSD's validators, UsdSkel.BakeSkinning against our
@@ -24,7 +25,7 @@ REPO = Path(__file__).resolve().parents[2]
 BPY_PYTHON = Path(os.environ.get("TOOLKIT_BPY_PYTHON", REPO / ".interop-venv" / "bin" / "python"))
 SCRIPT = Path(__file__).resolve().parent / "blender_author.py"
 TOLERANCE = 1e-4  # meters
-CASES = ["arm_transform", "multi_mesh", "influences", "step"]
+CASES = ["arm_transform", "arm_transform_cm", "multi_mesh", "influences", "step"]
 
 pytestmark = pytest.mark.skipif(not BPY_PYTHON.is_file(),
                                 reason=f"Blender interop venv not found at {BPY_PYTHON}: run `make interop`")
@@ -73,6 +74,8 @@ def blender_difference(asset, truth) -> float:
 @pytest.mark.parametrize("ext", [".glb", ".usdc"])
 @pytest.mark.parametrize("case", CASES)
 def test_blender_exports_deform_as_blender_deforms_them(authored, tmp_path, case, ext):
+    from pxr import Usd, UsdGeom
+
     from gltf_validator import assert_valid
     from toolkit.io.usd import bake_points, time_codes
     from toolkit.pipeline import convert
@@ -95,6 +98,34 @@ def test_blender_exports_deform_as_blender_deforms_them(authored, tmp_path, case
         assert error < TOLERANCE
     converted = io.read(usdc)
     clip = converted.animations[0]
-    baked = bake_points(usdc, time_codes(clip.times, clip.fps).tolist())
+    codes = time_codes(clip.times, clip.fps).tolist()
+    baked = bake_points(usdc, codes)
+    stage = Usd.Stage.Open(str(usdc))
     for mesh, points in zip(converted.meshes, skin_asset(converted)):
-        assert np.abs(baked[mesh.name] - points).max() < 1e-5
+        prim = next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh) and p.GetName() == mesh.name)
+        for t, local, ours in zip(codes, baked[mesh.name], points):  # BakeSkinning writes the mesh's own space
+            m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode(t))).T
+            assert np.abs(local @ m[:3, :3].T + m[:3, 3] - ours).max() < 1e-5
+
+
+@pytest.mark.parametrize("ext", [".glb", ".usdc"])
+def test_blender_imports_our_conversion_of_a_centimeter_rig_as_it_exported_it(authored, tmp_path, ext):
+    """Blender's .glb of a rig in centimeters below an armature scaled 0.01, converted by the toolkit:
+    Blender's USD importer put our .usdc 3 m off (it drops the scale of the binds, where the 0.01 was)
+    until the writer put that scale on the SkelRoot."""
+    truth = np.load(authored / "arm_transform_cm" / "truth.npz")
+    out = tmp_path / ("out" + ext)
+    io.write(io.read(authored / "arm_transform_cm" / "src.glb"), out)
+    npz = tmp_path / "blender.npz"
+    times = [f / 24.0 for f in truth["frames"]]
+    result = subprocess.run([str(BPY_PYTHON), str(Path(__file__).resolve().parent / "blender_eval.py"), str(out),
+                             str(npz), "24", *map(str, times)], capture_output=True, text=True, timeout=600,
+                            check=False)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    blender = np.load(npz)
+    # Matched at frame 0, the rest pose of the clip (Blender's glTF importer shows this rig's REST position
+    # in its armature's centimeters).
+    distance, match = cKDTree(blender["posed"][0]).query(truth["posed__"][0])
+    error = float(np.abs(blender["posed"][:, match] - truth["posed__"]).max())
+    print(f"Blender imports our {ext} of the centimeter rig: max |difference| {error:.3g} m")
+    assert distance.max() < 1e-4 and error < TOLERANCE

@@ -237,6 +237,7 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
         stage.SetStartTimeCode(float(codes[0]))
         stage.SetEndTimeCode(float(codes[-1]))
     skel_path = None
+    root_scale = None
     to_geom_bind = np.eye(4)
     anim_paths: list[str] = []
     if skeleton is not None:
@@ -246,10 +247,28 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
         _check(usd_skel.CreateJointsAttr(joint_paths), "author Skeleton.joints", path)
         # Unused joints bound at their rest relative to the used ones, and a stretch all binds share (quantized
         # glTF) moved into every geomBindTransform: Blender builds bones from these and drops their scale.
-        binds, to_geom_bind = rigid_binds(binds_with_unused_at_rest(skeleton, asset.skins))
+        world_binds = binds_with_unused_at_rest(skeleton, asset.skins)
+        rest_local = skeleton.rest_local
+        root_scale = _inexact_root_scale(skeleton, clips)
+        unscale = np.eye(4)
+        if root_scale is not None:
+            # SkelAnimation.scales are half precision: a root scale such as 0.01 (a centimeter rig below a
+            # scaled armature) would be stored 5.5e-4 off. Held by the SkelRoot's double-precision xformOp
+            # (where Blender's exporter puts an armature object's transform, and its importer reads it), the
+            # joints (bind, rest, animation) are unscaled in skeleton space, unskinned meshes divided back.
+            unscale = np.diag([1.0 / root_scale] * 3 + [1.0])
+            UsdGeom.Xformable(skel_root.GetPrim()).AddScaleOp(UsdGeom.XformOp.PrecisionDouble).Set(
+                Gf.Vec3d(root_scale, root_scale, root_scale))
+            world_binds = unscale @ world_binds  # world -> skeleton space
+            roots = skeleton.parents < 0
+            rest_local = rest_local.copy()
+            rest_local[roots] = unscale @ rest_local[roots]
+            clips = [_unscaled_roots(clip, roots, root_scale) for clip in clips]
+        binds, to_geom_bind = rigid_binds(world_binds)
+        to_geom_bind = to_geom_bind @ unscale  # a mesh's points go to skeleton space too
         _check(usd_skel.CreateBindTransformsAttr(_matrices(binds)),
                "author bindTransforms", path)
-        _check(usd_skel.CreateRestTransformsAttr(_matrices(skeleton.rest_local)),
+        _check(usd_skel.CreateRestTransformsAttr(_matrices(rest_local)),
                "author restTransforms", path)
         if skeleton.source_names and list(skeleton.source_names) != list(skeleton.names):
             usd_skel.GetPrim().SetCustomDataByKey("toolkit:sourceNames", Vt.StringArray(list(skeleton.source_names)))
@@ -272,6 +291,8 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
         used_names.add(name)
         mesh_path = f"{root_path}/{name}"
         usd_mesh = UsdGeom.Mesh.Define(stage, mesh_path)
+        if root_scale is not None and (skin is None or skel_path is None):  # static below the scaled SkelRoot
+            mesh = replace(mesh, points=mesh.points / root_scale)
         pts = vt_array(Vt.Vec3fArray, mesh.points.astype(np.float32))
         _check(usd_mesh.CreatePointsAttr(pts), "author points", path)
         _check(usd_mesh.CreateFaceVertexCountsAttr(vt_array(Vt.IntArray,
@@ -350,6 +371,29 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
         for k, clip in enumerate(clips):
             _author_blend_weights(stage, anim_paths[k], clip, shape_defaults, fps, path)
     return stage
+
+
+def _inexact_root_scale(skeleton: Skeleton, clips: list[Animation]) -> float | None:
+    """The uniform scale every root joint has at rest and in every frame of every clip, when half
+    precision (SkelAnimation.scales) cannot hold it exactly; else ``None``."""
+    roots = skeleton.parents < 0
+    found = [decompose_trs(skeleton.rest_local[roots])[2].reshape(-1)]
+    for clip in clips:
+        found.append((clip.scales[:, roots] if clip.scales is not None else np.ones((1, 3))).reshape(-1))
+    values = np.concatenate(found)
+    scale = float(values[0])
+    if not np.isfinite(scale) or scale <= 0 or np.any(np.abs(values - scale) > 1e-6 * scale):
+        return None
+    return None if float(np.float16(scale)) == scale else scale
+
+
+def _unscaled_roots(clip: Animation, roots: np.ndarray, scale: float) -> Animation:
+    """``clip`` with its root joints' translations and (uniform) scales divided by ``scale``."""
+    translations = clip.translations.copy()
+    translations[:, roots] /= scale
+    scales = clip.scales.copy()
+    scales[:, roots] /= scale
+    return replace(clip, translations=translations, scales=scales)
 
 
 def _author_blend_shapes(stage, mesh_prim, binding, mesh: Mesh, path: Path) -> None:

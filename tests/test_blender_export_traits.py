@@ -274,3 +274,36 @@ def test_weight_sums_of_many_influences_are_judged_as_khronos_does(tmp_path, del
     ours = [f.code for f in validate_file(path).findings if f.severity == "error"]
     assert ("ACCESSOR_WEIGHTS_NON_NORMALIZED" in khronos) == flagged
     assert ("SKIN_WEIGHT_SUM" in ours) == flagged
+
+
+def test_a_centimeter_rig_below_a_scaled_armature_keeps_its_scale_exact_in_usd(tmp_path):
+    """An FBX-style rig (bones in centimeters below an armature object scaled 0.01, as Blender exports
+    Mixamo characters to glTF): the toolkit folds that scale into the root joints, and UsdSkel stores
+    animation scales as halves (0.01 -> 0.0099945), which moved the points 6.4e-4 m in BakeSkinning, and
+    Blender's USD importer, dropping the scale of the binds, put them 3 m off. The writer puts that scale on
+    the SkelRoot (double) and writes the joints unscaled."""
+    from toolkit.transforms import compose_trs
+
+    rng = np.random.default_rng(1)
+    joints, frames = 6, 5
+    base = random_skeleton(rng, joints, bind_at_rest=True)
+    t = base.rest_local[:, :3, 3] * 100.0  # centimeters below the root
+    roots = base.parents < 0
+    t[roots] = [0.2, 0.0, 0.1]
+    scale = np.where(roots[:, None], 0.01, 1.0) * np.ones((joints, 3))
+    q = random_quats(rng, (joints,))
+    skeleton = Skeleton(names=base.names, parents=base.parents, rest_local=compose_trs(t, q, scale))
+    clip = Animation(name="take", fps=24.0, times=np.arange(frames) / 24.0,
+                     rotations=random_quats(rng, (frames, joints)),
+                     translations=np.broadcast_to(t, (frames, joints, 3)).copy(),
+                     scales=np.broadcast_to(scale, (frames, joints, 3)).copy())
+    points = rng.uniform(-1, 1, (30, 3))
+    faces = np.array([[i, (i + 1) % 30, (i + 2) % 30] for i in range(0, 30, 3)])
+    asset = Asset(skeleton=skeleton, meshes=(Mesh(name="body", points=points, faces=faces),),
+                  skins=(random_skin(rng, 30, joints, 4),), animations=(clip,))
+    out = tmp_path / "cm.usdc"
+    io.write(asset, out)
+    assert validation_errors(out) == []
+    expected = _our_world(asset)
+    assert np.abs(_world_baked(out, [float(c) for c in range(frames)]) - expected).max() < 1e-5
+    assert np.abs(_our_world(io.read(out)) - expected).max() < 1e-5
