@@ -30,6 +30,7 @@ from ..conventions import DUAL_QUATERNION_SKINNING
 from ..limits import check_frames, check_limit, limit
 from ..model.skeleton import unique_names
 from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
+from ..ops.arrays import sorted_unique
 from ..ops.binds import binds_with_unused_at_rest, root_of_joints
 from ..ops.geometry import unit_normals
 from ..ops.validate import Finding
@@ -173,7 +174,7 @@ def _material(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, material: Material
 def _skin_of_mesh(skin: Skin, tables: list[np.ndarray], figure_of: np.ndarray, roots: list[int],
                   name: str) -> int:
     """The glTF skin (one per group of joint hierarchies, :func:`_root_groups`) whose joints a mesh uses."""
-    used = np.unique(skin.joint_indices[skin.weights > 0])
+    used = sorted_unique(skin.joint_indices[skin.weights > 0])
     figures = sorted({int(figure_of[j]) for j in used}) or [int(figure_of[0])]
     found = {k for k, table in enumerate(tables) for r in figures if table[r] >= 0}
     if len(found) != 1:  # not reached: _root_groups put every mesh's roots into one group
@@ -299,7 +300,7 @@ def _target_accessor(buffers: _BufferBuilder, vertex_count: int, rows: np.ndarra
     dense[rows] = values
     # Only ``rows`` can be non-zero: the kept rows and the bounds come from them, not from all vertices
     # (PHF's 61 targets over 18k vertices: 0.07 s of reductions before). Same rows, same bounds.
-    rows = np.unique(np.asarray(rows, dtype=np.int64))
+    rows = sorted_unique(np.asarray(rows, dtype=np.int64))
     touched = dense[rows]
     keep = rows[np.any(touched != 0, axis=1)]
     if keep.size * 2 >= vertex_count:

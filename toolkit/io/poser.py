@@ -47,6 +47,7 @@ from ..limits import limit
 from ..model import Asset, BlendShape, Mesh, Skeleton, Skin
 from ..ops.rig import RigJoint, auto_rig, synthesize_weights  # noqa: F401 (auto_rig: re-exported)
 from ..safety import OutsideRootError
+from ..ops.arrays import sorted_unique
 from ..ops.weights import compact_influences
 from . import register_format
 from .obj import parse_obj, to_mesh
@@ -403,7 +404,7 @@ def morph_shapes(figure: PoserFigure, mesh: Mesh, deltas: dict[tuple[str, str], 
     group_vertices: dict[str, np.ndarray] = {}
     if mesh.face_groups is not None:
         for g, group in enumerate(mesh.group_names):
-            group_vertices[group] = np.unique(source[mesh.faces[mesh.face_groups == g]])
+            group_vertices[group] = sorted_unique(source[mesh.faces[mesh.face_groups == g]])
     shapes, empty, misfit, found = [], 0, [], set()
     for actor_name, actor in figure.actors.items():
         for morph, value in actor.morphs.items():

@@ -28,6 +28,7 @@ from ..canonical import PELVIS_JOINT
 from ..errors import UsageError, ValidationError
 from ..model import Animation, Asset, Skeleton
 from ..transforms import decompose_trs, rotation_between, matrix_to_quat, make_sign_continuous, quat_to_matrix
+from .arrays import median, percentile
 from .compensate import clip_has_root_height
 from .fk import forward_kinematics
 from .mapping import check_mapping, map_skeleton, restrict, with_source_names
@@ -166,7 +167,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
         pelvis = tgt_index[PELVIS_JOINT]
         root = src_world[:, s, :3, 3]
         position = np.empty((frames, 3))
-        standing = src_legs is not None and src_legs > 0 and abs(float(np.median(root[:, 1])) - src_rest_pos[s, 1]) < 0.25 * src_legs
+        standing = src_legs is not None and src_legs > 0 and abs(median(root[:, 1]) - src_rest_pos[s, 1]) < 0.25 * src_legs
         if root_from_rest is not None:
             standing = root_from_rest
         if standing or not (src_feet and src_legs and tgt_legs):
@@ -176,7 +177,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
             # A rest pose away from the motion (BVH roots at the origin): the path from where the clip
             # starts, and the height above the source's ground, a low percentile of the lower ankle
             # (robust to a stray first frame), both scaled by leg length.
-            floor = float(np.percentile(src_world[:, src_feet, 1, 3].min(axis=1), 10))
+            floor = percentile(src_world[:, src_feet, 1, 3].min(axis=1), 10)
             tgt_ankle = tgt_rest_pos[[tgt_index[f] for f in ("lFoot", "rFoot") if f in tgt_index], 1].mean()
             position[:, [0, 2]] = tgt_rest_pos[pelvis, [0, 2]] + scale * (root[:, [0, 2]] - root[0, [0, 2]])
             position[:, 1] = tgt_ankle + scale * (root[:, 1] - floor)

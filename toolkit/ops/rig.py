@@ -17,6 +17,7 @@ import numpy as np
 from ..canonical import CANONICAL_JOINT_NAMES, MIN_CANONICAL_MATCHES, canonical_joints, match_joint_names
 from ..errors import ReadError
 from ..model import Asset, Mesh, Skeleton, Skin
+from .arrays import percentile, sorted_unique
 from .weights import compact_influences
 
 
@@ -70,7 +71,7 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
     # The distinct (vertex, group) rows in lexicographic order, as np.unique(..., axis=0) gives them, from
     # one integer key per corner (unique over rows sorts a structured view: 0.03 s on PHF, this 1 ms).
     span = int(grp.max()) + 1 if grp.size else 1
-    key = np.unique(vert.astype(np.int64) * span + grp)
+    key = sorted_unique(vert.astype(np.int64) * span + grp)
     pairs = np.stack([key // span, key % span], axis=1)
     weights = np.zeros((vcount, jcount))
     members = np.zeros(vcount)
@@ -178,7 +179,7 @@ def _part_radius(mesh: Mesh, joint: RigJoint, axis: np.ndarray, h: float, pairs:
     sample = rel[near] if np.any(near) else rel
     s = sample @ axis
     radial = np.linalg.norm(sample - np.outer(s, axis), axis=1)
-    return float(np.percentile(radial, 90)) if radial.size else 0.05
+    return percentile(radial, 90) if radial.size else 0.05
 
 
 def auto_rig(mesh: Mesh, *, source: Path, max_influences: int = 4) -> Asset:

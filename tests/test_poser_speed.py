@@ -1,0 +1,69 @@
+"""Issue 16, Poser conversion speed: the faster paths give the same values as the plain ones."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from conftest import FIXTURES
+from toolkit.ops.arrays import median, percentile, sorted_unique
+
+FIGURE = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
+
+
+def _bits(x: float) -> bytes:
+    return np.float64(x).tobytes()
+
+
+def test_percentile_and_median_known_values():
+    assert percentile(np.array([1.0, 2.0, 3.0, 4.0]), 90) == pytest.approx(3.7, abs=1e-15)
+    assert percentile(np.array([4.0, 1.0, 3.0, 2.0]), 10) == pytest.approx(1.3, abs=1e-15)
+    assert percentile(np.array([5.0]), 5) == 5.0
+    assert percentile(np.array([3.0, 1.0, 2.0]), 100) == 3.0
+    assert percentile(np.array([3.0, 1.0, 2.0]), 0) == 1.0
+    assert np.isnan(percentile(np.array([1.0, np.nan, 2.0]), 50))
+    assert median(np.array([3.0, 1.0, 2.0])) == 2.0
+    assert median(np.array([4.0, 1.0, 3.0, 2.0])) == 2.5
+    assert np.isnan(median(np.array([1.0, np.nan])))
+    assert median(np.array([[1.0, 9.0], [2.0, 8.0]])[:, 1]) == 8.5  # a strided column
+
+
+def test_sorted_unique_known_values():
+    got = sorted_unique(np.array([[5, 3], [3, -1]], dtype=np.int32))
+    assert got.tolist() == [-1, 3, 5] and got.dtype == np.int32
+    assert sorted_unique(np.array([], dtype=np.int64)).tolist() == []
+    assert sorted_unique(np.array([True, False, True])).tolist() == [False, True]
+    with pytest.raises(TypeError):
+        sorted_unique(np.array([1.0, np.nan]))
+
+
+_floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.one_of(_floats, st.sampled_from([0.0, -0.0, 1.0, 1.0, 2.5])), min_size=1, max_size=40),
+       st.one_of(st.sampled_from([0, 5, 10, 50, 90, 100]), st.floats(0, 100)))
+def test_percentile_and_median_match_numpy_bit_for_bit(values, q):
+    a = np.array(values, dtype=np.float64)
+    with np.errstate(all="ignore"):
+        assert _bits(percentile(a, q)) == _bits(np.percentile(a, q)) or (
+            np.isnan(percentile(a, q)) and np.isnan(np.percentile(a, q)))
+        assert _bits(median(a)) == _bits(np.median(a)) or (np.isnan(median(a)) and np.isnan(np.median(a)))
+
+
+@given(st.lists(st.integers(-2**40, 2**40), max_size=60))
+def test_sorted_unique_matches_numpy(values):
+    a = np.array(values, dtype=np.int64)
+    assert np.array_equal(sorted_unique(a), np.unique(a))
+
+
+def test_poser_conversion_to_glb_does_not_import_numpy_ma(tmp_path):
+    """numpy 2's plain np.unique / np.percentile / float np.median import numpy.ma (~10 ms) on first use."""
+    code = ("import sys\nfrom toolkit.cli import main\n"
+            f"main(['-q', 'convert', {str(FIGURE)!r}, '--motion', {str(FIXTURES / 'motions' / 'wave.csv')!r}, "
+            f"'--fps', '25', '-o', {str(tmp_path / 'out.glb')!r}])\n"
+            "print('numpy.ma' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split()[-1] == "False"
