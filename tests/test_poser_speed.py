@@ -67,3 +67,18 @@ def test_poser_conversion_to_glb_does_not_import_numpy_ma(tmp_path):
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert result.stdout.split()[-1] == "False"
+
+
+@given(st.lists(st.tuples(st.integers(0, 30), st.integers(0, 30), st.integers(0, 30), st.integers(0, 6)),
+                min_size=1, max_size=40))
+def test_vertices_by_group_are_each_groups_face_vertices_ascending(faces_and_groups):
+    from toolkit.ops.rig import _vertices_by_group
+
+    faces = np.array([f[:3] for f in faces_and_groups], dtype=np.int64)
+    groups = np.array([f[3] for f in faces_and_groups], dtype=np.int64)
+    span = int(groups.max()) + 1
+    key = sorted_unique(faces.reshape(-1) * span + np.repeat(groups, 3))
+    got = _vertices_by_group(key, span, 8)   # more groups than used: the last are empty
+    assert len(got) == 8
+    for g in range(8):
+        assert got[g].tolist() == sorted({int(v) for v in faces[groups == g].reshape(-1)})

@@ -68,22 +68,28 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
         raise ReadError(f"mesh {mesh.name!r} has no face groups to derive weights from")
     vert = mesh.faces.reshape(-1)
     grp = np.repeat(mesh.face_groups, 3)
-    # The distinct (vertex, group) rows in lexicographic order, as np.unique(..., axis=0) gives them, from
-    # one integer key per corner (unique over rows sorts a structured view: 0.03 s on PHF, this 1 ms).
+    # The distinct (vertex, group) memberships, from one integer key per corner (unique over rows sorts a
+    # structured view: 0.03 s on PHF, this 1 ms), split by group (one mask per group scanned them all).
     span = int(grp.max()) + 1 if grp.size else 1
     key = sorted_unique(vert.astype(np.int64) * span + grp)
-    pairs = np.stack([key // span, key % span], axis=1)
+    part_vertices = _vertices_by_group(key, span, len(mesh.group_names))
     weights = np.zeros((vcount, jcount))
     members = np.zeros(vcount)
     for g_index, g_name in enumerate(mesh.group_names):
         if g_name not in group_joint:
             continue
         j = group_joint[g_name]
-        vs = pairs[pairs[:, 1] == g_index, 0]
+        vs = part_vertices[g_index]
         if vs.size == 0:
             continue
         pts = mesh.points[vs]
-        w = np.zeros((vs.size, jcount))
+        # This part's weights on the few joints they can reach (its own, its children, its parent), one
+        # column each: the other columns of its (V, J) rows stay zero.
+        me = joints[j]
+        p = me.parent
+        cols = list(dict.fromkeys([j, *children[j], *([p] if p >= 0 else [])]))
+        col = {joint: k for k, joint in enumerate(cols)}
+        w = np.zeros((vs.size, len(cols)))
         taken = np.zeros(vs.size)
         # Children's zones reaching into this part.
         for c in children[j]:
@@ -101,34 +107,33 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
                 h = min(blend * min(lengths[c], lengths[j] if lengths[j] > 0 else lengths[c]), max_blend)
                 s = (pts - child.head) @ axis
                 radial = np.linalg.norm((pts - child.head) - np.outer(s, axis), axis=1)
-                limit = 1.5 * _part_radius(mesh, child, axis, h, pairs, group_joint)
+                limit = 1.5 * _part_radius(mesh, child, axis, h, part_vertices)
                 z = np.where(radial <= limit, smoothstep((s + h) / (2 * h)), 0.0)
-            w[:, c] += z
+            w[:, col[c]] += z
             taken += z
         over = taken > 1
         if np.any(over):
             w[over] /= taken[over, None]
             taken[over] = 1.0
-        w[:, j] += 1.0 - taken
+        own = col[j]
+        w[:, own] += 1.0 - taken
         # Blend toward the parent across this part's own joint, when no sphere zone or map says otherwise.
-        me = joints[j]
-        p = me.parent
         if p >= 0 and me.own_weight_map is not None and mesh.source_vertex is not None:
-            to_parent = (1.0 - _map_weights(me.own_weight_map, mesh.source_vertex[vs])) * w[:, j]
-            w[:, j] -= to_parent
-            w[:, p] += to_parent
+            to_parent = (1.0 - _map_weights(me.own_weight_map, mesh.source_vertex[vs])) * w[:, own]
+            w[:, own] -= to_parent
+            w[:, col[p]] += to_parent
         elif p >= 0 and me.own_zone is not None and me.weight_map is None:
-            to_parent = (1.0 - me.own_zone(pts)) * w[:, j]
-            w[:, j] -= to_parent
-            w[:, p] += to_parent
+            to_parent = (1.0 - me.own_zone(pts)) * w[:, own]
+            w[:, own] -= to_parent
+            w[:, col[p]] += to_parent
         elif p >= 0 and me.inner is None and me.weight_map is None and lengths[j] > 0 and joints[p].group:
             axis = (me.tail - me.head) / lengths[j]
             h = min(blend * min(lengths[j], lengths[p] if lengths[p] > 0 else lengths[j]), max_blend)
             s = (pts - me.head) @ axis
-            to_parent = (1.0 - smoothstep((s + h) / (2 * h))) * w[:, j]
-            w[:, j] -= to_parent
-            w[:, p] += to_parent
-        weights[vs] += w
+            to_parent = (1.0 - smoothstep((s + h) / (2 * h))) * w[:, own]
+            w[:, own] -= to_parent
+            w[:, col[p]] += to_parent
+        weights[vs[:, None], cols] += w
         members[vs] += 1
     orphans = members == 0
     if np.any(orphans):
@@ -168,11 +173,19 @@ def _map_weights(weight_map: dict[int, float], sources: np.ndarray) -> np.ndarra
     return table[local.reshape(-1)]
 
 
-def _part_radius(mesh: Mesh, joint: RigJoint, axis: np.ndarray, h: float, pairs: np.ndarray,
-                 group_joint: dict[str, int]) -> float:
+def _vertices_by_group(key: np.ndarray, span: int, groups: int) -> list[np.ndarray]:
+    """Each group's vertices, ascending, from the sorted distinct keys ``vertex * span + group``."""
+    group = key % span
+    order = np.argsort(group, kind="stable")  # a group's vertices stay ascending
+    bounds = np.searchsorted(group[order], np.arange(groups + 1))
+    vertex = (key // span)[order]
+    return [vertex[bounds[g]:bounds[g + 1]] for g in range(groups)]
+
+
+def _part_radius(mesh: Mesh, joint: RigJoint, axis: np.ndarray, h: float,
+                 part_vertices: list[np.ndarray]) -> float:
     """Typical distance of a part's vertices from its bone axis near its joint (meters)."""
-    g_index = mesh.group_names.index(joint.group)
-    vs = pairs[pairs[:, 1] == g_index, 0]
+    vs = part_vertices[mesh.group_names.index(joint.group)]
     rel = mesh.points[vs] - joint.head
     s = rel @ axis
     near = (s >= -h) & (s <= 2 * h)
