@@ -82,3 +82,17 @@ def test_vertices_by_group_are_each_groups_face_vertices_ascending(faces_and_gro
     assert len(got) == 8
     for g in range(8):
         assert got[g].tolist() == sorted({int(v) for v in faces[groups == g].reshape(-1)})
+
+
+def test_cli_collects_again_after_loading_and_freezes_only_as_the_program():
+    code = ("import gc, sys\nfrom toolkit.cli import main\n"
+            "main(['skeleton', '--json'])\nlibrary = (gc.isenabled(), gc.get_freeze_count())\n"
+            "sys.argv = ['toolkit', 'skeleton', '--json']\nmain()\n"
+            "print(library, (gc.isenabled(), gc.get_freeze_count() > 0), file=sys.stderr)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.split("\n")[-2] == "(True, 0) (True, True)"
+    off = subprocess.run([sys.executable, "-c", "import gc, sys\nfrom toolkit.cli import main\ngc.disable()\n"
+                          "sys.argv = ['toolkit', 'skeleton']\nmain()\nprint(gc.isenabled(), file=sys.stderr)"],
+                         capture_output=True, text=True)
+    assert off.stderr.split("\n")[-2] == "False"   # a collector the caller turned off stays off

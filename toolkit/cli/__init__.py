@@ -10,6 +10,7 @@ commands from the static :data:`COMMANDS` table. Exit codes: 0 ok, 1 findings
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import logging
 import os
@@ -170,12 +171,23 @@ def console() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI and return its exit code (never raises for bad input)."""
+    program = argv is None  # run as the program (a caller passing argv keeps its collector as it was)
     argv = sys.argv[1:] if argv is None else list(argv)
+    # No cyclic collection while the command's modules load and, for the program, what they made
+    # (functions, classes, numpy's among them: kept for the process) set aside from later collections
+    # by gc.freeze: young and middle collections scanning them were 8 ms of a Poser conversion.
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         parser = build_parser(only=_command_in(argv) or "")
     except ToolkitError as exc:  # e.g. a data file missing from a broken installation
         print(f"toolkit: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    finally:
+        if program:
+            gc.freeze()
+        if collecting:
+            gc.enable()
     try:
         args = parser.parse_args(argv)
     except _UsageExit as exc:
