@@ -96,3 +96,26 @@ def test_cli_collects_again_after_loading_and_freezes_only_as_the_program():
                           "sys.argv = ['toolkit', 'skeleton']\nmain()\nprint(gc.isenabled(), file=sys.stderr)"],
                          capture_output=True, text=True)
     assert off.stderr.split("\n")[-2] == "False"   # a collector the caller turned off stays off
+
+
+def test_gltf_json_of_primitives_sharing_morph_targets_is_pygltflibs():
+    """The writer converts the attributes and targets its primitives share once (a memo by object):
+    the JSON stays that of pygltflib's own to_json."""
+    import dataclasses
+    import json
+
+    from toolkit import io
+    from toolkit.io import gltf
+    from toolkit.model import BlendShape
+
+    asset = io.read(FIGURE)
+    mesh = asset.meshes[0]
+    n = mesh.vertex_count
+    shapes = (BlendShape(name="sparse", offsets=np.full((3, 3), 0.01), indices=np.array([0, 5, 9])),
+              BlendShape(name="dense", offsets=np.linspace(0, 0.02, n * 3).reshape(n, 3), default_weight=0.5))
+    asset = dataclasses.replace(asset, meshes=(dataclasses.replace(mesh, blend_shapes=shapes),))
+    document, _ = gltf.to_document(asset)
+    primitives = document.meshes[0].primitives
+    assert len(primitives) > 2 and primitives[0].targets[1] is primitives[1].targets[1]
+    expected = json.dumps(gltf._prune(json.loads(document.to_json())), separators=(",", ":")).encode()
+    assert gltf._json_bytes(document) == expected

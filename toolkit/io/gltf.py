@@ -500,35 +500,44 @@ def _json_bytes(gltf: pygltflib.GLTF2) -> bytes:
     ``gltf`` is pygltflib's document or the writer's own (``_gltf_elements``, which is what
     :func:`to_files` uses: no pygltflib import).
     """
-    doc = _cleaned(_plain(gltf), True)
+    # One memo per document: the primitives of a mesh share their attributes and morph targets
+    # (PHF: 81 primitives x 61 targets), each converted and cleaned once, then the same dict reused.
+    doc = _cleaned(_plain(gltf, {}), True, {})
     return json.dumps(doc, separators=(",", ":"), cls=_JsonEncoder).encode("utf-8")
 
 
-def _cleaned(value: Any, reached: bool) -> Any:
+def _cleaned(value: Any, reached: bool, memo: dict[tuple[int, bool], dict] | None = None) -> Any:
     """``_prune(delete_empty_keys(value))`` of a plain structure in one pass (a new structure).
 
     ``reached``: ``delete_empty_keys`` visits this dict (or a list's dict items): it drops keys whose
     value is None or empty (a string too) before looking inside; it does not enter ``extensions``
     or lists nested in lists. :func:`_prune` then drops None, ``[]`` and ``{}`` everywhere, after
-    pruning the value.
+    pruning the value. ``memo``: a dict met again (the same object, as :func:`_plain` gives shared
+    elements) comes back as the same cleaned dict; the structure must not change meanwhile.
     """
     if type(value) is dict:
+        if memo is not None:
+            done = memo.get((id(value), reached))
+            if done is not None:
+                return done
         out = {}
         for key, item in value.items():
             if reached and (item is None or (hasattr(item, "__iter__") and len(item) == 0)):
                 continue
             kind = type(item)
             if kind is dict:
-                item = _cleaned(item, reached and key != "extensions")
+                item = _cleaned(item, reached and key != "extensions", memo)
             elif kind is list:
-                item = _cleaned(item, reached)
+                item = _cleaned(item, reached, memo)
             if item is None or item == [] or item == {}:
                 continue
             out[key] = item
+        if memo is not None:
+            memo[(id(value), reached)] = out
         return out
     if type(value) is list:
-        return [_cleaned(item, reached) if type(item) is dict else _cleaned(item, False) if type(item) is list
-                else item for item in value]
+        return [_cleaned(item, reached, memo) if type(item) is dict else _cleaned(item, False, memo)
+                if type(item) is list else item for item in value]
     return value
 
 
@@ -543,31 +552,44 @@ class _JsonEncoder(json.JSONEncoder):
 
 
 _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+#: Values :func:`_plain` returns as they are.
+_AS_IS = frozenset({float, int, str, type(None)})
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: Any, memo: dict[int, dict] | None = None) -> Any:
     """pygltflib's ``gltf_asdict`` without its deep copies: dataclasses and ``Attributes`` as dicts,
-    tuples and lists as lists (as JSON gives them back), numpy values as Python ones."""
+    tuples and lists as lists (as JSON gives them back), numpy values as Python ones.
+
+    ``memo``: an ``Attributes`` met again (primitives share their attributes and morph targets)
+    comes back as the same dict (its objects must stay alive and unchanged meanwhile).
+    """
     cls = type(value)
     if cls is float or cls is int or cls is str or value is None:
         return value
-    if isinstance(value, _gltf_elements.Element):
-        return {name: _plain(v) for name, v in value.items()}
+    if isinstance(value, _gltf_elements.Element):  # most fields are numbers, strings or None: kept as they are
+        return {name: v if type(v) in _AS_IS else _plain(v, memo) for name, v in value.items()}
     if cls is list or cls is tuple:
-        return [_plain(v) for v in value]
+        return [_plain(v, memo) for v in value]
+    if cls is dict:  # extensions, extras
+        return {_plain(k, memo): _plain(v, memo) for k, v in value.items()}
     if cls is _gltf_elements.Attributes or (cls.__name__ == "Attributes" and cls.__module__ == "pygltflib"):
-        return dict(value.__dict__)
+        if memo is None:
+            return dict(value.__dict__)
+        done = memo.get(id(value))
+        if done is None:
+            done = memo[id(value)] = dict(value.__dict__)
+        return done
     import dataclasses
 
     if dataclasses.is_dataclass(cls):
         names = _FIELD_NAMES.get(cls)
         if names is None:
             names = _FIELD_NAMES[cls] = tuple(f.name for f in dataclasses.fields(cls))
-        return {name: _plain(getattr(value, name)) for name in names}
+        return {name: _plain(getattr(value, name), memo) for name in names}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [_plain(v, memo) for v in value]
     if isinstance(value, dict):
-        return {_plain(k): _plain(v) for k, v in value.items()}
+        return {_plain(k, memo): _plain(v, memo) for k, v in value.items()}
     if isinstance(value, (np.ndarray, np.generic)):
         return value.tolist()
     return value
