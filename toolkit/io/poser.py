@@ -403,8 +403,14 @@ def morph_shapes(figure: PoserFigure, mesh: Mesh, deltas: dict[tuple[str, str], 
     sorted_source = source[order]
     group_vertices: dict[str, np.ndarray] = {}
     if mesh.face_groups is not None:
+        # Each group's OBJ vertices ascending, from one sort of (group, OBJ vertex) keys of all face corners.
+        span = int(source.max()) + 1 if source.size else 1
+        key = sorted_unique(np.repeat(mesh.face_groups.astype(np.int64), 3) * span
+                            + source[mesh.faces].reshape(-1))
+        bounds = np.searchsorted(key // span, np.arange(len(mesh.group_names) + 1))
+        obj_vertices = key % span
         for g, group in enumerate(mesh.group_names):
-            group_vertices[group] = sorted_unique(source[mesh.faces[mesh.face_groups == g]])
+            group_vertices[group] = obj_vertices[bounds[g]:bounds[g + 1]]
     shapes, empty, misfit, found = [], 0, [], set()
     for actor_name, actor in figure.actors.items():
         for morph, value in actor.morphs.items():
