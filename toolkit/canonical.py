@@ -6,7 +6,6 @@ them. Every imported rig is mapped onto this skeleton.
 """
 from __future__ import annotations
 
-import difflib
 import json
 import os
 from dataclasses import dataclass, field
@@ -285,6 +284,8 @@ MIN_CANONICAL_MATCHES = 20
 def suggest_joint_names(name: str, choices: Sequence[str] = CANONICAL_JOINT_NAMES,
                         count: int = 3) -> list[str]:
     """The valid names closest to a misspelled one, for error messages."""
+    import difflib  # only to suggest names
+
     by_lower = {c.lower(): c for c in choices}
     return [by_lower[m] for m in difflib.get_close_matches(name.lower(), list(by_lower), n=count,
                                                            cutoff=0.5)]

@@ -22,7 +22,6 @@ from .ops.bake import bake_motion
 from .ops.compensate import compensate, tracks_have_root_height
 from .ops.retarget import retarget_motion
 from .ops.scene import figure_roots, pick_figure
-from .ops.validate import validate_asset
 
 if TYPE_CHECKING:  # pragma: no cover
     from .validation import FileResult
@@ -250,6 +249,8 @@ def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequ
             if given is not None:
                 raise UsageError(f"{option} needs --motion")
     if strict:
+        from .ops.validate import validate_asset  # only with --strict
+
         report = validate_asset(asset)
         if not report.ok:
             raise ValidationError("; ".join(str(f) for f in report.errors), path=input)

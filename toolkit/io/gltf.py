@@ -13,13 +13,12 @@ groups survive a round trip (``primitive.extras.group``).
 """
 from __future__ import annotations
 
-import base64
 import json
 import logging
 import struct
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
@@ -33,12 +32,14 @@ from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
 from ..ops.arrays import sorted_unique
 from ..ops.binds import binds_with_unused_at_rest, root_of_joints
 from ..ops.geometry import unit_normals
-from ..ops.validate import Finding
 from ..ops.weights import compact_influences, float32_unit_rows, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
 from . import register_format
-from . import _draco, _gltf_elements
+from . import _gltf_elements
 from ._atomic import write_files_atomically
+
+if TYPE_CHECKING:  # pragma: no cover (the writer needs neither; the reader imports them where it uses them)
+    from ..ops.validate import Finding
 
 log = logging.getLogger(__name__)
 
@@ -628,6 +629,8 @@ def to_files(asset: Asset, path: str | Path, options: GltfWriteOptions = GltfWri
     if path.suffix.lower() == ".glb":
         return {path: glb_bytes(_json_bytes(gltf), blob)}
     if options.embed:
+        import base64
+
         gltf.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
         return {path: _json_bytes(gltf)}
     bin_path = path.with_suffix(".bin")
@@ -705,6 +708,8 @@ class _Reader:
         self.decoded: dict[int, np.ndarray] = {}
 
     def find(self, code: str, severity: str, message: str, where: str, indices=(), count: int = 0) -> None:
+        from ..ops.validate import Finding
+
         self.findings.append(Finding(code=code, severity=severity, message=message, location=where,
                                      indices=tuple(int(i) for i in list(indices)[:5]), count=count or len(indices)))
 
@@ -764,6 +769,8 @@ class _Reader:
             if len(payload) * 3 // 4 > (buffer.byteLength or 0) + 3:
                 raise self.error(f"data URI holds more than the declared byteLength "
                                  f"{buffer.byteLength}", where)
+            import base64
+
             try:
                 data = base64.b64decode(payload, validate=True)
             except ValueError as exc:
@@ -1096,6 +1103,8 @@ SUPPORTED_REQUIRED_EXTENSIONS = {"KHR_mesh_quantization", "KHR_texture_transform
 
 
 def _build_asset(rd: _Reader) -> Asset:
+    from . import _draco
+
     doc = rd.doc
     required = set(doc.extensionsRequired or [])
     if _draco.EXTENSION in required:
@@ -1507,6 +1516,8 @@ def _draco_primitive(rd: _Reader, prim: Any, where: str) -> tuple[np.ndarray | N
     file gives), and the result is its flat triangle indices and the Draco bufferView. ``(None, None)``
     for a primitive without the extension (or with it, not required, and DracoPy missing: its
     accessors then hold uncompressed data as the extension demands)."""
+    from . import _draco
+
     ext = prim.extensions.get(_draco.EXTENSION) if isinstance(prim.extensions, dict) else None
     if ext is None:
         return None, None
@@ -1601,6 +1612,8 @@ def _read_image(rd: _Reader, texture_index: int) -> bytes | None:
     if image.uri and image.uri.startswith("data:"):
         head, _, payload = image.uri.partition(",")
         try:
+            import base64
+
             return base64.b64decode(payload, validate=True) if ";base64" in head else None
         except ValueError as exc:
             raise rd.error(f"invalid base64 in image data URI ({exc})", where) from exc

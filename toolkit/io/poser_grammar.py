@@ -11,7 +11,6 @@ the 32 numbers of ``sphereMatsRaw``). CRLF or LF, any whitespace.
 from __future__ import annotations
 
 import gc
-import gzip
 import os
 import re
 import zlib
@@ -304,6 +303,8 @@ def read_text(path: str | Path, *, max_bytes: int | None = None) -> str:
             head = handle.read(2)
             handle.seek(0)
             if head == b"\x1f\x8b":
+                import gzip  # .crz, .pzz, ...
+
                 data = bytearray()
                 try:
                     with gzip.GzipFile(fileobj=handle) as stream:
