@@ -119,3 +119,41 @@ def test_gltf_json_of_primitives_sharing_morph_targets_is_pygltflibs():
     assert len(primitives) > 2 and primitives[0].targets[1] is primitives[1].targets[1]
     expected = json.dumps(gltf._prune(json.loads(document.to_json())), separators=(",", ":")).encode()
     assert gltf._json_bytes(document) == expected
+
+
+_VERTEX_LINES = ["v 1 2 3", "v -0.5 1e3 +.25", "v\t1\t2\t3", "v 1 2 3 1", "v 1 2", "v", "v nan 0 0", "v inf 1 -inf",
+                 " v 1 2 3", "v 1_0 2 3", "v 1 2 3v", "v 0x1 2 3", "v 1,5 2 3", "v 1 2 3 # c", "vt 0.5 0.25",
+                 "vt 0.5", "vt 0.5 0.5 0", "vt\t1\t0", "vt 1 2t", "vt", " vt 1 1", "vt nan 1", "vn 0 0 1",
+                 "f 1/1 2/2 3/3", "f 1 2 3", "g part", "# v 9 9 9", "v 1 2 3\x0b", "v 1\xa02 3"]
+
+
+@given(st.lists(st.sampled_from(_VERTEX_LINES), max_size=25))
+def test_vertex_lines_read_in_bulk_equal_the_line_by_line_pass(lines):
+    """parse_obj reads v/vt lines of exactly 3/2 numbers in bulk: the same data (or error) as line by line."""
+    from toolkit.errors import ReadError
+    from toolkit.io import obj
+
+    def outcome(read):
+        try:
+            data = read()
+        except ReadError as exc:
+            return ("error", str(exc))
+        arrays = [getattr(data, f) for f in ("positions", "texcoords", "counts", "corner_v", "corner_vt",
+                                              "polygon_group", "polygon_material")]
+        return [(a.dtype.str, a.shape, a.tobytes()) for a in arrays], data.group_names, data.material_names
+
+    text = "\n".join(["v 0 1 0", "v 1 0 0", "v 0 0 1", "vt 1 1", "vt 0 1", "vt 0 0"] + lines) + "\n"
+    exact = outcome(lambda: obj._parse_lines(obj.Path("mem.obj"), text.splitlines(), bulk_faces=False))
+    assert outcome(lambda: obj.parse_obj("mem.obj", text=text)) == exact
+
+
+def test_vertex_lines_in_bulk_known_values():
+    from toolkit.io import obj
+
+    text = "v 1 2 3\nv -0.5 1e3 +.25\nvt 0.5 0.25\nvt\t1\t0\nf 1/1 2/2 1/1\n"
+    data = obj._parse_lines(obj.Path("mem.obj"), text.splitlines(), bulk_faces=True)
+    assert data is not None   # read in bulk, not left to the line-by-line pass
+    assert data.positions.tolist() == [[1.0, 2.0, 3.0], [-0.5, 1000.0, 0.25]]
+    assert data.texcoords.tolist() == [[0.5, 0.25], [1.0, 0.0]]
+    assert obj._parse_lines(obj.Path("mem.obj"), ["v 1 2 3 1"], bulk_faces=True) is None  # a 4th number: line by line
+    assert obj._bulk_numbers(["v 1 2", "v 3 4 5 6"], 3) is None   # as many numbers in all, not per line

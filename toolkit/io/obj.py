@@ -80,9 +80,12 @@ def _parse_lines(path: Path, lines: list[str], *, bulk_faces: bool) -> ObjData |
 
     ``bulk_faces``: the ``f`` lines (those starting with ``f`` and a blank) are kept aside and
     converted together by :func:`_bulk_faces` (a Python step per face corner was most of
-    reading PHF's OBJ); None when they are not all of one plain form, for a line-by-line pass.
+    reading PHF's OBJ), the ``v`` and ``vt`` lines by :func:`_bulk_numbers`; None when they are
+    not all of one plain form, for a line-by-line pass.
     """
     face_lines: list[str] = []
+    vertex_lines: list[str] = []
+    uv_lines: list[str] = []
     positions: list[list[str]] = []
     texcoords: list[list[str]] = []
     counts: list[int] = []
@@ -102,12 +105,20 @@ def _parse_lines(path: Path, lines: list[str], *, bulk_faces: bool) -> ObjData |
             poly_group.append(group)
             poly_mat.append(material)
             continue
+        if bulk_faces and line[:2] in ("v ", "v\t"):
+            vertex_lines.append(line)
+            continue
+        if bulk_faces and line[:3] in ("vt ", "vt\t"):
+            uv_lines.append(line)
+            continue
         if not line or line[0] == "#":
             continue
         parts = line.split()
         if not parts:
             continue
         key = parts[0]
+        if bulk_faces and key in ("v", "vt"):
+            return None  # a vertex line that does not start the line: the line-by-line pass
         if key == "v":
             if len(parts) < 4:
                 raise ReadError("a vertex needs 3 coordinates", path=path, where=f"line {number}")
@@ -145,11 +156,17 @@ def _parse_lines(path: Path, lines: list[str], *, bulk_faces: bool) -> ObjData |
             material = materials.setdefault(name, len(materials))
         elif key == "mtllib":
             mtllibs.extend(parts[1:])
-    try:
-        pos = np.array(positions, dtype=np.float64).reshape(-1, 3)
-        uv = np.array(texcoords, dtype=np.float64).reshape(-1, 2)
-    except ValueError as exc:
-        raise ReadError(f"non-numeric vertex data ({exc})", path=path) from None
+    if bulk_faces:
+        bulk_pos, bulk_uv = _bulk_numbers(vertex_lines, 3), _bulk_numbers(uv_lines, 2)
+        if bulk_pos is None or bulk_uv is None:
+            return None
+        pos, uv = bulk_pos, bulk_uv
+    else:
+        try:
+            pos = np.array(positions, dtype=np.float64).reshape(-1, 3)
+            uv = np.array(texcoords, dtype=np.float64).reshape(-1, 2)
+        except ValueError as exc:
+            raise ReadError(f"non-numeric vertex data ({exc})", path=path) from None
     if bulk_faces:
         faces = _bulk_faces(face_lines)
         if faces is None:
@@ -182,6 +199,38 @@ def _parse_lines(path: Path, lines: list[str], *, bulk_faces: bool) -> ObjData |
 _INDEX = "[0-9]{1,18}"
 _CORNER_FORMS = {"": (_INDEX, 1, None), "/": (f"{_INDEX}/{_INDEX}", 2, 1),
                  "//": (f"{_INDEX}/{_INDEX}/{_INDEX}", 3, 1), "/ /": (f"{_INDEX}//{_INDEX}", 2, None)}
+
+
+def _bulk_numbers(lines: list[str], width: int) -> np.ndarray | None:
+    """The ``(len(lines), width)`` numbers of ``v`` (width 3) or ``vt`` (width 2) lines, all at once.
+
+    Only when every line holds exactly ``width`` numbers after its keyword (NaN not among them), else
+    None (for the line-by-line pass, which reads a ``v`` line's first three and a ``vt`` line's first
+    two). One numpy text parse of the joined lines, each followed by a NaN that marks where it ends:
+    a line with more or fewer numbers moves a marker out of its column. Same values as the
+    line-by-line pass (both parse each number to the nearest double; numpy refuses more forms).
+    """
+    import warnings
+
+    if not lines:
+        return np.zeros((0, width))
+    text = " nan\n".join(lines) + " nan"
+    # The keyword is each line's only "v" (and "t"): blanked out, only the numbers and the markers remain.
+    if text.count("v") != len(lines) or (width == 2 and text.count("t") != len(lines)):
+        return None
+    text = text.replace("v", " ") if width == 3 else text.replace("v", " ").replace("t", " ")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        try:
+            values = np.fromstring(text, dtype=np.float64, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    if values.size != len(lines) * (width + 1):
+        return None
+    values = values.reshape(-1, width + 1)
+    if not np.all(np.isnan(values[:, width])) or np.any(np.isnan(values[:, :width])):
+        return None
+    return np.ascontiguousarray(values[:, :width])
 
 
 def _bulk_faces(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
