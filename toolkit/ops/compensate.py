@@ -111,10 +111,13 @@ def support_foot(heights: np.ndarray) -> np.ndarray:
     return support
 
 
-def drift_report(skeleton: Skeleton, animation: Animation) -> DriftReport:
-    """Foot skate, skating ratio, ground penetration and root path of a clip."""
+def drift_report(skeleton: Skeleton, animation: Animation, *, world: np.ndarray | None = None) -> DriftReport:
+    """Foot skate, skating ratio, ground penetration and root path of a clip.
+
+    ``world``: ``forward_kinematics(skeleton, animation)`` (F, J, 4, 4), when the caller has it already.
+    """
     pelvis, feet = _indices(skeleton)
-    world = forward_kinematics(skeleton, animation)
+    world = forward_kinematics(skeleton, animation) if world is None else world
     ankles = world[:, feet][..., :3, 3]
     rest = skeleton.rest_positions()[feet, 1]
     heights = ankles[..., 1] - rest
@@ -149,12 +152,14 @@ def _with_pelvis_offsets(skeleton: Skeleton, animation: Animation, offsets: np.n
     return replace(animation, translations=translations, metadata=dict(animation.metadata))
 
 
-def _world_to_pelvis_parent(skeleton: Skeleton, animation: Animation, offsets: np.ndarray) -> np.ndarray:
+def _world_to_pelvis_parent(skeleton: Skeleton, animation: Animation, offsets: np.ndarray,
+                            world: np.ndarray | None = None) -> np.ndarray:
     pelvis, _ = _indices(skeleton)
     parent = skeleton.parents[pelvis]
     if parent < 0:
         return offsets
-    parent_rot = forward_kinematics(skeleton, animation)[:, parent, :3, :3]
+    world = forward_kinematics(skeleton, animation) if world is None else world
+    parent_rot = world[:, parent, :3, :3]
     return np.einsum("fji,fj->fi", parent_rot, offsets)  # R^T d
 
 
@@ -199,17 +204,20 @@ def grounded_frames(lower: np.ndarray, times: np.ndarray) -> np.ndarray:
     return ~air
 
 
-def foot_lock_offsets(skeleton: Skeleton, animation: Animation, *, root_height: bool = False) -> np.ndarray:
+def foot_lock_offsets(skeleton: Skeleton, animation: Animation, *, root_height: bool = False,
+                      world: np.ndarray | None = None) -> np.ndarray:
     """Per-frame world offsets of the root that keep the supporting ankle in place, shape (F, 3).
 
     Horizontally the supporting ankle stays where it was (re-anchored at each
     change of support); vertically the lower ankle is put at its rest height.
     With ``root_height`` (the motion has a root height of its own) frames in
     the air keep the motion's height: their vertical offset is interpolated
-    from the grounded frames around them.
+    from the grounded frames around them. ``world``: ``forward_kinematics(skeleton, animation)``,
+    when the caller has it already.
     """
     _, feet = _indices(skeleton)
-    ankles = forward_kinematics(skeleton, animation)[:, feet][..., :3, 3]
+    world = forward_kinematics(skeleton, animation) if world is None else world
+    ankles = world[:, feet][..., :3, 3]
     rest = skeleton.rest_positions()[feet, 1]
     heights = ankles[..., 1] - rest
     support = support_foot(heights)
@@ -285,13 +293,14 @@ def compensate(skeleton: Skeleton, animation: Animation, method: str = "foot-loc
     """
     if method not in METHODS:
         raise UsageError(f"unknown compensation {method!r}; choose one of {', '.join(METHODS)}")
-    before = drift_report(skeleton, animation)
+    world = forward_kinematics(skeleton, animation)  # the clip's pose, once for the report and the offsets
+    before = drift_report(skeleton, animation, world=world)
     if method == "none":
         return animation, before, before
     if method == "paper":
         offsets = paper_offsets(skeleton, animation)
     else:
-        offsets = _world_to_pelvis_parent(skeleton, animation,
-                                          foot_lock_offsets(skeleton, animation, root_height=root_height))
+        offsets = _world_to_pelvis_parent(skeleton, animation, foot_lock_offsets(
+            skeleton, animation, root_height=root_height, world=world), world)
     result = _with_pelvis_offsets(skeleton, animation, offsets)
     return result, before, drift_report(skeleton, result)
