@@ -157,3 +157,22 @@ def test_vertex_lines_in_bulk_known_values():
     assert data.texcoords.tolist() == [[0.5, 0.25], [1.0, 0.0]]
     assert obj._parse_lines(obj.Path("mem.obj"), ["v 1 2 3 1"], bulk_faces=True) is None  # a 4th number: line by line
     assert obj._bulk_numbers(["v 1 2", "v 3 4 5 6"], 3) is None   # as many numbers in all, not per line
+
+
+def test_synthesized_weights_average_the_copies_of_a_split_vertex_known_values():
+    """Vertex 1 is in both parts; vertices 2 and 4 are copies of OBJ vertex 2 (a UV seam), one per part."""
+    from toolkit.model import Mesh
+    from toolkit.ops.rig import RigJoint, synthesize_weights
+
+    mesh = Mesh(name="m", points=np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0, 1, 0]], float),
+                faces=np.array([[0, 1, 2], [3, 1, 4]]), face_groups=np.array([0, 1]), group_names=("A", "B"),
+                source_vertex=np.array([0, 1, 2, 3, 2]))
+    joints = [RigJoint(name="root", parent=-1, head=np.zeros(3), tail=np.array([0, 1.0, 0]), group="A"),
+              RigJoint(name="kid", parent=0, head=np.array([0, 1.0, 0]), tail=np.array([0, 2.0, 0]), group="B",
+                       zone=lambda p: np.full(len(p), 0.25), own_zone=lambda p: np.full(len(p), 0.5))]
+    weights = synthesize_weights(mesh, joints)
+    # Part A: the kid's zone reaches in with 0.25; part B: half its weight goes to the parent.
+    assert weights.tolist() == [[0.75, 0.25], [0.625, 0.375], [0.625, 0.375], [0.5, 0.5], [0.625, 0.375]]
+    single = synthesize_weights(Mesh(name="m", points=mesh.points, faces=mesh.faces, face_groups=mesh.face_groups,
+                                     group_names=mesh.group_names), joints)   # no OBJ indices: no averaging
+    assert single.tolist() == [[0.75, 0.25], [0.625, 0.375], [0.75, 0.25], [0.5, 0.5], [0.5, 0.5]]

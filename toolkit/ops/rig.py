@@ -144,18 +144,29 @@ def synthesize_weights(mesh: Mesh, joints: list[RigJoint], *, blend: float = 0.2
         # average over every group the OBJ vertex is in, or the seam tears open when the joint bends.
         source, copy = np.unique(mesh.source_vertex, return_inverse=True)
         copy = copy.reshape(-1)
-        # The rows of each OBJ vertex summed in row order, as np.add.at does (bit for bit), without its
-        # per-row dispatch: the k-th copies of all OBJ vertices at once, k = 0, 1, ... (a vertex has few).
-        order = np.argsort(copy, kind="stable")
-        grouped = copy[order]
-        starts = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1]])
-        rank = np.arange(order.size) - np.repeat(starts, np.diff(np.r_[starts, order.size]))
-        total = np.zeros((source.size, jcount))
-        for k in range(int(rank.max(initial=-1)) + 1):
-            rows = order[rank == k]
-            total[copy[rows]] += weights[rows]
-        count = np.bincount(copy, weights=members, minlength=source.size)
-        return (total / count[:, None])[copy]
+        # Only the rows of OBJ vertices with several copies change: any other row's average is its own.
+        seam = np.flatnonzero(np.bincount(copy, minlength=source.size)[copy] > 1)  # ascending rows
+        seam_rows = None
+        if seam.size:
+            ids, local = np.unique(copy[seam], return_inverse=True)
+            local = local.reshape(-1)
+            # The rows of each OBJ vertex summed in row order, as np.add.at does (bit for bit), without its
+            # per-row dispatch: the k-th copies of all these OBJ vertices at once, k = 0, 1, ... (a vertex
+            # has few).
+            order = np.argsort(local, kind="stable")
+            grouped = local[order]
+            starts = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1]])
+            rank = np.arange(order.size) - np.repeat(starts, np.diff(np.r_[starts, order.size]))
+            total = np.zeros((ids.size, jcount))
+            for k in range(int(rank.max(initial=-1)) + 1):
+                rows = order[rank == k]
+                total[local[rows]] += weights[seam[rows]]
+            count = np.bincount(local, weights=members[seam], minlength=ids.size)
+            seam_rows = (total / count[:, None])[local]
+        weights /= members[:, None]   # in place: (V, J) is the largest array here
+        if seam_rows is not None:
+            weights[seam] = seam_rows
+        return weights
     return weights / members[:, None]
 
 
