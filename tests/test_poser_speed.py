@@ -176,3 +176,82 @@ def test_synthesized_weights_average_the_copies_of_a_split_vertex_known_values()
     single = synthesize_weights(Mesh(name="m", points=mesh.points, faces=mesh.faces, face_groups=mesh.face_groups,
                                      group_names=mesh.group_names), joints)   # no OBJ indices: no averaging
     assert single.tolist() == [[0.75, 0.25], [0.625, 0.375], [0.75, 0.25], [0.5, 0.5], [0.5, 0.5]]
+
+
+_FACE_PIECES = [" ", "\t", "  ", "1", "23", "0", "7", "/", "//", "///", "9" * 18, "9" * 19, "x", "f", "é", "-", "\r"]
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.lists(st.lists(st.sampled_from(_FACE_PIECES), max_size=14), min_size=1, max_size=6),
+       st.sampled_from(["", "/", "//", "/ /"]))
+def test_face_corner_check_is_the_regular_expression(lines, slashes):
+    """The numpy check of the bulk face lines accepts exactly what their regular expression matches,
+    and counts each line's corners."""
+    import re
+
+    from toolkit.io import obj
+
+    text = "".join("f" + "".join(pieces) + "\n" for pieces in lines)
+    matched = re.fullmatch(obj._face_pattern(slashes), text) is not None
+    corners = obj._plain_face_corners(text, slashes)
+    assert (corners is not None) == matched
+    if matched:
+        assert corners.tolist() == [len(line.split()) - 1 for line in text.splitlines()]
+
+
+def test_face_corner_check_known_values():
+    from toolkit.io import obj
+
+    assert obj._plain_face_corners("f 1/2 3/4\t5/6 \nf 1/1 2/2 3/3 4/4\n", "/").tolist() == [3, 4]
+    assert obj._plain_face_corners("f 1//2 3//4 5//6\n", "/ /").tolist() == [3]
+    assert obj._plain_face_corners("f 1/2/3 4/5/6 7/8/9\n", "//").tolist() == [3]
+    assert obj._plain_face_corners("f 1 2 3\n", "").tolist() == [3]
+    for bad, form in [("f 1/2 3/4\n", "/"), ("f 1/2 3 5/6\n", "/"), ("f1/2 3/4 5/6\n", "/"), ("f 1/2 3/4 5//6\n", "/"),
+                      ("f 1//2 3/4/5 6//7\n", "/ /"), (" f 1 2 3\n", ""), ("f 1 2 3\n\n", ""),
+                      ("f 1 2 " + "9" * 19 + "\n", ""), ("f 1 2 3", "")]:
+        assert obj._plain_face_corners(bad, form) is None, bad
+
+
+@st.composite
+def _face_texts(draw):
+    """Face lines of one corner form, valid but for at most one flaw (a number too long or missing, a
+    corner of another form, two corners only, no blank, a stray character at the end)."""
+    slashes = draw(st.sampled_from(["", "/", "//", "/ /"]))
+    parts = {"": 1, "/": 2, "//": 3, "/ /": 2}[slashes]
+    join = "//" if slashes == "/ /" else "/"
+    numbers = st.sampled_from(["1", "42", "0", "9" * 18])
+    lines = []
+    for _ in range(draw(st.integers(1, 4))):
+        corners = [join.join(draw(numbers) for _ in range(parts)) for _ in range(draw(st.integers(3, 5)))]
+        gaps = [draw(st.sampled_from([" ", "\t", "  ", " \t"])) for _ in corners]
+        lines.append(["f", *[g + c for g, c in zip(gaps, corners)], draw(st.sampled_from(["", " ", "\t"]))])
+    flaw = draw(st.sampled_from([None, None, "long", "empty", "form", "two", "glued", "stray"]))
+    line = draw(st.sampled_from(lines))
+    if flaw == "long":
+        line[1] = line[1].replace(line[1].strip().split("/")[0], "9" * 19, 1)
+    elif flaw == "empty":
+        line[2] = line[2].rstrip("0123456789") if parts > 1 else line[2]
+    elif flaw == "form":
+        line[2] = line[2] + ("/7" if slashes != "/ /" else "/7/8")
+    elif flaw == "two":
+        del line[3:-1]
+    elif flaw == "glued":
+        line[1] = line[1].lstrip(" \t")
+    elif flaw == "stray":
+        line[-1] += "x"
+    return "".join("".join(parts_) + "\n" for parts_ in lines), slashes
+
+
+@settings(max_examples=500, deadline=None)
+@given(_face_texts())
+def test_face_corner_check_is_the_regular_expression_near_valid_lines(case):
+    import re
+
+    from toolkit.io import obj
+
+    text, slashes = case
+    matched = re.fullmatch(obj._face_pattern(slashes), text) is not None
+    corners = obj._plain_face_corners(text, slashes)
+    assert (corners is not None) == matched
+    if matched:
+        assert corners.tolist() == [len(line.split()) - 1 for line in text.splitlines()]

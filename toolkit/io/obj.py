@@ -12,7 +12,6 @@ A plain ``.obj`` whose groups are canonical body parts is auto-rigged by
 from __future__ import annotations
 
 import logging
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -233,12 +232,63 @@ def _bulk_numbers(lines: list[str], width: int) -> np.ndarray | None:
     return np.ascontiguousarray(values[:, :width])
 
 
+def _face_pattern(slashes: str) -> str:
+    """The regular expression the joined ``f`` lines (each ending in a newline) of one corner form match."""
+    return rf"(?:f(?:[ \t]+{_CORNER_FORMS[slashes][0]}){{3,}}[ \t]*\n)*"
+
+
+def _plain_face_corners(text: str, slashes: str) -> np.ndarray | None:
+    """The corner count of each line of ``text`` when it matches :func:`_face_pattern` (``slashes``'s
+    form), else None: the regular expression's test as array operations on the characters (the
+    expression itself took 8 ms on PHF's 16k faces).
+
+    Each line is ``f``, then at least three corners each after spaces or tabs, then maybe spaces or
+    tabs; a corner is runs of 1 to 18 digits joined by the form's slashes.
+    """
+    if not text.isascii():
+        return None
+    b = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+    digit = (b >= 48) & (b <= 57)
+    slash = b == 47
+    blank = (b == 32) | (b == 9)
+    newline = b == 10
+    f = b == 102
+    if not np.all(digit | slash | blank | newline | f) or not newline[-1]:
+        return None
+    ends_of_lines = np.flatnonzero(newline)
+    at_f = np.flatnonzero(f)
+    # "f" starts each line, and only there, with a blank after it (so no corner touches the text's ends).
+    if (at_f.size != ends_of_lines.size or at_f[0] != 0 or not np.array_equal(at_f[1:], ends_of_lines[:-1] + 1)
+            or not np.all(blank[at_f + 1])):
+        return None
+    # Corners: the runs of digits and slashes, each with digits at both ends and the form's slashes.
+    token = digit | slash
+    first = np.flatnonzero(token[1:] > token[:-1]) + 1
+    last = np.flatnonzero(token[:-1] > token[1:])
+    if not (np.all(digit[first]) and np.all(digit[last])):
+        return None
+    want_slashes, want_pairs = {"": (0, 0), "/": (1, 0), "//": (2, 0), "/ /": (2, 1)}[slashes]
+    for marks, want in ((slash, want_slashes), (slash[:-1] & slash[1:], want_pairs)):  # slashes, "//" pairs
+        per_corner = np.bincount(np.searchsorted(first, np.flatnonzero(marks), side="right") - 1,
+                                 minlength=first.size)
+        if per_corner.size != first.size or np.any(per_corner != want):
+            return None
+    # Digit runs of at most 18 (int64 indices).
+    if np.any(np.flatnonzero(digit[:-1] > digit[1:]) - np.flatnonzero(digit[1:] > digit[:-1]) > 18):
+        return None
+    corners = np.bincount(np.searchsorted(ends_of_lines, first), minlength=ends_of_lines.size)
+    if np.any(corners < 3):
+        return None
+    return corners.astype(np.int64)
+
+
 def _bulk_faces(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Corner counts, 0-based position and texture indices (-1: none) of ``f`` lines, all at once.
 
     Only when every corner has the first corner's form with positive indices and every face at
-    least three corners (checked by one regular expression over the joined lines); else None.
-    The indices are read by one numpy text parse. Same values as the line-by-line pass.
+    least three corners (:func:`_plain_face_corners`, the regular expression :func:`_face_pattern`
+    checked with numpy); else None. The indices are read by one numpy text parse. Same values as
+    the line-by-line pass.
     """
     import warnings
 
@@ -252,7 +302,8 @@ def _bulk_faces(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] |
         return None
     corner, width, vt_at = _CORNER_FORMS[slashes]
     text = "\n".join(lines) + "\n"
-    if not re.fullmatch(rf"(?:f(?:[ \t]+{corner}){{3,}}[ \t]*\n)*", text):
+    corners = _plain_face_corners(text, slashes)
+    if corners is None:
         return None
     with warnings.catch_warnings():
         warnings.simplefilter("error", DeprecationWarning)
@@ -265,11 +316,7 @@ def _bulk_faces(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] |
     values = values.reshape(-1, width)
     if np.any(values[:, 0] == 0) or (vt_at is not None and np.any(values[:, vt_at] == 0)):
         return None  # index 0 is no vertex: for the line-by-line pass to report
-    if slashes:  # a face's corners: its slashes over the form's
-        per_corner = 2 if width == 3 or vt_at is None else 1
-        counts = np.array([line.count("/") for line in lines], dtype=np.int64) // per_corner
-    else:
-        counts = np.array([len(line.split()) - 1 for line in lines], dtype=np.int64)
+    counts = corners
     if int(counts.sum()) != values.shape[0]:
         return None
     ct = values[:, vt_at] - 1 if vt_at is not None else np.full(values.shape[0], -1, dtype=np.int64)
