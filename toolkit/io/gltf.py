@@ -238,8 +238,9 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
             log.warning("mesh %r is skinned with dual quaternions; glTF has linear blend skinning only, "
                         "so viewers will deform it differently (UsdSkel keeps the method)", mesh.name)
         limit = options.max_influences
-        compact = compact_influences(skin, max_influences=None, normalize=False)
-        if compact.influences > limit:
+        # More influences than the limit only if the skin has more slots (merging never adds any).
+        compact = compact_influences(skin, max_influences=None, normalize=False) if skin.influences > limit else None
+        if compact is not None and compact.influences > limit:
             log.info("mesh %r: %d vertices have more than %d influences; keeping the largest",
                      mesh.name, int(np.sum(np.count_nonzero(compact.weights, axis=1) > limit)), limit)
         slots = 4 if limit <= 4 else 8
