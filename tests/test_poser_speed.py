@@ -255,3 +255,24 @@ def test_face_corner_check_is_the_regular_expression_near_valid_lines(case):
     assert (corners is not None) == matched
     if matched:
         assert corners.tolist() == [len(line.split()) - 1 for line in text.splitlines()]
+
+
+def test_vertex_normals_known_values_and_add_at_order():
+    from toolkit.ops.geometry import face_normals, unit_normals, vertex_normals
+
+    square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [5, 5, 5]], float)
+    normals = vertex_normals(square, np.array([[0, 1, 2], [0, 2, 3]]))
+    assert normals.tolist() == [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 1, 0]]  # unused: +Y
+    # Sums in np.add.at's order (corner 0 of every face, then 1, then 2), bit for bit: magnitudes far apart.
+    rng = np.random.default_rng(7)
+    points = rng.normal(size=(30, 3)) * 10.0 ** rng.integers(-8, 8, size=(30, 1))
+    faces = rng.integers(0, 30, size=(400, 3))
+    fn = face_normals(points, faces)
+    summed = np.zeros_like(points)
+    for corner in range(3):
+        np.add.at(summed, faces[:, corner], fn)
+    assert vertex_normals(points, faces).tobytes() == unit_normals(summed, min_length=1e-20).tobytes()
+    # Negative indices (add.at counts them from the end) and out-of-range ones (add.at refuses) as before.
+    assert vertex_normals(square, np.array([[-5, -4, -3]])).tolist()[0] == [0, 0, 1]
+    with pytest.raises(IndexError):
+        vertex_normals(square, np.array([[0, 1, 9]]))

@@ -20,11 +20,19 @@ def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     normal overflows or is not finite, get ``(0, 1, 0)``.
     """
     p = np.asarray(points, dtype=np.float64)
+    f = np.asarray(faces)
     with np.errstate(over="ignore", invalid="ignore"):  # huge or non-finite points: +Y, below
-        fn = face_normals(p, faces)
-        normals = np.zeros_like(p)
-        for corner in range(3):
-            np.add.at(normals, np.asarray(faces)[:, corner], fn)
+        fn = face_normals(p, f)
+        if f.size and 0 <= f.min() and f.max() < len(p) and p.ndim == 2 and p.shape[1] == 3:
+            # Each vertex's face normals summed in np.add.at's order (corner 0 of every face, then 1,
+            # then 2), by one bincount per axis: the same sums bit for bit, without add.at's per-item cost.
+            at = f.T.reshape(-1)
+            normals = np.stack([np.bincount(at, weights=np.tile(fn[:, k], 3), minlength=len(p))
+                                for k in range(3)], axis=1)
+        else:  # no faces, or indices add.at wraps or refuses: its own way
+            normals = np.zeros_like(p)
+            for corner in range(3):
+                np.add.at(normals, f[:, corner], fn)
     return unit_normals(normals, min_length=1e-20)
 
 
