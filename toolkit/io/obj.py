@@ -97,19 +97,21 @@ def _parse_lines(path: Path, lines: list[str], *, bulk_faces: bool) -> ObjData |
     mtllibs: list[str] = []
     group, material = -1, -1
     for number, line in enumerate(lines, start=1):
-        if bulk_faces and line[:2] in ("f ", "f\t"):
-            face_lines.append(line)
-            if group < 0:
-                group = groups.setdefault("default", len(groups))
-            poly_group.append(group)
-            poly_mat.append(material)
-            continue
-        if bulk_faces and line[:2] in ("v ", "v\t"):
-            vertex_lines.append(line)
-            continue
-        if bulk_faces and line[:3] in ("vt ", "vt\t"):
-            uv_lines.append(line)
-            continue
+        if bulk_faces:
+            head = line[:2]
+            if head == "v " or head == "v\t":
+                vertex_lines.append(line)
+                continue
+            if head == "f " or head == "f\t":
+                face_lines.append(line)
+                if group < 0:
+                    group = groups.setdefault("default", len(groups))
+                poly_group.append(group)
+                poly_mat.append(material)
+                continue
+            if head == "vt" and line[2:3] in (" ", "\t"):
+                uv_lines.append(line)
+                continue
         if not line or line[0] == "#":
             continue
         parts = line.split()
