@@ -201,7 +201,7 @@ def _root_groups(skins: Iterable[Skin | None], figure_of: np.ndarray, roots: lis
     for skin in skins:
         if skin is None:
             continue
-        used = np.unique(skin.joint_indices[skin.weights > 0])
+        used = sorted_unique(skin.joint_indices[skin.weights > 0])
         figures = sorted({int(figure_of[j]) for j in used})
         for other in figures[1:]:
             a, b = find(figures[0]), find(other)
