@@ -58,11 +58,12 @@ def test_sorted_unique_matches_numpy(values):
     assert np.array_equal(sorted_unique(a), np.unique(a))
 
 
-def test_poser_conversion_to_glb_does_not_import_numpy_ma(tmp_path):
+@pytest.mark.parametrize("ext", ["glb", "usdc"])
+def test_poser_conversion_does_not_import_numpy_ma(tmp_path, ext):
     """numpy 2's plain np.unique / np.percentile / float np.median import numpy.ma (~10 ms) on first use."""
     code = ("import sys\nfrom toolkit.cli import main\n"
             f"main(['-q', 'convert', {str(FIGURE)!r}, '--motion', {str(FIXTURES / 'motions' / 'wave.csv')!r}, "
-            f"'--fps', '25', '-o', {str(tmp_path / 'out.glb')!r}])\n"
+            f"'--fps', '25', '-o', {str(tmp_path / ('out.' + ext))!r}])\n"
             "print('numpy.ma' in sys.modules)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

@@ -35,6 +35,7 @@ from ..conventions import DUAL_QUATERNION_SKINNING, LINEAR_BLEND_SKINNING
 from ..errors import ReadError, UsageError, WriteError
 from ..model import Animation, Asset, BlendShape, Inbetween, Material, Mesh, Skeleton, Skin
 from ..ops.binds import binds_with_unused_at_rest, rigid_binds
+from ..ops.arrays import sorted_unique
 from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
 from ..limits import limit
@@ -330,7 +331,7 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
                     texture = (textures or {}).get(material.name)
                     material_prims[id(material)] = _author_material(stage, mpath, material, texture, path)
             face_mat = mesh.face_materials if mesh.face_materials is not None else np.zeros(mesh.face_count, int)
-            used = np.unique(face_mat)
+            used = sorted_unique(face_mat)
             binding = UsdShade.MaterialBindingAPI.Apply(usd_mesh.GetPrim())
             if used.size == 1:
                 binding.Bind(material_prims[id(mesh.materials[int(used[0])])])
@@ -1669,7 +1670,7 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
         mesh_order = [str(j) for j in skinning_query.GetJointOrder()]
         lookup = {n: i for i, n in enumerate(skel_order)}
         to_skel = np.array([lookup.get(n, -1) for n in mesh_order])
-        if np.any(to_skel[np.unique(idx)] < 0):
+        if np.any(to_skel[sorted_unique(idx)] < 0):
             raise ReadError("skel:joints names joints the skeleton does not have", path=path, where=where)
         idx = to_skel[idx]
     if idx.size and (idx.min() < 0 or idx.max() >= len(skel_order)):
