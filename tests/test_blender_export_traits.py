@@ -307,3 +307,27 @@ def test_a_centimeter_rig_below_a_scaled_armature_keeps_its_scale_exact_in_usd(t
     expected = _our_world(asset)
     assert np.abs(_world_baked(out, [float(c) for c in range(frames)]) - expected).max() < 1e-5
     assert np.abs(_our_world(io.read(out)) - expected).max() < 1e-5
+
+
+def test_writing_glb_with_fewer_slots_than_influences_warns(tmp_path):
+    """The default 4 glTF influences drop weights of a 6-influence rig (0.012 m on Blender's): a warning
+    that names the option keeping them, not an info line nobody sees."""
+    import logging
+
+    records: list[logging.LogRecord] = []
+    handler = logging.Handler(logging.WARNING)
+    handler.emit = records.append   # type: ignore[method-assign]
+    logger = logging.getLogger("toolkit")   # the CLI may have turned its propagation off, or raised its level
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.WARNING)
+    try:
+        io.write(_six_influence_asset(), tmp_path / "four.glb")
+        assert any("more than 4 influences" in r.getMessage() and "--max-influences 8" in r.getMessage()
+                   for r in records)
+        records.clear()
+        io.write(_six_influence_asset(), tmp_path / "eight.glb", max_influences=8)
+        assert not [r for r in records if "influences" in r.getMessage()]
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)

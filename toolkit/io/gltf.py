@@ -241,8 +241,10 @@ def _write_mesh(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, mesh: Mesh, skin
         # More influences than the limit only if the skin has more slots (merging never adds any).
         compact = compact_influences(skin, max_influences=None, normalize=False) if skin.influences > limit else None
         if compact is not None and compact.influences > limit:
-            log.info("mesh %r: %d vertices have more than %d influences; keeping the largest",
-                     mesh.name, int(np.sum(np.count_nonzero(compact.weights, axis=1) > limit)), limit)
+            # A warning, not a note: the dropped weights move those vertices (0.012 m on a 6-influence Blender rig).
+            log.warning("mesh %r: %d vertices have more than %d influences; keeping the largest %d, renormalized "
+                        "(--max-influences 8 keeps up to 8 in JOINTS_1/WEIGHTS_1)", mesh.name,
+                        int(np.sum(np.count_nonzero(compact.weights, axis=1) > limit)), limit, limit)
         slots = 4 if limit <= 4 else 8
         compact = compact_influences(skin, max_influences=min(limit, slots), normalize=True)
         idx = np.zeros((mesh.vertex_count, slots), dtype=np.int64)
