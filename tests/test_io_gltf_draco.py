@@ -169,7 +169,7 @@ def test_without_dracopy_the_error_says_how_to_install(compressed, tmp_path, mon
     assert len(err.splitlines()) == 1 and 'pip install "toolkit[draco]"' in err
 
 
-def _skinned_quad_glb(path, *, draco, fallback=False, index_component=5125):
+def _skinned_quad_glb(path, *, draco, fallback=False, index_component=5125, float_weights=None):
     """Two triangles skinned to two joints: JOINTS_0 unsigned short, WEIGHTS_0 normalized unsigned byte; the
     primitive Draco-compressed by DracoPy's encoder (generic attributes by unique id) or stored plainly, or
     both (``fallback``: the extension used, not required, the accessors holding the uncompressed data too)."""
@@ -177,6 +177,8 @@ def _skinned_quad_glb(path, *, draco, fallback=False, index_component=5125):
     faces = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)
     joints = np.array([[0, 1, 0, 0], [0, 1, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.uint16)
     weights = np.array([[255, 0, 0, 0], [128, 127, 0, 0], [200, 55, 0, 0], [255, 0, 0, 0]], np.uint8)
+    if float_weights is not None:
+        weights = np.asarray(float_weights, np.float32)
     ibm = np.tile(np.eye(4, dtype=np.float32).ravel(), 2).copy()
     ibm[16 + 13] = -1.0  # joint 1 at y = 1 (column-major translation)
     views, accessors, blob = [], [], b""
@@ -196,7 +198,8 @@ def _skinned_quad_glb(path, *, draco, fallback=False, index_component=5125):
 
     attributes = {"POSITION": accessor(points, 5126, "VEC3", min=[0, 0, 0], max=[1, 1, 0]),
                   "JOINTS_0": accessor(joints, 5123, "VEC4"),
-                  "WEIGHTS_0": accessor(weights, 5121, "VEC4", normalized=True)}
+                  "WEIGHTS_0": (accessor(weights, 5121, "VEC4", normalized=True) if float_weights is None
+                                else accessor(weights, 5126, "VEC4"))}
     primitive = {"attributes": attributes, "indices": accessor(faces.reshape(-1), index_component, "SCALAR")}
     if draco:
         data = DracoPy.encode(points, faces, quantization_bits=16, preserve_order=True,
@@ -249,3 +252,24 @@ def test_an_optional_draco_extension_reads_the_fallback_without_dracopy(tmp_path
     assert np.array_equal(decoded.skins[0].weights, fallback.skins[0].weights)
     with pytest.raises(ReadError, match="toolkit\\[draco\\]"):
         gltf.read(_skinned_quad_glb(tmp_path / "required.glb", draco=True))
+
+
+def test_draco_quantized_weights_are_renormalized_and_validate_passes(tmp_path, capsys):
+    """Blender's Draco export quantizes weights to 12 bits, so rows that summed to 1 decode to 1.00012: a
+    compression loss, which Blender's armature deform normalizes away. Read, they sum to 1, and `validate`
+    does not call Blender's default Draco output a SKIN_WEIGHT_SUM error; a truly wrong row is still one."""
+    exact = np.array([[1, 0, 0, 0], [0.3, 0.7, 0, 0], [0.123456, 0.876544, 0, 0], [1, 0, 0, 0]])
+    quantized = np.round(exact * 4095) / 4095 + np.array([0, 0.0001, 0.00012, 0])[:, None] * [1, 0, 0, 0]
+    assert np.abs(quantized.sum(axis=1) - 1).max() > 1e-4  # as Blender's 12-bit file decodes
+    path = _skinned_quad_glb(tmp_path / "quantized.glb", draco=True, float_weights=quantized)
+    for strict in (False, True):
+        skin = gltf.read(path, strict=strict).skins[0]
+        assert np.abs(skin.weights.sum(axis=1) - 1).max() < 1e-6
+        assert np.abs(np.sort(skin.weights, axis=1) - np.sort(exact[:, :2], axis=1)).max() < 3e-4
+    assert main(["validate", str(path)]) == 0, capsys.readouterr().out
+    wrong = quantized.copy()
+    wrong[1, 1] = 0.9   # sums to 1.2: not quantization, still reported
+    bad = _skinned_quad_glb(tmp_path / "wrong.glb", draco=True, float_weights=wrong)
+    capsys.readouterr()
+    assert main(["validate", str(bad)]) == 1
+    assert "SKIN_WEIGHT_SUM" in capsys.readouterr().out

@@ -1559,8 +1559,35 @@ def _draco_primitive(rd: _Reader, prim: Any, where: str) -> tuple[np.ndarray | N
     faces = mesh.faces.reshape(-1)
     if prim.indices is not None:   # read back through _int_accessor, which checks they are unsigned
         decoded[prim.indices] = _draco_values(rd, prim.indices, faces.reshape(-1, 1), "indices", where)
+    _renormalize_draco_weights(prim, names, decoded)
     rd.decoded = decoded
     return faces, view_index
+
+
+#: The largest weight-sum error that is taken as Draco's quantization of weights summing to 1: 4 weights of
+#: 8 bits (the coarsest quantization Blender's exporter offers) are off by at most 4 * 0.5 / 255 = 0.0078.
+DRACO_WEIGHT_QUANTIZATION = 0.01
+
+
+def _renormalize_draco_weights(prim: Any, names: dict[str, Any], decoded: dict[int, np.ndarray]) -> None:
+    """Draco-decoded ``WEIGHTS_n`` rows scaled to sum to 1, in ``decoded`` (accessor index -> (N, 4) values).
+
+    Draco quantizes generic attributes (Blender's exporter: 12 bits by default), so weights that summed to 1
+    decode to sums such as 1.00012: a compression loss, not the author's weights, and Blender's own armature
+    deform normalizes them. Only when every weight set of the primitive is Draco-compressed, and only rows
+    whose sum is within :data:`DRACO_WEIGHT_QUANTIZATION` of 1 (others stay as stored, for ``validate``)."""
+    attrs = prim.attributes.__dict__
+    sets = [attrs.get(f"WEIGHTS_{n}") for n in range(8) if attrs.get(f"WEIGHTS_{n}") is not None]
+    if not sets or not all(f"WEIGHTS_{n}" in names and index in decoded for n, index in enumerate(sets)):
+        return
+    values = [decoded[index] for index in sets]
+    if not all(v.dtype.kind == "f" and v.ndim == 2 for v in values):
+        return
+    total = np.sum([v.sum(axis=1) for v in values], axis=0)
+    fix = (total > 0) & (np.abs(total - 1.0) <= DRACO_WEIGHT_QUANTIZATION)
+    scale = np.where(fix, 1.0 / np.where(total > 0, total, 1.0), 1.0)
+    for index, v in zip(sets, values):
+        decoded[index] = v * scale[:, None]
 
 
 def _draco_values(rd: _Reader, index: int, values: np.ndarray, what: str, where: str) -> np.ndarray:
