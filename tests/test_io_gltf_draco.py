@@ -169,7 +169,8 @@ def test_without_dracopy_the_error_says_how_to_install(compressed, tmp_path, mon
     assert len(err.splitlines()) == 1 and 'pip install "toolkit[draco]"' in err
 
 
-def _skinned_quad_glb(path, *, draco, fallback=False, index_component=5125, float_weights=None):
+def _skinned_quad_glb(path, *, draco, fallback=False, index_component=5125, float_weights=None,
+                      target=None, preserve_order=True):
     """Two triangles skinned to two joints: JOINTS_0 unsigned short, WEIGHTS_0 normalized unsigned byte; the
     primitive Draco-compressed by DracoPy's encoder (generic attributes by unique id) or stored plainly, or
     both (``fallback``: the extension used, not required, the accessors holding the uncompressed data too)."""
@@ -201,8 +202,14 @@ def _skinned_quad_glb(path, *, draco, fallback=False, index_component=5125, floa
                   "WEIGHTS_0": (accessor(weights, 5121, "VEC4", normalized=True) if float_weights is None
                                 else accessor(weights, 5126, "VEC4"))}
     primitive = {"attributes": attributes, "indices": accessor(faces.reshape(-1), index_component, "SCALAR")}
+    if target is not None:   # a morph target, never compressed by the extension: in the original vertex order
+        offsets = np.asarray(target, np.float32)
+        entry = {"bufferView": view(offsets.tobytes()), "componentType": 5126, "count": 4, "type": "VEC3",
+                 "min": offsets.min(axis=0).tolist(), "max": offsets.max(axis=0).tolist()}
+        accessors.append(entry)
+        primitive["targets"] = [{"POSITION": len(accessors) - 1}]
     if draco:
-        data = DracoPy.encode(points, faces, quantization_bits=16, preserve_order=True,
+        data = DracoPy.encode(points, faces, quantization_bits=16, preserve_order=preserve_order,
                               generic_attributes={7: joints, 9: weights})
         position = DracoPy.decode(data).get_attribute_by_type(DracoPy.AttributeType.POSITION)["unique_id"]
         primitive["extensions"] = {EXT: {"bufferView": view(data),
@@ -273,3 +280,15 @@ def test_draco_quantized_weights_are_renormalized_and_validate_passes(tmp_path, 
     capsys.readouterr()
     assert main(["validate", str(bad)]) == 1
     assert "SKIN_WEIGHT_SUM" in capsys.readouterr().out
+
+
+def test_a_draco_primitive_with_morph_targets_reads_when_its_encoding_keeps_the_vertex_order(tmp_path):
+    """Blender's Draco export of a mesh with shape keys uses Draco's sequential encoding, which keeps the
+    vertex order the uncompressed targets rely on; it used to be refused. Edgebreaker still is."""
+    offsets = np.array([[0, 0, 0], [0, 0, 0.5], [0, 0, 1], [0, 0, 0]])
+    plain = gltf.read(_skinned_quad_glb(tmp_path / "plain.glb", draco=False, target=offsets))
+    packed = gltf.read(_skinned_quad_glb(tmp_path / "seq.glb", draco=True, target=offsets))
+    assert np.abs(packed.meshes[0].points - plain.meshes[0].points).max() < 1e-4
+    assert np.abs(packed.meshes[0].blend_shapes[0].offsets - plain.meshes[0].blend_shapes[0].offsets).max() < 1e-6
+    with pytest.raises(ReadError, match="morph targets is supported only with Draco's sequential encoding"):
+        gltf.read(_skinned_quad_glb(tmp_path / "eb.glb", draco=True, target=offsets, preserve_order=False))

@@ -1534,11 +1534,12 @@ def _draco_primitive(rd: _Reader, prim: Any, where: str) -> tuple[np.ndarray | N
     views = rd.doc.bufferViews or []
     if not _is_int(view_index) or not 0 <= view_index < len(views) or not isinstance(names, dict):
         raise rd.error("needs a bufferView that exists and an attributes object", where)
-    if prim.targets:
-        raise rd.error("a Draco-compressed primitive with morph targets is not supported (Draco reorders the "
-                       "vertices, the extension leaves the targets in the original order)", where)
     view = views[view_index]
     start = view.byteOffset or 0
+    if prim.targets and not _draco_keeps_vertex_order(rd.buffers[view.buffer][start:start + view.byteLength]):
+        raise rd.error("a Draco-compressed primitive with morph targets is supported only with Draco's "
+                       "sequential encoding (edgebreaker reorders the vertices, the extension leaves the "
+                       "targets in the original order)", where)
     counts = [rd.doc.accessors[i].count for n, i in prim.attributes.__dict__.items()
               if n in names and _is_int(i) and 0 <= i < len(rd.doc.accessors or [])]
     index_count = None
@@ -1562,6 +1563,18 @@ def _draco_primitive(rd: _Reader, prim: Any, where: str) -> tuple[np.ndarray | N
     _renormalize_draco_weights(prim, names, decoded)
     rd.decoded = decoded
     return faces, view_index
+
+
+def _draco_keeps_vertex_order(data: Any) -> bool:
+    """Whether a Draco buffer uses the sequential mesh encoding, which keeps the vertices in their order (the
+    header counts are checked against the accessors when decoding). Blender's and glTF-Transform's
+    encoders choose it for primitives with morph targets, whose uncompressed targets rely on that order."""
+    from . import _draco
+    try:
+        header = _draco.header_counts(bytes(data))
+    except ValueError:
+        return True   # not a Draco header: decoding reports that error
+    return header is not None and header[1] == 0
 
 
 #: The largest weight-sum error that is taken as Draco's quantization of weights summing to 1: 4 weights of
