@@ -331,3 +331,62 @@ def test_writing_glb_with_fewer_slots_than_influences_warns(tmp_path):
     finally:
         logger.removeHandler(handler)
         logger.setLevel(level)
+
+
+def _quad_mesh() -> Mesh:
+    points = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    uvs = points[:, :2].copy()
+    return Mesh(name="Body", points=points, faces=np.array([[0, 1, 2], [0, 2, 3]]), uvs=uvs)
+
+
+def test_usd_subdivision_scheme_and_extra_primvars_are_reported_when_dropped(tmp_path, caplog):
+    """Blender's USD export of a Subdivision Surface modifier (export_subdivision='BEST_MATCH') authors the
+    cage with subdivisionScheme catmullClark, and its color attributes and second UV map as primvars; the
+    toolkit keeps none of these, and used to drop them silently."""
+    from pxr import Sdf, Usd, UsdGeom
+
+    path = tmp_path / "cage.usda"
+    io.write(Asset(meshes=[_quad_mesh()]), path)
+    caplog.clear()
+    io.read(path)
+    assert not [r for r in caplog.records if r.levelname == "WARNING"]   # the toolkit's own file: nothing dropped
+    stage = Usd.Stage.Open(str(path))
+    prims = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+    mesh = UsdGeom.Mesh(prims[0])
+    mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.catmullClark)
+    api = UsdGeom.PrimvarsAPI(mesh)
+    api.CreatePrimvar("Col", Sdf.ValueTypeNames.Color4fArray, UsdGeom.Tokens.vertex).Set([(1, 0, 0, 1)] * 4)
+    api.CreatePrimvar("Second", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex).Set([(0, 0)] * 4)
+    stage.Save()
+    caplog.clear()
+    asset = io.read(path)
+    text = " ".join(r.getMessage() for r in caplog.records if r.levelname == "WARNING")
+    assert "subdivisionScheme 'catmullClark'" in text and "primvars Col, Second are not kept" in text
+    assert np.allclose(asset.meshes[0].uvs, _quad_mesh().uvs)   # st is still the UV set read
+    out = tmp_path / "out.usda"
+    io.write(asset, out)
+    out_stage = Usd.Stage.Open(str(out))
+    written = [p for p in out_stage.Traverse() if p.IsA(UsdGeom.Mesh)][0]
+    assert UsdGeom.Mesh(written).GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.none
+
+
+def test_gltf_second_uv_set_and_vertex_colors_are_reported_when_dropped(tmp_path, caplog):
+    """Blender's glTF export with vertex colors and two UV maps writes COLOR_0 and TEXCOORD_1, which the
+    toolkit does not keep; the reader says so (it used to drop them silently)."""
+    import pygltflib
+
+    path = tmp_path / "quad.glb"
+    io.write(Asset(meshes=[_quad_mesh()]), path)
+    caplog.clear()
+    io.read(path)
+    assert not [r for r in caplog.records if r.levelname == "WARNING"]
+    doc = pygltflib.GLTF2.load(str(path))
+    attrs = doc.meshes[0].primitives[0].attributes
+    attrs.TEXCOORD_1 = attrs.TEXCOORD_0
+    attrs.COLOR_0 = attrs.POSITION   # a float VEC3 accessor: a valid COLOR_0
+    doc.save(str(path))
+    caplog.clear()
+    asset = io.read(path)
+    text = " ".join(r.getMessage() for r in caplog.records if r.levelname == "WARNING")
+    assert "COLOR_0, TEXCOORD_1 not kept" in text
+    assert any("COLOR_0, TEXCOORD_1 not kept" in line for line in asset.metadata["report"])

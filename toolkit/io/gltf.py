@@ -1374,6 +1374,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     group_names: list[str] = []
     pieces = []  # (attribute key, indices, material slot, group)
     vertex_sets: dict[tuple, dict[str, np.ndarray]] = {}
+    _note_dropped_attributes(rd, gmesh, where)
     for p_index, prim in enumerate(gmesh.primitives):
         mode = 4 if prim.mode is None else prim.mode
         if mode != _TRIANGLES:
@@ -1563,6 +1564,23 @@ def _draco_primitive(rd: _Reader, prim: Any, where: str) -> tuple[np.ndarray | N
     _renormalize_draco_weights(prim, names, decoded)
     rd.decoded = decoded
     return faces, view_index
+
+
+def _note_dropped_attributes(rd: _Reader, gmesh: Any, where: str) -> None:
+    """A warning (and a report line) naming the vertex attributes of a mesh that the canonical model does not
+    hold, so a conversion drops them: ``TEXCOORD_1`` and up (a second UV set) and ``COLOR_n`` (vertex colors;
+    Blender writes its color attributes so)."""
+    dropped: set[str] = set()
+    for prim in gmesh.primitives or []:
+        for name, index in prim.attributes.__dict__.items():
+            if index is not None and (name.startswith("COLOR_") or
+                                      (name.startswith("TEXCOORD_") and name != "TEXCOORD_0")):
+                dropped.add(name)
+    if dropped:
+        note = (f"{where} ({gmesh.name or 'unnamed'}): {', '.join(sorted(dropped))} not kept (the toolkit holds "
+                f"one UV set and no vertex colors)")
+        rd.report.append(note)
+        log.warning("%s: %s", rd.path, note)
 
 
 def _draco_keeps_vertex_order(data: Any) -> bool:

@@ -1507,7 +1507,7 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     if values is not None and values.size:
         _assign(values, interp, "normals", vertex_attrs, corner_attrs, points.shape[0], indices.size, polygon,
                 corners)
-    for name in ("st", "st0", "UVMap", "uv"):
+    for name in _UV_PRIMVARS:
         pv = primvars.GetPrimvar(name)
         if pv and pv.HasAuthoredValue():
             _assign(np.array(pv.ComputeFlattened(), dtype=np.float64), pv.GetInterpolation(), "uvs",
@@ -1554,9 +1554,43 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
             face_groups_poly[idx[(idx >= 0) & (idx < len(counts))]] = g
         face_groups, group_names = face_groups_poly[polygon], tuple(names)
     materials, face_materials = _read_materials(usd_mesh, len(counts), polygon, path)
+    _warn_dropped_mesh_traits(usd_mesh, primvars, path)
     return Mesh(name=prim.GetName(), points=points, faces=faces, normals=normals, uvs=attrs_out.get("uvs"),
                 face_groups=face_groups, group_names=group_names, face_materials=face_materials,
                 materials=materials, source_vertex=source_vertex)
+
+
+#: Primvar names the reader takes as the texture coordinates (the first one authored).
+_UV_PRIMVARS = ("st", "st0", "UVMap", "uv")
+
+
+def _warn_dropped_mesh_traits(usd_mesh, primvars, path: Path) -> None:
+    """A warning naming what of a mesh the canonical model does not hold, so a conversion drops it: an
+    authored ``subdivisionScheme`` other than ``none`` (Blender's Subdivision Surface exported as a scheme:
+    the surface shown is the subdivided one, the toolkit keeps the control cage, triangulated, and writes
+    ``none``), and texture-coordinate or color primvars beyond the one UV set (second UV maps, Blender's
+    color attributes). Unauthored schemes (USD's fallback is catmullClark) are not reported."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    name = usd_mesh.GetPrim().GetName()
+    scheme_attr = usd_mesh.GetSubdivisionSchemeAttr()
+    scheme = scheme_attr.Get() if scheme_attr and scheme_attr.HasAuthoredValue() else None
+    if scheme is not None and scheme != UsdGeom.Tokens.none:
+        log.warning("%s: mesh %r has subdivisionScheme %r; it is read as its control cage, triangulated, and "
+                    "written with subdivisionScheme 'none' (the subdivided surface is not kept)", path, name,
+                    str(scheme))
+    uv_taken = next((n for n in _UV_PRIMVARS if primvars.GetPrimvar(n) and primvars.GetPrimvar(n).HasAuthoredValue()),
+                    None)
+    dropped = []
+    for pv in primvars.GetAuthoredPrimvars():
+        base = pv.GetPrimvarName()
+        role = str(pv.GetTypeName().role or "")
+        if base.startswith("skel:") or base in ("displayColor", "displayOpacity", "normals") or base == uv_taken:
+            continue
+        if role in ("TextureCoordinate", "Color"):
+            dropped.append(str(base))
+    if dropped:
+        log.warning("%s: mesh %r: primvars %s are not kept (the toolkit holds one UV set and no vertex colors)",
+                    path, name, ", ".join(sorted(dropped)))
 
 
 def _assign(values, interp, name, vertex_attrs, corner_attrs, n_points, n_corners, polygon, corners):
