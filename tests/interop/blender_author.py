@@ -208,6 +208,21 @@ def case_step(out):
     set_interp(arm, "CONSTANT")
 
 
+def case_draco_shapes(out):
+    """Skinned, with a shape key at weight 0.7 on the top rings; exported Draco-compressed (sequential
+    encoding, as Blender's encoder does for meshes with morph targets; weights quantized to 12 bits)."""
+    arm = armature("Armature", chain())
+    body = column("Body")
+    skin(body, arm, ["b0", "b1", "b2"], [0.5, 1.5, 2.5])
+    body.shape_key_add(name="Basis")
+    key = body.shape_key_add(name="Top")
+    for i, v in enumerate(body.data.vertices):
+        if v.co.z > 2.2:
+            key.data[i].co = (v.co.x * 1.6, v.co.y * 1.6, v.co.z + 0.1)
+    key.value = 0.7
+    wave(arm)
+
+
 CASES = {k[5:]: v for k, v in globals().items() if k.startswith("case_")}
 
 # export variants per case: (suffix, kind, options)
@@ -217,6 +232,7 @@ VARIANTS = {
     "default": [("glb", GLB), ("usdc", USD)],
     "influences": [("glb", dict(GLB, export_all_influences=True)), ("usdc", USD)],
     "step": [("glb", dict(GLB, export_force_sampling=False)), ("usdc", USD)],
+    "draco_shapes": [("glb", dict(GLB, export_draco_mesh_compression_enable=True))],
 }
 
 

@@ -34,7 +34,7 @@ pytestmark = pytest.mark.skipif(not BPY_PYTHON.is_file(),
 @pytest.fixture(scope="module")
 def authored(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("blender-authored")
-    result = subprocess.run([str(BPY_PYTHON), str(SCRIPT), str(out), *CASES], capture_output=True, text=True,
+    result = subprocess.run([str(BPY_PYTHON), str(SCRIPT), str(out), *CASES, "draco_shapes"], capture_output=True, text=True,
                             timeout=600, check=False)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     return out
@@ -44,11 +44,15 @@ def _posed(asset, clip: int | None) -> np.ndarray:
     return np.concatenate([p for p in skin_asset(asset, clip) if p is not None], axis=1)
 
 
-def blender_difference(asset, truth) -> float:
+def blender_difference(asset, truth, match_tolerance: float = 1e-5) -> float:
     """Max |ours - Blender| over the truth's frames; vertices matched in the rest pose (Blender's exporters
-    split vertices along UV seams and normals)."""
-    distance, match = cKDTree(_posed(asset, None)[0]).query(truth["rest"])
-    assert distance.max() < 1e-5
+    split vertices along UV seams and normals). With a ``match_tolerance`` above 1e-5 (quantized Draco
+    positions, shape keys that Blender's rest positions leave out) they are matched at frame 0 instead."""
+    if match_tolerance <= 1e-5:
+        distance, match = cKDTree(_posed(asset, None)[0]).query(truth["rest"])
+    else:
+        distance, match = cKDTree(_posed(asset, 0)[0]).query(truth["posed__"][0])
+    assert distance.max() < match_tolerance
     clip = asset.animations[0]
     ours = _posed(asset, 0)
     worst, compared = 0.0, 0
@@ -129,3 +133,31 @@ def test_blender_imports_our_conversion_of_a_centimeter_rig_as_it_exported_it(au
     error = float(np.abs(blender["posed"][:, match] - truth["posed__"]).max())
     print(f"Blender imports our {ext} of the centimeter rig: max |difference| {error:.3g} m")
     assert distance.max() < 1e-4 and error < TOLERANCE
+
+
+def test_blenders_draco_export_of_a_skinned_mesh_with_a_shape_key_reads_and_validates(authored, tmp_path,
+                                                                                      capsys):
+    """Blender's Draco export: the mesh with a morph target (sequential encoding) used to be refused, and its
+    12-bit weights (sums 1.00012) made `validate` report SKIN_WEIGHT_SUM on Blender's own file."""
+    pytest.importorskip("DracoPy", reason='the Draco decoder is an extra: pip install "toolkit[draco]"')
+    from gltf_validator import assert_valid
+    from toolkit.cli import main
+    from toolkit.pipeline import convert
+
+    truth = np.load(authored / "draco_shapes" / "truth.npz")
+    source = authored / "draco_shapes" / "src.glb"
+    assert main(["validate", str(source)]) == 0, capsys.readouterr().out
+    asset = io.read(source)
+    assert asset.meshes[0].blend_shapes
+    # 14-bit positions over the 3 m column: half a step is 9e-5 m per coordinate, plus Blender's 4e-5
+    draco_tolerance = 3e-4
+    error = blender_difference(asset, truth, draco_tolerance)
+    print(f"draco_shapes.glb read: max |toolkit - Blender| {error:.3g} m")
+    assert error < draco_tolerance
+    glb, usdc = tmp_path / "out.glb", tmp_path / "out.usdc"
+    convert(source, [glb, usdc])
+    assert_valid(glb)
+    for out in (glb, usdc):
+        error = blender_difference(io.read(out), truth, draco_tolerance)
+        print(f"draco_shapes.glb -> {out.suffix}: max |toolkit - Blender| {error:.3g} m")
+        assert error < draco_tolerance
