@@ -131,7 +131,8 @@ def test_decoded_counts_must_match_the_accessors(compressed, tmp_path):
     doc, blob = _split(path)
     prim = doc["meshes"][0]["primitives"][5]
     prim["targets"] = [{"POSITION": prim["attributes"]["NORMAL"]}]
-    with pytest.raises(ReadError, match=r"primitives\[5\].*morph targets is not supported"):
+    with pytest.raises(ReadError, match=r"primitives\[5\].*morph targets is supported only with Draco.s "
+                                        r"sequential encoding"):
         io.read(_join(doc, blob, tmp_path / "targets.glb"))
     doc, blob = _split(path)
     doc["meshes"][0]["primitives"][1]["extensions"][EXT]["attributes"]["JOINTS_0"] = 17

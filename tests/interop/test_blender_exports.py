@@ -34,8 +34,8 @@ pytestmark = pytest.mark.skipif(not BPY_PYTHON.is_file(),
 @pytest.fixture(scope="module")
 def authored(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("blender-authored")
-    result = subprocess.run([str(BPY_PYTHON), str(SCRIPT), str(out), *CASES, "draco_shapes"], capture_output=True, text=True,
-                            timeout=600, check=False)
+    result = subprocess.run([str(BPY_PYTHON), str(SCRIPT), str(out), *CASES, "draco_shapes"],
+                            capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     return out
 
