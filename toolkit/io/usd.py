@@ -1187,10 +1187,21 @@ def _skeleton_world_samples(prim) -> Callable[[list[float]], np.ndarray] | None:
         return None
 
     def at(times: list[float]) -> np.ndarray:
-        codes = [Usd.TimeCode(t) for t in times] if times else [Usd.TimeCode.EarliestTime()]
-        return _to_numpy_matrices([UsdGeom.XformCache(c).GetLocalToWorldTransform(prim) for c in codes])
+        return _world_over_time(prim, [Usd.TimeCode(t) for t in times] if times else [Usd.TimeCode.EarliestTime()])
 
     return at
+
+
+def _world_over_time(prim, codes: list) -> np.ndarray:
+    """(F, 4, 4) local-to-world transforms of ``prim`` (the stage's space) at ``codes``, one XformCache moved in time."""
+    from pxr import UsdGeom
+
+    cache = UsdGeom.XformCache()
+    frames = []
+    for code in codes:
+        cache.SetTime(code)
+        frames.append(cache.GetLocalToWorldTransform(prim))
+    return _to_numpy_matrices(frames)
 
 
 def _with_neutral_joint(skeleton: Skeleton, animations: list[Animation], to_world: np.ndarray,
@@ -1240,8 +1251,7 @@ def _follows_joint(prim, skeleton: Skeleton | None, clip: Animation, tcps: float
     from ..ops.fk import forward_kinematics
 
     codes = clip.times * tcps
-    mesh_world = conv @ _to_numpy_matrices([UsdGeom.XformCache(Usd.TimeCode(float(c))).GetLocalToWorldTransform(prim)
-                                            for c in codes])
+    mesh_world = conv @ _world_over_time(prim, [Usd.TimeCode(float(c)) for c in codes])
     joints = forward_kinematics(skeleton, clip)  # (F, J, 4, 4), our space
     with np.errstate(all="ignore"):
         offsets = np.linalg.inv(joints) @ mesh_world[:, None]  # (F, J, 4, 4): constant for the followed joint
