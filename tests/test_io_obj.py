@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
+from obj_parse import parse_outcome
 from toolkit import io
 from toolkit.errors import ReadError
 from toolkit.io.obj import parse_obj, to_mesh, write_obj
@@ -126,16 +127,7 @@ def test_faces_read_in_bulk_equal_the_line_by_line_pass(lines):
     data, or its error."""
     from toolkit.io import obj
 
-    def outcome(read):
-        try:
-            data = read()
-        except ReadError as exc:
-            return ("error", str(exc))
-        arrays = [getattr(data, f) for f in ("positions", "texcoords", "counts", "corner_v", "corner_vt",
-                                              "polygon_group", "polygon_material")]
-        return [(a.dtype.str, a.shape, a.tobytes()) for a in arrays], data.group_names, data.material_names, \
-            data.mtllibs
 
     text = "\n".join(["v 0 1 0", "v 1 0 0", "v 0 0 1", "v 1 1 1", "vt 1 1", "vt 0 1", "vt 0 0"] + lines) + "\n"
-    exact = outcome(lambda: obj._parse_lines(obj.Path("mem.obj"), text.splitlines(), bulk_faces=False))
-    assert outcome(lambda: parse_obj("mem.obj", text=text)) == exact
+    exact = parse_outcome(lambda: obj._parse_lines(obj.Path("mem.obj"), text.splitlines(), bulk_faces=False))
+    assert parse_outcome(lambda: parse_obj("mem.obj", text=text)) == exact

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from conftest import FIXTURES
+from obj_parse import parse_outcome
 from toolkit.ops.arrays import median, percentile, sorted_unique
 
 FIGURE = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
@@ -131,21 +132,12 @@ _VERTEX_LINES = ["v 1 2 3", "v -0.5 1e3 +.25", "v\t1\t2\t3", "v 1 2 3 1", "v 1 2
 @given(st.lists(st.sampled_from(_VERTEX_LINES), max_size=25))
 def test_vertex_lines_read_in_bulk_equal_the_line_by_line_pass(lines):
     """parse_obj reads v/vt lines of exactly 3/2 numbers in bulk: the same data (or error) as line by line."""
-    from toolkit.errors import ReadError
     from toolkit.io import obj
 
-    def outcome(read):
-        try:
-            data = read()
-        except ReadError as exc:
-            return ("error", str(exc))
-        arrays = [getattr(data, f) for f in ("positions", "texcoords", "counts", "corner_v", "corner_vt",
-                                              "polygon_group", "polygon_material")]
-        return [(a.dtype.str, a.shape, a.tobytes()) for a in arrays], data.group_names, data.material_names
 
     text = "\n".join(["v 0 1 0", "v 1 0 0", "v 0 0 1", "vt 1 1", "vt 0 1", "vt 0 0"] + lines) + "\n"
-    exact = outcome(lambda: obj._parse_lines(obj.Path("mem.obj"), text.splitlines(), bulk_faces=False))
-    assert outcome(lambda: obj.parse_obj("mem.obj", text=text)) == exact
+    exact = parse_outcome(lambda: obj._parse_lines(obj.Path("mem.obj"), text.splitlines(), bulk_faces=False))
+    assert parse_outcome(lambda: obj.parse_obj("mem.obj", text=text)) == exact
 
 
 def test_vertex_lines_in_bulk_known_values():
