@@ -226,8 +226,9 @@ def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequ
     start = time.perf_counter()
     figure = read_options.pop("figure", None)
     is_usd = input.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz")
-    asset = io.read(input, fps=None if motion else fps, strict=strict, max_influences=max_influences or 4,
-                    **read_options, **({"figure": figure} if is_usd else {}))
+    asset = io.read_while_loading(input, outputs, fps=None if motion else fps, strict=strict,
+                                  max_influences=max_influences or 4, **read_options,
+                                  **({"figure": figure} if is_usd else {}))
     if figure is not None and not is_usd:
         try:
             asset = pick_figure(asset, figure)

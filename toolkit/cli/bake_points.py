@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     if args.chunk_frames is not None and args.chunk_frames < 1:
         raise UsageError(f"--chunk-frames must be at least 1, got {args.chunk_frames}")
     start = time.perf_counter()
-    asset = read_figure(args)
+    asset = read_figure(args, [args.output])
     if args.motion is not None:
         from ..pipeline import apply_motion
 

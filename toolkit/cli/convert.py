@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from .. import io
 from ..errors import UsageError
@@ -98,14 +98,17 @@ def import_options(args: argparse.Namespace) -> dict:
     return options
 
 
-def read_figure(args: argparse.Namespace) -> Asset:
+def read_figure(args: argparse.Namespace, outputs: Sequence[Path] = ()) -> Asset:
     """The input, narrowed to ``--figure`` when given: a USD skeleton at reading time (path, name or
-    index), any other format's root hierarchy afterwards (root joint name or index)."""
+    index), any other format's root hierarchy afterwards (root joint name or index). The libraries the
+    writers of ``outputs`` need load while it is read (:func:`toolkit.io.read_while_loading`)."""
     options = import_options(args)
     figure = options.pop("figure", None)
     is_usd = args.input.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz")
-    asset = io.read(args.input, fps=None if getattr(args, "motion", None) else getattr(args, "fps", None),
-                    strict=getattr(args, "strict", False), **options, **({"figure": figure} if is_usd else {}))
+    asset = io.read_while_loading(args.input, outputs,
+                                  fps=None if getattr(args, "motion", None) else getattr(args, "fps", None),
+                                  strict=getattr(args, "strict", False), **options,
+                                  **({"figure": figure} if is_usd else {}))
     if figure is not None and not is_usd:
         try:
             asset = pick_figure(asset, figure)

@@ -16,16 +16,18 @@ from __future__ import annotations
 import importlib
 import os
 import struct
+import sys
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from ..errors import InvalidInputError, ReadError, ToolkitError, UsageError, ValidationError, WriteError
 from ..model import Asset
 from ._atomic import write_files_atomically
 
-__all__ = ["Format", "format_for", "formats", "read", "register_format", "write", "write_files_atomically"]
+__all__ = ["Format", "format_for", "formats", "read", "read_while_loading", "register_format", "write",
+           "write_files_atomically"]
 
 #: Modules that register the built-in formats.
 BUILTIN_FORMAT_MODULES = ("toolkit.io.gltf", "toolkit.io.usd", "toolkit.io.obj", "toolkit.io.poser",
@@ -45,6 +47,9 @@ class Format:
     extensions: tuple[str, ...]
     reader: Callable[..., Asset] | None
     writer: Callable[..., None] | None
+    #: Modules its writer imports on first use that take a noticeable time to load (OpenUSD's):
+    #: :func:`read_while_loading` imports them while the input is read.
+    writer_libraries: tuple[str, ...] = ()
 
 
 _FORMATS: dict[str, Format] = {}
@@ -53,9 +58,14 @@ _loaded = False
 
 def register_format(name: str, extensions: tuple[str, ...], *,
                     reader: Callable[..., Asset] | None = None,
-                    writer: Callable[..., None] | None = None) -> None:
-    """Register a format for ``extensions`` (lower case, with the dot)."""
-    fmt = Format(name=name, extensions=tuple(extensions), reader=reader, writer=writer)
+                    writer: Callable[..., None] | None = None, writer_libraries: tuple[str, ...] = ()) -> None:
+    """Register a format for ``extensions`` (lower case, with the dot).
+
+    ``writer_libraries``: modules the writer imports lazily and that are slow to load (see
+    :func:`read_while_loading`).
+    """
+    fmt = Format(name=name, extensions=tuple(extensions), reader=reader, writer=writer,
+                 writer_libraries=tuple(writer_libraries))
     for ext in fmt.extensions:
         _FORMATS[ext] = fmt
 
@@ -128,6 +138,52 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
     fmt = format_for(path)
     if not path.is_file():
         raise ReadError("no such file", path=path)
+    return _read(fmt, path, options)
+
+
+def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.PathLike[str]],
+                       **options: Any) -> Asset:
+    """:func:`read`, while the libraries the writers of ``outputs`` need are imported beside it.
+
+    A fresh process that reads, say, a Poser figure and writes USD spends 0.17-0.2 s importing
+    OpenUSD before it can write. Where a child process can be forked (Linux, no other thread
+    running), the file is read in the child, on the other core, while this process imports the
+    writers' :attr:`Format.writer_libraries`; the asset comes back pickled, the child's log
+    records and :mod:`toolkit.safety` records are replayed here, and its errors are raised here.
+    If the child dies without a result, the file is read again here. Otherwise (nothing to load,
+    no fork, ``TOOLKIT_READ_IN_PROCESS=1``) this is :func:`read`.
+    """
+    path = Path(path)
+    fmt = format_for(path)
+    if not path.is_file():
+        raise ReadError("no such file", path=path)
+    from . import _child
+
+    libraries: list[str] = []
+    for output in outputs:
+        try:
+            writer = format_for(output, for_writing=True)
+        except ToolkitError:
+            continue   # the write reports it, after the read as before
+        if writer is not fmt:
+            libraries += [m for m in writer.writer_libraries if m not in sys.modules and m not in libraries]
+    if not libraries or not _child.can_fork():
+        return _read(fmt, path, options)
+
+    def load() -> None:
+        for module in libraries:
+            try:
+                importlib.import_module(module)
+            except ImportError:   # the writer raises MissingDependencyError when it runs
+                return
+
+    result = _child.run(_read, fmt, path, options, beside=load)
+    if isinstance(result, _child.ChildDied):
+        return _read(fmt, path, options)
+    return result
+
+
+def _read(fmt: Format, path: Path, options: dict[str, Any]) -> Asset:
     assert fmt.reader is not None  # format_for checked it
     from .. import safety
 

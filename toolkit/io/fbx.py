@@ -46,7 +46,6 @@ import ctypes
 import gc
 import logging
 import os
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -54,7 +53,7 @@ import numpy as np
 
 from ..ops.mapping import canonicalize_names
 from ..conventions import DEFAULT_FPS
-from ..errors import MissingDependencyError, ReadError, ToolkitError, UsageError, ValidationError
+from ..errors import MissingDependencyError, ReadError, UsageError
 from ..limits import limit
 from ..model.skeleton import unique_names
 from ..model import Animation, Asset, BlendShape, Material, Mesh, Skeleton, Skin
@@ -62,7 +61,7 @@ from ..model.blendshape import Inbetween
 from ..ops.geometry import triangulate_polygons, unit_normals, vertex_normals
 from ..ops.weights import compact_influences, weight_sum_problem
 from ..transforms import compose_trs, decompose_trs, invert_affine, make_sign_continuous
-from . import register_format
+from . import _child, register_format
 
 log = logging.getLogger(__name__)
 
@@ -72,8 +71,6 @@ MAX_FBX_BYTES = 2 * 1024 ** 3
 MAX_FBX_NODES = 200_000
 #: Largest number of samples (frames x animated nodes) taken from one file.
 MAX_FBX_SAMPLES = 50_000_000
-#: Set in a forked reading child (see :func:`_read_in_child`).
-_CHILD: dict[str, Any] = {"active": False, "warnings": []}
 #: Image files a texture may name (others are ignored: the writers embed PNG/JPEG only).
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
@@ -162,10 +159,7 @@ class _Reader:
 
     def warn(self, message: str) -> None:
         self.report.append(message)
-        if _CHILD["active"]:
-            _CHILD["warnings"].append(message)  # logged by the parent: a forked child takes no locks
-        else:
-            log.warning("%s: %s", self.path, message)
+        log.warning("%s: %s", self.path, message)
 
     # -- hierarchy ---------------------------------------------------------------------------------
     def nodes(self) -> None:
@@ -639,9 +633,13 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
     if size == 0:
         raise ReadError("empty file, not FBX", path=path)
     _ufbx()
-    if hasattr(os, "fork") and os.environ.get("TOOLKIT_FBX_IN_PROCESS") != "1":
+    if hasattr(os, "fork") and os.environ.get("TOOLKIT_FBX_IN_PROCESS") != "1" and not _child.in_child():
         _warm()
-        return _read_in_child(path, fps, clip, strict)
+        result = _child.run(_read_here, path, fps, clip, strict, disable_gc=True)
+        if isinstance(result, _child.ChildDied):
+            raise ReadError(f"the FBX reader (ufbx) failed on this file ({result.cause}); it is malformed or not FBX",
+                            path=path)
+        return result
     return _read_here(path, fps, clip, strict)
 
 
@@ -675,65 +673,6 @@ def _read_here(path: Path, fps: float | None, clip: str | int | None, strict: bo
             # collector's reach for good, then collect again as before.
             gc.freeze()
             gc.enable()
-
-
-def _read_in_child(path: Path, fps: float | None, clip: str | int | None, strict: bool) -> Asset:
-    """Run :func:`_read_here` in a forked child; the asset (or the error) comes back pickled."""
-    read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # pragma: no cover - runs in the child, which never returns
-        status = 0
-        try:
-            os.close(read_end)
-            gc.disable()  # the bindings' element cache must never be walked by the collector
-            _CHILD["active"] = True
-            try:
-                result: tuple = ("ok", _read_here(path, fps, clip, strict), _CHILD["warnings"])
-            except ToolkitError as exc:
-                result = ("error", type(exc).__name__, exc.message, exc.path, exc.where)
-            except Exception as exc:  # noqa: BLE001 - sent to the parent, which raises a ReadError
-                result = ("error", "ReadError", f"malformed FBX file ({type(exc).__name__}: {exc})",
-                          str(path), None)
-            data = pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
-            view = memoryview(data)
-            while view:
-                view = view[os.write(write_end, view):]
-        except BaseException:  # noqa: BLE001
-            status = 1
-        finally:
-            os._exit(status)  # no finalizers, no atexit handlers, no flushing the parent's buffers
-    os.close(write_end)
-    chunks = []
-    with os.fdopen(read_end, "rb") as pipe:
-        while chunk := pipe.read(1 << 20):
-            chunks.append(chunk)
-    _, status = os.waitpid(pid, 0)
-    if not chunks:
-        cause = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
-                 else f"exit status {os.WEXITSTATUS(status)}")
-        raise ReadError(f"the FBX reader (ufbx) failed on this file ({cause}); it is malformed or not FBX",
-                        path=path)
-    result = pickle.loads(b"".join(chunks))
-    if result[0] == "error":
-        _, kind, message, where_path, where = result
-        error = {"UsageError": UsageError, "ValidationError": ValidationError,
-                 "MissingDependencyError": MissingDependencyError}.get(kind, ReadError)
-        raise error(message, path=where_path or path, where=where)
-    for message in result[2]:
-        log.warning("%s: %s", path, message)
-    return _refrozen(result[1])
-
-
-def _refrozen(asset: Asset) -> Asset:
-    """The model's arrays are read-only; pickling does not keep that flag, so set it again."""
-    parts = [asset.skeleton, *asset.meshes, *asset.skins, *asset.animations]
-    for part in parts:
-        if part is None:
-            continue
-        for value in vars(part).values():
-            if isinstance(value, np.ndarray):
-                value.setflags(write=False)
-    return asset
 
 
 register_format("fbx", (".fbx",), reader=read)

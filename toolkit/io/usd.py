@@ -1800,4 +1800,6 @@ def _bake_points(layers: "_StageLayers", path: str | Path, time_codes: list[floa
     return {k: np.stack(v) for k, v in out.items()}
 
 
-register_format("usd", (".usd", ".usda", ".usdc", ".usdz"), reader=read, writer=write)
+register_format("usd", (".usd", ".usda", ".usdc", ".usdz"), reader=read, writer=write,
+                writer_libraries=tuple(f"pxr.{name}" for name in ("Gf", "Sdf", "Usd", "UsdGeom", "UsdShade", "UsdSkel",
+                                                                    "Vt")))

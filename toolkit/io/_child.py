@@ -1,0 +1,207 @@
+"""Running one reader call in a forked child process, its result (or its error) sent back pickled.
+
+Two uses:
+
+- isolation: a native parser (ufbx) that may crash on a hostile file crashes the child, and the
+  caller turns that into a :class:`~toolkit.errors.ReadError` (``toolkit.io.fbx``);
+- overlap: the caller does other work while the child reads, on the other core; the CLI's
+  ``convert`` loads OpenUSD (0.17-0.2 s) while a Poser figure or a glTF file is being parsed
+  (:func:`toolkit.io.read_while_loading`).
+
+What the child logs, and what it records in the :mod:`toolkit.safety` session (files read,
+references left out), is handed back and replayed in the caller, in order, through the caller's
+own loggers and session: the child never writes to the caller's log handlers or streams.
+"""
+from __future__ import annotations
+
+import gc
+import io
+import logging
+import os
+import pickle
+import signal
+import sys
+import threading
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from .. import safety
+from ..errors import ToolkitError
+
+#: Set to "1" to run every reader in the calling process (no fork for overlap or isolation).
+IN_PROCESS_ENV = "TOOLKIT_READ_IN_PROCESS"
+
+_IN_CHILD = False
+
+
+@dataclass(frozen=True)
+class ChildDied:
+    """The child ended without sending a result: a signal, an exit status, or a result that could not be pickled."""
+
+    cause: str
+
+
+def in_child() -> bool:
+    """Whether this process is such a child (a reader that would fork for isolation can run in place)."""
+    return _IN_CHILD
+
+
+def can_fork() -> bool:
+    """Whether a child may be forked here: Linux, not disabled, and no other Python thread running.
+
+    Forking a process that runs other threads can leave locks they hold locked forever in the child.
+    """
+    return (sys.platform.startswith("linux") and hasattr(os, "fork") and os.environ.get(IN_PROCESS_ENV) != "1"
+            and threading.active_count() == 1 and not _IN_CHILD)
+
+
+class _Collector(logging.Handler):
+    """Keeps the child's log records, made picklable (message formatted, no arguments or traceback objects)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.NOTSET)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        record.msg = record.getMessage()
+        record.args = None
+        if record.exc_info:
+            record.exc_text = logging.Formatter().formatException(record.exc_info)
+            record.exc_info = None
+        self.records.append(record)
+
+
+def _read_only_array(data: bytes, dtype: str, shape: tuple[int, ...]) -> np.ndarray:
+    array = np.frombuffer(data, dtype=dtype).reshape(shape).copy()
+    array.setflags(write=False)
+    return array
+
+
+class _Pickler(pickle.Pickler):
+    """Pickles read-only arrays as read-only (numpy's own pickling makes every array writable again)."""
+
+    def reducer_override(self, obj: Any) -> Any:
+        if type(obj) is np.ndarray and not obj.flags.writeable and not obj.dtype.hasobject:
+            return _read_only_array, (obj.tobytes(), obj.dtype.str, obj.shape)
+        return NotImplemented
+
+
+def _dumps(value: Any) -> bytes:
+    buffer = io.BytesIO()
+    _Pickler(buffer, protocol=pickle.HIGHEST_PROTOCOL).dump(value)
+    return buffer.getvalue()
+
+
+def _collect_logs() -> _Collector:
+    """In the child: every record goes to one collector at the root, none to the inherited handlers."""
+    collector = _Collector()
+    manager = logging.root.manager
+    for logger in [logging.root, *manager.loggerDict.values()]:
+        if isinstance(logger, logging.Logger):
+            logger.handlers = []
+            if logger is not logging.root:
+                logger.propagate = True
+    logging.root.addHandler(collector)
+    return collector
+
+
+def run(function: Callable[..., Any], *args: Any, beside: Callable[[], None] | None = None,
+        disable_gc: bool = False) -> Any:
+    """``function(*args)`` in a forked child; its return value here, or its ToolkitError raised here.
+
+    Parameters
+    ----------
+    function
+        Called in the child. Its return value must pickle.
+    beside
+        Called here while the child works.
+    disable_gc
+        Keep the cyclic collector off in the child (bindings whose objects it must never walk).
+
+    Returns
+    -------
+    The child's return value (its read-only arrays still read-only), or a :class:`ChildDied` when the child ended without a result (killed by a
+    signal, an exception other than a :class:`ToolkitError`, a result that cannot be pickled).
+    """
+    session = safety.current()
+    outside_before = len(session.outside) if session is not None else 0
+    sys.stdout.flush()
+    sys.stderr.flush()
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - runs in the child, which never returns
+        _child_main(function, args, read_end, write_end, disable_gc, outside_before)
+    os.close(write_end)
+    reaped = False
+    try:
+        if beside is not None:
+            beside()
+        chunks = []
+        with os.fdopen(read_end, "rb") as pipe:
+            while chunk := pipe.read(1 << 20):
+                chunks.append(chunk)
+        _, status = os.waitpid(pid, 0)
+        reaped = True
+    finally:
+        if not reaped:   # the caller was interrupted: the child's work is not wanted any more
+            try:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+            except OSError:
+                pass
+    if not chunks:
+        return ChildDied(f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
+                         else f"exit status {os.WEXITSTATUS(status)}")
+    try:
+        kind, value, records, files_read, outside = pickle.loads(b"".join(chunks))
+    except Exception as exc:  # noqa: BLE001 - an incomplete message: the child died while sending
+        return ChildDied(f"an unreadable result ({type(exc).__name__})")
+    if session is not None:
+        session.read.update(files_read)
+        session.outside.extend(outside)
+    for record in records:
+        logger = logging.getLogger(record.name)
+        if logger.isEnabledFor(record.levelno):
+            logger.handle(record)
+    if kind == "error":
+        raise value
+    if kind == "died":
+        return ChildDied(value)
+    return value
+
+
+def _child_main(function: Callable[..., Any], args: tuple, read_end: int, write_end: int, disable_gc: bool,
+                outside_before: int) -> None:  # pragma: no cover - runs in the child
+    global _IN_CHILD
+    status = 0
+    try:
+        os.close(read_end)
+        _IN_CHILD = True
+        gc.freeze()   # the child's collections then leave the inherited objects (and their pages) alone
+        if disable_gc:
+            gc.disable()
+        collector = _collect_logs()
+        message: tuple
+        try:
+            message = ("ok", function(*args))
+        except ToolkitError as exc:
+            message = ("error", exc)
+        except BaseException as exc:  # noqa: BLE001 - the caller decides (read again in place, or refuse)
+            message = ("died", f"{type(exc).__name__}: {exc}")
+        session = safety.current()
+        files_read = set(session.read) if session is not None else set()
+        outside = list(session.outside[outside_before:]) if session is not None else []
+        try:
+            data = _dumps((*message, collector.records, files_read, outside))
+        except Exception as exc:  # noqa: BLE001 - e.g. a result holding an object that does not pickle
+            data = pickle.dumps(("died", f"the result does not pickle ({type(exc).__name__}: {exc})",
+                                 collector.records, files_read, outside), protocol=pickle.HIGHEST_PROTOCOL)
+        view = memoryview(data)
+        while view:
+            view = view[os.write(write_end, view):]
+    except BaseException:  # noqa: BLE001
+        status = 1
+    finally:
+        os._exit(status)  # no finalizers, no atexit handlers, no flushing the parent's buffers
