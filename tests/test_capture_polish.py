@@ -93,3 +93,18 @@ def test_points_seen_by_fewer_than_two_views_are_untouched(points):
     # The rest pulled back the 5 cm, to the same minimum as from the DLT.
     dlt = triangulate_views(cams, views, BODY25, polish=False).points
     assert np.abs(out[:, 4:] - polish_points(cams, pixels, weights, dlt)[:, 4:]).max() < 1e-6
+
+
+def test_points_behind_a_camera_they_use_are_untouched(points):
+    cams = ring_cameras()
+    views = observe(cams, points, noise=2.0)
+    pixels = np.stack([v[..., :2] for v in views], axis=2)
+    start = points + 0.05
+    weights = np.ones(pixels.shape[:3])
+    center = -cams[0].R.T @ cams[0].t
+    start[:, 3] = center - 0.5 * cams[0].R[2]            # half a meter behind camera 0: a mirrored pixel
+    start[:, 4] = center + 1e-9 * cams[0].R[0]           # beside its center, in its center plane
+    assert not cams[0].in_front(start[:, 3:5]).any() and cams[1].in_front(start[:, 3]).all()
+    out = polish_points(cams, pixels, weights, start)
+    assert np.array_equal(out[:, 3:5], start[:, 3:5])
+    assert np.abs(out[:, 5:] - points[:, 5:]).max() < np.abs(start[:, 5:] - points[:, 5:]).max()

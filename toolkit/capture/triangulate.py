@@ -67,8 +67,9 @@ def polish_points(cameras: Sequence[Camera], pixels: np.ndarray, weights: np.nda
     ``sqrt(w_v)``, per view it uses), whose Jacobian is one forward-difference step per
     coordinate through :meth:`Camera.project` (so lens distortion is included). The
     points are independent, so their sum is minimised where each point's own error is.
-    Points seen by fewer than two views, not finite, or projecting to a non-finite pixel
-    are returned as they are.
+    Points seen by fewer than two views, not finite, or without a pixel in a view they use
+    (at or behind a pinhole camera's center plane, :meth:`Camera.in_front`) are returned as
+    they are.
 
     Parameters
     ----------
@@ -109,7 +110,10 @@ def polish_points(cameras: Sequence[Camera], pixels: np.ndarray, weights: np.nda
         by_view = [np.nonzero(obs_v == v)[0] for v in range(V)]
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             base0 = project(X0[obs_n])
-        bad = np.unique(obs_n[~np.all(np.isfinite(base0), axis=-1)])   # on a camera's plane, say: left alone
+            seen = np.all(np.isfinite(base0), axis=-1)
+            for v in range(V):
+                seen[by_view[v]] &= cameras[v].in_front(X0[obs_n[by_view[v]]])
+        bad = np.unique(obs_n[~seen])   # at or behind a camera it uses, say: left alone
         if not bad.size:
             break
         live[tuple(np.argwhere(live)[bad].T)] = False

@@ -13,6 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: Nearest distance in front of a pinhole camera's center plane at which a point has a pixel (meters).
+MIN_DEPTH = 1e-6
+
 #: The paper's two orthogonal views, world -> camera rotations.
 FRONT_R = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])   # at +Z looking back along -Z
 SIDE_R = np.array([[0.0, 0, -1], [0, -1, 0], [-1, 0, 0]])   # at +X looking along -X
@@ -30,6 +33,18 @@ class Camera:
     K: np.ndarray | None = None
     dist: np.ndarray | None = None
     scale: float | None = None
+
+    def in_front(self, points: np.ndarray) -> np.ndarray:
+        """Whether world points (..., 3) have a pixel in this view: (...,) bool.
+
+        A pinhole camera sees only points more than :data:`MIN_DEPTH` in front of its center plane
+        (behind it, or at its center, the projection is a mirrored or an unbounded pixel whose value
+        depends on rounding); an orthographic one sees every point.
+        """
+        p = np.asarray(points, dtype=np.float64)
+        if self.model == "orthographic":
+            return np.ones(p.shape[:-1], dtype=bool)
+        return (p @ self.R[2] + self.t[2]) > MIN_DEPTH
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """Pixels (..., 2) of world points (..., 3)."""
