@@ -21,8 +21,15 @@ from toolkit.model import Asset
 FIGURE = FIXTURES / "poser" / "Runtime" / "Libraries" / "Character" / "toolkit" / "humanoid.cr2"
 WAVE_GLB = FIXTURES / "humanoid-wave.glb"
 
-needs_fork = pytest.mark.skipif(not _child.can_fork(), reason="reading in a child needs Linux's fork and no "
-                                                               "other thread running")
+needs_fork = pytest.mark.skipif(not sys.platform.startswith("linux") or os.environ.get(_child.IN_PROCESS_ENV) == "1",
+                                reason="reading in a child needs Linux's fork (and no TOOLKIT_READ_IN_PROCESS=1)")
+
+
+@pytest.fixture
+def one_thread(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Earlier tests can leave idle threads behind (dask's offload thread), which rule out forking; the
+    tests of the child itself count only this one."""
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
 
 
 def _arrays(value: object) -> list[np.ndarray]:
@@ -62,7 +69,7 @@ def _assert_same(a: object, b: object, where: str = "asset") -> None:
 
 @needs_fork
 @pytest.mark.parametrize("source", [FIGURE, WAVE_GLB], ids=["poser", "glb"])
-def test_the_child_reads_the_same_asset_with_read_only_arrays(source: Path, tmp_path: Path) -> None:
+def test_the_child_reads_the_same_asset_with_read_only_arrays(source: Path, tmp_path: Path, one_thread) -> None:
     here = io.read(source)
     there = io.read_while_loading(source, [tmp_path / "out.usdc"])
     _assert_same(there, here)   # the arrays' writeable flags included
@@ -101,7 +108,8 @@ def test_formats(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
 
 
 @needs_fork
-def test_logs_and_session_of_the_child_are_replayed_here(test_formats, caplog: pytest.LogCaptureFixture) -> None:
+def test_logs_and_session_of_the_child_are_replayed_here(test_formats, caplog: pytest.LogCaptureFixture,
+                                                        one_thread) -> None:
     source, output, library, _ = test_formats
     with caplog.at_level(logging.WARNING, logger="toolkit.io.forktest"), safety.session() as session:
         asset = io.read_while_loading(source, [output])
@@ -116,7 +124,7 @@ def test_logs_and_session_of_the_child_are_replayed_here(test_formats, caplog: p
 
 
 @needs_fork
-def test_an_error_in_the_child_is_raised_here_as_it_was(test_formats) -> None:
+def test_an_error_in_the_child_is_raised_here_as_it_was(test_formats, one_thread) -> None:
     source, output, _, behaviour = test_formats
     behaviour["action"] = "error"
     with pytest.raises(ReadError) as caught:
@@ -126,7 +134,7 @@ def test_an_error_in_the_child_is_raised_here_as_it_was(test_formats) -> None:
 
 
 @needs_fork
-def test_a_child_that_dies_is_read_again_here(test_formats) -> None:
+def test_a_child_that_dies_is_read_again_here(test_formats, one_thread) -> None:
     source, output, _, behaviour = test_formats
     behaviour["action"] = "die"
     asset = io.read_while_loading(source, [output])
