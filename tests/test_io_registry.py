@@ -1,4 +1,6 @@
 import os
+import shutil
+import sys
 
 import pytest
 
@@ -40,3 +42,48 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
 def test_missing_folder_is_a_write_error(tmp_path, figure):
     with pytest.raises(WriteError, match="does not exist"):
         io.write(figure, tmp_path / "no" / "a.glb")
+
+
+def _deleted_files_open_here(name: str) -> list[str]:
+    links = []
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            links.append(os.readlink(f"/proc/self/fd/{fd}"))
+        except OSError:
+            pass
+    return [link for link in links if name in link and link.endswith("(deleted)")]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or shutil.which("cat") is None,
+                    reason="the helper process is `cat`, and /proc/self/fd lists open files on Linux")
+def test_a_large_replaced_file_is_freed_by_a_helper_and_nothing_is_left(tmp_path, monkeypatch):
+    from toolkit.io import _atomic
+
+    monkeypatch.setattr(_atomic, "DEFERRED_FREE_BYTES", 1 << 20)
+    target = tmp_path / "cache.npz"
+    target.write_bytes(b"o" * (2 << 20))
+    old_inode = target.stat().st_ino
+    staged = tmp_path / ".cache.npz.tmp"
+    staged.write_bytes(b"new")
+    _atomic._reap_keepers(block=True)
+    _atomic.replace_file(staged, target)
+    assert target.read_bytes() == b"new" and sorted(tmp_path.iterdir()) == [target]
+    assert len(_atomic._keepers) == 1                                # a helper took the old file
+    assert _deleted_files_open_here("cache.npz") == []               # and this process holds none of it
+    _atomic._reap_keepers(block=True)
+    assert _atomic._keepers == []
+    assert target.stat().st_ino != old_inode
+
+    # Small files, and files with another name, are replaced plainly; a failed rename keeps the old file.
+    write_files_atomically({target: b"x" * 100})
+    assert _atomic._keepers == [] and target.read_bytes() == b"x" * 100
+    big = b"b" * (2 << 20)
+    target.write_bytes(big)
+    os.link(target, tmp_path / "other-name")
+    write_files_atomically({target: b"y"})
+    assert _atomic._keepers == [] and (tmp_path / "other-name").read_bytes() == big
+    (tmp_path / "other-name").unlink()
+    target.write_bytes(big)
+    with pytest.raises(FileNotFoundError):
+        _atomic.replace_file(tmp_path / "missing", target)
+    assert target.read_bytes() == big and _atomic._keepers == [] and _deleted_files_open_here("cache.npz") == []

@@ -42,7 +42,7 @@ from ..limits import limit
 from ..ops.weights import compact_influences, weight_sum_problem
 from ..transforms import decompose_trs, make_sign_continuous
 from . import register_format
-from ._atomic import write_files_atomically
+from ._atomic import replace_file, write_files_atomically
 
 log = logging.getLogger(__name__)
 
@@ -622,7 +622,7 @@ def _install(final: Path, path: Path, folder: Path, files: dict[str, bytes]) -> 
     staged = folder / f".{path.name}.{os.getpid()}.tmp"
     shutil.move(str(final), staged)
     try:
-        os.replace(staged, path)
+        replace_file(staged, path)
     except OSError as exc:
         staged.unlink(missing_ok=True)
         raise WriteError(f"cannot write: {exc.strerror}", path=path) from exc
