@@ -96,3 +96,34 @@ def test_trs_roundtrip_and_inverse(rng):
 def test_bad_order_is_a_usage_error():
     with pytest.raises(UsageError, match="unknown Euler order 'ZZY'"):
         euler_to_matrix([0, 0, 0], "ZZY")
+
+
+def _decompose_by_svd(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """decompose_trs as it was: every matrix through the polar decomposition."""
+    from toolkit.transforms import matrix_to_quat
+
+    linear = m[..., :3, :3]
+    scale = np.linalg.norm(linear, axis=-2)
+    scale[..., 0] = np.where(np.linalg.det(linear) < 0, -scale[..., 0], scale[..., 0])
+    rotation = linear / np.where(np.abs(scale) < 1e-12, 1.0, scale)[..., None, :]
+    u, _, vt = np.linalg.svd(rotation)
+    return m[..., :3, 3], matrix_to_quat(u @ vt), scale
+
+
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_decompose_skips_the_svd_only_where_it_changes_nothing(seed, shear):
+    rng = np.random.default_rng(seed)
+    rotations = Rotation.random(64, random_state=seed).as_matrix()
+    scales = rng.uniform(0.01, 100.0, (64, 3)) * rng.choice([-1.0, 1.0], (64, 1))
+    m = np.tile(np.eye(4), (64, 1, 1))
+    m[:, :3, :3] = rotations * scales[:, None, :]
+    m[:, :3, 3] = rng.normal(size=(64, 3))
+    if shear:
+        m[::3, 0, 1] += rng.uniform(0.01, 0.5, len(m[::3]))   # every third matrix sheared
+    t, q, s = decompose_trs(m)
+    t0, q0, s0 = _decompose_by_svd(m)
+    assert np.array_equal(t, t0) and np.array_equal(s, s0)
+    aligned = q0 * np.sign(np.sum(q * q0, axis=-1))[:, None]
+    assert np.abs(q - aligned).max() < 1e-11                              # the same rotation
+    if shear:
+        assert np.array_equal(q[::3], q0[::3])                            # sheared ones: the polar one exactly

@@ -278,6 +278,11 @@ def compose_trs(translation: np.ndarray | None = None, rotation: np.ndarray | No
     return m
 
 
+#: Largest deviation of ``R^T R`` from the identity that :func:`decompose_trs` takes as a rotation as it is
+#: (its quaternion then differs from the polar decomposition's by about this much).
+ORTHONORMAL_TOLERANCE = 1e-12
+
+
 def decompose_trs(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Translations, quaternions ``(x, y, z, w)`` and scales of ``T @ R @ S`` matrices.
 
@@ -299,9 +304,15 @@ def decompose_trs(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     scale[..., 0] = np.where(det < 0, -scale[..., 0], scale[..., 0])
     safe = np.where(np.abs(scale) < 1e-12, 1.0, scale)
     rotation = linear / safe[..., None, :]
-    # Re-orthonormalize (removes shear and rounding) through the polar decomposition.
-    u, _, vt = np.linalg.svd(rotation)
-    rotation = u @ vt
+    # Re-orthonormalize (removes shear and rounding) through the polar decomposition, where it is
+    # not orthonormal already: most matrices come from rotations and scales, and a batch of
+    # 3x3 SVDs was most of the time of reading 250 frames x 56 joints of USD animation.
+    gram = np.einsum("...ki,...kj->...ij", rotation, rotation)
+    skewed = ~(np.abs(gram - np.eye(3)).max(axis=(-2, -1)) <= ORTHONORMAL_TOLERANCE)
+    if skewed.any():
+        u, _, vt = np.linalg.svd(rotation[skewed])
+        rotation = rotation.copy()
+        rotation[skewed] = u @ vt
     return translation, matrix_to_quat(rotation), scale
 
 
