@@ -158,3 +158,10 @@ def test_no_child_without_libraries_to_load_or_with_threads_or_when_disabled(tes
         stop.set()
         worker.join()
     assert library not in sys.modules or sys.modules[library].LOADED_IN == os.getpid()
+
+
+@needs_fork
+def test_libraries_named_by_the_caller_load_beside_the_read(test_formats, one_thread) -> None:
+    source, _, library, _ = test_formats
+    asset = io.read_while_loading(source, libraries=[library])   # no output: what `inspect` does with pyvista
+    assert asset.metadata["read_in"] != os.getpid() and sys.modules[library].LOADED_IN == os.getpid()

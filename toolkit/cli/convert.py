@@ -98,14 +98,15 @@ def import_options(args: argparse.Namespace) -> dict:
     return options
 
 
-def read_figure(args: argparse.Namespace, outputs: Sequence[Path] = ()) -> Asset:
+def read_figure(args: argparse.Namespace, outputs: Sequence[Path] = (), libraries: Sequence[str] = ()) -> Asset:
     """The input, narrowed to ``--figure`` when given: a USD skeleton at reading time (path, name or
     index), any other format's root hierarchy afterwards (root joint name or index). The libraries the
-    writers of ``outputs`` need load while it is read (:func:`toolkit.io.read_while_loading`)."""
+    writers of ``outputs`` need, and ``libraries``, load while it is read
+    (:func:`toolkit.io.read_while_loading`)."""
     options = import_options(args)
     figure = options.pop("figure", None)
     is_usd = args.input.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz")
-    asset = io.read_while_loading(args.input, outputs,
+    asset = io.read_while_loading(args.input, outputs, libraries=libraries,
                                   fps=None if getattr(args, "motion", None) else getattr(args, "fps", None),
                                   strict=getattr(args, "strict", False), **options,
                                   **({"figure": figure} if is_usd else {}))

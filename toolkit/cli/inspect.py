@@ -63,7 +63,7 @@ def _times(ins: Inspector, frames: str | None) -> np.ndarray | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    asset = read_figure(args)
+    asset = read_figure(args, libraries=("pyvista",))   # VTK takes 0.5-0.9 s to load: beside the read
     if args.motion is not None:
         from ..pipeline import apply_motion
 

@@ -141,9 +141,9 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
     return _read(fmt, path, options)
 
 
-def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.PathLike[str]],
-                       **options: Any) -> Asset:
-    """:func:`read`, while the libraries the writers of ``outputs`` need are imported beside it.
+def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.PathLike[str]] = (), *,
+                       libraries: Sequence[str] = (), **options: Any) -> Asset:
+    """:func:`read`, while the libraries the writers of ``outputs`` need (and ``libraries``) are imported beside it.
 
     A fresh process that reads, say, a Poser figure and writes USD spends 0.17-0.2 s importing
     OpenUSD before it can write. Where a child process can be forked (Linux, no other thread
@@ -159,19 +159,19 @@ def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.
         raise ReadError("no such file", path=path)
     from . import _child
 
-    libraries: list[str] = []
+    to_load = [m for m in dict.fromkeys(libraries) if m not in sys.modules]
     for output in outputs:
         try:
             writer = format_for(output, for_writing=True)
         except ToolkitError:
             continue   # the write reports it, after the read as before
         if writer is not fmt:
-            libraries += [m for m in writer.writer_libraries if m not in sys.modules and m not in libraries]
-    if not libraries or not _child.can_fork():
+            to_load += [m for m in writer.writer_libraries if m not in sys.modules and m not in to_load]
+    if not to_load or not _child.can_fork():
         return _read(fmt, path, options)
 
     def load() -> None:
-        for module in libraries:
+        for module in to_load:
             try:
                 importlib.import_module(module)
             except ImportError:   # the writer raises MissingDependencyError when it runs
