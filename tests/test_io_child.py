@@ -141,14 +141,23 @@ def test_a_child_that_dies_is_read_again_here(test_formats, one_thread) -> None:
     assert asset.metadata["read_in"] == os.getpid()
 
 
-def test_no_child_without_libraries_to_load_or_with_threads_or_when_disabled(test_formats,
-                                                                             monkeypatch: pytest.MonkeyPatch) -> None:
-    source, output, library, _ = test_formats
+@needs_fork
+def test_no_child_without_libraries_to_load_for_large_inputs_or_when_disabled(test_formats, one_thread,
+                                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    source, output, _, _ = test_formats
+    assert io.read_while_loading(source, [output]).metadata["read_in"] != os.getpid()   # the control case
     # A .glb writer loads nothing slow: read here.
     assert io.read_while_loading(source, [output.with_suffix(".glb")]).metadata["read_in"] == os.getpid()
+    limit = io.CHILD_READ_MAX_BYTES
+    monkeypatch.setattr(io, "CHILD_READ_MAX_BYTES", 0)   # a large input is read here too
+    assert io.read_while_loading(source, [output]).metadata["read_in"] == os.getpid()
+    monkeypatch.setattr(io, "CHILD_READ_MAX_BYTES", limit)
     monkeypatch.setenv(_child.IN_PROCESS_ENV, "1")
     assert io.read_while_loading(source, [output]).metadata["read_in"] == os.getpid()
-    monkeypatch.delenv(_child.IN_PROCESS_ENV)
+
+
+def test_no_child_while_another_thread_runs(test_formats) -> None:
+    source, output, library, _ = test_formats
     stop = threading.Event()
     worker = threading.Thread(target=stop.wait)
     worker.start()
@@ -157,7 +166,6 @@ def test_no_child_without_libraries_to_load_or_with_threads_or_when_disabled(tes
     finally:
         stop.set()
         worker.join()
-    assert library not in sys.modules or sys.modules[library].LOADED_IN == os.getpid()
 
 
 @needs_fork

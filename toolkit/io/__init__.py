@@ -141,6 +141,11 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
     return _read(fmt, path, options)
 
 
+#: Larger inputs are read in this process by :func:`read_while_loading`: the asset would be pickled
+#: and held twice while it crosses, for a gain that does not grow with the file (the libraries' import).
+CHILD_READ_MAX_BYTES = 256 * 2**20
+
+
 def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.PathLike[str]] = (), *,
                        libraries: Sequence[str] = (), **options: Any) -> Asset:
     """:func:`read`, while the libraries the writers of ``outputs`` need (and ``libraries``) are imported beside it.
@@ -167,14 +172,14 @@ def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.
             continue   # the write reports it, after the read as before
         if writer is not fmt:
             to_load += [m for m in writer.writer_libraries if m not in sys.modules and m not in to_load]
-    if not to_load or not _child.can_fork():
+    if not to_load or not _child.can_fork() or path.stat().st_size > CHILD_READ_MAX_BYTES:
         return _read(fmt, path, options)
 
     def load() -> None:
         for module in to_load:
             try:
                 importlib.import_module(module)
-            except ImportError:   # the writer raises MissingDependencyError when it runs
+            except Exception:   # noqa: BLE001 - the writer reports it (MissingDependencyError) when it runs
                 return
 
     result = _child.run(_read, fmt, path, options, beside=load)

@@ -138,10 +138,7 @@ def run(function: Callable[..., Any], *args: Any, beside: Callable[[], None] | N
     try:
         if beside is not None:
             beside()
-        chunks = []
-        with os.fdopen(read_end, "rb") as pipe:
-            while chunk := pipe.read(1 << 20):
-                chunks.append(chunk)
+        data = _receive(read_end)
         _, status = os.waitpid(pid, 0)
         reaped = True
     finally:
@@ -151,13 +148,14 @@ def run(function: Callable[..., Any], *args: Any, beside: Callable[[], None] | N
                 os.waitpid(pid, 0)
             except OSError:
                 pass
-    if not chunks:
+    if data is None:
         return ChildDied(f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
                          else f"exit status {os.WEXITSTATUS(status)}")
     try:
-        kind, value, records, files_read, outside = pickle.loads(b"".join(chunks))
-    except Exception as exc:  # noqa: BLE001 - an incomplete message: the child died while sending
+        kind, value, records, files_read, outside = pickle.loads(data)
+    except Exception as exc:  # noqa: BLE001 - a message that does not unpickle
         return ChildDied(f"an unreadable result ({type(exc).__name__})")
+    del data
     if session is not None:
         session.read.update(files_read)
         session.outside.extend(outside)
@@ -170,6 +168,22 @@ def run(function: Callable[..., Any], *args: Any, beside: Callable[[], None] | N
     if kind == "died":
         return ChildDied(value)
     return value
+
+
+def _receive(read_end: int) -> bytearray | None:
+    """The child's whole message (its length first, 8 bytes), or None when it ended without one."""
+    with os.fdopen(read_end, "rb") as pipe:
+        header = pipe.read(8)
+        if len(header) < 8:
+            return None
+        data = bytearray(int.from_bytes(header, "little"))
+        view = memoryview(data)
+        while view:
+            got = pipe.readinto(view)
+            if not got:
+                return None   # cut short: the child died while sending
+            view = view[got:]
+    return data
 
 
 def _child_main(function: Callable[..., Any], args: tuple, read_end: int, write_end: int, disable_gc: bool,
@@ -198,9 +212,10 @@ def _child_main(function: Callable[..., Any], args: tuple, read_end: int, write_
         except Exception as exc:  # noqa: BLE001 - e.g. a result holding an object that does not pickle
             data = pickle.dumps(("died", f"the result does not pickle ({type(exc).__name__}: {exc})",
                                  collector.records, files_read, outside), protocol=pickle.HIGHEST_PROTOCOL)
-        view = memoryview(data)
-        while view:
-            view = view[os.write(write_end, view):]
+        for part in (len(data).to_bytes(8, "little"), data):
+            view = memoryview(part)
+            while view:
+                view = view[os.write(write_end, view):]
     except BaseException:  # noqa: BLE001
         status = 1
     finally:
