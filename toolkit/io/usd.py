@@ -1695,6 +1695,19 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
     if mesh is None:
         raise ReadError("skinned mesh has no points or faces", path=path, where=where)
     n_points = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+    conv_inv = np.linalg.inv(conv)
+    rotation = conv[:3, :3] / np.linalg.norm(conv[:3, 0])
+    if not skinning_query.HasJointInfluences():
+        # Bound for its blend shapes only: UsdSkel applies them and leaves the mesh where its own transform
+        # puts it. All points go to joint len(perm) (_read_stage's static joint, at the skeleton prim),
+        # weight 1, with the mesh's world transform as the geomBindTransform.
+        mesh_world = _to_numpy_matrices([UsdGeom.XformCache(Usd.TimeCode.EarliestTime())
+                                         .GetLocalToWorldTransform(prim)])[0]
+        skin = Skin(joint_indices=np.full((mesh.vertex_count, 1), len(perm), dtype=np.int64),
+                    weights=np.ones((mesh.vertex_count, 1)), geom_bind=conv @ mesh_world @ conv_inv)
+        report.append(f"{where}: bound for its blend shapes only (no jointIndices); it does not follow the joints")
+        return replace(mesh, points=mesh.points @ conv[:3, :3].T + conv[:3, 3],
+                       normals=None if mesh.normals is None else mesh.normals @ rotation.T), skin
     influences = skinning_query.ComputeJointInfluences(Usd.TimeCode.Default())
     if not influences:
         raise ReadError("invalid joint influences (jointIndices/jointWeights)", path=path, where=where)
@@ -1736,13 +1749,11 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
     if mesh.source_vertex is not None:
         idx, w = idx[mesh.source_vertex], w[mesh.source_vertex]
     geom_bind = _to_numpy_matrices([skinning_query.GetGeomBindTransform()])[0]
-    conv_inv = np.linalg.inv(conv)
     method = DUAL_QUATERNION_SKINNING if str(skinning_query.GetSkinningMethod()) == USD_DUAL_QUATERNION \
         else LINEAR_BLEND_SKINNING
     skin = Skin(joint_indices=idx, weights=w, geom_bind=to_world @ geom_bind @ conv_inv, method=method)
     if not raw:
         skin = compact_influences(skin, normalize=True)
-    rotation = conv[:3, :3] / np.linalg.norm(conv[:3, 0])
     mesh = Mesh(name=mesh.name, points=(mesh.points @ conv[:3, :3].T + conv[:3, 3]),
                 faces=mesh.faces,
                 normals=None if mesh.normals is None else mesh.normals @ rotation.T,

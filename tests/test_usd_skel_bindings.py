@@ -1,0 +1,134 @@
+"""UsdSkel bindings seen in OpenUSD's own test files: meshes bound for their blend shapes only, skeletons
+without joints that drive blend shapes, blend shapes without ``offsets``. Each stage is a small layer
+written here; the deformation is checked against ``UsdSkel.BakeSkinning`` at every time code."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from toolkit import io
+from toolkit.cli import main
+from toolkit.io.usd import time_codes
+from toolkit.ops.lbs import skin_asset
+from usd_reference import baked_points
+
+#: A triangle 2 m up (its own transform) with a blend shape lifting its third point by 1 m along z.
+FACE = '''
+    def Mesh "Face" (prepend apiSchemas = ["SkelBindingAPI"])
+    {
+        double3 xformOp:translate = (0, 2, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+        uniform token[] skel:blendShapes = ["up"]
+        rel skel:blendShapeTargets = [<up>]
+        def BlendShape "up"
+        {
+            uniform vector3f[] offsets = [(0, 0, 1)]
+            uniform int[] pointIndices = [2]
+        }
+    }
+'''
+
+#: A two-joint skeleton bending its second joint, and a triangle skinned to it.
+BODY = '''
+    def Mesh "Body" (prepend apiSchemas = ["SkelBindingAPI"])
+    {
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0)]
+        int[] primvars:skel:jointIndices = [0, 0, 1] (interpolation = "vertex")
+        float[] primvars:skel:jointWeights = [1, 1, 1] (interpolation = "vertex")
+        matrix4d primvars:skel:geomBindTransform = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
+    }
+'''
+JOINTS = '''
+        uniform token[] joints = ["a", "a/b"]
+        uniform matrix4d[] bindTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1)),
+                                             ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (1, 0, 0, 1))]
+        uniform matrix4d[] restTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1)),
+                                             ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (1, 0, 0, 1))]
+'''
+JOINT_MOTION = '''
+            uniform token[] joints = ["a", "a/b"]
+            float3[] translations = [(0, 0, 0), (1, 0, 0)]
+            half3[] scales = [(1, 1, 1), (1, 1, 1)]
+            quatf[] rotations.timeSamples = {1: [(1, 0, 0, 0), (1, 0, 0, 0)],
+                                             3: [(0.7071068, 0, 0, 0.7071068), (1, 0, 0, 0)]}
+'''
+
+
+def _stage(tmp_path: Path, meshes: str, joints: str = "", motion: str = "") -> Path:
+    path = tmp_path / "stage.usda"
+    path.write_text(f'''#usda 1.0
+(
+    startTimeCode = 1
+    endTimeCode = 3
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def SkelRoot "Root" (prepend apiSchemas = ["SkelBindingAPI"])
+{{
+    rel skel:skeleton = <Skel>
+{meshes}
+    def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
+    {{
+{joints}
+        rel skel:animationSource = <Anim>
+        def SkelAnimation "Anim"
+        {{
+            uniform token[] blendShapes = ["up"]
+            float[] blendShapeWeights.timeSamples = {{1: [0], 2: [0.5], 3: [1]}}
+{motion}
+        }}
+    }}
+}}
+''')
+    return path
+
+
+def _world_baked(path: Path, codes: list[float]) -> dict[str, np.ndarray]:
+    """BakeSkinning's points of each mesh moved by the mesh's own transform: (F, P, 3), world space."""
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    out = {}
+    for name, points in baked_points(path, codes).items():
+        prim = next(p for p in stage.Traverse() if p.GetName() == name)
+        world = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.EarliestTime()))
+        out[name] = points @ world[:3, :3] + world[3, :3]
+    return out
+
+
+def _assert_deforms_as_usdskel(path: Path) -> None:
+    asset = io.read(path)
+    clip = asset.animations[0]
+    codes = [float(c) for c in time_codes(clip.times, clip.fps)]
+    assert codes == [1.0, 2.0, 3.0]
+    theirs = _world_baked(path, codes)
+    ours = skin_asset(asset, 0)
+    assert [m.name for m in asset.meshes] == list(theirs)
+    for mesh, points in zip(asset.meshes, ours):
+        np.testing.assert_allclose(points, theirs[mesh.name], atol=1e-6, err_msg=mesh.name)
+    face = ours[[m.name for m in asset.meshes].index("Face")]
+    np.testing.assert_allclose(face[:, 2], [[0, 3, 0], [0, 3, 0.5], [0, 3, 1]], atol=1e-6)  # the shape moves it
+
+
+def test_mesh_bound_for_blend_shapes_only_keeps_its_place(tmp_path):
+    """A mesh with skel:blendShapes and no jointIndices beside a skinned one: UsdSkel applies its blend
+    shapes and leaves it at its own transform. It was refused with OpenUSD's 'Failed verification'."""
+    path = _stage(tmp_path, FACE + BODY, JOINTS, JOINT_MOTION)
+    _assert_deforms_as_usdskel(path)
+    asset = io.read(path)
+    assert any("/Root/Face: bound for its blend shapes only" in r for r in asset.metadata["report"])
+    again = tmp_path / "again.usdc"
+    io.write(asset, again)
+    clip = asset.animations[0]
+    codes = [float(c) for c in time_codes(clip.times, clip.fps)]
+    ours = baked_points(again, codes)  # our stage (its meshes at identity) deforms as the original
+    for name, points in _world_baked(path, codes).items():
+        mesh = next(m for m in asset.meshes if m.name == name)
+        source = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.vertex_count)
+        np.testing.assert_allclose(ours[name], points[:, source], atol=1e-5)
