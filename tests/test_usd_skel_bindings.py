@@ -132,3 +132,44 @@ def test_mesh_bound_for_blend_shapes_only_keeps_its_place(tmp_path):
         mesh = next(m for m in asset.meshes if m.name == name)
         source = mesh.source_vertex if mesh.source_vertex is not None else np.arange(mesh.vertex_count)
         np.testing.assert_allclose(ours[name], points[:, source], atol=1e-5)
+
+
+def test_skeleton_without_joints_drives_blend_shapes(tmp_path, capsys):
+    """A Skeleton with no joints whose animation has blend-shape weights only (OpenUSD's blendshapes.usda
+    and blendshapesWithNormals.usda): read with one static joint, the clip kept. The skeleton was skipped
+    as a placeholder and its mesh dropped with it (an empty output)."""
+    path = _stage(tmp_path, FACE)
+    _assert_deforms_as_usdskel(path)
+    asset = io.read(path)
+    assert asset.skeleton.joint_count == 1 and asset.animations[0].blend_shape_names == ("up",)
+    npz = tmp_path / "pts.npz"
+    assert main(["bake-points", str(path), "-o", str(npz)]) == 0
+    np.testing.assert_allclose(np.load(npz)["Face"], _world_baked(path, [1.0, 2.0, 3.0])["Face"], atol=1e-6)
+
+
+def test_placeholder_skeleton_leaves_its_meshes_static(tmp_path):
+    """A Skeleton without joints and without blend shapes (a placeholder) is not read, but the meshes it
+    binds are: UsdSkel leaves them as they are. They were dropped with it."""
+    path = tmp_path / "placeholder.usda"
+    path.write_text('''#usda 1.0
+(
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def SkelRoot "Root" (prepend apiSchemas = ["SkelBindingAPI"])
+{
+    rel skel:skeleton = <Skel>
+    def Mesh "Box" (prepend apiSchemas = ["SkelBindingAPI"])
+    {
+        double3 xformOp:translate = (0, 2, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    }
+    def Skeleton "Skel" {}
+}
+''')
+    asset = io.read(path)
+    assert [m.name for m in asset.meshes] == ["Box"] and asset.skins == (None,)
+    np.testing.assert_allclose(asset.meshes[0].points, [[0, 2, 0], [1, 2, 0], [0, 3, 0]])

@@ -998,12 +998,17 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     cache = UsdSkel.Cache()
     report: list[str] = []
     skeletons, all_bindings = _stage_skeletons(stage, cache)
+    placeholders: set[str] = set()
     if figure is None:  # a Skeleton prim with no joints (a placeholder) is not the figure: skip it
-        empty = [str(s.GetPath()) for s in skeletons if not s.GetJointsAttr().Get()]
+        # ... unless it drives blend shapes (OpenUSD's own blend-shape tests bind their meshes so): that one is
+        # read as a figure with one static joint, or its meshes and their weights' animation would be lost.
+        empty = [str(s.GetPath()) for s in skeletons if not s.GetJointsAttr().Get()
+                 and not _drives_blend_shapes(all_bindings[str(s.GetPath())])]
         if empty:
             report.append(f"{len(empty)} skeletons have no joints and are not read: {', '.join(empty[:5])}"
                           f"{' ...' if len(empty) > 5 else ''}")
             skeletons = [s for s in skeletons if str(s.GetPath()) not in empty]
+            placeholders = set(empty)
     skel_prim = _pick_figure(skeletons, figure, path)
     bindings = all_bindings[str(skel_prim.GetPath())] if skel_prim is not None else []
     if skel_prim is not None and figure is not None:
@@ -1020,7 +1025,17 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     # Default time code those ops are absent (identity). Static transforms are read at the earliest time,
     # the first sample of a sampled op and the default of any other, as a consumer showing frame 0 does.
     xcache = UsdGeom.XformCache(Usd.TimeCode.EarliestTime())
-    if skel_prim is not None:
+    jointless = skel_prim is not None and not skel_prim.GetJointsAttr().Get()
+    if jointless:
+        skel_query = cache.GetSkelQuery(skel_prim)
+        perm = np.zeros(0, dtype=np.int64)  # no USD joints: meshes without influences bind to joint 0
+        skel_world = _to_numpy_matrices([xcache.GetLocalToWorldTransform(skel_prim.GetPrim())])[0]
+        to_world = conv @ skel_world
+        skeleton, animations = _jointless_figure(skel_prim, skel_query.GetAnimQuery(), conv @ skel_world @ conv_inv,
+                                                 fps or stage.GetFramesPerSecond() or tcps, tcps)
+        report.append(f"{skel_prim.GetPath()}: a skeleton without joints that drives blend shapes; read with one "
+                      f"static joint {skeleton.names[0]!r} at its transform")
+    elif skel_prim is not None:
         skel_query = cache.GetSkelQuery(skel_prim)
         topology = skel_query.GetTopology()
         ok, why = topology.Validate()
@@ -1147,8 +1162,9 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                       f"skeleton's own transform: they stay where they are, as in Blender (UsdSkel would "
                       f"collapse them onto the skeleton's origin)")
     # Meshes another figure's skeleton skins belong to that figure (read with it), not static geometry here.
+    # Those a placeholder skeleton (no joints, no blend shapes) binds are static geometry: UsdSkel leaves them so.
     other_figures = {q.GetPrim().GetPath() for key, found in all_bindings.items()
-                     if skel_prim is None or key != str(skel_prim.GetPath())
+                     if (skel_prim is None or key != str(skel_prim.GetPath())) and key not in placeholders
                      for binding in found for q in binding.GetSkinningTargets()}
     for prim in stage.Traverse():
         if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
@@ -1168,6 +1184,36 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                            "report": report, "findings": findings, "skeleton_count": len(skeletons)})
 
 
+
+
+def _drives_blend_shapes(bindings: list) -> bool:
+    """Whether any Mesh these skeleton bindings skin has blend shapes (``skel:blendShapes``)."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    return any(q.HasBlendShapes() and q.GetPrim().IsA(UsdGeom.Mesh) and q.GetBlendShapeTargetsRel().GetTargets()
+               and _length(UsdGeom.Mesh(q.GetPrim()).GetPointsAttr().Get()) > 0
+               for binding in bindings for q in binding.GetSkinningTargets())
+
+
+def _jointless_figure(skel_prim, anim_query, at: np.ndarray, fps: float, tcps: float
+                      ) -> tuple[Skeleton, list[Animation]]:
+    """A Skeleton prim without joints that drives blend shapes, as a figure: one joint resting and bound at
+    ``at`` (the prim's world transform, our space; shape (4, 4)) and, when its animation has blend-shape
+    weights, one clip of them (every weight sample; the joint stays put)."""
+    from pxr import Usd
+
+    skeleton = Skeleton(names=[skel_prim.GetPrim().GetName()], parents=np.array([-1]), rest_local=at[None],
+                        bind_world=at[None])
+    if not anim_query or not anim_query.GetBlendShapeOrder():
+        return skeleton, []
+    samples = sorted(anim_query.GetBlendShapeWeightTimeSamples())
+    codes = [Usd.TimeCode(t) for t in samples] or [Usd.TimeCode.Default()]
+    names, weights = _blend_weights(anim_query, codes)
+    tra, rot, scl = decompose_trs(np.broadcast_to(at, (len(codes), 1, 4, 4)))
+    prim = anim_query.GetPrim()
+    name = prim.GetCustomDataByKey("toolkit:name") or prim.GetName()
+    return skeleton, [Animation(name=str(name), fps=float(fps), times=np.asarray(samples or [0.0], float) / tcps,
+                                rotations=rot, translations=tra, scales=scl, blend_shape_names=names,
+                                blend_shape_weights=weights)]
 
 
 def _skeleton_world_samples(prim) -> Callable[[list[float]], np.ndarray] | None:
