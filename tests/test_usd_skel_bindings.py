@@ -173,3 +173,18 @@ def SkelRoot "Root" (prepend apiSchemas = ["SkelBindingAPI"])
     asset = io.read(path)
     assert [m.name for m in asset.meshes] == ["Box"] and asset.skins == (None,)
     np.testing.assert_allclose(asset.meshes[0].points, [[0, 2, 0], [1, 2, 0], [0, 3, 0]])
+
+
+def test_blend_shape_without_offsets_keeps_its_normal_offsets(tmp_path):
+    """A BlendShape with pointIndices and normalOffsets but no offsets (blendshapesWithNormals.usda): UsdSkel
+    reads its points as not moving. It was skipped, its normal offsets and inbetweens lost."""
+    path = _stage(tmp_path, FACE.replace("uniform vector3f[] offsets = [(0, 0, 1)]",
+                                         "uniform vector3f[] normalOffsets = [(1, 0, 0)]"))
+    asset = io.read(path)
+    (shape,) = asset.meshes[0].blend_shapes
+    np.testing.assert_array_equal(shape.offsets, np.zeros((1, 3)))
+    np.testing.assert_allclose(shape.normal_offsets, [[1, 0, 0]])
+    assert not any("skipped" in r for r in asset.metadata["report"])
+    clip = asset.animations[0]
+    theirs = _world_baked(path, [float(c) for c in time_codes(clip.times, clip.fps)])["Face"]
+    np.testing.assert_allclose(skin_asset(asset, 0)[0], theirs, atol=1e-6)

@@ -1384,6 +1384,10 @@ def _read_blend_shapes(stage, prim, skinning_query, mesh: Mesh, conv: np.ndarray
             continue
         offsets = np.asarray(shape.GetOffsetsAttr().Get() or [], dtype=np.float64).reshape(-1, 3)
         raw_indices = shape.GetPointIndicesAttr().Get()
+        if not offsets.size and raw_indices is not None and len(raw_indices):
+            # No offsets, only normalOffsets or inbetweens (OpenUSD's blendshapesWithNormals test): UsdSkel
+            # reads the points as not moving; skipping the shape lost its normals and inbetweens.
+            offsets = np.zeros((len(raw_indices), 3))
         indices = np.arange(offsets.shape[0]) if raw_indices is None or len(raw_indices) == 0 else \
             np.asarray(raw_indices, dtype=np.int64)
         ok = indices.size == offsets.shape[0] and (indices.size == 0 or (indices.min() >= 0 and
