@@ -619,3 +619,19 @@ def test_a_clip_without_extras_fps_keeps_the_frame_rate_of_its_keys(tmp_path, fi
     assert gltf.key_rate([np.array([0.0, 0.4, 1.0])]) == 25.0  # on the default grid: unchanged
     assert gltf.key_rate([np.array([0.0, 1 / 30, 0.5])]) == 30.0
     assert gltf.key_rate([np.array([0.0, 0.0123])]) == 25.0  # on no common grid: the default
+
+
+@pytest.mark.parametrize("name", ["empty.glb", "empty.gltf"])
+def test_an_asset_without_data_writes_a_valid_gltf(tmp_path, name):
+    """Nothing to store (a USD stage of placeholders, as OpenUSD's populate.usda): no buffer at all. A
+    buffer of byteLength 0 was written, which the Khronos validator reports as VALUE_NOT_IN_RANGE."""
+    from toolkit.model import Asset
+
+    path = tmp_path / name
+    io.write(Asset(), path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # no .bin beside a .gltf either
+    assert "buffers" not in json.loads(path.read_bytes()[20:] if name.endswith(".glb") else path.read_bytes()
+                                       .decode())
+    assert_valid(path)
+    back = io.read(path)
+    assert back.meshes == () and back.skeleton is None
