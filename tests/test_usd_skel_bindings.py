@@ -188,3 +188,41 @@ def test_blend_shape_without_offsets_keeps_its_normal_offsets(tmp_path):
     clip = asset.animations[0]
     theirs = _world_baked(path, [float(c) for c in time_codes(clip.times, clip.fps)])["Face"]
     np.testing.assert_allclose(skin_asset(asset, 0)[0], theirs, atol=1e-6)
+
+
+def test_info_on_figures_that_share_joint_names(tmp_path, capsys):
+    """Two SkelRoots with the same one-joint skeleton (usdSkelImaging's model.usda has eleven): the joint
+    mapping shows the file's names where they are unique. ``toolkit info`` failed with 'duplicate joint
+    name' (``convert`` worked), and so would a --motion taken from such a file."""
+    from toolkit.ops.mapping import with_source_names
+
+    figure = '''
+def SkelRoot "{name}" (prepend apiSchemas = ["SkelBindingAPI"])
+{{
+    rel skel:skeleton = <Skel>
+    def Mesh "Box" (prepend apiSchemas = ["SkelBindingAPI"])
+    {{
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+        int[] primvars:skel:jointIndices = [0] (interpolation = "constant")
+        float[] primvars:skel:jointWeights = [1] (interpolation = "constant")
+    }}
+    def Skeleton "Skel"
+    {{
+        uniform token[] joints = ["Root", "Root/Tip"]
+        uniform matrix4d[] bindTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1)),
+                                             ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 1, 0, 1))]
+        uniform matrix4d[] restTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1)),
+                                             ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 1, 0, 1))]
+    }}
+}}
+'''
+    path = tmp_path / "two.usda"
+    path.write_text("#usda 1.0\n(\n    metersPerUnit = 1\n    upAxis = \"Y\"\n)\n"
+                    + figure.format(name="A") + figure.format(name="B"))
+    asset = io.read(path)
+    assert list(asset.skeleton.source_names) == ["Root", "Tip", "Root", "Tip"]
+    assert with_source_names(asset.skeleton).names == asset.skeleton.names  # each file name is repeated
+    assert main(["info", str(path)]) == 0
+    assert "joints: 4" in capsys.readouterr().out

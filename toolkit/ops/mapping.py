@@ -634,7 +634,16 @@ def with_source_names(skeleton: Skeleton) -> Skeleton:
     """``skeleton`` with the joint names of its file (a reader may have renamed them to canonical)."""
     if not skeleton.source_names or list(skeleton.source_names) == list(skeleton.names):
         return skeleton
-    return Skeleton(names=list(skeleton.source_names), parents=skeleton.parents, rest_local=skeleton.rest_local,
+    # Several figures of one file may share joint names (two copies of a character; merge_figures gave
+    # them a suffix): a name the file repeats stays the reader's unique one.
+    from collections import Counter
+
+    source = list(skeleton.source_names)
+    repeated = Counter(source)
+    names = [s if repeated[s] == 1 else n for s, n in zip(source, skeleton.names)]
+    if len(set(names)) != len(names):
+        names = list(skeleton.names)
+    return Skeleton(names=names, parents=skeleton.parents, rest_local=skeleton.rest_local,
                     bind_world=skeleton.bind_world, metadata=dict(skeleton.metadata))
 
 
