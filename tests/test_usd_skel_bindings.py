@@ -226,3 +226,14 @@ def SkelRoot "{name}" (prepend apiSchemas = ["SkelBindingAPI"])
     assert with_source_names(asset.skeleton).names == asset.skeleton.names  # each file name is repeated
     assert main(["info", str(path)]) == 0
     assert "joints: 4" in capsys.readouterr().out
+
+
+def test_a_syntax_error_is_reported_with_its_line_and_column(tmp_path, capsys):
+    """OpenUSD's parse error holds 'file:line:column: ...'; the message used the last line of the
+    exception's text instead, which for a parse error is a lone quote: "cannot open the file: '"."""
+    bad = tmp_path / "bad.usda"
+    bad.write_text('#usda 1.0\ndef Mesh "M"\n{\n'
+                   '    int[] jointIndices = [0] (interpolation = "vertex" elementSize = 1)\n}\n')
+    assert main(["info", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "OpenUSD cannot open the file: " in err and "bad.usda:4:" in err and "jointIndices" in err

@@ -737,8 +737,7 @@ def read(path: str | Path, *, fps: float | None = None, strict: bool = False, ra
                                          f"{', '.join(figures(path)[:5])}{' ...' if count > 5 else ''}")
         return merged
     except Tf.ErrorException as exc:
-        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-        raise ReadError(f"OpenUSD: {lines[-1] if lines else 'error'}", path=path) from exc
+        raise ReadError(f"OpenUSD: {_last_line(exc)}", path=path) from exc
 
 
 def _pick_figure(skeletons: list, figure: str | int | None, path: Path):
@@ -900,6 +899,13 @@ class _StageLayers:
 
 
 def _last_line(exc: BaseException) -> str:
+    """What went wrong, in OpenUSD's words: the first error's own message (a Tf.ErrorException holds
+    Tf.Error objects; the first is the cause, e.g. the text parser's 'file:line:column: Expected ...'),
+    else the last line of the exception's text. The last line of a parse error's text is a lone quote."""
+    for error in getattr(exc, "args", ()):
+        commentary = str(getattr(error, "commentary", "") or "").strip()
+        if commentary:
+            return commentary
     lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
     return lines[-1] if lines else type(exc).__name__
 
