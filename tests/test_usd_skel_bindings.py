@@ -237,3 +237,34 @@ def test_a_syntax_error_is_reported_with_its_line_and_column(tmp_path, capsys):
     assert main(["info", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "OpenUSD cannot open the file: " in err and "bad.usda:4:" in err and "jointIndices" in err
+
+
+def test_time_sampled_geometry_is_read_in_one_pose_and_said_so(tmp_path, caplog):
+    """OpenUSD's blendshapes.usda keeps a 'GroundTruth' mesh whose points and topology are time samples
+    only, and UsdSkel.BakeSkinning leaves point caches: such a mesh was dropped (no default value) or, with
+    one, read still without a word. It is read at its earliest sample (or default), with a warning; a skinned
+    mesh whose points are time samples only no longer fails with a TypeError."""
+    path = tmp_path / "cache.usda"
+    path.write_text('''#usda 1.0
+(
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def Mesh "Cache"
+{
+    int[] faceVertexCounts.timeSamples = {1: [3]}
+    int[] faceVertexIndices.timeSamples = {1: [0, 1, 2]}
+    point3f[] points.timeSamples = {1: [(0, 0, 0), (1, 0, 0), (0, 1, 0)], 2: [(0, 0, 0), (1, 0, 0), (0, 2, 0)]}
+}
+''')
+    with caplog.at_level("WARNING", logger="toolkit"):
+        asset = io.read(path)
+    assert [m.name for m in asset.meshes] == ["Cache"]
+    np.testing.assert_allclose(asset.meshes[0].points, [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    assert "'Cache' has time-sampled points (2 samples, a point cache)" in caplog.text
+    skinned = _stage(tmp_path, BODY.replace("point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0)]",
+                                            "point3f[] points.timeSamples = {1: [(0, 0, 0), (1, 0, 0), (1, 1, 0)]}"),
+                     JOINTS, JOINT_MOTION)
+    asset = io.read(skinned)
+    np.testing.assert_allclose(asset.meshes[0].points, [[0, 0, 0], [1, 0, 0], [1, 1, 0]])
+    np.testing.assert_allclose(skin_asset(asset, 0)[0][-1], [[0, 0, 0], [0, 1, 0], [-1, 1, 0]], atol=1e-6)

@@ -1196,7 +1196,7 @@ def _drives_blend_shapes(bindings: list) -> bool:
     """Whether any Mesh these skeleton bindings skin has blend shapes (``skel:blendShapes``)."""
     _, _, _, UsdGeom, _, _, _ = _pxr()
     return any(q.HasBlendShapes() and q.GetPrim().IsA(UsdGeom.Mesh) and q.GetBlendShapeTargetsRel().GetTargets()
-               and _length(UsdGeom.Mesh(q.GetPrim()).GetPointsAttr().Get()) > 0
+               and _length(_static_value(UsdGeom.Mesh(q.GetPrim()).GetPointsAttr())) > 0
                for binding in bindings for q in binding.GetSkinningTargets())
 
 
@@ -1481,7 +1481,7 @@ def _stage_findings(stage) -> list[Finding]:
                 continue
             k_idx, k_w = idx_pv.GetElementSize(), w_pv.GetElementSize()
             n_idx, n_w = _length(idx_attr.Get()), _length(w_attr.Get())
-            points = _length(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+            points = _length(_static_value(UsdGeom.Mesh(prim).GetPointsAttr()))
             if n_idx < 0 or n_w < 0:
                 out.append(Finding("USD_INFLUENCES_TYPE", "error", "jointIndices must be int[] and jointWeights "
                                    "float[]", where))
@@ -1544,11 +1544,19 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     usd_mesh = UsdGeom.Mesh(prim)
     where = str(prim.GetPath())
-    points = usd_mesh.GetPointsAttr().Get()
-    counts = usd_mesh.GetFaceVertexCountsAttr().Get()
-    indices = usd_mesh.GetFaceVertexIndicesAttr().Get()
+    points_attr = usd_mesh.GetPointsAttr()
+    points = _static_value(points_attr)
+    counts = _static_value(usd_mesh.GetFaceVertexCountsAttr())
+    indices = _static_value(usd_mesh.GetFaceVertexIndicesAttr())
     if points is None or counts is None or indices is None or len(points) == 0:
         return None
+    if points_attr.GetNumTimeSamples() > 1:
+        # A point cache (what UsdSkel.BakeSkinning leaves, Alembic-style exports): the model has no
+        # per-frame points, so the motion is lost; say so instead of showing a still mesh as the file.
+        log.warning("%s: mesh %r has time-sampled points (%d samples, a point cache); it is read in one pose "
+                    "(%s) and the point animation is not kept", path, prim.GetName(),
+                    points_attr.GetNumTimeSamples(),
+                    "the default value" if points_attr.Get() is not None else "the earliest sample")
     points = np.array(points, dtype=np.float64)
     indices = np.array(indices, dtype=np.int64)
     if indices.size and (indices.min() < 0 or indices.max() >= points.shape[0]):
@@ -1624,6 +1632,17 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     return Mesh(name=prim.GetName(), points=points, faces=faces, normals=normals, uvs=attrs_out.get("uvs"),
                 face_groups=face_groups, group_names=group_names, face_materials=face_materials,
                 materials=materials, source_vertex=source_vertex)
+
+
+def _static_value(attr) -> Any:
+    """An attribute's value for a still pose: its default, else (time samples only, as exporters
+    that key everything write) its earliest sample; ``None`` when neither is authored."""
+    from pxr import Usd
+
+    value = attr.Get()
+    if value is None and attr.GetNumTimeSamples():
+        value = attr.Get(Usd.TimeCode.EarliestTime())
+    return value
 
 
 #: Primvar names the reader takes as the texture coordinates (the first one authored).
@@ -1750,7 +1769,7 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
     where = str(prim.GetPath())
     if mesh is None:
         raise ReadError("skinned mesh has no points or faces", path=path, where=where)
-    n_points = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+    n_points = len(_static_value(UsdGeom.Mesh(prim).GetPointsAttr()))
     conv_inv = np.linalg.inv(conv)
     rotation = conv[:3, :3] / np.linalg.norm(conv[:3, 0])
     if not skinning_query.HasJointInfluences():
