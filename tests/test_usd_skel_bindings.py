@@ -268,3 +268,53 @@ def Mesh "Cache"
     asset = io.read(skinned)
     np.testing.assert_allclose(asset.meshes[0].points, [[0, 0, 0], [1, 0, 0], [1, 1, 0]])
     np.testing.assert_allclose(skin_asset(asset, 0)[0][-1], [[0, 0, 0], [0, 1, 0], [-1, 1, 0]], atol=1e-6)
+
+
+def test_inbetweens_below_zero_and_above_one_deform_as_usdskel(tmp_path):
+    """OpenUSD's blendshapes.usda puts inbetweens at weight -0.499 and 1.5 and drives weights from -1 to 2.
+    The knots were taken as (0, inbetweens..., 1) unsorted: at weight 0 the mesh moved, and below the
+    lowest or above the highest knot it extrapolated the wrong segment (4 m off BakeSkinning here)."""
+    path = tmp_path / "inbetweens.usda"
+    path.write_text('''#usda 1.0
+(
+    startTimeCode = 1
+    endTimeCode = 6
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def SkelRoot "Root" (prepend apiSchemas = ["SkelBindingAPI"])
+{
+    rel skel:skeleton = <Skel>
+    def Mesh "Face" (prepend apiSchemas = ["SkelBindingAPI"])
+    {
+        int[] faceVertexCounts = [3, 3]
+        int[] faceVertexIndices = [0, 1, 2, 1, 3, 2]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0)]
+        uniform token[] skel:blendShapes = ["a"]
+        rel skel:blendShapeTargets = [<a>]
+        def BlendShape "a"
+        {
+            uniform vector3f[] offsets = [(0, 0, 1), (0, 0, 2)]
+            uniform int[] pointIndices = [2, 3]
+            uniform point3f[] inbetweens:neg = [(1, 0, 0), (0, 1, 0)] (weight = -0.5)
+            uniform point3f[] inbetweens:big = [(0, 0, 3), (1, 1, 1)] (weight = 1.5)
+            uniform point3f[] inbetweens:mid = [(0.5, 0, 0), (0, 0.25, 0)] (weight = 0.4)
+        }
+    }
+    def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
+    {
+        rel skel:animationSource = <Anim>
+        def SkelAnimation "Anim"
+        {
+            uniform token[] blendShapes = ["a"]
+            float[] blendShapeWeights.timeSamples = {1: [0], 2: [-1], 3: [-0.25], 4: [0.7], 5: [1.2], 6: [2.5]}
+        }
+    }
+}
+''')
+    asset = io.read(path)
+    theirs = _world_baked(path, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0])["Face"]
+    ours = skin_asset(asset, 0)[0]
+    np.testing.assert_allclose(ours, theirs, atol=1e-6)
+    np.testing.assert_allclose(ours[0], asset.meshes[0].points)  # weight 0: the rest
+    np.testing.assert_allclose(ours[5, 2], [0, 1, 7], atol=1e-6)  # 2.5: the segment 1..1.5 extended

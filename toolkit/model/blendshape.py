@@ -32,7 +32,8 @@ class BlendShape:
 
     ``points + w * offsets`` at weight ``w`` without inbetweens; with inbetweens the offsets
     are interpolated piecewise linearly through ``(0, 0)``, each ``(weight_k, offsets_k)`` and
-    ``(1, offsets)``, and extrapolated beyond the ends by the nearest segment (UsdSkel's rule).
+    ``(1, offsets)`` in weight order (an inbetween may be below 0 or above 1), and extrapolated
+    beyond the ends by the nearest segment (UsdSkel's rule).
 
     Parameters
     ----------
@@ -107,10 +108,13 @@ class BlendShape:
         if not self.inbetweens:
             return w[:, None, None] * full
         zero = np.zeros_like(full)
+        # The knots in weight order: an inbetween may lie below 0 or above 1 (OpenUSD's blendshapes.usda has
+        # them at -0.499 and 1.5), so the rest (0) and the full shape (1) are sorted in among them.
         knots = [0.0] + [b.weight for b in self.inbetweens] + [1.0]
         shapes = [zero] + [(b.normal_offsets if normals else b.offsets) for b in self.inbetweens] + [full]
-        filled = [zero if s is None else s for s in shapes]
-        knots_arr = np.asarray(knots)
+        order = np.argsort(knots, kind="stable")
+        filled = [zero if shapes[k] is None else shapes[k] for k in order]
+        knots_arr = np.asarray(knots)[order]
         segment = np.clip(np.searchsorted(knots_arr, w, side="right") - 1, 0, len(knots) - 2)
         w0, w1 = knots_arr[segment], knots_arr[segment + 1]
         with np.errstate(divide="ignore", invalid="ignore"):
