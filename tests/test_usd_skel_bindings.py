@@ -318,3 +318,57 @@ def SkelRoot "Root" (prepend apiSchemas = ["SkelBindingAPI"])
     np.testing.assert_allclose(ours, theirs, atol=1e-6)
     np.testing.assert_allclose(ours[0], asset.meshes[0].points)  # weight 0: the rest
     np.testing.assert_allclose(ours[5, 2], [0, 1, 7], atol=1e-6)  # 2.5: the segment 1..1.5 extended
+
+
+def test_bake_points_npz_keeps_every_mesh_of_figures_that_share_names(tmp_path):
+    """Two instances of one character (instanceable references, as UsdSkel's instancing docs set them up):
+    the merged asset has two 'Body' meshes. The .npz kept only the last one under 'Body'; now the second
+    is 'Body_', as the USD writer names its prim, and both move as UsdSkel moves the uninstanced stage."""
+    character = '''
+class SkelRoot "Proto" (prepend apiSchemas = ["SkelBindingAPI"])
+{
+    rel skel:skeleton = <Skel>
+''' + BODY + '''
+    def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
+    {
+''' + JOINTS + '''
+        rel skel:animationSource = <Anim>
+        def SkelAnimation "Anim"
+        {
+''' + JOINT_MOTION + '''
+        }
+    }
+}
+def Xform "World"
+{
+    def "A" (instanceable = true
+             references = </Proto>)
+    {
+        double3 xformOp:translate = (0, 0, 10)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    def "B" (instanceable = true
+             references = </Proto>)
+    {
+        double3 xformOp:translate = (0, 0, -10)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+}
+'''
+    header = '#usda 1.0\n(\n    startTimeCode = 1\n    endTimeCode = 3\n    metersPerUnit = 1\n    upAxis = "Y"\n)\n'
+    path = tmp_path / "instanced.usda"
+    path.write_text(header + character)
+    flat = tmp_path / "flat.usda"  # BakeSkinning cannot bake instanced SkelRoots: the same stage without
+    flat.write_text(header + character.replace("instanceable = true", "instanceable = false"))
+    npz = tmp_path / "pts.npz"
+    assert main(["bake-points", str(path), "-o", str(npz)]) == 0
+    cache = np.load(npz)
+    assert sorted(cache.files) == ["Body", "Body_", "times"]
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(flat))
+    baked_all = baked_points(flat, [1.0, 3.0])  # the joint samples; keyed by name, the second by its path
+    for key, prim, ref in (("Body", "/World/A/Body", "Body"), ("Body_", "/World/B/Body", "/World/B/Body")):
+        baked = baked_all[ref]
+        world = np.array(UsdGeom.Xformable(stage.GetPrimAtPath(prim)).ComputeLocalToWorldTransform(1.0))
+        np.testing.assert_allclose(cache[key], baked @ world[:3, :3] + world[3, :3], atol=1e-6)

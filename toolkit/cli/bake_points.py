@@ -44,6 +44,20 @@ def _frames(text: str | None) -> slice | None:
         raise UsageError(f"--frames must be START:STOP[:STEP], got {text!r}") from None
 
 
+def _unique_keys(names: list[str]) -> list[str]:
+    """``.npz`` member names for meshes, in order: a repeated name gets ``_`` appended until it is new, as
+    the USD writer names its prims (``Body``, ``Body_``). Several figures of one file (instanced characters)
+    share mesh names, and the archive kept only the last of them: the others' points were lost."""
+    used: set[str] = {"times"}
+    out = []
+    for name in names:
+        while name in used:
+            name += "_"
+        used.add(name)
+        out.append(name)
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     ext = args.output.suffix.lower()
     if ext not in (".usd", ".usda", ".usdc", ".usdz", ".npz"):
@@ -68,7 +82,9 @@ def run(args: argparse.Namespace) -> int:
     if ext == ".npz":
         from ..io.point_cache import write_npz_chunks
 
-        write_npz_chunks(args.output, times, [(m.name, m.vertex_count, chunks(m, s)) for m, s in skinned])
+        write_npz_chunks(args.output, times, [(key, m.vertex_count, chunks(m, s))
+                                              for key, (m, s) in zip(_unique_keys([m.name for m, _ in skinned]),
+                                                                     skinned)])
     else:
         from ..io.usd import PointSamples, write_point_cache_chunks
 
