@@ -372,3 +372,17 @@ def Xform "World"
         baked = baked_all[ref]
         world = np.array(UsdGeom.Xformable(stage.GetPrimAtPath(prim)).ComputeLocalToWorldTransform(1.0))
         np.testing.assert_allclose(cache[key], baked @ world[:3, :3] + world[3, :3], atol=1e-6)
+
+
+def test_unnormalized_weights_say_that_usdskel_differs(tmp_path):
+    """UsdSkel skins with jointWeights as authored (BakeSkinning puts a point weighted 0.5 halfway to the
+    origin); the toolkit normalizes them, as glTF needs. The report said only 'normalized', so a
+    difference from BakeSkinning came without a reason."""
+    path = _stage(tmp_path, BODY.replace("float[] primvars:skel:jointWeights = [1, 1, 1]",
+                                         "float[] primvars:skel:jointWeights = [1, 0.5, 1]"), JOINTS, JOINT_MOTION)
+    asset = io.read(path)
+    assert any("/Root/Body: weights of 1 points do not sum to 1" in r and "BakeSkinning uses them as authored"
+               in r for r in asset.metadata["report"])
+    np.testing.assert_allclose(asset.skins[0].weights.sum(axis=1), 1.0)
+    theirs = _world_baked(path, [1.0, 2.0, 3.0])["Body"]
+    assert np.abs(skin_asset(asset, 0)[0] - theirs).max() > 0.4  # the difference the report warns of

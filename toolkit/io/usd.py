@@ -1820,7 +1820,9 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
     if message:
         if strict:
             raise ReadError(message, path=path, where=where)
-        report.append(f"{where}: {message}; normalized")
+        # UsdSkel skins with the weights as authored: say that it shows these points elsewhere.
+        report.append(f"{where}: {message}; normalized (UsdSkel.BakeSkinning uses them as authored, so "
+                      f"it deforms these points differently)")
     if mesh.source_vertex is not None:
         idx, w = idx[mesh.source_vertex], w[mesh.source_vertex]
     geom_bind = _to_numpy_matrices([skinning_query.GetGeomBindTransform()])[0]
