@@ -386,3 +386,15 @@ def test_unnormalized_weights_say_that_usdskel_differs(tmp_path):
     np.testing.assert_allclose(asset.skins[0].weights.sum(axis=1), 1.0)
     theirs = _world_baked(path, [1.0, 2.0, 3.0])["Body"]
     assert np.abs(skin_asset(asset, 0)[0] - theirs).max() > 0.4  # the difference the report warns of
+
+
+def test_validate_does_not_warn_about_an_animation_of_blend_shape_weights_only(tmp_path, capsys):
+    """A SkelAnimation with blendShapes and no joints has no transforms to author: OpenUSD's own
+    blendshapesWithNormals.usda got USD_ANIM_INCOMPLETE ('lacks translations, rotations, scales'),
+    so --warnings-as-errors failed it. An animation with joints and no transforms still gets it."""
+    path = _stage(tmp_path, FACE)
+    assert main(["validate", str(path), "--warnings-as-errors"]) == 0
+    assert "USD_ANIM_INCOMPLETE" not in capsys.readouterr().out
+    joints = _stage(tmp_path, FACE + BODY, JOINTS, '            uniform token[] joints = ["a", "a/b"]')
+    assert main(["validate", str(joints)]) == 0
+    assert "USD_ANIM_INCOMPLETE" in capsys.readouterr().out

@@ -1497,7 +1497,9 @@ def _stage_findings(stage) -> list[Finding]:
             attrs = {"translations": anim.GetTranslationsAttr(), "rotations": anim.GetRotationsAttr(),
                      "scales": anim.GetScalesAttr()}
             missing = [n for n, a in attrs.items() if not a.HasAuthoredValue()]
-            if missing:
+            # An animation of blend-shape weights alone (no joints; OpenUSD's blend-shape tests) needs none.
+            shapes_only = not anim.GetJointsAttr().Get() and bool(anim.GetBlendShapesAttr().Get())
+            if missing and not shapes_only:
                 out.append(Finding("USD_ANIM_INCOMPLETE", "warning", f"SkelAnimation lacks {', '.join(missing)}", where))
             # Attributes that only hold a default value are constant; the time-sampled ones must agree.
             samples = {n: tuple(a.GetTimeSamples()) for n, a in attrs.items() if a.GetNumTimeSamples()}
