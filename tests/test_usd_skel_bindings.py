@@ -398,3 +398,27 @@ def test_validate_does_not_warn_about_an_animation_of_blend_shape_weights_only(t
     joints = _stage(tmp_path, FACE + BODY, JOINTS, '            uniform token[] joints = ["a", "a/b"]')
     assert main(["validate", str(joints)]) == 0
     assert "USD_ANIM_INCOMPLETE" in capsys.readouterr().out
+
+
+def test_influences_that_do_not_fit_the_points_leave_the_mesh_unskinned(tmp_path):
+    """usdSkelImaging's skinning.usda, animation.usda and boundMaterial.usda give 4 jointIndices for a box of
+    8 points: UsdSkel warns and leaves the box as authored. The toolkit refused the whole file; it now reads
+    the mesh as static geometry, as BakeSkinning shows it (still an error with --strict and in validate)."""
+    import pytest
+
+    from toolkit.errors import ReadError
+
+    path = _stage(tmp_path, BODY.replace('int[] primvars:skel:jointIndices = [0, 0, 1]',
+                                         'int[] primvars:skel:jointIndices = [0, 0]')
+                  .replace('float[] primvars:skel:jointWeights = [1, 1, 1]',
+                           'float[] primvars:skel:jointWeights = [1, 1]'),
+                  JOINTS, JOINT_MOTION)
+    asset = io.read(path)
+    assert asset.skins == (None,)
+    assert any("/Root/Body: jointIndices/jointWeights hold 2 influence rows for 3 points; not skinned" in r
+               for r in asset.metadata["report"])
+    theirs = baked_points(path, [1.0, 2.0, 3.0])["Body"]
+    np.testing.assert_allclose(theirs, np.broadcast_to(asset.meshes[0].points, theirs.shape), atol=1e-6)
+    with pytest.raises(ReadError, match="2 influence rows for 3 points"):
+        io.read(path, strict=True)
+    assert main(["validate", str(path)]) == 1

@@ -1150,6 +1150,17 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             try:
                 mesh, skin = _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv, conv @ skel_world,
                                                 path, strict, report, raw=raw)
+            except _UnskinnedByUsdSkel as exc:
+                if raw or strict:
+                    if not raw:
+                        raise
+                    findings.append(Finding("USD_INFLUENCES_INVALID", "error", exc.message, str(prim.GetPath())))
+                    continue
+                # UsdSkel warns and leaves such a mesh as authored: the static-geometry pass below reads it so.
+                report.append(f"{prim.GetPath()}: {exc.message}; not skinned (UsdSkel leaves it unskinned too), "
+                              f"read as static geometry")
+                log.warning("%s: %s", path, report[-1])
+                continue
             except ReadError as exc:
                 if not raw:
                     raise
@@ -1763,6 +1774,11 @@ def _read_materials(usd_mesh, polygon_count: int, polygon: np.ndarray, path: Pat
     return tuple(materials), face_mat[polygon]
 
 
+class _UnskinnedByUsdSkel(ReadError):
+    """Influences UsdSkel refuses to skin with (it warns and leaves the mesh as authored): as many rows
+    as points are needed (``vertex``), or one (``constant``)."""
+
+
 def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray, to_world: np.ndarray,
                        path: Path, strict: bool, report: list[str], raw: bool = False) -> tuple[Mesh, Skin]:
     """A bound mesh in our space: points ``A p``, ``geomBindTransform`` ``A W G A^-1``."""
@@ -1796,7 +1812,8 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
         idx = np.repeat(idx[:1], n_points, axis=0)
         w = np.repeat(w[:1], n_points, axis=0)
     if idx.shape[0] != n_points:
-        raise ReadError(f"{idx.shape[0]} influence rows for {n_points} points", path=path, where=where)
+        raise _UnskinnedByUsdSkel(f"jointIndices/jointWeights hold {idx.shape[0]} influence rows for {n_points} "
+                                  f"points", path=path, where=where)
     # Map the mesh's joint order (skel:joints) to the skeleton's, then to our parents-first order.
     mapper = skinning_query.GetJointMapper()
     skel_order = [str(j) for j in skel_query.GetJointOrder()]
