@@ -123,6 +123,8 @@ def test_mesh_bound_for_blend_shapes_only_keeps_its_place(tmp_path):
     _assert_deforms_as_usdskel(path)
     asset = io.read(path)
     assert any("/Root/Face: bound for its blend shapes only" in r for r in asset.metadata["report"])
+    assert any(r.startswith("points bound to no joint (vertices without weights, meshes bound for their blend")
+               for r in asset.metadata["report"])  # the note on the static joint names this case too
     again = tmp_path / "again.usdc"
     io.write(asset, again)
     clip = asset.animations[0]

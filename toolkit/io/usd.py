@@ -1175,9 +1175,10 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     if skeleton is not None and any(k is not None and np.any(k.joint_indices == skeleton.joint_count) for k in skins):
         skeleton, animations = _with_neutral_joint(skeleton, animations, to_world,
                                                    None if moving is None else (lambda t: conv @ moving(t)), tcps)
-        report.append(f"vertices without weights are bound to a joint {skeleton.names[-1]!r} added at the "
-                      f"skeleton's own transform: they stay where they are, as in Blender (UsdSkel would "
-                      f"collapse them onto the skeleton's origin)")
+        report.append(f"points bound to no joint (vertices without weights, meshes bound for their blend shapes "
+                      f"only) are bound to a joint {skeleton.names[-1]!r} added at the skeleton's own transform: "
+                      f"they stay where they are, as in Blender (UsdSkel would collapse vertices without weights "
+                      f"onto the skeleton's origin)")
     # Meshes another figure's skeleton skins belong to that figure (read with it), not static geometry here.
     # Those a placeholder skeleton (no joints, no blend shapes) binds are static geometry: UsdSkel leaves them so.
     other_figures = {q.GetPrim().GetPath() for key, found in all_bindings.items()
