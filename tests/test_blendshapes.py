@@ -151,7 +151,7 @@ def test_usd_blend_shapes_deform_as_usdskel_bakes_them(figure, tmp_path):
     assert [s.name for s in shapes] == ["bulge", "lean"] and len(shapes[1].inbetweens) == 1
     assert shapes[0].default_weight == 0.25
     np.testing.assert_allclose(skin_asset(back, 0)[0], ours, atol=1e-5)
-    # USD -> glTF -> USD keeps the shapes and their weights (inbetweens aside: glTF has none)
+    # USD -> glTF -> USD keeps the shapes and their weights (without inbetweens, which glTF splits)
     glb, again = tmp_path / "shapes.glb", tmp_path / "again.usdc"
     io.write(replace(back, meshes=(replace(back.meshes[0], blend_shapes=(shapes[0], replace(shapes[1], inbetweens=()))),)
                      + back.meshes[1:]), glb)
@@ -216,3 +216,30 @@ def test_dual_quaternions_equal_lbs_for_rigid_vertices_and_keep_a_twisted_tube_r
     radius_lbs = np.linalg.norm(lbs[:, 1:], axis=1)
     np.testing.assert_allclose(radius_dq, 0.1, atol=1e-9)     # dual quaternions keep the tube round
     assert radius_lbs.min() < 0.02                            # linear blending collapses it (candy wrapper)
+
+
+def test_split_inbetweens_gives_the_same_offsets_at_any_weight(rng):
+    """glTF has no inbetweens: split_inbetweens makes each a shape of its own and maps the weights so the
+    summed offsets (and normal offsets) equal offsets_at, knots below 0 and above 1 included."""
+    from toolkit.ops.blendshapes import split_inbetweens
+
+    full = rng.normal(size=(3, 3))
+    between = BlendShape("b", offsets=full, indices=[0, 4, 7], normal_offsets=rng.normal(size=(3, 3)),
+                         inbetweens=(Inbetween(-0.5, rng.normal(size=(3, 3)), rng.normal(size=(3, 3))),
+                                     Inbetween(0.3, rng.normal(size=(3, 3))),
+                                     Inbetween(1.75, rng.normal(size=(3, 3)), rng.normal(size=(3, 3)))),
+                         default_weight=0.6)
+    plain = BlendShape("p", offsets=rng.normal(size=(30, 3)), default_weight=-0.2)
+    mesh = _mesh(rng, shapes=(plain, between))
+    split, to_split = split_inbetweens(mesh)
+    assert [s.name for s in split.blend_shapes] == ["p", "b@-0.5", "b@0.3", "b@1.75", "b"]
+    assert not any(s.inbetweens for s in split.blend_shapes)
+    weights = np.column_stack([rng.uniform(-2, 2, 40), np.r_[rng.uniform(-3, 4, 36), -0.5, 0.0, 0.3, 1.0]])
+    for normals in (False, True):
+        touched, ours = shape_offsets(mesh, weights, normals=normals)
+        touched_split, theirs = shape_offsets(split, to_split(weights), normals=normals)
+        np.testing.assert_array_equal(touched, touched_split)
+        np.testing.assert_allclose(theirs, ours, atol=1e-12)
+    defaults = np.array([[s.default_weight for s in split.blend_shapes]])
+    np.testing.assert_allclose(shape_offsets(split, defaults)[1], shape_offsets(mesh, [[-0.2, 0.6]])[1], atol=1e-12)
+    assert split_inbetweens(plain_mesh := _mesh(rng, shapes=(plain,)))[0] is plain_mesh

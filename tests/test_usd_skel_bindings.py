@@ -320,6 +320,16 @@ def SkelRoot "Root" (prepend apiSchemas = ["SkelBindingAPI"])
     np.testing.assert_allclose(ours, theirs, atol=1e-6)
     np.testing.assert_allclose(ours[0], asset.meshes[0].points)  # weight 0: the rest
     np.testing.assert_allclose(ours[5, 2], [0, 1, 7], atol=1e-6)  # 2.5: the segment 1..1.5 extended
+    # glTF has no inbetweens: each is a morph target of its own, weighted by its knot's share; the .glb
+    # deforms as BakeSkinning at every sample (it kept the full shape alone, 4 m off, with a warning).
+    from gltf_validator import assert_valid
+
+    glb = tmp_path / "inbetweens.glb"
+    io.write(asset, glb)
+    assert_valid(glb)
+    back = io.read(glb)
+    assert [b.name for b in back.meshes[0].blend_shapes] == ["a@-0.5", "a@0.4", "a@1.5", "a"]
+    np.testing.assert_allclose(skin_asset(back, 0)[0], theirs, atol=1e-5)
 
 
 def test_bake_points_npz_keeps_every_mesh_of_figures_that_share_names(tmp_path):

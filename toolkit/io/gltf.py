@@ -18,7 +18,7 @@ import logging
 import struct
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable
+from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 import numpy as np
 
@@ -330,10 +330,7 @@ def _write_targets(buffers: _BufferBuilder, mesh: Mesh, g_linear: np.ndarray, *,
     targets = []
     normals = with_normals and any(s.normal_offsets is not None for s in mesh.blend_shapes)
     normal_linear = np.linalg.inv(g_linear)  # inverse transpose, row vectors
-    for shape in mesh.blend_shapes:
-        if shape.inbetweens:
-            log.warning("mesh %r: blend shape %r has %d inbetweens; glTF has none, the full shape is kept",
-                        mesh.name, shape.name, len(shape.inbetweens))
+    for shape in mesh.blend_shapes:  # no inbetweens here: _document split them into targets of their own
         rows = shape.vertex_indices(mesh.vertex_count)
         target = gl.Attributes(POSITION=_target_accessor(buffers, mesh.vertex_count, rows,
                                                                 shape.offsets @ g_linear.T))
@@ -350,7 +347,7 @@ def _differs(track: np.ndarray, rest: np.ndarray, tol: float = 1e-9) -> bool:
 
 def _write_animation(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, clip: Animation,
                      skeleton: Skeleton, joint_nodes: list[int],
-                     shape_nodes: list[tuple[int, Mesh]] = ()) -> None:
+                     shape_nodes: list[tuple[int, Mesh, Callable[[np.ndarray], np.ndarray]]] = ()) -> None:
     gl = buffers.lib
     rest_t, rest_r, rest_s = decompose_trs(skeleton.rest_local)
     times = buffers.accessor(clip.times.astype(np.float32), "SCALAR", minmax=True)
@@ -372,12 +369,12 @@ def _write_animation(gltf: pygltflib.GLTF2, buffers: _BufferBuilder, clip: Anima
             channels.append(gl.AnimationChannel(
                 sampler=len(samplers) - 1, target=gl.AnimationChannelTarget(node=joint_nodes[j],
                                                                                    path=path)))
-    for node, mesh in shape_nodes:
+    for node, mesh, to_targets in shape_nodes:
         if not set(clip.blend_shape_names) & {s.name for s in mesh.blend_shapes}:
             continue
         from ..ops.blendshapes import mesh_blend_weights
 
-        weights = mesh_blend_weights(mesh, clip, clip.frame_count).astype(np.float32).reshape(-1)
+        weights = to_targets(mesh_blend_weights(mesh, clip, clip.frame_count)).astype(np.float32).reshape(-1)
         output = buffers.accessor(weights, "SCALAR")
         samplers.append(gl.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
         channels.append(gl.AnimationChannel(
@@ -466,15 +463,20 @@ def _document(asset: Asset, options: GltfWriteOptions, base_dir: Path | None, gl
                 local[members] = np.arange(members.size)
                 skin_tables.append(local)
     material_cache: dict[int, int] = {}
-    shape_nodes: list[tuple[int, Mesh]] = []
+    shape_nodes: list[tuple[int, Mesh, Callable[[np.ndarray], np.ndarray]]] = []
+    from ..ops.blendshapes import split_inbetweens
+
     for mesh, skin in zip(asset.meshes, asset.skins):
+        # glTF has no inbetweens: each becomes a morph target of its own, its weight the share of its knot
+        # (exact at every sample; OpenUSD's blendshapes.usda was metres off with the full shape alone).
+        targets_mesh, to_targets = split_inbetweens(mesh)
         ids = []
         for material in mesh.materials:
             if id(material) not in material_cache:
                 material_cache[id(material)] = _material(gltf, buffers, material, base_dir)
             ids.append(material_cache[id(material)])
         skin_index = _skin_of_mesh(skin, skin_tables, figure_of, roots, mesh.name) if skin is not None else None
-        mesh_index = _write_mesh(gltf, buffers, mesh, skin,
+        mesh_index = _write_mesh(gltf, buffers, targets_mesh, skin,
                                  skeleton.joint_count if skeleton else 0, options, ids,
                                  skin_tables[skin_index] if skin_index is not None else None)
         node = gl.Node(name=mesh.name, mesh=mesh_index)
@@ -483,7 +485,7 @@ def _document(asset: Asset, options: GltfWriteOptions, base_dir: Path | None, gl
         gltf.nodes.append(node)
         scene_nodes.append(len(gltf.nodes) - 1)
         if mesh.blend_shapes:
-            shape_nodes.append((len(gltf.nodes) - 1, mesh))
+            shape_nodes.append((len(gltf.nodes) - 1, mesh, to_targets))
     if skeleton is not None:
         for clip in asset.animations:
             _write_animation(gltf, buffers, clip, skeleton, joint_nodes, shape_nodes)

@@ -7,9 +7,12 @@ Only the vertices that some shape moves are touched.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+from typing import Callable
+
 import numpy as np
 
-from ..model import Animation, Mesh, Skin
+from ..model import Animation, BlendShape, Mesh, Skin
 from ..model.blendshape import blend_weights
 
 
@@ -81,3 +84,64 @@ def add_skinned_offsets(posed: np.ndarray, mesh: Mesh, skin: Skin, skinning: np.
             blended += w[None, :, k, None, None] * linear[:, idx[:, k]]
         posed[start:stop, touched] += np.einsum("fnij,fnj->fni", blended, bound[start:stop]).astype(posed.dtype)
     return posed
+
+
+def split_inbetweens(mesh: Mesh) -> tuple[Mesh, Callable[[np.ndarray], np.ndarray]]:
+    """``mesh`` with each shape's inbetweens as shapes of their own, and the map of weights onto them.
+
+    For a format without inbetweens (glTF morph targets). A shape with inbetweens becomes its full
+    shape (same name, at weight 1) and one shape per inbetween (``name@weight``); the map takes the
+    original weights (F, S) to the new shapes' (F, S'): at weight ``w`` between two knots
+    (0, the inbetweens and 1, in weight order) the two knots' shapes get ``1 - u`` and ``u``
+    (extrapolated past the ends), so the summed offsets equal :meth:`BlendShape.offsets_at` at every
+    weight, normal offsets too. Default weights are carried the same way. A mesh without inbetweens
+    comes back as it is, with the identity map.
+    """
+    if not any(s.inbetweens for s in mesh.blend_shapes):
+        return mesh, lambda weights: np.asarray(weights, dtype=np.float64)
+    taken = {s.name for s in mesh.blend_shapes}
+    shapes: list[BlendShape] = []
+    plans: list[tuple[int, np.ndarray | None, np.ndarray | None]] = []  # (column, knots, knot columns)
+    for s, shape in enumerate(mesh.blend_shapes):
+        if not shape.inbetweens:
+            plans.append((len(shapes), None, None))
+            shapes.append(shape)
+            continue
+        columns = [-1]  # the rest (weight 0) is no shape
+        for between in shape.inbetweens:
+            name = f"{shape.name}@{between.weight:g}"
+            while name in taken:
+                name += "_"
+            taken.add(name)
+            columns.append(len(shapes))
+            shapes.append(BlendShape(name=name, offsets=between.offsets, indices=shape.indices,
+                                     normal_offsets=None if shape.normal_offsets is None else
+                                     (between.normal_offsets if between.normal_offsets is not None
+                                      else np.zeros_like(shape.offsets))))
+        columns.append(len(shapes))
+        shapes.append(replace(shape, inbetweens=()))
+        knots = np.array([0.0] + [b.weight for b in shape.inbetweens] + [1.0])
+        order = np.argsort(knots, kind="stable")
+        plans.append((s, knots[order], np.array(columns)[order]))
+
+    def to_split(weights: np.ndarray) -> np.ndarray:
+        weights = np.atleast_2d(np.asarray(weights, dtype=np.float64))
+        out = np.zeros((weights.shape[0], len(shapes)))
+        for s, (column, knots, columns) in enumerate(plans):
+            w = weights[:, s]
+            if knots is None or columns is None:
+                out[:, column] = w
+                continue
+            segment = np.clip(np.searchsorted(knots, w, side="right") - 1, 0, knots.size - 2)
+            w0, w1 = knots[segment], knots[segment + 1]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                u = np.where(w1 > w0, (w - w0) / (w1 - w0), 0.0)
+            frames = np.arange(w.size)
+            for side, share in ((columns[segment], 1.0 - u), (columns[segment + 1], u)):
+                keep = side >= 0
+                np.add.at(out, (frames[keep], side[keep]), share[keep])
+        return out
+
+    defaults = to_split(np.array([[s.default_weight for s in mesh.blend_shapes]]))[0]
+    shapes = [replace(shape, default_weight=float(d)) for shape, d in zip(shapes, defaults)]
+    return replace(mesh, blend_shapes=tuple(shapes)), to_split
