@@ -737,8 +737,7 @@ def read(path: str | Path, *, fps: float | None = None, strict: bool = False, ra
                                          f"{', '.join(figures(path)[:5])}{' ...' if count > 5 else ''}")
         return merged
     except Tf.ErrorException as exc:
-        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-        raise ReadError(f"OpenUSD: {lines[-1] if lines else 'error'}", path=path) from exc
+        raise ReadError(f"OpenUSD: {_last_line(exc)}", path=path) from exc
 
 
 def _pick_figure(skeletons: list, figure: str | int | None, path: Path):
@@ -900,6 +899,13 @@ class _StageLayers:
 
 
 def _last_line(exc: BaseException) -> str:
+    """What went wrong, in OpenUSD's words: the first error's own message (a Tf.ErrorException holds
+    Tf.Error objects; the first is the cause, e.g. the text parser's 'file:line:column: Expected ...'),
+    else the last line of the exception's text. The last line of a parse error's text is a lone quote."""
+    for error in getattr(exc, "args", ()):
+        commentary = str(getattr(error, "commentary", "") or "").strip()
+        if commentary:
+            return commentary
     lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
     return lines[-1] if lines else type(exc).__name__
 
@@ -998,12 +1004,17 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     cache = UsdSkel.Cache()
     report: list[str] = []
     skeletons, all_bindings = _stage_skeletons(stage, cache)
+    placeholders: set[str] = set()
     if figure is None:  # a Skeleton prim with no joints (a placeholder) is not the figure: skip it
-        empty = [str(s.GetPath()) for s in skeletons if not s.GetJointsAttr().Get()]
+        # ... unless it drives blend shapes (OpenUSD's own blend-shape tests bind their meshes so): that one is
+        # read as a figure with one static joint, or its meshes and their weights' animation would be lost.
+        empty = [str(s.GetPath()) for s in skeletons if not s.GetJointsAttr().Get()
+                 and not _drives_blend_shapes(all_bindings[str(s.GetPath())])]
         if empty:
             report.append(f"{len(empty)} skeletons have no joints and are not read: {', '.join(empty[:5])}"
                           f"{' ...' if len(empty) > 5 else ''}")
             skeletons = [s for s in skeletons if str(s.GetPath()) not in empty]
+            placeholders = set(empty)
     skel_prim = _pick_figure(skeletons, figure, path)
     bindings = all_bindings[str(skel_prim.GetPath())] if skel_prim is not None else []
     if skel_prim is not None and figure is not None:
@@ -1020,7 +1031,17 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     # Default time code those ops are absent (identity). Static transforms are read at the earliest time,
     # the first sample of a sampled op and the default of any other, as a consumer showing frame 0 does.
     xcache = UsdGeom.XformCache(Usd.TimeCode.EarliestTime())
-    if skel_prim is not None:
+    jointless = skel_prim is not None and not skel_prim.GetJointsAttr().Get()
+    if jointless:
+        skel_query = cache.GetSkelQuery(skel_prim)
+        perm = np.zeros(0, dtype=np.int64)  # no USD joints: meshes without influences bind to joint 0
+        skel_world = _to_numpy_matrices([xcache.GetLocalToWorldTransform(skel_prim.GetPrim())])[0]
+        to_world = conv @ skel_world
+        skeleton, animations = _jointless_figure(skel_prim, skel_query.GetAnimQuery(), conv @ skel_world @ conv_inv,
+                                                 fps or stage.GetFramesPerSecond() or tcps, tcps)
+        report.append(f"{skel_prim.GetPath()}: a skeleton without joints that drives blend shapes; read with one "
+                      f"static joint {skeleton.names[0]!r} at its transform")
+    elif skel_prim is not None:
         skel_query = cache.GetSkelQuery(skel_prim)
         topology = skel_query.GetTopology()
         ok, why = topology.Validate()
@@ -1129,6 +1150,17 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             try:
                 mesh, skin = _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv, conv @ skel_world,
                                                 path, strict, report, raw=raw)
+            except _UnskinnedByUsdSkel as exc:
+                if raw or strict:
+                    if not raw:
+                        raise
+                    findings.append(Finding("USD_INFLUENCES_INVALID", "error", exc.message, str(prim.GetPath())))
+                    continue
+                # UsdSkel warns and leaves such a mesh as authored: the static-geometry pass below reads it so.
+                report.append(f"{prim.GetPath()}: {exc.message}; not skinned (UsdSkel leaves it unskinned too), "
+                              f"read as static geometry")
+                log.warning("%s: %s", path, report[-1])
+                continue
             except ReadError as exc:
                 if not raw:
                     raise
@@ -1143,12 +1175,14 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     if skeleton is not None and any(k is not None and np.any(k.joint_indices == skeleton.joint_count) for k in skins):
         skeleton, animations = _with_neutral_joint(skeleton, animations, to_world,
                                                    None if moving is None else (lambda t: conv @ moving(t)), tcps)
-        report.append(f"vertices without weights are bound to a joint {skeleton.names[-1]!r} added at the "
-                      f"skeleton's own transform: they stay where they are, as in Blender (UsdSkel would "
-                      f"collapse them onto the skeleton's origin)")
+        report.append(f"points bound to no joint (vertices without weights, meshes bound for their blend shapes "
+                      f"only) are bound to a joint {skeleton.names[-1]!r} added at the skeleton's own transform: "
+                      f"they stay where they are, as in Blender (UsdSkel would collapse vertices without weights "
+                      f"onto the skeleton's origin)")
     # Meshes another figure's skeleton skins belong to that figure (read with it), not static geometry here.
+    # Those a placeholder skeleton (no joints, no blend shapes) binds are static geometry: UsdSkel leaves them so.
     other_figures = {q.GetPrim().GetPath() for key, found in all_bindings.items()
-                     if skel_prim is None or key != str(skel_prim.GetPath())
+                     if (skel_prim is None or key != str(skel_prim.GetPath())) and key not in placeholders
                      for binding in found for q in binding.GetSkinningTargets()}
     for prim in stage.Traverse():
         if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
@@ -1168,6 +1202,36 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                            "report": report, "findings": findings, "skeleton_count": len(skeletons)})
 
 
+
+
+def _drives_blend_shapes(bindings: list) -> bool:
+    """Whether any Mesh these skeleton bindings skin has blend shapes (``skel:blendShapes``)."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    return any(q.HasBlendShapes() and q.GetPrim().IsA(UsdGeom.Mesh) and q.GetBlendShapeTargetsRel().GetTargets()
+               and _length(_static_value(UsdGeom.Mesh(q.GetPrim()).GetPointsAttr())) > 0
+               for binding in bindings for q in binding.GetSkinningTargets())
+
+
+def _jointless_figure(skel_prim, anim_query, at: np.ndarray, fps: float, tcps: float
+                      ) -> tuple[Skeleton, list[Animation]]:
+    """A Skeleton prim without joints that drives blend shapes, as a figure: one joint resting and bound at
+    ``at`` (the prim's world transform, our space; shape (4, 4)) and, when its animation has blend-shape
+    weights, one clip of them (every weight sample; the joint stays put)."""
+    from pxr import Usd
+
+    skeleton = Skeleton(names=[skel_prim.GetPrim().GetName()], parents=np.array([-1]), rest_local=at[None],
+                        bind_world=at[None])
+    if not anim_query or not anim_query.GetBlendShapeOrder():
+        return skeleton, []
+    samples = sorted(anim_query.GetBlendShapeWeightTimeSamples())
+    codes = [Usd.TimeCode(t) for t in samples] or [Usd.TimeCode.Default()]
+    names, weights = _blend_weights(anim_query, codes)
+    tra, rot, scl = decompose_trs(np.broadcast_to(at, (len(codes), 1, 4, 4)))
+    prim = anim_query.GetPrim()
+    name = prim.GetCustomDataByKey("toolkit:name") or prim.GetName()
+    return skeleton, [Animation(name=str(name), fps=float(fps), times=np.asarray(samples or [0.0], float) / tcps,
+                                rotations=rot, translations=tra, scales=scl, blend_shape_names=names,
+                                blend_shape_weights=weights)]
 
 
 def _skeleton_world_samples(prim) -> Callable[[list[float]], np.ndarray] | None:
@@ -1338,6 +1402,10 @@ def _read_blend_shapes(stage, prim, skinning_query, mesh: Mesh, conv: np.ndarray
             continue
         offsets = np.asarray(shape.GetOffsetsAttr().Get() or [], dtype=np.float64).reshape(-1, 3)
         raw_indices = shape.GetPointIndicesAttr().Get()
+        if not offsets.size and raw_indices is not None and len(raw_indices):
+            # No offsets, only normalOffsets or inbetweens (OpenUSD's blendshapesWithNormals test): UsdSkel
+            # reads the points as not moving; skipping the shape lost its normals and inbetweens.
+            offsets = np.zeros((len(raw_indices), 3))
         indices = np.arange(offsets.shape[0]) if raw_indices is None or len(raw_indices) == 0 else \
             np.asarray(raw_indices, dtype=np.int64)
         ok = indices.size == offsets.shape[0] and (indices.size == 0 or (indices.min() >= 0 and
@@ -1425,7 +1493,7 @@ def _stage_findings(stage) -> list[Finding]:
                 continue
             k_idx, k_w = idx_pv.GetElementSize(), w_pv.GetElementSize()
             n_idx, n_w = _length(idx_attr.Get()), _length(w_attr.Get())
-            points = _length(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+            points = _length(_static_value(UsdGeom.Mesh(prim).GetPointsAttr()))
             if n_idx < 0 or n_w < 0:
                 out.append(Finding("USD_INFLUENCES_TYPE", "error", "jointIndices must be int[] and jointWeights "
                                    "float[]", where))
@@ -1441,7 +1509,9 @@ def _stage_findings(stage) -> list[Finding]:
             attrs = {"translations": anim.GetTranslationsAttr(), "rotations": anim.GetRotationsAttr(),
                      "scales": anim.GetScalesAttr()}
             missing = [n for n, a in attrs.items() if not a.HasAuthoredValue()]
-            if missing:
+            # An animation of blend-shape weights alone (no joints; OpenUSD's blend-shape tests) needs none.
+            shapes_only = not anim.GetJointsAttr().Get() and bool(anim.GetBlendShapesAttr().Get())
+            if missing and not shapes_only:
                 out.append(Finding("USD_ANIM_INCOMPLETE", "warning", f"SkelAnimation lacks {', '.join(missing)}", where))
             # Attributes that only hold a default value are constant; the time-sampled ones must agree.
             samples = {n: tuple(a.GetTimeSamples()) for n, a in attrs.items() if a.GetNumTimeSamples()}
@@ -1488,11 +1558,19 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     usd_mesh = UsdGeom.Mesh(prim)
     where = str(prim.GetPath())
-    points = usd_mesh.GetPointsAttr().Get()
-    counts = usd_mesh.GetFaceVertexCountsAttr().Get()
-    indices = usd_mesh.GetFaceVertexIndicesAttr().Get()
+    points_attr = usd_mesh.GetPointsAttr()
+    points = _static_value(points_attr)
+    counts = _static_value(usd_mesh.GetFaceVertexCountsAttr())
+    indices = _static_value(usd_mesh.GetFaceVertexIndicesAttr())
     if points is None or counts is None or indices is None or len(points) == 0:
         return None
+    if points_attr.GetNumTimeSamples() > 1:
+        # A point cache (what UsdSkel.BakeSkinning leaves, Alembic-style exports): the model has no
+        # per-frame points, so the motion is lost; say so instead of showing a still mesh as the file.
+        log.warning("%s: mesh %r has time-sampled points (%d samples, a point cache); it is read in one pose "
+                    "(%s) and the point animation is not kept", path, prim.GetName(),
+                    points_attr.GetNumTimeSamples(),
+                    "the default value" if points_attr.Get() is not None else "the earliest sample")
     points = np.array(points, dtype=np.float64)
     indices = np.array(indices, dtype=np.int64)
     if indices.size and (indices.min() < 0 or indices.max() >= points.shape[0]):
@@ -1568,6 +1646,17 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     return Mesh(name=prim.GetName(), points=points, faces=faces, normals=normals, uvs=attrs_out.get("uvs"),
                 face_groups=face_groups, group_names=group_names, face_materials=face_materials,
                 materials=materials, source_vertex=source_vertex)
+
+
+def _static_value(attr) -> Any:
+    """An attribute's value for a still pose: its default, else (time samples only, as exporters
+    that key everything write) its earliest sample; ``None`` when neither is authored."""
+    from pxr import Usd
+
+    value = attr.Get()
+    if value is None and attr.GetNumTimeSamples():
+        value = attr.Get(Usd.TimeCode.EarliestTime())
+    return value
 
 
 #: Primvar names the reader takes as the texture coordinates (the first one authored).
@@ -1686,6 +1775,11 @@ def _read_materials(usd_mesh, polygon_count: int, polygon: np.ndarray, path: Pat
     return tuple(materials), face_mat[polygon]
 
 
+class _UnskinnedByUsdSkel(ReadError):
+    """Influences UsdSkel refuses to skin with (it warns and leaves the mesh as authored): as many rows
+    as points are needed (``vertex``), or one (``constant``)."""
+
+
 def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray, to_world: np.ndarray,
                        path: Path, strict: bool, report: list[str], raw: bool = False) -> tuple[Mesh, Skin]:
     """A bound mesh in our space: points ``A p``, ``geomBindTransform`` ``A W G A^-1``."""
@@ -1694,7 +1788,20 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
     where = str(prim.GetPath())
     if mesh is None:
         raise ReadError("skinned mesh has no points or faces", path=path, where=where)
-    n_points = len(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+    n_points = len(_static_value(UsdGeom.Mesh(prim).GetPointsAttr()))
+    conv_inv = np.linalg.inv(conv)
+    rotation = conv[:3, :3] / np.linalg.norm(conv[:3, 0])
+    if not skinning_query.HasJointInfluences():
+        # Bound for its blend shapes only: UsdSkel applies them and leaves the mesh where its own transform
+        # puts it. All points go to joint len(perm) (_read_stage's static joint, at the skeleton prim),
+        # weight 1, with the mesh's world transform as the geomBindTransform.
+        mesh_world = _to_numpy_matrices([UsdGeom.XformCache(Usd.TimeCode.EarliestTime())
+                                         .GetLocalToWorldTransform(prim)])[0]
+        skin = Skin(joint_indices=np.full((mesh.vertex_count, 1), len(perm), dtype=np.int64),
+                    weights=np.ones((mesh.vertex_count, 1)), geom_bind=conv @ mesh_world @ conv_inv)
+        report.append(f"{where}: bound for its blend shapes only (no jointIndices); it does not follow the joints")
+        return replace(mesh, points=mesh.points @ conv[:3, :3].T + conv[:3, 3],
+                       normals=None if mesh.normals is None else mesh.normals @ rotation.T), skin
     influences = skinning_query.ComputeJointInfluences(Usd.TimeCode.Default())
     if not influences:
         raise ReadError("invalid joint influences (jointIndices/jointWeights)", path=path, where=where)
@@ -1706,7 +1813,8 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
         idx = np.repeat(idx[:1], n_points, axis=0)
         w = np.repeat(w[:1], n_points, axis=0)
     if idx.shape[0] != n_points:
-        raise ReadError(f"{idx.shape[0]} influence rows for {n_points} points", path=path, where=where)
+        raise _UnskinnedByUsdSkel(f"jointIndices/jointWeights hold {idx.shape[0]} influence rows for {n_points} "
+                                  f"points", path=path, where=where)
     # Map the mesh's joint order (skel:joints) to the skeleton's, then to our parents-first order.
     mapper = skinning_query.GetJointMapper()
     skel_order = [str(j) for j in skel_query.GetJointOrder()]
@@ -1732,17 +1840,17 @@ def _read_skinned_mesh(prim, skinning_query, skel_query, perm, conv: np.ndarray,
     if message:
         if strict:
             raise ReadError(message, path=path, where=where)
-        report.append(f"{where}: {message}; normalized")
+        # UsdSkel skins with the weights as authored: say that it shows these points elsewhere.
+        report.append(f"{where}: {message}; normalized (UsdSkel.BakeSkinning uses them as authored, so "
+                      f"it deforms these points differently)")
     if mesh.source_vertex is not None:
         idx, w = idx[mesh.source_vertex], w[mesh.source_vertex]
     geom_bind = _to_numpy_matrices([skinning_query.GetGeomBindTransform()])[0]
-    conv_inv = np.linalg.inv(conv)
     method = DUAL_QUATERNION_SKINNING if str(skinning_query.GetSkinningMethod()) == USD_DUAL_QUATERNION \
         else LINEAR_BLEND_SKINNING
     skin = Skin(joint_indices=idx, weights=w, geom_bind=to_world @ geom_bind @ conv_inv, method=method)
     if not raw:
         skin = compact_influences(skin, normalize=True)
-    rotation = conv[:3, :3] / np.linalg.norm(conv[:3, 0])
     mesh = Mesh(name=mesh.name, points=(mesh.points @ conv[:3, :3].T + conv[:3, 3]),
                 faces=mesh.faces,
                 normals=None if mesh.normals is None else mesh.normals @ rotation.T,
