@@ -151,9 +151,17 @@ def test_truncated_file_is_a_read_error_in_the_cli(tmp_path, capsys):
     assert "Traceback" not in err and err.count("\n") == 1 and not (tmp_path / "out.glb").exists()
 
 
-def test_in_process_reading_gives_the_same_asset(monkeypatch):
+@pytest.mark.parametrize("switch", ["TOOLKIT_FBX_IN_PROCESS", "TOOLKIT_READ_IN_PROCESS"])
+def test_in_process_reading_gives_the_same_asset(monkeypatch, switch):
+    from toolkit.io import _child
+
     forked = io.read(TINY)
-    monkeypatch.setenv("TOOLKIT_FBX_IN_PROCESS", "1")
+    monkeypatch.setenv(switch, "1")
+
+    def no_child(*args, **kwargs):
+        raise AssertionError(f"{switch}=1 and still a child")
+
+    monkeypatch.setattr(_child, "run", no_child)
     here = io.read(TINY)
     assert np.array_equal(forked.meshes[0].points, here.meshes[0].points)
     assert np.array_equal(forked.animations[1].rotations, here.animations[1].rotations)

@@ -608,7 +608,8 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
     Where the platform can fork, ufbx runs in a child process that sends the
     asset back, so a fault in the native bindings on a hostile file is a
     :class:`ReadError`, never a crash of the caller (set
-    ``TOOLKIT_FBX_IN_PROCESS=1`` to read in the calling process, which then calls
+    ``TOOLKIT_FBX_IN_PROCESS=1``, or ``TOOLKIT_READ_IN_PROCESS=1`` for every reader, to read in the
+    calling process, which then calls
     :func:`gc.freeze` once per file so the collector never walks the bindings' objects).
 
     Parameters
@@ -633,7 +634,8 @@ def read(path: str | Path, *, fps: float | None = None, clip: str | int | None =
     if size == 0:
         raise ReadError("empty file, not FBX", path=path)
     _ufbx()
-    if hasattr(os, "fork") and os.environ.get("TOOLKIT_FBX_IN_PROCESS") != "1" and not _child.in_child():
+    in_process = "1" in (os.environ.get("TOOLKIT_FBX_IN_PROCESS"), os.environ.get(_child.IN_PROCESS_ENV))
+    if hasattr(os, "fork") and not in_process and not _child.in_child():
         _warm()
         result = _child.run(_read_here, path, fps, clip, strict, disable_gc=True)
         if isinstance(result, _child.ChildDied):
