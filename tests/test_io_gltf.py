@@ -619,3 +619,42 @@ def test_a_clip_without_extras_fps_keeps_the_frame_rate_of_its_keys(tmp_path, fi
     assert gltf.key_rate([np.array([0.0, 0.4, 1.0])]) == 25.0  # on the default grid: unchanged
     assert gltf.key_rate([np.array([0.0, 1 / 30, 0.5])]) == 30.0
     assert gltf.key_rate([np.array([0.0, 0.0123])]) == 25.0  # on no common grid: the default
+
+
+def test_triangle_strips_and_fans_are_read_as_triangles(tmp_path):
+    """TRIANGLE_STRIP (mode 5) and TRIANGLE_FAN (mode 6) primitives, as in Khronos' MeshPrimitiveModes sample,
+    were skipped like points and lines, and a mesh made only of them was refused ("no triangle primitives").
+    They are triangles by the glTF spec: a strip alternates the winding of every other triangle (3.7.2.1), a
+    strip's repeated index (joining two runs) only makes degenerate triangles, which are dropped."""
+    points = np.array([[0, 0, 0], [0, 1, 0], [1, 0, 0], [1, 1, 0], [2, 0, 0], [2, 1, 0]], np.float32)
+    strip = np.array([0, 1, 2, 3, 3, 4, 5], np.uint16)       # (0,1,2) (1,3,2), 2 degenerate, (3,4,5)
+    fan = np.array([2, 3, 5, 4], np.uint16)                  # (3,5,2) (5,4,2)
+    blob = points.tobytes() + strip.tobytes() + b"\0\0" + fan.tobytes()
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0])],
+        nodes=[pygltflib.Node(mesh=0)],
+        meshes=[pygltflib.Mesh(primitives=[
+            pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=0), indices=1, mode=5),
+            pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=0), indices=2, mode=6)])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))],
+        bufferViews=[pygltflib.BufferView(buffer=0, byteOffset=0, byteLength=72, target=pygltflib.ARRAY_BUFFER),
+                     pygltflib.BufferView(buffer=0, byteOffset=72, byteLength=24,
+                                          target=pygltflib.ELEMENT_ARRAY_BUFFER)],
+        accessors=[pygltflib.Accessor(bufferView=0, componentType=pygltflib.FLOAT, count=6, type="VEC3",
+                                      min=[0, 0, 0], max=[2, 1, 0]),
+                   pygltflib.Accessor(bufferView=1, componentType=pygltflib.UNSIGNED_SHORT, count=7, type="SCALAR"),
+                   pygltflib.Accessor(bufferView=1, byteOffset=16, componentType=pygltflib.UNSIGNED_SHORT, count=4,
+                                      type="SCALAR")])
+    source = tmp_path / "modes.glb"
+    source.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    assert_valid(source)
+    mesh = io.read(source).meshes[0]
+    def winding(face):  # the same triangle, same winding, from its smallest index
+        k = face.index(min(face))
+        return face[k:] + face[:k]
+    expected = [(0, 1, 2), (1, 3, 2), (3, 4, 5), (3, 5, 2), (5, 4, 2)]
+    got = [tuple(int(np.flatnonzero((points == mesh.points[v]).all(axis=1))[0]) for v in face) for face in mesh.faces]
+    assert sorted(map(winding, got)) == sorted(map(winding, expected))
+    out = tmp_path / "back.glb"
+    io.write(io.read(source), out)
+    assert_valid(out)

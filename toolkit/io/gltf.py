@@ -63,6 +63,8 @@ pygltflib: Any = _LazyPygltflib()
 # glTF's enumerations (the values pygltflib names BYTE, ..., TRIANGLES).
 _BYTE, _UNSIGNED_BYTE, _SHORT, _UNSIGNED_SHORT, _UNSIGNED_INT, _FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
 _TRIANGLES = 4
+_TRIANGLE_STRIP = 5
+_TRIANGLE_FAN = 6
 _COMPONENT = {_BYTE: np.int8, _UNSIGNED_BYTE: np.uint8, _SHORT: np.int16, _UNSIGNED_SHORT: np.uint16,
               _UNSIGNED_INT: np.uint32, _FLOAT: np.float32}
 _COMPONENT_OF = {np.dtype(v): k for k, v in _COMPONENT.items()}
@@ -1364,6 +1366,25 @@ def _check_skinned_nodes(rd: _Reader, nodes: list, parent_of: np.ndarray, local:
                     off, off.size)
 
 
+def _strip_or_fan_triangles(idx: np.ndarray, mode: int) -> np.ndarray:
+    """A TRIANGLE_STRIP's or TRIANGLE_FAN's vertex indices, shape (N,), as a triangle list, shape (3T,).
+
+    The glTF 2.0 topologies (spec 3.7.2.1): strip triangle ``i`` is ``(i, i + 1 + i % 2, i + 2 - i % 2)``,
+    keeping every triangle's winding; fan triangle ``i`` is ``(i + 1, i + 2, 0)``. Degenerate triangles (a
+    repeated index, as strips use to join runs) are dropped.
+    """
+    n = idx.size - 2
+    if n <= 0:
+        return idx[:0]
+    i = np.arange(n)
+    if mode == _TRIANGLE_STRIP:
+        tris = np.stack([idx[i], idx[i + 1 + i % 2], idx[i + 2 - i % 2]], axis=1)
+    else:
+        tris = np.stack([idx[i + 1], idx[i + 2], np.full(n, idx[0])], axis=1)
+    keep = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
+    return tris[keep].reshape(-1)
+
+
 def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
                node_to_joint: dict[int, int], node_weights: list | None = None) -> tuple[Mesh, Skin | None]:
     doc = rd.doc
@@ -1377,7 +1398,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     _note_dropped_attributes(rd, gmesh, where)
     for p_index, prim in enumerate(gmesh.primitives):
         mode = 4 if prim.mode is None else prim.mode
-        if mode != _TRIANGLES:
+        if mode not in (_TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN):
             rd.report.append(f"{where}.primitives[{p_index}]: mode {mode} is not triangles; skipped")
             continue
         attrs = prim.attributes
@@ -1417,6 +1438,8 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         else:
             idx = np.arange(count)
         rd.decoded = {}
+        if mode != _TRIANGLES:
+            idx = _strip_or_fan_triangles(idx, mode)
         if idx.size % 3:
             raise rd.error(f"{idx.size} indices is not a multiple of 3", f"{where}.primitives[{p_index}]")
         if idx.size and (idx.min() < 0 or idx.max() >= count):
