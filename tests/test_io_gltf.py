@@ -658,3 +658,64 @@ def test_triangle_strips_and_fans_are_read_as_triangles(tmp_path):
     out = tmp_path / "back.glb"
     io.write(io.read(source), out)
     assert_valid(out)
+
+
+def test_an_animated_joint_with_a_negative_scale_keeps_its_mirror(tmp_path):
+    """A joint node with a negative scale (a mirrored limb) and an animated rotation: the clip's unanimated
+    scale came from decomposing the node's matrix, which puts the reflection on another axis (scale
+    (-1, 1, 1) with the rotation turned 180 degrees, the same matrix); the file's own rotation keys then met
+    that scale and mirrored the joint the wrong way (57 m off on a Fox with one mirrored leg). The node's
+    own scale is kept now. Reference: the glTF spec's skinning by hand for a point bound to the joint."""
+    half = np.sqrt(0.5)
+    points = np.array([[1, 2, 0], [0.5, 1.5, 0.2], [0, 0, 0]], np.float32)
+    joints = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], np.uint16)
+    weights = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.float32)
+    rest1 = np.diag([1.0, -1.0, 1.0, 1.0])
+    rest1[1, 3] = 1.0                                        # T(0, 1, 0) S(1, -1, 1)
+    ibm = np.stack([np.eye(4), np.linalg.inv(rest1)]).astype(np.float32)
+    times = np.array([0, 1], np.float32)
+    rotations = np.array([[0, 0, 0, 1], [0, 0, half, half]], np.float32)
+    parts = [points, joints, weights, ibm.transpose(0, 2, 1), times, rotations]   # matrices column-major
+    blob, views = b"", []
+    for part in parts:
+        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=part.nbytes))
+        blob += np.ascontiguousarray(part).tobytes()
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0, 2])],
+        nodes=[pygltflib.Node(name="j0", children=[1]),
+               pygltflib.Node(name="j1", translation=[0, 1, 0], scale=[1, -1, 1]),
+               pygltflib.Node(name="mesh", mesh=0, skin=0)],
+        skins=[pygltflib.Skin(joints=[0, 1], inverseBindMatrices=3)],
+        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(
+            attributes=pygltflib.Attributes(POSITION=0, JOINTS_0=1, WEIGHTS_0=2))])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))], bufferViews=views,
+        accessors=[pygltflib.Accessor(bufferView=0, componentType=pygltflib.FLOAT, count=3, type="VEC3",
+                                      min=points.min(0).tolist(), max=points.max(0).tolist()),
+                   pygltflib.Accessor(bufferView=1, componentType=pygltflib.UNSIGNED_SHORT, count=3, type="VEC4"),
+                   pygltflib.Accessor(bufferView=2, componentType=pygltflib.FLOAT, count=3, type="VEC4"),
+                   pygltflib.Accessor(bufferView=3, componentType=pygltflib.FLOAT, count=2, type="MAT4"),
+                   pygltflib.Accessor(bufferView=4, componentType=pygltflib.FLOAT, count=2, type="SCALAR",
+                                      min=[0.0], max=[1.0]),
+                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=2, type="VEC4")],
+        animations=[pygltflib.Animation(name="turn", samplers=[pygltflib.AnimationSampler(input=4, output=5)],
+                                        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
+                                                  AnimationChannelTarget(node=1, path="rotation"))])])
+    source = tmp_path / "mirrored.glb"
+    source.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    turned = np.array([[0, -1, 0, 0], [1, 0, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1.0]]) @ np.diag([1.0, -1.0, 1.0, 1.0])
+    h = np.c_[points, np.ones(3)]
+    expected = np.stack([h @ (rest1 @ ibm[1]).T, h @ (turned @ ibm[1]).T])[:, :2, :3]   # the two bound points
+    assert np.allclose(expected[1, 0], [-1, 2, 0])
+    asset = io.read(source)
+    clip = asset.animations[0]
+    at = [int(np.argmin(np.abs(clip.times - t))) for t in (0.0, 1.0)]
+    np.testing.assert_allclose(skin_asset(asset)[0][at][:, :2], expected, atol=1e-6)
+    out = tmp_path / "back.glb"
+    io.write(asset, out)
+    assert_valid(out)
+    back = io.read(out)
+    np.testing.assert_allclose(skin_asset(back)[0][at][:, :2], expected, atol=1e-6)
+    usd_path = tmp_path / "mirrored.usda"
+    io.write(asset, usd_path)
+    baked = next(iter(baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)]).values()))
+    np.testing.assert_allclose(baked[at][:, :2], expected, atol=1e-5)

@@ -1762,6 +1762,29 @@ def _merged_animations(rd: _Reader, animations: list) -> list[tuple[int, Any]]:
     return [(0, _MergedAnimation(animations))]
 
 
+def _rest_trs(rd: _Reader, joints: list[int], local: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The joints' rest translation (J, 3), rotation quaternion (J, 4, x y z w) and scale (J, 3) that a
+    clip's unanimated channels keep: the nodes' own TRS properties as written, not a decomposition of
+    their matrices. A matrix with a reflection (a negative scale) decomposes into a rotation and scale
+    that compose to it but put the negative sign on another axis; an animated rotation combined with
+    that scale mirrors the joint the wrong way. ``local`` is indexed by node; a node given as a
+    ``matrix`` (which no channel may animate) is decomposed."""
+    t, r, s = decompose_trs(np.array([local[n] for n in joints]))
+    for k, n in enumerate(joints):
+        node = rd.doc.nodes[n]
+        if node.matrix is not None and len(node.matrix) == 16:
+            continue
+        if node.translation is not None:
+            t[k] = node.translation
+        if node.scale is not None:
+            s[k] = node.scale
+        if node.rotation is not None:
+            q = np.asarray(node.rotation, dtype=np.float64)
+            if np.linalg.norm(q) > 0:
+                r[k] = q / np.linalg.norm(q)
+    return t, r, s
+
+
 def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints: list[int],
                     local: np.ndarray, skeleton: Skeleton, top_parent: dict[int, np.ndarray],
                     shape_meshes: dict[int, Mesh] | None = None) -> Animation | None:
@@ -1832,7 +1855,7 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
         times = start + np.arange(count) / fps
         if stop - times[-1] > 1e-6:
             times = np.append(times, stop)
-    rest_t, rest_r, rest_s = decompose_trs(np.array([local[n] for n in joints]))
+    rest_t, rest_r, rest_s = _rest_trs(rd, joints, local)
     frames = times.size
     tra = np.broadcast_to(rest_t, (frames,) + rest_t.shape).copy()
     rot = np.broadcast_to(rest_r, (frames,) + rest_r.shape).copy()
