@@ -395,3 +395,41 @@ def test_a_stage_whose_only_skeleton_is_empty_reads_as_no_rig(tmp_path):
     stage.GetRootLayer().Save()
     asset = io.read(path)
     assert asset.skeleton is None and not asset.meshes
+
+
+def test_a_held_joint_with_a_scale_half_precision_cannot_hold_keeps_its_rest_exactly(tmp_path):
+    """A joint below the root that holds a scale such as 0.3 through the clip (a nested rig scaled under a
+    head joint; a prop joint) was written into every SkelAnimation sample, whose scales are half precision:
+    0.3 became 0.2998, and UsdSkel deformed 6e-4 relative off our LBS (2 cm on a nested Fox). Such a joint is
+    left out of the SkelAnimation now, so UsdSkel takes its double-precision restTransform."""
+    from toolkit.model import Animation, Asset, Mesh, Skeleton, Skin
+    from toolkit.transforms import compose_trs
+
+    rest_t = np.array([[0, 0, 0], [0, 1, 0], [0, 1, 0]], float)
+    rest_r = np.array([[0, 0, 0, 1]] * 3, float)
+    rest_s = np.array([[1, 1, 1], [0.3, 0.3, 0.3], [1, 1, 1]], float)
+    rest = compose_trs(rest_t, rest_r, rest_s)
+    world = rest.copy()
+    for j in (1, 2):
+        world[j] = world[j - 1] @ rest[j]
+    skeleton = Skeleton(names=("root", "nest", "arm"), parents=np.array([-1, 0, 1]), rest_local=rest,
+                        bind_world=world)
+    points = np.array([[1.0, 1.5, 0.0], [2.0, 1.4, 0.5], [0.5, 1.2, -1.0]])
+    mesh = Mesh(name="cube", points=points, faces=np.array([[0, 1, 2]]))
+    skin = Skin(joint_indices=np.array([[2], [2], [1]]), weights=np.ones((3, 1)))
+    frames = 3
+    angle = np.linspace(0, np.pi / 2, frames)
+    rotations = np.broadcast_to(rest_r, (frames, 3, 4)).copy()
+    rotations[:, 2] = np.stack([np.zeros(frames), np.zeros(frames), np.sin(angle / 2), np.cos(angle / 2)], axis=1)
+    clip = Animation(name="turn", fps=24.0, times=np.arange(frames) / 24.0, rotations=rotations,
+                     translations=np.broadcast_to(rest_t, (frames, 3, 3)).copy(),
+                     scales=np.broadcast_to(rest_s, (frames, 3, 3)).copy())
+    asset = Asset(skeleton=skeleton, meshes=(mesh,), skins=(skin,), animations=(clip,))
+    path = tmp_path / "nested.usda"
+    io.write(asset, path)
+    assert validation_errors(path) == []
+    baked = next(iter(baked_points(path, [float(c) for c in usd.time_codes(clip.times, clip.fps)]).values()))
+    ours = skin_asset(asset)[0]
+    assert np.abs(baked - ours).max() < 1e-6
+    back = io.read(path)
+    np.testing.assert_allclose(skin_asset(back)[0], ours, atol=1e-6)

@@ -40,7 +40,7 @@ from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
 from ..limits import limit
 from ..ops.weights import compact_influences, weight_sum_problem
-from ..transforms import decompose_trs, make_sign_continuous
+from ..transforms import compose_trs, decompose_trs, make_sign_continuous
 from . import register_format
 from ._atomic import write_files_atomically
 
@@ -279,7 +279,8 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
             if stage.GetPrimAtPath(anim_path):
                 anim_path += f"_{k}"
             anim_paths.append(anim_path)
-            _author_animation(stage, anim_path, clip, joint_paths, fps, path)
+            _author_animation(stage, anim_path, clip, joint_paths, fps, path,
+                              keep=_animated_joints(clip, rest_local))
             if k == 0:
                 _check(skel_binding.CreateAnimationSourceRel().SetTargets([Sdf.Path(anim_path)]),
                        "bind skel:animationSource", path)
@@ -460,9 +461,30 @@ def _joint_path(path: str) -> str:
     return "/".join(_prim_name(part, "joint") for part in path.split("/"))
 
 
-def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: float, path: Path) -> None:
+def _animated_joints(clip: Animation, rest_local: np.ndarray) -> np.ndarray:
+    """Indices of the joints a SkelAnimation of ``clip`` names: all but those that hold their rest
+    transform through the clip with a scale half precision (``SkelAnimation.scales``) cannot hold, such as a
+    nested rig's 0.3 or a centimeter joint's 0.01 below the roots. Those would be stored 1e-4 relative off
+    (2 cm on a 24 m nested fox); left out of the animation, UsdSkel (and our reader) takes their
+    double-precision ``restTransforms``. At least one joint stays named (an empty animation is no clip).
+    ``rest_local``: (J, 4, 4), as authored in ``restTransforms``."""
+    scales = clip.scales if clip.scales is not None else np.ones(clip.translations.shape)
+    inexact = np.any(scales.astype(np.float16).astype(np.float64) != scales, axis=(0, 2))
+    held = np.all(np.abs(compose_trs(clip.translations, clip.rotations, scales) - rest_local[None])
+                  <= 1e-9 * np.maximum(1.0, np.abs(rest_local[None])), axis=(0, 2, 3))
+    keep = np.flatnonzero(~(inexact & held))
+    return keep if keep.size else np.arange(min(1, rest_local.shape[0]))
+
+
+def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: float, path: Path,
+                      keep: np.ndarray | None = None) -> None:
+    """A SkelAnimation of ``clip``, naming the joints ``keep`` (indices into ``joint_paths``; default all)."""
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     anim = UsdSkel.Animation.Define(stage, anim_path)
+    if keep is not None and len(keep) < len(joint_paths):
+        joint_paths = Vt.TokenArray([joint_paths[int(k)] for k in keep])
+        clip = replace(clip, rotations=clip.rotations[:, keep], translations=clip.translations[:, keep],
+                       scales=None if clip.scales is None else clip.scales[:, keep])
     _check(anim.CreateJointsAttr(joint_paths), "author SkelAnimation.joints", path)
     t_attr = anim.CreateTranslationsAttr()
     r_attr = anim.CreateRotationsAttr()
