@@ -433,3 +433,29 @@ def test_a_held_joint_with_a_scale_half_precision_cannot_hold_keeps_its_rest_exa
     assert np.abs(baked - ours).max() < 1e-6
     back = io.read(path)
     np.testing.assert_allclose(skin_asset(back)[0], ours, atol=1e-6)
+
+
+def test_two_assets_written_into_one_folder_keep_their_own_textures(figure, tmp_path):
+    """Textures of a .usda/.usdc go to textures/<name> beside it; a second asset whose material has the same
+    name (a batch of characters each with a material "skin") wrote its image over the first one's, so the
+    first file silently showed the second's texture. The second now takes another file name; writing the
+    first again keeps its own file."""
+    import cv2
+    from dataclasses import replace
+
+    from toolkit.model import Asset, Material
+
+    paths = []
+    for k, color in enumerate([(60, 120, 200), (10, 200, 30)]):
+        image = tmp_path / f"src{k}" / "skin.png"
+        image.parent.mkdir()
+        assert cv2.imwrite(str(image), np.full((8, 8, 3), color, np.uint8))
+        mesh = replace(figure.meshes[0], materials=(Material(name="skin", base_color_texture=str(image)),))
+        out = tmp_path / f"character{k}.usda"
+        io.write(Asset(skeleton=figure.skeleton, meshes=(mesh,), skins=figure.skins), out)
+        paths.append((out, image.read_bytes()))
+    io.write(io.read(paths[0][0]), tmp_path / "again.usda")   # the same texture again: reused, not renamed
+    assert sorted(p.name for p in (tmp_path / "textures").iterdir()) == ["skin.png", "skin_.png"]
+    for out, png in paths + [(tmp_path / "again.usda", paths[0][1])]:
+        assert io.read(out).meshes[0].materials[0].image_bytes(tmp_path)[0] == png, out.name
+        assert validation_errors(out) == []

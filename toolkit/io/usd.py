@@ -507,7 +507,7 @@ def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: 
 def write(asset: Asset, path: str | Path, *, max_influences: int | None = None, **_: Any) -> None:
     """Write ``asset`` as ``.usda``, ``.usdc``, ``.usd`` (crate) or ``.usdz``, atomically."""
     path = Path(path)
-    textures, files = _collect_textures(asset)
+    textures, files = _collect_textures(asset, path)
     _save(build_stage(asset, path, max_influences=max_influences, textures=textures), path, files)
 
 
@@ -559,7 +559,7 @@ def write_point_cache_chunks(asset: Asset, path: str | Path, times: np.ndarray,
     path = Path(path)
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     static = replace(asset, skeleton=None, skins=(None,) * len(asset.meshes), animations=())
-    textures, files = _collect_textures(asset)
+    textures, files = _collect_textures(asset, path)
     stage = build_stage(static, path, textures=textures)
     codes = time_codes(np.asarray(times), fps)
     stage.SetTimeCodesPerSecond(fps)
@@ -690,10 +690,16 @@ def _save(stage, path: Path, files: dict[str, bytes]) -> None:
         _install(final, path, folder, files)
 
 
-def _collect_textures(asset: Asset) -> tuple[dict[str, str], dict[str, bytes]]:
-    """Material name -> relative texture path, and relative path -> image bytes to write."""
+def _collect_textures(asset: Asset, output: Path | None = None) -> tuple[dict[str, str], dict[str, bytes]]:
+    """Material name -> relative texture path, and relative path -> image bytes to write.
+
+    Beside a ``.usda``/``.usdc``/``.usd`` ``output``, a texture file already there with other bytes is
+    another output's (two assets converted into one folder whose materials share a name, as ``toolkit
+    batch`` does): the new one takes another name instead of overwriting it, which silently changed the
+    first file's look. A ``.usdz`` packages its textures, so nothing beside it is in the way."""
     source = asset.metadata.get("source")
     base = Path(source).parent if isinstance(source, str) else Path(".")
+    folder = None if output is None or output.suffix.lower() == ".usdz" else output.parent
     textures: dict[str, str] = {}
     files: dict[str, bytes] = {}
     for mesh in asset.meshes:
@@ -704,12 +710,23 @@ def _collect_textures(asset: Asset) -> tuple[dict[str, str], dict[str, bytes]]:
                 stem = Path(material.base_color_texture).stem if material.base_color_texture else _prim_name(
                     material.name, "texture")
                 rel = f"textures/{stem}{suffix}"
-                while rel in files and files[rel] != data:
+                while (rel in files and files[rel] != data) or _taken(folder, rel, data):
                     stem += "_"
                     rel = f"textures/{stem}{suffix}"
                 textures[material.name] = rel
                 files[rel] = data
     return textures, files
+
+
+def _taken(folder: Path | None, rel: str, data: bytes) -> bool:
+    """Whether ``folder/rel`` is a file holding other bytes than ``data``."""
+    if folder is None:
+        return False
+    target = folder / rel
+    try:
+        return target.is_file() and target.read_bytes() != data
+    except OSError:
+        return True
 
 
 # --- reading -------------------------------------------------------------------------------
