@@ -719,3 +719,20 @@ def test_an_animated_joint_with_a_negative_scale_keeps_its_mirror(tmp_path):
     io.write(asset, usd_path)
     baked = next(iter(baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)]).values()))
     np.testing.assert_allclose(baked[at][:, :2], expected, atol=1e-5)
+
+
+def test_a_rotation_channel_with_vec3_outputs_is_a_read_error_naming_it(figure, tmp_path):
+    """A rotation channel whose sampler outputs VEC3 values (a translation accessor, as a hand-edited or
+    broken exporter file has; the Khronos validator's ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_FORMAT) failed
+    as 'malformed gltf file (ValueError: could not broadcast ...)'; it names the channel and what it needs."""
+    doc, blob = gltf.to_document(figure)
+    anim = doc.animations[0]
+    rotation = next(ch for ch in anim.channels if ch.target.path == "rotation")
+    keys = doc.accessors[anim.samplers[rotation.sampler].input].count
+    blob, vec3 = _append(doc, blob, np.zeros((keys, 3)), "VEC3")
+    anim.samplers[rotation.sampler].output = vec3
+    path = tmp_path / "vec3.glb"
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    with pytest.raises(ReadError, match=r"animations\[0\].*animates rotation.*3 components.*VEC4") as info:
+        io.read(path)
+    assert "malformed" not in str(info.value)

@@ -1815,6 +1815,11 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
         if values.shape[0] != expected:
             raise rd.error(f"sampler {ch.sampler} has {values.shape[0]} outputs for {keys.size} keys",
                            where)
+        width = {"rotation": 4, "translation": 3, "scale": 3}.get(target.path)
+        if width is not None and values.shape[1] != width:
+            raise rd.error(f"channel {c_index} animates {target.path} with sampler {ch.sampler}, whose output "
+                           f"has {values.shape[1]} components per key; {target.path} needs "
+                           f"{'VEC4 (quaternions)' if width == 4 else 'VEC3'}", where)
         problem = None
         if not (np.all(np.isfinite(keys)) and np.all(np.isfinite(values))):
             problem = ("ANIM_NOT_FINITE", f"sampler {ch.sampler} holds NaN or infinite values")
