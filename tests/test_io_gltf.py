@@ -736,3 +736,54 @@ def test_a_rotation_channel_with_vec3_outputs_is_a_read_error_naming_it(figure, 
     with pytest.raises(ReadError, match=r"animations\[0\].*animates rotation.*3 components.*VEC4") as info:
         io.read(path)
     assert "malformed" not in str(info.value)
+
+
+def test_a_joint_growing_from_zero_scale_keeps_its_rest_rotation(tmp_path):
+    """A joint at scale 0 (hidden) whose scale channel grows it back, a pop-in effect, with a rest rotation of
+    its own and no rotation channel: the rotation came from decomposing the node's singular matrix, which
+    loses it, so the grown part came back turned (4.7 m off on a Fox foot). The node's own rotation is kept."""
+    half = np.sqrt(0.5)
+    points = np.array([[0.5, 1.5, 0.0], [0.0, 2.0, 0.3], [0.0, 0.0, 0.0]], np.float32)
+    joints = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], np.uint16)
+    weights = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.float32)
+    bind1 = np.array([[0, -1, 0, 0], [1, 0, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1.0]])   # T(0, 1, 0) Rz(90)
+    ibm = np.stack([np.eye(4), np.linalg.inv(bind1)]).astype(np.float32)
+    times = np.array([0, 1], np.float32)
+    scales = np.array([[0, 0, 0], [1, 1, 1]], np.float32)
+    parts = [points, joints, weights, ibm.transpose(0, 2, 1), times, scales]
+    blob, views = b"", []
+    for part in parts:
+        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=part.nbytes))
+        blob += np.ascontiguousarray(part).tobytes()
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0, 2])],
+        nodes=[pygltflib.Node(name="j0", children=[1]),
+               pygltflib.Node(name="j1", translation=[0, 1, 0], rotation=[0, 0, half, half], scale=[0, 0, 0]),
+               pygltflib.Node(name="mesh", mesh=0, skin=0)],
+        skins=[pygltflib.Skin(joints=[0, 1], inverseBindMatrices=3)],
+        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(
+            attributes=pygltflib.Attributes(POSITION=0, JOINTS_0=1, WEIGHTS_0=2))])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))], bufferViews=views,
+        accessors=[pygltflib.Accessor(bufferView=0, componentType=pygltflib.FLOAT, count=3, type="VEC3",
+                                      min=points.min(0).tolist(), max=points.max(0).tolist()),
+                   pygltflib.Accessor(bufferView=1, componentType=pygltflib.UNSIGNED_SHORT, count=3, type="VEC4"),
+                   pygltflib.Accessor(bufferView=2, componentType=pygltflib.FLOAT, count=3, type="VEC4"),
+                   pygltflib.Accessor(bufferView=3, componentType=pygltflib.FLOAT, count=2, type="MAT4"),
+                   pygltflib.Accessor(bufferView=4, componentType=pygltflib.FLOAT, count=2, type="SCALAR",
+                                      min=[0.0], max=[1.0]),
+                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=2, type="VEC3")],
+        animations=[pygltflib.Animation(name="grow", samplers=[pygltflib.AnimationSampler(input=4, output=5)],
+                                        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
+                                                  AnimationChannelTarget(node=1, path="scale"))])])
+    source = tmp_path / "grow.glb"
+    source.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    asset = io.read(source)
+    clip = asset.animations[0]
+    at = [int(np.argmin(np.abs(clip.times - t))) for t in (0.0, 1.0)]
+    posed = skin_asset(asset)[0][at][:, :2]
+    np.testing.assert_allclose(posed[0], [[0, 1, 0], [0, 1, 0]], atol=1e-6)   # collapsed onto the joint
+    np.testing.assert_allclose(posed[1], points[:2], atol=1e-6)                # grown back into the bind pose
+    out = tmp_path / "back.glb"
+    io.write(asset, out)
+    assert_valid(out)
+    np.testing.assert_allclose(skin_asset(io.read(out))[0][at][:, :2], posed, atol=1e-6)

@@ -1774,14 +1774,10 @@ def _rest_trs(rd: _Reader, joints: list[int], local: np.ndarray) -> tuple[np.nda
         node = rd.doc.nodes[n]
         if node.matrix is not None and len(node.matrix) == 16:
             continue
-        if node.translation is not None:
-            t[k] = node.translation
-        if node.scale is not None:
-            s[k] = node.scale
-        if node.rotation is not None:
-            q = np.asarray(node.rotation, dtype=np.float64)
-            if np.linalg.norm(q) > 0:
-                r[k] = q / np.linalg.norm(q)
+        t[k] = node.translation if node.translation is not None else (0.0, 0.0, 0.0)
+        s[k] = node.scale if node.scale is not None else (1.0, 1.0, 1.0)
+        q = np.asarray(node.rotation if node.rotation is not None else (0.0, 0.0, 0.0, 1.0), dtype=np.float64)
+        r[k] = q / np.linalg.norm(q) if np.linalg.norm(q) > 0 else (0.0, 0.0, 0.0, 1.0)
     return t, r, s
 
 
