@@ -787,3 +787,21 @@ def test_a_joint_growing_from_zero_scale_keeps_its_rest_rotation(tmp_path):
     io.write(asset, out)
     assert_valid(out)
     np.testing.assert_allclose(skin_asset(io.read(out))[0][at][:, :2], posed, atol=1e-6)
+
+
+def test_vertices_without_weight_are_refused_naming_the_mesh_and_the_repair(figure, tmp_path):
+    """A glTF whose skinned vertices have all-zero weights (invalid, but some exporters write them) failed with
+    only 'vertices [...] have no positive weight to normalize', naming neither the mesh nor a way out; it names
+    the mesh and points at `toolkit validate --fix`, which gives such a vertex to its first listed joint."""
+    doc, blob = gltf.to_document(figure)
+    primitive = doc.meshes[0].primitives[0]
+    accessor = doc.accessors[primitive.attributes.WEIGHTS_0]
+    view = doc.bufferViews[accessor.bufferView]
+    start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
+    assert accessor.componentType == pygltflib.FLOAT and accessor.type == "VEC4"
+    blob = blob[:start] + bytes(3 * 16) + blob[start + 3 * 16:]          # vertices 0..2 weigh nothing
+    path = tmp_path / "unweighted.glb"
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    with pytest.raises(ToolkitError, match=r"meshes\[0\]: vertices \[0, 1, 2\] \(3 in all\) have no positive "
+                                           r"weight.*toolkit validate FILE --fix OUT"):
+        io.read(path)

@@ -1527,6 +1527,11 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     if rd.options.raw:
         return mesh, Skin(joint_indices=mapped, weights=ww)
     ww = np.where(ww < 0, 0.0, ww)
+    empty = np.nonzero(np.isfinite(ww).all(axis=1) & ~(ww > 0).any(axis=1))[0]
+    if empty.size:
+        raise rd.error(f"vertices {empty[:5].tolist()} ({empty.size} in all) have no positive weight, so they "
+                       f"follow no joint (the spec wants weights summing to 1); `toolkit validate FILE --fix "
+                       f"OUT` gives each fully to its first listed joint", where)
     message = weight_sum_problem(ww, 2e-3)
     if message:
         if rd.options.strict:
