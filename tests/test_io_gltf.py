@@ -635,3 +635,189 @@ def test_an_asset_without_data_writes_a_valid_gltf(tmp_path, name):
     assert_valid(path)
     back = io.read(path)
     assert back.meshes == () and back.skeleton is None
+
+
+def test_triangle_strips_and_fans_are_read_as_triangles(tmp_path):
+    """TRIANGLE_STRIP (mode 5) and TRIANGLE_FAN (mode 6) primitives, as in Khronos' MeshPrimitiveModes sample,
+    were skipped like points and lines, and a mesh made only of them was refused ("no triangle primitives").
+    They are triangles by the glTF spec: a strip alternates the winding of every other triangle (3.7.2.1), a
+    strip's repeated index (joining two runs) only makes degenerate triangles, which are dropped."""
+    points = np.array([[0, 0, 0], [0, 1, 0], [1, 0, 0], [1, 1, 0], [2, 0, 0], [2, 1, 0]], np.float32)
+    strip = np.array([0, 1, 2, 3, 3, 4, 5], np.uint16)       # (0,1,2) (1,3,2), 2 degenerate, (3,4,5)
+    fan = np.array([2, 3, 5, 4], np.uint16)                  # (3,5,2) (5,4,2)
+    blob = points.tobytes() + strip.tobytes() + b"\0\0" + fan.tobytes()
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0])],
+        nodes=[pygltflib.Node(mesh=0)],
+        meshes=[pygltflib.Mesh(primitives=[
+            pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=0), indices=1, mode=5),
+            pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=0), indices=2, mode=6)])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))],
+        bufferViews=[pygltflib.BufferView(buffer=0, byteOffset=0, byteLength=72, target=pygltflib.ARRAY_BUFFER),
+                     pygltflib.BufferView(buffer=0, byteOffset=72, byteLength=24,
+                                          target=pygltflib.ELEMENT_ARRAY_BUFFER)],
+        accessors=[pygltflib.Accessor(bufferView=0, componentType=pygltflib.FLOAT, count=6, type="VEC3",
+                                      min=[0, 0, 0], max=[2, 1, 0]),
+                   pygltflib.Accessor(bufferView=1, componentType=pygltflib.UNSIGNED_SHORT, count=7, type="SCALAR"),
+                   pygltflib.Accessor(bufferView=1, byteOffset=16, componentType=pygltflib.UNSIGNED_SHORT, count=4,
+                                      type="SCALAR")])
+    source = tmp_path / "modes.glb"
+    source.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    assert_valid(source)
+    mesh = io.read(source).meshes[0]
+    def winding(face):  # the same triangle, same winding, from its smallest index
+        k = face.index(min(face))
+        return face[k:] + face[:k]
+    expected = [(0, 1, 2), (1, 3, 2), (3, 4, 5), (3, 5, 2), (5, 4, 2)]
+    got = [tuple(int(np.flatnonzero((points == mesh.points[v]).all(axis=1))[0]) for v in face) for face in mesh.faces]
+    assert sorted(map(winding, got)) == sorted(map(winding, expected))
+    out = tmp_path / "back.glb"
+    io.write(io.read(source), out)
+    assert_valid(out)
+
+
+def test_an_animated_joint_with_a_negative_scale_keeps_its_mirror(tmp_path):
+    """A joint node with a negative scale (a mirrored limb) and an animated rotation: the clip's unanimated
+    scale came from decomposing the node's matrix, which puts the reflection on another axis (scale
+    (-1, 1, 1) with the rotation turned 180 degrees, the same matrix); the file's own rotation keys then met
+    that scale and mirrored the joint the wrong way (57 m off on a Fox with one mirrored leg). The node's
+    own scale is kept now. Reference: the glTF spec's skinning by hand for a point bound to the joint."""
+    half = np.sqrt(0.5)
+    points = np.array([[1, 2, 0], [0.5, 1.5, 0.2], [0, 0, 0]], np.float32)
+    joints = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], np.uint16)
+    weights = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.float32)
+    rest1 = np.diag([1.0, -1.0, 1.0, 1.0])
+    rest1[1, 3] = 1.0                                        # T(0, 1, 0) S(1, -1, 1)
+    ibm = np.stack([np.eye(4), np.linalg.inv(rest1)]).astype(np.float32)
+    times = np.array([0, 1], np.float32)
+    rotations = np.array([[0, 0, 0, 1], [0, 0, half, half]], np.float32)
+    parts = [points, joints, weights, ibm.transpose(0, 2, 1), times, rotations]   # matrices column-major
+    blob, views = b"", []
+    for part in parts:
+        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=part.nbytes))
+        blob += np.ascontiguousarray(part).tobytes()
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0, 2])],
+        nodes=[pygltflib.Node(name="j0", children=[1]),
+               pygltflib.Node(name="j1", translation=[0, 1, 0], scale=[1, -1, 1]),
+               pygltflib.Node(name="mesh", mesh=0, skin=0)],
+        skins=[pygltflib.Skin(joints=[0, 1], inverseBindMatrices=3)],
+        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(
+            attributes=pygltflib.Attributes(POSITION=0, JOINTS_0=1, WEIGHTS_0=2))])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))], bufferViews=views,
+        accessors=[pygltflib.Accessor(bufferView=0, componentType=pygltflib.FLOAT, count=3, type="VEC3",
+                                      min=points.min(0).tolist(), max=points.max(0).tolist()),
+                   pygltflib.Accessor(bufferView=1, componentType=pygltflib.UNSIGNED_SHORT, count=3, type="VEC4"),
+                   pygltflib.Accessor(bufferView=2, componentType=pygltflib.FLOAT, count=3, type="VEC4"),
+                   pygltflib.Accessor(bufferView=3, componentType=pygltflib.FLOAT, count=2, type="MAT4"),
+                   pygltflib.Accessor(bufferView=4, componentType=pygltflib.FLOAT, count=2, type="SCALAR",
+                                      min=[0.0], max=[1.0]),
+                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=2, type="VEC4")],
+        animations=[pygltflib.Animation(name="turn", samplers=[pygltflib.AnimationSampler(input=4, output=5)],
+                                        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
+                                                  AnimationChannelTarget(node=1, path="rotation"))])])
+    source = tmp_path / "mirrored.glb"
+    source.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    turned = np.array([[0, -1, 0, 0], [1, 0, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1.0]]) @ np.diag([1.0, -1.0, 1.0, 1.0])
+    h = np.c_[points, np.ones(3)]
+    expected = np.stack([h @ (rest1 @ ibm[1]).T, h @ (turned @ ibm[1]).T])[:, :2, :3]   # the two bound points
+    assert np.allclose(expected[1, 0], [-1, 2, 0])
+    asset = io.read(source)
+    clip = asset.animations[0]
+    at = [int(np.argmin(np.abs(clip.times - t))) for t in (0.0, 1.0)]
+    np.testing.assert_allclose(skin_asset(asset)[0][at][:, :2], expected, atol=1e-6)
+    out = tmp_path / "back.glb"
+    io.write(asset, out)
+    assert_valid(out)
+    back = io.read(out)
+    np.testing.assert_allclose(skin_asset(back)[0][at][:, :2], expected, atol=1e-6)
+    usd_path = tmp_path / "mirrored.usda"
+    io.write(asset, usd_path)
+    baked = next(iter(baked_points(usd_path, [float(c) for c in usd.time_codes(clip.times, clip.fps)]).values()))
+    np.testing.assert_allclose(baked[at][:, :2], expected, atol=1e-5)
+
+
+def test_a_rotation_channel_with_vec3_outputs_is_a_read_error_naming_it(figure, tmp_path):
+    """A rotation channel whose sampler outputs VEC3 values (a translation accessor, as a hand-edited or
+    broken exporter file has; the Khronos validator's ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_FORMAT) failed
+    as 'malformed gltf file (ValueError: could not broadcast ...)'; it names the channel and what it needs."""
+    doc, blob = gltf.to_document(figure)
+    anim = doc.animations[0]
+    rotation = next(ch for ch in anim.channels if ch.target.path == "rotation")
+    keys = doc.accessors[anim.samplers[rotation.sampler].input].count
+    blob, vec3 = _append(doc, blob, np.zeros((keys, 3)), "VEC3")
+    anim.samplers[rotation.sampler].output = vec3
+    path = tmp_path / "vec3.glb"
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    with pytest.raises(ReadError, match=r"animations\[0\].*animates rotation.*3 components.*VEC4") as info:
+        io.read(path)
+    assert "malformed" not in str(info.value)
+
+
+def test_a_joint_growing_from_zero_scale_keeps_its_rest_rotation(tmp_path):
+    """A joint at scale 0 (hidden) whose scale channel grows it back, a pop-in effect, with a rest rotation of
+    its own and no rotation channel: the rotation came from decomposing the node's singular matrix, which
+    loses it, so the grown part came back turned (4.7 m off on a Fox foot). The node's own rotation is kept."""
+    half = np.sqrt(0.5)
+    points = np.array([[0.5, 1.5, 0.0], [0.0, 2.0, 0.3], [0.0, 0.0, 0.0]], np.float32)
+    joints = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], np.uint16)
+    weights = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.float32)
+    bind1 = np.array([[0, -1, 0, 0], [1, 0, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1.0]])   # T(0, 1, 0) Rz(90)
+    ibm = np.stack([np.eye(4), np.linalg.inv(bind1)]).astype(np.float32)
+    times = np.array([0, 1], np.float32)
+    scales = np.array([[0, 0, 0], [1, 1, 1]], np.float32)
+    parts = [points, joints, weights, ibm.transpose(0, 2, 1), times, scales]
+    blob, views = b"", []
+    for part in parts:
+        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=part.nbytes))
+        blob += np.ascontiguousarray(part).tobytes()
+    doc = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0, 2])],
+        nodes=[pygltflib.Node(name="j0", children=[1]),
+               pygltflib.Node(name="j1", translation=[0, 1, 0], rotation=[0, 0, half, half], scale=[0, 0, 0]),
+               pygltflib.Node(name="mesh", mesh=0, skin=0)],
+        skins=[pygltflib.Skin(joints=[0, 1], inverseBindMatrices=3)],
+        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(
+            attributes=pygltflib.Attributes(POSITION=0, JOINTS_0=1, WEIGHTS_0=2))])],
+        buffers=[pygltflib.Buffer(byteLength=len(blob))], bufferViews=views,
+        accessors=[pygltflib.Accessor(bufferView=0, componentType=pygltflib.FLOAT, count=3, type="VEC3",
+                                      min=points.min(0).tolist(), max=points.max(0).tolist()),
+                   pygltflib.Accessor(bufferView=1, componentType=pygltflib.UNSIGNED_SHORT, count=3, type="VEC4"),
+                   pygltflib.Accessor(bufferView=2, componentType=pygltflib.FLOAT, count=3, type="VEC4"),
+                   pygltflib.Accessor(bufferView=3, componentType=pygltflib.FLOAT, count=2, type="MAT4"),
+                   pygltflib.Accessor(bufferView=4, componentType=pygltflib.FLOAT, count=2, type="SCALAR",
+                                      min=[0.0], max=[1.0]),
+                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=2, type="VEC3")],
+        animations=[pygltflib.Animation(name="grow", samplers=[pygltflib.AnimationSampler(input=4, output=5)],
+                                        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
+                                                  AnimationChannelTarget(node=1, path="scale"))])])
+    source = tmp_path / "grow.glb"
+    source.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    asset = io.read(source)
+    clip = asset.animations[0]
+    at = [int(np.argmin(np.abs(clip.times - t))) for t in (0.0, 1.0)]
+    posed = skin_asset(asset)[0][at][:, :2]
+    np.testing.assert_allclose(posed[0], [[0, 1, 0], [0, 1, 0]], atol=1e-6)   # collapsed onto the joint
+    np.testing.assert_allclose(posed[1], points[:2], atol=1e-6)                # grown back into the bind pose
+    out = tmp_path / "back.glb"
+    io.write(asset, out)
+    assert_valid(out)
+    np.testing.assert_allclose(skin_asset(io.read(out))[0][at][:, :2], posed, atol=1e-6)
+
+
+def test_vertices_without_weight_are_refused_naming_the_mesh_and_the_repair(figure, tmp_path):
+    """A glTF whose skinned vertices have all-zero weights (invalid, but some exporters write them) failed with
+    only 'vertices [...] have no positive weight to normalize', naming neither the mesh nor a way out; it names
+    the mesh and points at `toolkit validate --fix`, which gives such a vertex to its first listed joint."""
+    doc, blob = gltf.to_document(figure)
+    primitive = doc.meshes[0].primitives[0]
+    accessor = doc.accessors[primitive.attributes.WEIGHTS_0]
+    view = doc.bufferViews[accessor.bufferView]
+    start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
+    assert accessor.componentType == pygltflib.FLOAT and accessor.type == "VEC4"
+    blob = blob[:start] + bytes(3 * 16) + blob[start + 3 * 16:]          # vertices 0..2 weigh nothing
+    path = tmp_path / "unweighted.glb"
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    with pytest.raises(ToolkitError, match=r"meshes\[0\]: vertices \[0, 1, 2\] \(3 in all\) have no positive "
+                                           r"weight.*toolkit validate FILE --fix OUT"):
+        io.read(path)

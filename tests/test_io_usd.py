@@ -395,3 +395,67 @@ def test_a_stage_whose_only_skeleton_is_empty_reads_as_no_rig(tmp_path):
     stage.GetRootLayer().Save()
     asset = io.read(path)
     assert asset.skeleton is None and not asset.meshes
+
+
+def test_a_held_joint_with_a_scale_half_precision_cannot_hold_keeps_its_rest_exactly(tmp_path):
+    """A joint below the root that holds a scale such as 0.3 through the clip (a nested rig scaled under a
+    head joint; a prop joint) was written into every SkelAnimation sample, whose scales are half precision:
+    0.3 became 0.2998, and UsdSkel deformed 6e-4 relative off our LBS (2 cm on a nested Fox). Such a joint is
+    left out of the SkelAnimation now, so UsdSkel takes its double-precision restTransform."""
+    from toolkit.model import Animation, Asset, Mesh, Skeleton, Skin
+    from toolkit.transforms import compose_trs
+
+    rest_t = np.array([[0, 0, 0], [0, 1, 0], [0, 1, 0]], float)
+    rest_r = np.array([[0, 0, 0, 1]] * 3, float)
+    rest_s = np.array([[1, 1, 1], [0.3, 0.3, 0.3], [1, 1, 1]], float)
+    rest = compose_trs(rest_t, rest_r, rest_s)
+    world = rest.copy()
+    for j in (1, 2):
+        world[j] = world[j - 1] @ rest[j]
+    skeleton = Skeleton(names=("root", "nest", "arm"), parents=np.array([-1, 0, 1]), rest_local=rest,
+                        bind_world=world)
+    points = np.array([[1.0, 1.5, 0.0], [2.0, 1.4, 0.5], [0.5, 1.2, -1.0]])
+    mesh = Mesh(name="cube", points=points, faces=np.array([[0, 1, 2]]))
+    skin = Skin(joint_indices=np.array([[2], [2], [1]]), weights=np.ones((3, 1)))
+    frames = 3
+    angle = np.linspace(0, np.pi / 2, frames)
+    rotations = np.broadcast_to(rest_r, (frames, 3, 4)).copy()
+    rotations[:, 2] = np.stack([np.zeros(frames), np.zeros(frames), np.sin(angle / 2), np.cos(angle / 2)], axis=1)
+    clip = Animation(name="turn", fps=24.0, times=np.arange(frames) / 24.0, rotations=rotations,
+                     translations=np.broadcast_to(rest_t, (frames, 3, 3)).copy(),
+                     scales=np.broadcast_to(rest_s, (frames, 3, 3)).copy())
+    asset = Asset(skeleton=skeleton, meshes=(mesh,), skins=(skin,), animations=(clip,))
+    path = tmp_path / "nested.usda"
+    io.write(asset, path)
+    assert validation_errors(path) == []
+    baked = next(iter(baked_points(path, [float(c) for c in usd.time_codes(clip.times, clip.fps)]).values()))
+    ours = skin_asset(asset)[0]
+    assert np.abs(baked - ours).max() < 1e-6
+    back = io.read(path)
+    np.testing.assert_allclose(skin_asset(back)[0], ours, atol=1e-6)
+
+
+def test_two_assets_written_into_one_folder_keep_their_own_textures(figure, tmp_path):
+    """Textures of a .usda/.usdc go to textures/<name> beside it; a second asset whose material has the same
+    name (a batch of characters each with a material "skin") wrote its image over the first one's, so the
+    first file silently showed the second's texture. The second now takes another file name; writing the
+    first again keeps its own file."""
+    import cv2
+    from dataclasses import replace
+
+    from toolkit.model import Asset, Material
+
+    paths = []
+    for k, color in enumerate([(60, 120, 200), (10, 200, 30)]):
+        image = tmp_path / f"src{k}" / "skin.png"
+        image.parent.mkdir()
+        assert cv2.imwrite(str(image), np.full((8, 8, 3), color, np.uint8))
+        mesh = replace(figure.meshes[0], materials=(Material(name="skin", base_color_texture=str(image)),))
+        out = tmp_path / f"character{k}.usda"
+        io.write(Asset(skeleton=figure.skeleton, meshes=(mesh,), skins=figure.skins), out)
+        paths.append((out, image.read_bytes()))
+    io.write(io.read(paths[0][0]), tmp_path / "again.usda")   # the same texture again: reused, not renamed
+    assert sorted(p.name for p in (tmp_path / "textures").iterdir()) == ["skin.png", "skin_.png"]
+    for out, png in paths + [(tmp_path / "again.usda", paths[0][1])]:
+        assert io.read(out).meshes[0].materials[0].image_bytes(tmp_path)[0] == png, out.name
+        assert validation_errors(out) == []

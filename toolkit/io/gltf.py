@@ -63,6 +63,8 @@ pygltflib: Any = _LazyPygltflib()
 # glTF's enumerations (the values pygltflib names BYTE, ..., TRIANGLES).
 _BYTE, _UNSIGNED_BYTE, _SHORT, _UNSIGNED_SHORT, _UNSIGNED_INT, _FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
 _TRIANGLES = 4
+_TRIANGLE_STRIP = 5
+_TRIANGLE_FAN = 6
 _COMPONENT = {_BYTE: np.int8, _UNSIGNED_BYTE: np.uint8, _SHORT: np.int16, _UNSIGNED_SHORT: np.uint16,
               _UNSIGNED_INT: np.uint32, _FLOAT: np.float32}
 _COMPONENT_OF = {np.dtype(v): k for k, v in _COMPONENT.items()}
@@ -1369,6 +1371,25 @@ def _check_skinned_nodes(rd: _Reader, nodes: list, parent_of: np.ndarray, local:
                     off, off.size)
 
 
+def _strip_or_fan_triangles(idx: np.ndarray, mode: int) -> np.ndarray:
+    """A TRIANGLE_STRIP's or TRIANGLE_FAN's vertex indices, shape (N,), as a triangle list, shape (3T,).
+
+    The glTF 2.0 topologies (spec 3.7.2.1): strip triangle ``i`` is ``(i, i + 1 + i % 2, i + 2 - i % 2)``,
+    keeping every triangle's winding; fan triangle ``i`` is ``(i + 1, i + 2, 0)``. Degenerate triangles (a
+    repeated index, as strips use to join runs) are dropped.
+    """
+    n = idx.size - 2
+    if n <= 0:
+        return idx[:0]
+    i = np.arange(n)
+    if mode == _TRIANGLE_STRIP:
+        tris = np.stack([idx[i], idx[i + 1 + i % 2], idx[i + 2 - i % 2]], axis=1)
+    else:
+        tris = np.stack([idx[i + 1], idx[i + 2], np.full(n, idx[0])], axis=1)
+    keep = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
+    return tris[keep].reshape(-1)
+
+
 def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
                node_to_joint: dict[int, int], node_weights: list | None = None) -> tuple[Mesh, Skin | None]:
     doc = rd.doc
@@ -1382,7 +1403,7 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     _note_dropped_attributes(rd, gmesh, where)
     for p_index, prim in enumerate(gmesh.primitives):
         mode = 4 if prim.mode is None else prim.mode
-        if mode != _TRIANGLES:
+        if mode not in (_TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN):
             rd.report.append(f"{where}.primitives[{p_index}]: mode {mode} is not triangles; skipped")
             continue
         attrs = prim.attributes
@@ -1422,6 +1443,8 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
         else:
             idx = np.arange(count)
         rd.decoded = {}
+        if mode != _TRIANGLES:
+            idx = _strip_or_fan_triangles(idx, mode)
         if idx.size % 3:
             raise rd.error(f"{idx.size} indices is not a multiple of 3", f"{where}.primitives[{p_index}]")
         if idx.size and (idx.min() < 0 or idx.max() >= count):
@@ -1509,6 +1532,11 @@ def _read_mesh(rd: _Reader, mesh_index: int, skin_index: int | None,
     if rd.options.raw:
         return mesh, Skin(joint_indices=mapped, weights=ww)
     ww = np.where(ww < 0, 0.0, ww)
+    empty = np.nonzero(np.isfinite(ww).all(axis=1) & ~(ww > 0).any(axis=1))[0]
+    if empty.size:
+        raise rd.error(f"vertices {empty[:5].tolist()} ({empty.size} in all) have no positive weight, so they "
+                       f"follow no joint (the spec wants weights summing to 1); `toolkit validate FILE --fix "
+                       f"OUT` gives each fully to its first listed joint", where)
     message = weight_sum_problem(ww, 2e-3)
     if message:
         if rd.options.strict:
@@ -1744,6 +1772,25 @@ def _merged_animations(rd: _Reader, animations: list) -> list[tuple[int, Any]]:
     return [(0, _MergedAnimation(animations))]
 
 
+def _rest_trs(rd: _Reader, joints: list[int], local: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The joints' rest translation (J, 3), rotation quaternion (J, 4, x y z w) and scale (J, 3) that a
+    clip's unanimated channels keep: the nodes' own TRS properties as written, not a decomposition of
+    their matrices. A matrix with a reflection (a negative scale) decomposes into a rotation and scale
+    that compose to it but put the negative sign on another axis; an animated rotation combined with
+    that scale mirrors the joint the wrong way. ``local`` is indexed by node; a node given as a
+    ``matrix`` (which no channel may animate) is decomposed."""
+    t, r, s = decompose_trs(np.array([local[n] for n in joints]))
+    for k, n in enumerate(joints):
+        node = rd.doc.nodes[n]
+        if node.matrix is not None and len(node.matrix) == 16:
+            continue
+        t[k] = node.translation if node.translation is not None else (0.0, 0.0, 0.0)
+        s[k] = node.scale if node.scale is not None else (1.0, 1.0, 1.0)
+        q = np.asarray(node.rotation if node.rotation is not None else (0.0, 0.0, 0.0, 1.0), dtype=np.float64)
+        r[k] = q / np.linalg.norm(q) if np.linalg.norm(q) > 0 else (0.0, 0.0, 0.0, 1.0)
+    return t, r, s
+
+
 def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints: list[int],
                     local: np.ndarray, skeleton: Skeleton, top_parent: dict[int, np.ndarray],
                     shape_meshes: dict[int, Mesh] | None = None) -> Animation | None:
@@ -1774,6 +1821,11 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
         if values.shape[0] != expected:
             raise rd.error(f"sampler {ch.sampler} has {values.shape[0]} outputs for {keys.size} keys",
                            where)
+        width = {"rotation": 4, "translation": 3, "scale": 3}.get(target.path)
+        if width is not None and values.shape[1] != width:
+            raise rd.error(f"channel {c_index} animates {target.path} with sampler {ch.sampler}, whose output "
+                           f"has {values.shape[1]} components per key; {target.path} needs "
+                           f"{'VEC4 (quaternions)' if width == 4 else 'VEC3'}", where)
         problem = None
         if not (np.all(np.isfinite(keys)) and np.all(np.isfinite(values))):
             problem = ("ANIM_NOT_FINITE", f"sampler {ch.sampler} holds NaN or infinite values")
@@ -1814,7 +1866,7 @@ def _read_animation(rd: _Reader, a_index: int, anim: pygltflib.Animation, joints
         times = start + np.arange(count) / fps
         if stop - times[-1] > 1e-6:
             times = np.append(times, stop)
-    rest_t, rest_r, rest_s = decompose_trs(np.array([local[n] for n in joints]))
+    rest_t, rest_r, rest_s = _rest_trs(rd, joints, local)
     frames = times.size
     tra = np.broadcast_to(rest_t, (frames,) + rest_t.shape).copy()
     rot = np.broadcast_to(rest_r, (frames,) + rest_r.shape).copy()

@@ -40,7 +40,7 @@ from ..ops.geometry import triangulate_polygons, unit_normals
 from ..ops.validate import Finding
 from ..limits import limit
 from ..ops.weights import compact_influences, weight_sum_problem
-from ..transforms import decompose_trs, make_sign_continuous
+from ..transforms import compose_trs, decompose_trs, make_sign_continuous
 from . import register_format
 from ._atomic import replace_file, write_files_atomically
 
@@ -279,7 +279,8 @@ def build_stage(asset: Asset, path: Path, *, max_influences: int | None = None,
             if stage.GetPrimAtPath(anim_path):
                 anim_path += f"_{k}"
             anim_paths.append(anim_path)
-            _author_animation(stage, anim_path, clip, joint_paths, fps, path)
+            _author_animation(stage, anim_path, clip, joint_paths, fps, path,
+                              keep=_animated_joints(clip, rest_local))
             if k == 0:
                 _check(skel_binding.CreateAnimationSourceRel().SetTargets([Sdf.Path(anim_path)]),
                        "bind skel:animationSource", path)
@@ -460,9 +461,30 @@ def _joint_path(path: str) -> str:
     return "/".join(_prim_name(part, "joint") for part in path.split("/"))
 
 
-def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: float, path: Path) -> None:
+def _animated_joints(clip: Animation, rest_local: np.ndarray) -> np.ndarray:
+    """Indices of the joints a SkelAnimation of ``clip`` names: all but those that hold their rest
+    transform through the clip with a scale half precision (``SkelAnimation.scales``) cannot hold, such as a
+    nested rig's 0.3 or a centimeter joint's 0.01 below the roots. Those would be stored 1e-4 relative off
+    (2 cm on a 24 m nested fox); left out of the animation, UsdSkel (and our reader) takes their
+    double-precision ``restTransforms``. At least one joint stays named (an empty animation is no clip).
+    ``rest_local``: (J, 4, 4), as authored in ``restTransforms``."""
+    scales = clip.scales if clip.scales is not None else np.ones(clip.translations.shape)
+    inexact = np.any(scales.astype(np.float16).astype(np.float64) != scales, axis=(0, 2))
+    held = np.all(np.abs(compose_trs(clip.translations, clip.rotations, scales) - rest_local[None])
+                  <= 1e-9 * np.maximum(1.0, np.abs(rest_local[None])), axis=(0, 2, 3))
+    keep = np.flatnonzero(~(inexact & held))
+    return keep if keep.size else np.arange(min(1, rest_local.shape[0]))
+
+
+def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: float, path: Path,
+                      keep: np.ndarray | None = None) -> None:
+    """A SkelAnimation of ``clip``, naming the joints ``keep`` (indices into ``joint_paths``; default all)."""
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     anim = UsdSkel.Animation.Define(stage, anim_path)
+    if keep is not None and len(keep) < len(joint_paths):
+        joint_paths = Vt.TokenArray([joint_paths[int(k)] for k in keep])
+        clip = replace(clip, rotations=clip.rotations[:, keep], translations=clip.translations[:, keep],
+                       scales=None if clip.scales is None else clip.scales[:, keep])
     _check(anim.CreateJointsAttr(joint_paths), "author SkelAnimation.joints", path)
     t_attr = anim.CreateTranslationsAttr()
     r_attr = anim.CreateRotationsAttr()
@@ -485,7 +507,7 @@ def _author_animation(stage, anim_path: str, clip: Animation, joint_paths, fps: 
 def write(asset: Asset, path: str | Path, *, max_influences: int | None = None, **_: Any) -> None:
     """Write ``asset`` as ``.usda``, ``.usdc``, ``.usd`` (crate) or ``.usdz``, atomically."""
     path = Path(path)
-    textures, files = _collect_textures(asset)
+    textures, files = _collect_textures(asset, path)
     _save(build_stage(asset, path, max_influences=max_influences, textures=textures), path, files)
 
 
@@ -537,7 +559,7 @@ def write_point_cache_chunks(asset: Asset, path: str | Path, times: np.ndarray,
     path = Path(path)
     Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
     static = replace(asset, skeleton=None, skins=(None,) * len(asset.meshes), animations=())
-    textures, files = _collect_textures(asset)
+    textures, files = _collect_textures(asset, path)
     stage = build_stage(static, path, textures=textures)
     codes = time_codes(np.asarray(times), fps)
     stage.SetTimeCodesPerSecond(fps)
@@ -668,10 +690,16 @@ def _save(stage, path: Path, files: dict[str, bytes]) -> None:
         _install(final, path, folder, files)
 
 
-def _collect_textures(asset: Asset) -> tuple[dict[str, str], dict[str, bytes]]:
-    """Material name -> relative texture path, and relative path -> image bytes to write."""
+def _collect_textures(asset: Asset, output: Path | None = None) -> tuple[dict[str, str], dict[str, bytes]]:
+    """Material name -> relative texture path, and relative path -> image bytes to write.
+
+    Beside a ``.usda``/``.usdc``/``.usd`` ``output``, a texture file already there with other bytes is
+    another output's (two assets converted into one folder whose materials share a name, as ``toolkit
+    batch`` does): the new one takes another name instead of overwriting it, which silently changed the
+    first file's look. A ``.usdz`` packages its textures, so nothing beside it is in the way."""
     source = asset.metadata.get("source")
     base = Path(source).parent if isinstance(source, str) else Path(".")
+    folder = None if output is None or output.suffix.lower() == ".usdz" else output.parent
     textures: dict[str, str] = {}
     files: dict[str, bytes] = {}
     for mesh in asset.meshes:
@@ -682,12 +710,23 @@ def _collect_textures(asset: Asset) -> tuple[dict[str, str], dict[str, bytes]]:
                 stem = Path(material.base_color_texture).stem if material.base_color_texture else _prim_name(
                     material.name, "texture")
                 rel = f"textures/{stem}{suffix}"
-                while rel in files and files[rel] != data:
+                while (rel in files and files[rel] != data) or _taken(folder, rel, data):
                     stem += "_"
                     rel = f"textures/{stem}{suffix}"
                 textures[material.name] = rel
                 files[rel] = data
     return textures, files
+
+
+def _taken(folder: Path | None, rel: str, data: bytes) -> bool:
+    """Whether ``folder/rel`` is a file holding other bytes than ``data``."""
+    if folder is None:
+        return False
+    target = folder / rel
+    try:
+        return target.is_file() and target.read_bytes() != data
+    except OSError:
+        return True
 
 
 # --- reading -------------------------------------------------------------------------------
