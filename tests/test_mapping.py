@@ -276,3 +276,51 @@ def test_mapping_ignores_where_the_rig_stands_faces_and_its_units(naming, pose, 
     found = map_skeleton(Skeleton(names=rig.names, parents=rig.parents, rest_local=local))
     assert found.mapping == {k: v for k, v in expected.items() if v is not None} and found.warnings == []
     assert len(set(found.mapping.values())) == len(found.mapping)
+
+
+def _limb(side: str, sign: int) -> str:
+    """One arm hanging down beside the chest (Biovision example proportions, file units)."""
+    return (f"JOINT collar{side} {{ OFFSET {sign * 1.2} 16.0 1.8 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT upper{side} {{ OFFSET {sign * 5.6} 0 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT lower{side} {{ OFFSET 0 -12.0 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT wrist{side} {{ OFFSET 0 -10.0 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            "End Site { OFFSET 0 -7 0 } } } } }\n")
+
+
+def _leg(side: str, sign: int) -> str:
+    return (f"JOINT thigh{side} {{ OFFSET {sign * 3.9} 0 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT knee{side} {{ OFFSET 0 -18.3 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT ankle{side} {{ OFFSET 0 -17.4 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT toe{side} {{ OFFSET 0 -2.8 4.5 CHANNELS 3 Zrotation Xrotation Yrotation "
+            "End Site { OFFSET 0 0 2 } } } } }\n")
+
+
+ARMS_DOWN_BVH = ("HIERARCHY\nROOT pelvis\n{ OFFSET 0 0 0 CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+                 "Yrotation\nJOINT ribs { OFFSET 0 5.2 0 CHANNELS 3 Zrotation Xrotation Yrotation\n"
+                 "JOINT throat { OFFSET 0 18.7 0 CHANNELS 3 Zrotation Xrotation Yrotation JOINT skull { OFFSET 0 5.4 0 "
+                 "CHANNELS 3 Zrotation Xrotation Yrotation End Site { OFFSET 0 3.9 0 } } }\n"
+                 + _limb("L", 1) + _limb("R", -1) + "}\n" + _leg("L", 1) + _leg("R", -1) + "}\nMOTION\n")
+
+
+def test_a_rig_with_its_arms_hanging_down_is_mapped_by_its_skeleton():
+    """The Biovision example's rest pose (arms down beside a chest joint low in the body, names in no
+    alias table): the two arms are the spine's two longest subtrees, and each arm ends at its wrist
+    (farthest along the bones; its shoulder is farther from the chest joint in a straight line)."""
+    from toolkit.io.bvh import parse_bvh, to_asset
+
+    count = 3 * ARMS_DOWN_BVH.count("CHANNELS 3") + 6
+    rng = np.random.default_rng(7)
+    rows = np.hstack([np.zeros((4, 3)), rng.uniform(-40, 40, (4, count - 3))])
+    text = ARMS_DOWN_BVH + "Frames: 4\nFrame Time: 0.04\n" + "\n".join(" ".join(f"{v:.4f}" for v in r) for r in rows)
+    asset = to_asset(parse_bvh("arms-down.bvh", text))
+    rig = with_source_names(asset.skeleton)
+    found = map_skeleton(rig)
+    assert found.structural and found.unmapped_chains == ()
+    for side in "LR":
+        s = side.lower()
+        assert {k: found.mapping[k] for k in (f"upper{side}", f"lower{side}", f"wrist{side}", f"knee{side}")} == {
+            f"upper{side}": f"{s}Shldr", f"lower{side}": f"{s}ForeArm", f"wrist{side}": f"{s}Hand",
+            f"knee{side}": f"{s}Shin"}
+    target = canonical_skeleton()
+    out, _ = retarget(rig, asset.animations[0], target, mapping=found.mapping)
+    assert direction_errors(rig, asset.animations[0], target, out, found.mapping).max() < 0.5

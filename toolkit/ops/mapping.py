@@ -6,8 +6,9 @@ one rig and the abdomen in another. So the mapping is decided in three steps:
 
 1. **Topology**: the two legs end at the two lowest leaves whose branch point
    is high in the body; the head at the highest remaining leaf; the pelvis is
-   where legs and spine meet; the arms are the two widest subtrees hanging
-   from the spine; the hand is where the fingers branch.
+   where legs and spine meet; the arms are the two longest subtrees hanging
+   from the spine (out or hanging down), each ending at the joint farthest
+   along its bones; the hand is where the fingers branch.
 2. **Geometry** (rest pose): left and right by side of the body (the facing
    is taken from the toes, else from the names, else +Z); along each chain
    the joints are labeled by position: the elbow lies about halfway between
@@ -239,7 +240,9 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
             if c in on_spine:
                 continue
             joints = tree.subtree(c)
-            reach = float(np.max(np.linalg.norm(_horizontal(pos[joints] - pos[s]), axis=1)))
+            # How far the subtree reaches from the spine, in 3D: arms hanging down (the Biovision example,
+            # Bandai-Namco, MakeHuman's BVH rigs) reach little sideways but are still the two longest.
+            reach = float(np.max(np.linalg.norm(pos[joints] - pos[s], axis=1)))
             hanging.append((reach, s, c, joints))
     hanging.sort(key=lambda h: -h[0])
     leg_length = float(pos[pelvis, 1] - min(pos[foot_a, 1], pos[foot_b, 1]))
@@ -288,7 +291,12 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
     for reach, s, c, joints in arms_found:
         centroid = pos[joints].mean(axis=0)
         side = "left" if np.dot(centroid - pos[s], left) > 0 else "right"
-        far = max(joints, key=lambda j: np.linalg.norm(pos[j] - pos[s]))
+        # The arm's end: the joint farthest along the bones (not in a straight line: an arm hanging
+        # down beside the chest has its shoulder farther from the spine joint than its hand).
+        along = {c: float(np.linalg.norm(pos[c] - pos[s]))}
+        for j in joints[1:]:  # parents first
+            along[j] = along[int(tree.parents[j])] + float(np.linalg.norm(pos[j] - pos[tree.parents[j]]))
+        far = max(joints, key=lambda j: along[j])
         main = [c] + tree.path(c, far)
         branching = [j for j in main[1:] if len(tree.children[j]) >= 2]
         if branching:
@@ -515,7 +523,7 @@ def map_skeleton(skeleton: Skeleton, overrides: Mapping[str, str | None] | None 
         # mapped by its names, but not silently.
         issues.append(MappingIssue("warning" if human else "info", "structure",
                                    "the skeleton's topology and rest pose are not a standing human's (+Y up, "
-                                   "legs below, arms out): mapped by names only"))
+                                   "legs below, two arms): mapped by names only"))
         for name, lab in by_name.items():
             labels[names.index(name)] = lab
             evidence[name] = [f"name: {scheme}"]
