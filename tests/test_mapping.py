@@ -324,3 +324,33 @@ def test_a_rig_with_its_arms_hanging_down_is_mapped_by_its_skeleton():
     target = canonical_skeleton()
     out, _ = retarget(rig, asset.animations[0], target, mapping=found.mapping)
     assert direction_errors(rig, asset.animations[0], target, out, found.mapping).max() < 0.5
+
+
+def test_a_z_up_motion_is_stood_up_before_it_drives_a_figure():
+    """A Z-up rig (a file read as it is, as Blender's importer does by default) drives the figure as
+    the same rig +Y up does, instead of lying on the floor, and the report says it was turned."""
+    from dataclasses import replace
+
+    from toolkit.ops.retarget import retarget_motion
+    from toolkit.transforms import matrix_to_quat, quat_multiply
+
+    rig, labels = human_rig("cmu", "T")
+    clip = walk_clip(rig, labels, seconds=1.0)
+    target = canonical_skeleton()
+    upright, report, _ = retarget_motion(Asset(skeleton=rig, animations=(clip,)), target, fps=25)
+    assert report["mapping"].get("up_axis", "+Y") == "+Y"
+    root = int(np.flatnonzero(rig.parents < 0)[0])
+    for axis, lay in (("+Z", [[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), ("-X", [[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])):
+        lay = np.array(lay)  # +Y up becomes `axis` up: turn the root's rest and every frame
+        rest = rig.rest_local.copy()
+        rest[root, :3] = lay @ rest[root, :3]
+        lying = Skeleton(names=rig.names, parents=rig.parents, rest_local=rest)
+        rotations, translations = clip.rotations.copy(), clip.translations.copy()
+        rotations[:, root] = quat_multiply(matrix_to_quat(lay), rotations[:, root])
+        translations[:, root] = translations[:, root] @ lay.T
+        lying_clip = replace(clip, rotations=rotations, translations=translations)
+        out, report, own_height = retarget_motion(Asset(skeleton=lying, animations=(lying_clip,)), target, fps=25)
+        world, expected = forward_kinematics(target, out), forward_kinematics(target, upright)
+        assert world[:, target.index("head"), 1, 3].min() > 1.4
+        np.testing.assert_allclose(world[..., :3, 3], expected[..., :3, 3], atol=1e-6)
+        assert report["mapping"]["up_axis"] == axis and report["mapping"]["structural"] and own_height

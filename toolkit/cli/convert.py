@@ -143,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
         if pose is not None:
             print(f"pose: {len(pose['applied'])} actors applied; not applied: "
                   f"{', '.join(pose['not_applied']) or 'none'}")
+        up = (drift or {}).get("mapping", {}).get("up_axis", "+Y")
+        if up != "+Y":
+            print(f"  note: the motion's rig stands {up} up: turned +Y up to drive the figure")
         for line in (drift or {}).get("mapping", {}).get("warnings", []):
             print(f"  warning: {line}")
     return 0

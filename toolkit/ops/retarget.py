@@ -27,11 +27,12 @@ import numpy as np
 from ..canonical import PELVIS_JOINT
 from ..errors import UsageError, ValidationError
 from ..model import Animation, Asset, Skeleton
-from ..transforms import decompose_trs, rotation_between, matrix_to_quat, make_sign_continuous, quat_to_matrix
+from ..transforms import (decompose_trs, rotation_between, matrix_to_quat, make_sign_continuous, quat_multiply,
+                          quat_to_matrix)
 from .arrays import median, percentile
 from .compensate import clip_has_root_height
 from .fk import forward_kinematics
-from .mapping import check_mapping, map_skeleton, restrict, with_source_names
+from .mapping import JointMapping, check_mapping, map_skeleton, restrict, with_source_names
 from .resample import resample
 
 
@@ -208,22 +209,76 @@ def motion_clip(source: Asset, clip: str | None = None, *, path: str | PathLike[
     return with_source_names(source.skeleton), source.animations[source.clip_index(clip, path=path)]
 
 
+#: Rotations (world, column vectors) that stand a rig up along +Y from the axis it stands along, most
+#: common first: Z-up files (3ds Max / Biped exports, some BVH writers) before the rarer ones.
+UPRIGHT_TURNS: dict[str, np.ndarray] = {
+    "+Z": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),
+    "-Z": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+    "+X": np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]),
+    "-X": np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]]),
+    "-Y": np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]]),
+}
+
+
+def turn_rig(skeleton: Skeleton, clip: Animation, turn: np.ndarray) -> tuple[Skeleton, Animation]:
+    """``skeleton`` and ``clip`` with the world turned by the 3x3 rotation ``turn`` (about the origin).
+
+    Only the roots' local transforms change (rest and every frame): the motion is the same,
+    seen in turned axes.
+    """
+    roots = np.flatnonzero(np.asarray(skeleton.parents) < 0)
+    lift = np.eye(4)
+    lift[:3, :3] = turn
+    rest = skeleton.rest_local.copy()
+    rest[roots] = lift @ rest[roots]
+    metadata = dict(skeleton.metadata)
+    if metadata.get("tails") is not None:  # world bone ends
+        metadata["tails"] = np.asarray(metadata["tails"]) @ turn.T
+    bind = None if skeleton.bind_world is None else lift @ skeleton.bind_world
+    turned = Skeleton(names=skeleton.names, parents=skeleton.parents, rest_local=rest, bind_world=bind,
+                      source_names=skeleton.source_names, metadata=metadata)
+    rotations = clip.rotations.copy()
+    rotations[:, roots] = quat_multiply(matrix_to_quat(turn), rotations[:, roots])
+    translations = clip.translations.copy()
+    translations[:, roots] = translations[:, roots] @ turn.T
+    return turned, replace(clip, rotations=rotations, translations=translations)
+
+
+def stand_up(skeleton: Skeleton, clip: Animation, overrides: dict[str, str | None] | None = None
+             ) -> tuple[Skeleton, Animation, JointMapping, str | None]:
+    """The rig standing +Y up, and its joint mapping: a rig the mapping does not see as a standing
+    human (a Z-up file read as it is, as Blender's importer does by default) is tried turned from
+    each other axis, and kept turned when it then stands as one. Returns the up axis turned from
+    (``None`` when the rig already stood +Y up or stands along no axis).
+    """
+    found = map_skeleton(skeleton, overrides)
+    if found.structural:
+        return skeleton, clip, found, None
+    for axis, turn in UPRIGHT_TURNS.items():
+        turned, moved = turn_rig(skeleton, clip, turn)
+        upright = map_skeleton(turned, overrides)
+        if upright.structural:
+            return turned, moved, upright, axis
+    return skeleton, clip, found, None
+
+
 def retarget_motion(source: Asset, target: Skeleton, *, fps: float, clip: str | None = None,
                     overrides: dict[str, str | None] | None = None, strict: bool = False,
                     path: str | PathLike[str] | None = None) -> tuple[Animation, dict, bool]:
     """One clip of a rig read from a file, retargeted onto ``target`` and resampled to ``fps``.
 
     The joints are mapped by :func:`~toolkit.ops.mapping.map_skeleton` (``overrides``
-    over it; under ``strict`` its warnings are an error). Returns the clip, a
-    report (``{"mapping": ..., "retarget": ...}``) and whether the clip has a
-    root height of its own (for :func:`~toolkit.ops.compensate.compensate`).
+    over it; under ``strict`` its warnings are an error), on the rig stood +Y up first
+    (:func:`stand_up`: a Z-up file drives the figure upright; the report's ``up_axis``).
+    Returns the clip, a report (``{"mapping": ..., "retarget": ...}``) and whether the
+    clip has a root height of its own (for :func:`~toolkit.ops.compensate.compensate`).
     """
     rig, chosen = motion_clip(source, clip, path=path)
-    found = map_skeleton(rig, overrides)
+    rig, chosen, found, turned_from = stand_up(rig, chosen, overrides)
     check_mapping(found, strict=strict, where=None if path is None else str(path))
     baked, report = retarget(rig, chosen, target, mapping=restrict(found, target.names))
     baked = resample(baked, fps)
     summary = {"mapping": {"scheme": found.scheme, "structural": found.structural, "warnings": found.warnings,
-                           "unmapped_chains": list(found.unmapped_chains)},
+                           "unmapped_chains": list(found.unmapped_chains), "up_axis": turned_from or "+Y"},
                "retarget": {**report.as_dict(), "warnings": list(found.warnings)}}
     return replace(baked, name=chosen.name), summary, clip_has_root_height(rig, chosen)
