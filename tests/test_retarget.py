@@ -68,3 +68,38 @@ def test_walk_bvh_with_foot_lock(shared_assets):
     # It walks forward (+Z) about 2.3 m in 2.9 s.
     hip = world[:, target.index("hip"), :3, 3]
     assert 1.5 < hip[-1, 2] - hip[0, 2] < 4.0
+
+
+def test_a_foot_whose_toe_is_unmapped_still_aims_its_bone():
+    """A "straight line" rest pose (bvhio's test.bvh: toes straight below the ankle) leaves the toe
+    unmapped; the foot must still point where the source's foot bone points, not turn the figure's
+    own foot by the source's rotation from its rest (which lifted the figure's toes up)."""
+    from human_rigs import human_rig
+
+    from toolkit.ops.mapping import map_skeleton
+    from toolkit.transforms import euler_to_quat
+
+    rig, labels = human_rig("cmu", "T")
+    names, rest = list(rig.names), rig.rest_local.copy()
+    for side in ("Left", "Right"):
+        toe = names.index(f"{side}ToeBase")
+        names[toe] = f"{side}Thing"  # no alias table knows it
+        rest[toe, :3, 3] = [0.0, -np.linalg.norm(rest[toe, :3, 3]), 0.0]  # straight down
+    rig = Skeleton(names=names, parents=rig.parents, rest_local=rest)
+    mapping = map_skeleton(rig).mapping
+    assert "LeftThing" not in mapping and mapping["LeftFoot"] == "lFoot"
+    times = np.arange(5) / 25
+    clip = Animation.rest(rig, times=times)
+    rotations = clip.rotations.copy()
+    foot = names.index("LeftFoot")
+    rotations[:, foot] = euler_to_quat(np.stack([np.radians(np.linspace(0, -80, 5)), np.zeros(5), np.zeros(5)], -1),
+                                       "XYZ")  # the toes swing from straight down to forward
+    clip = Animation(name="c", fps=25, times=times, rotations=rotations, translations=clip.translations)
+    target = canonical_skeleton()
+    out, _ = retarget(rig, clip, target, mapping=mapping)
+    src = forward_kinematics(rig, clip)[..., :3, 3]
+    tgt = forward_kinematics(target, out)[..., :3, 3]
+    want = src[:, names.index("LeftThing")] - src[:, foot]
+    got = tgt[:, target.index("lToe")] - tgt[:, target.index("lFoot")]
+    cos = np.sum(want * got, -1) / np.linalg.norm(want, axis=-1) / np.linalg.norm(got, axis=-1)
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 0.5

@@ -4,8 +4,9 @@
    topology and rest geometry, names as evidence
    (:func:`toolkit.ops.mapping.map_skeleton`; ``mapping=`` overrides it).
 2. Rest-pose correction: for each mapped joint, ``C`` is the smallest rotation
-   taking the target's rest bone direction (joint to its mapped child) onto
-   the source's. The target joint's world rotation at frame f is
+   taking the target's rest bone direction (joint to its mapped child; else,
+   when both joints have a single child and neither is mapped, to that
+   child) onto the source's. The target joint's world rotation at frame f is
    ``ΔW(f) @ C``, where ``ΔW(f) = W_src(f) @ W_src_rest^-1`` is the source
    joint's world rotation relative to its rest: so bone *directions* carry
    over (an A-pose source drives a T-pose target correctly), and twist about
@@ -118,6 +119,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
     src_index = {n: i for i, n in enumerate(source.names)}
     tgt_index = {n: i for i, n in enumerate(target.names)}
     to_source = {t: src_index[s] for s, t in mapping.items()}
+    mapped_sources = set(to_source.values())
     frames = clip.frame_count
     src_rest_world = source.rest_world()
     src_world = forward_kinematics(source, clip)
@@ -143,6 +145,18 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
                 d_tgt = tgt_rest_pos[child] - tgt_rest_pos[j]
                 d_src = src_rest_pos[to_source[target.names[child]]] - src_rest_pos[s]
                 correction = rotation_between(d_tgt, d_src)
+            else:
+                # No mapped child to aim by: a joint with one bone on both sides, neither end mapped
+                # (a foot whose toe the mapping left open) aims that bone; without this the foot
+                # turns by the source's rotation from ITS rest, toes up where the source's toes
+                # went from straight down (a "straight line" rest pose) to forward.
+                src_kids, tgt_kids = source.children(s), target.children(j)
+                if len(src_kids) == 1 and len(tgt_kids) == 1 and src_kids[0] not in mapped_sources \
+                        and target.names[tgt_kids[0]] not in to_source:
+                    d_tgt = tgt_rest_pos[tgt_kids[0]] - tgt_rest_pos[j]
+                    d_src = src_rest_pos[src_kids[0]] - src_rest_pos[s]
+                    if np.linalg.norm(d_tgt) > 1e-9 and np.linalg.norm(d_src) > 1e-9:
+                        correction = rotation_between(d_tgt, d_src)
             world_rot[:, j] = delta @ correction @ tgt_rest_world[j, :3, :3]
         else:
             synthesized.append(name)
