@@ -354,3 +354,41 @@ def test_a_z_up_motion_is_stood_up_before_it_drives_a_figure():
         assert world[:, target.index("head"), 1, 3].min() > 1.4
         np.testing.assert_allclose(world[..., :3, 3], expected[..., :3, 3], atol=1e-6)
         assert report["mapping"]["up_axis"] == axis and report["mapping"]["structural"] and own_height
+
+
+def _makehuman_like_rig() -> Skeleton:
+    """MakeHuman's BVH rig in miniature (anonymous names, T-pose, file units): a face rig above the head
+    whose highest leaf is an eye muscle three joints up, and legs that start with a bone from the
+    pelvis centre (forward of the root, on the midline) out to the hip joint."""
+    from toolkit.io.bvh import parse_bvh, to_asset
+
+    ch = "CHANNELS 3 Xrotation Yrotation Zrotation"
+
+    def j(name, offset, *kids, end=None):
+        inner = "".join(kids) + (f"End Site {{ OFFSET {end} }} " if end else "")
+        return f"JOINT {name} {{ OFFSET {offset} {ch} {inner}}} "
+
+    def leg(s, x):
+        return j(f"pelvis{s}", "0 3 10", j(f"hip{s}", f"{x} -1 0", j(f"knee{s}", "0 -44 0", j(
+            f"ankle{s}", "0 -45 2", j(f"toe{s}", "0 -6 12", end="0 0 5")))))
+
+    def arm(s, x):
+        return j(f"collar{s}", f"{3 * x} 15 0", j(f"upper{s}", f"{15 * x} 0 0", j(f"lower{s}", f"{28 * x} 0 0", j(
+            f"wrist{s}", f"{25 * x} 0 0", j(f"fa{s}", f"{8 * x} 0 2", end=f"{4 * x} 0 0"),
+            j(f"fb{s}", f"{8 * x} 0 -2", end=f"{4 * x} 0 0")))))
+
+    face = (j("jaw", "0 -3 8", end="0 -2 4") + j("eyeL", "3 6 8", end="0 0 2") + j("eyeR", "-3 6 8", end="0 0 2")
+            + j("temple", "6 8 4", j("brow", "-2 3 2", j("lid", "-2 2 2", end="-1 0 1"))))
+    spine = j("waist", "0 3 10", j("ribs", "0 20 0", arm("L", 1), arm("R", -1),
+                                   j("throat", "0 20 0", j("skull", "0 10 0", face))))
+    text = (f"HIERARCHY\nROOT root {{ OFFSET 0 95 -10 CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation "
+            f"Zrotation {leg('L', 10)}{leg('R', -10)}{spine}}}\nMOTION\nFrames: 1\nFrame Time: 0.04\n")
+    data = parse_bvh("mh.bvh", text + " ".join(["0"] * (6 + 3 * text.count(ch))) + "\n")
+    return with_source_names(to_asset(data).skeleton)
+
+
+def test_the_head_is_where_the_spine_first_branches_above_the_neck():
+    found = map_skeleton(_makehuman_like_rig())
+    assert found.structural and found.mapping["skull"] == "head" and found.mapping["throat"] == "neck"
+    assert "brow" not in found.mapping and not found.warnings
+

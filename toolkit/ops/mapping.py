@@ -202,6 +202,7 @@ class _Structure:
     floor: float
     facing: str
     notes: list[str]
+    left: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # unit, horizontal
 
 
 def _horizontal(v: np.ndarray) -> np.ndarray:
@@ -316,7 +317,8 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
     root_path = list(reversed(tree.path_to_root(pelvis)))
     notes.append(f"facing from {facing}")
     return _Structure(pelvis=pelvis, root_path=root_path, spine=spine, arm_branch=arm_branch, arms=arms,
-                      hands=hands, legs=legs, leg_length=leg_length, floor=floor, facing=facing, notes=notes)
+                      hands=hands, legs=legs, leg_length=leg_length, floor=floor, facing=facing, notes=notes,
+                      left=left)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -387,6 +389,9 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
         bone = pos[spine[top]] - pos[spine[top - 1]]
         if top - 1 > b and (bone[1] >= 0.12 * L or np.linalg.norm(_horizontal(bone)) > 0.5 * abs(bone[1])):
             top -= 1
+        # A face rig above the head (MakeHuman's: the highest leaf is an eye muscle, three joints up):
+        # the head is where the spine first branches above the neck (jaw, eyes, face bones).
+        top = next((i for i in range(b + 2, top) if len(tree.children[spine[i]]) >= 2), top)
 
         def spine_cost(a):
             ch, ne, he = a["chest"], a["neck"], a["head"]
