@@ -392,3 +392,8 @@ def test_the_head_is_where_the_spine_first_branches_above_the_neck():
     assert found.structural and found.mapping["skull"] == "head" and found.mapping["throat"] == "neck"
     assert "brow" not in found.mapping and not found.warnings
 
+
+def test_a_joint_on_the_midline_is_not_the_hip_joint():
+    found = map_skeleton(_makehuman_like_rig())
+    for s in "LR":
+        assert (found.mapping[f"pelvis{s}"], found.mapping[f"hip{s}"]) == (f"{s.lower()}Buttock", f"{s.lower()}Thigh")

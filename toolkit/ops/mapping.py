@@ -455,6 +455,10 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
             c += np.linalg.norm(_horizontal(pos[chain[ft]] - pos[chain[sh]])) / max(yk - yf, 1e-9)
             c += 2.0 * abs((yf - st.floor) / L - 0.05)
             c += abs(drop / L - 0.88)
+            # The hip joint sits off the midline; a joint on it is the pelvis's (MakeHuman's pelvis.L/R,
+            # a bone from the pelvis centre out to the hip joint): a buttock at most.
+            if abs(float(np.dot(pos[chain[th]] - pos[st.pelvis], st.left))) < 0.03 * L:
+                c += 0.3
             c += _lead_in_cost(a.get(f"{s}Buttock"), th)
             toe = a.get(f"{s}Toe")
             if toe is not None:
