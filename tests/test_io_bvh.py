@@ -9,6 +9,7 @@ from toolkit.canonical import match_joint_names
 from toolkit.conventions import EULER_ORDERS
 from toolkit.errors import ReadError
 from toolkit.io.bvh import BvhData, BvhJoint, bvh_text, from_asset, parse_bvh, to_asset
+from toolkit.ops.fk import forward_kinematics
 from toolkit.transforms import euler_to_matrix, quat_to_matrix
 
 
@@ -119,3 +120,27 @@ def test_motion_columns_follow_the_written_hierarchy(tmp_path):
     ours = forward_kinematics(skel, clip)[..., :3, :]
     theirs = forward_kinematics(back.skeleton, back.animations[0])[:, order][..., :3, :]
     assert np.max(np.abs(ours - theirs)) < 1e-7
+
+
+def test_a_joint_with_two_rotation_channels_turns_in_their_order():
+    """``CHANNELS 2 Xrotation Yrotation`` is R = Rx @ Ry (as three channels would be); the order used to
+    fall back to ZYX for any joint without all three, giving Ry @ Rx."""
+    text = ("HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+            "Yrotation\n JOINT Knee\n {\n  OFFSET 0 -10 0\n  CHANNELS 2 Xrotation Yrotation\n  JOINT Foot\n  {\n"
+            "   OFFSET 0 -10 2\n   CHANNELS 1 Zrotation\n   End Site\n   {\n    OFFSET 0 -1 5\n   }\n  }\n }\n}\n"
+            "MOTION\nFrames: 1\nFrame Time: 0.04\n0 0 0 0 0 0 40 50 60\n")
+    asset = to_asset(parse_bvh("two.bvh", text))
+    world = forward_kinematics(asset.skeleton, asset.animations[0])[0]
+
+    def rot(axis, degrees):
+        c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
+        i, j = [(1, 2), (2, 0), (0, 1)]["XYZ".index(axis)]
+        m = np.eye(3)
+        m[i, i] = m[j, j] = c
+        m[i, j], m[j, i] = -s, s
+        return m
+
+    knee = rot("X", 40) @ rot("Y", 50)
+    foot = np.array([0, -10, 0]) + knee @ np.array([0, -10, 2])
+    np.testing.assert_allclose(world[2, :3, 3], foot, atol=1e-9)
+    np.testing.assert_allclose(world[2, :3, :3], knee @ rot("Z", 60), atol=1e-9)

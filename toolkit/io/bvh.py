@@ -48,8 +48,10 @@ class BvhData:
     metadata: dict[str, Any] = field(default_factory=dict)
 
     def rotation_order(self, joint: int) -> str:
+        """The joint's rotation channels in file order, axes it has no channel for after them (their
+        angle is 0, so where they go does not matter; ``"ZYX"`` for a joint without rotations)."""
         rot = [c[0] for c in self.joints[joint].channels if c in _ROTATIONS]
-        return "".join(rot) if len(rot) == 3 else "ZYX"
+        return "".join(rot) + "".join(axis for axis in "ZYX" if axis not in rot)
 
 
 def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
