@@ -144,3 +144,18 @@ def test_a_joint_with_two_rotation_channels_turns_in_their_order():
     foot = np.array([0, -10, 0]) + knee @ np.array([0, -10, 2])
     np.testing.assert_allclose(world[2, :3, 3], foot, atol=1e-9)
     np.testing.assert_allclose(world[2, :3, :3], knee @ rot("Z", 60), atol=1e-9)
+
+
+SMALL_BVH = ("HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+             "Yrotation\n JOINT Knee\n {\n  OFFSET 0 -10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+             "  End Site\n  {\n   OFFSET 0 -10 2\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.04\n"
+             "0 0 0 0 0 0 0 0 0\n1 2 3 10 20 30 40 50 60\n")
+
+
+def test_a_file_with_a_byte_order_mark_reads(tmp_path):
+    """Windows tools write UTF-8 with a BOM; it used to make the first word not HIERARCHY."""
+    path = tmp_path / "bom.bvh"
+    path.write_bytes(b"\xef\xbb\xbf" + SMALL_BVH.replace("\n", "\r\n").encode())
+    data = parse_bvh(path)
+    assert [j.name for j in data.joints] == ["Hips", "Knee"]
+    np.testing.assert_array_equal(data.motion, parse_bvh("plain.bvh", SMALL_BVH).motion)

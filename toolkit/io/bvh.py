@@ -62,6 +62,7 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
             text = path.read_text(encoding="utf-8", errors="replace")
         except OSError as exc:
             raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+    text = text.removeprefix("\ufeff")  # a byte-order mark, as Windows tools write one
     tokens: list[tuple[str, int]] = []
     lines = text.splitlines()
     motion_line = None
