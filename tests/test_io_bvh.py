@@ -159,3 +159,11 @@ def test_a_file_with_a_byte_order_mark_reads(tmp_path):
     data = parse_bvh(path)
     assert [j.name for j in data.joints] == ["Hips", "Knee"]
     np.testing.assert_array_equal(data.motion, parse_bvh("plain.bvh", SMALL_BVH).motion)
+
+
+def test_channel_names_are_read_in_any_case():
+    """Some writers spell channels "XRotation" or "xposition"; Blender's importer reads them alike."""
+    odd = SMALL_BVH.replace("Xposition", "XPOSITION").replace("Zrotation", "ZRotation").replace("Yrotation", "yrotation")
+    data, plain = parse_bvh("odd.bvh", odd), parse_bvh("plain.bvh", SMALL_BVH)
+    assert [j.channels for j in data.joints] == [j.channels for j in plain.joints]
+    assert data.rotation_order(1) == "ZXY"

@@ -27,6 +27,7 @@ from ._atomic import write_files_atomically
 
 _POSITIONS = ("Xposition", "Yposition", "Zposition")
 _ROTATIONS = ("Xrotation", "Yrotation", "Zrotation")
+_CHANNEL_SPELLING = {c.lower(): c for c in _POSITIONS + _ROTATIONS}
 
 
 @dataclass
@@ -134,7 +135,8 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
             count = int(value)
             if pos + count > len(tokens):
                 raise ReadError(f"CHANNELS {count} but the file ends", path=path, where=f"line {line}")
-            names = [tokens[pos + k][0] for k in range(count)]
+            # Channel names in any case ("XRotation", "xposition"), as Blender's importer reads them.
+            names = [_CHANNEL_SPELLING.get(tokens[pos + k][0].lower(), tokens[pos + k][0]) for k in range(count)]
             bad = [n for n in names if n not in _POSITIONS + _ROTATIONS]
             if bad:
                 raise ReadError(f"unknown channel {bad[0]!r}", path=path, where=f"line {line}")
