@@ -167,3 +167,12 @@ def test_channel_names_are_read_in_any_case():
     data, plain = parse_bvh("odd.bvh", odd), parse_bvh("plain.bvh", SMALL_BVH)
     assert [j.channels for j in data.joints] == [j.channels for j in plain.joints]
     assert data.rotation_order(1) == "ZXY"
+
+
+def test_frames_zero_is_a_rig_without_a_clip():
+    """'Frames: 0' (a hierarchy alone) used to fail as 'motion rows must have 9 values'."""
+    text = SMALL_BVH.split("MOTION")[0] + "MOTION\nFrames: 0\nFrame Time: 0.04\n"
+    data = parse_bvh("rig.bvh", text)
+    assert data.motion.shape == (0, 9)
+    asset = to_asset(data)
+    assert asset.skeleton.joint_count == 2 and asset.animations == ()

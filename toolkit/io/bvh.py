@@ -182,7 +182,9 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
     if len(rows) < frames:
         raise ReadError(f"'Frames: {frames}' but only {len(rows)} motion rows", path=path)
     try:
-        motion = np.array([row.split() for row in rows[:frames]], dtype=np.float64)
+        # "Frames: 0" (a hierarchy without motion) is an empty table, not a row of the wrong width.
+        motion = np.array([row.split() for row in rows[:frames]], dtype=np.float64).reshape(frames, -1) \
+            if frames else np.zeros((0, width))
     except ValueError:
         for k, row in enumerate(rows[:frames]):
             if len(row.split()) != width:
@@ -298,8 +300,9 @@ def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
     if abs(fps - round(fps)) < 0.01 * fps / 100:  # "Frame Time: .0333333" means 30 fps
         fps = float(round(fps))
     times = np.arange(frames) / fps
-    clip = Animation(name=name, fps=fps, times=times, rotations=rotations, translations=translations)
-    return Asset(skeleton=skeleton, animations=(clip,),
+    clips = (Animation(name=name, fps=fps, times=times, rotations=rotations, translations=translations),) \
+        if frames else ()  # "Frames: 0": the rig alone
+    return Asset(skeleton=skeleton, animations=clips,
                  metadata={"source_format": "bvh", "units": "file units" if scale == 1.0 else "m", "up_axis": "Y",
                            "report": [mapped] if mapped else []})
 
