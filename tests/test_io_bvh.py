@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -169,10 +171,16 @@ def test_channel_names_are_read_in_any_case():
     assert data.rotation_order(1) == "ZXY"
 
 
-def test_frames_zero_is_a_rig_without_a_clip():
+def test_frames_zero_is_a_rig_without_a_clip(tmp_path):
     """'Frames: 0' (a hierarchy alone) used to fail as 'motion rows must have 9 values'."""
     text = SMALL_BVH.split("MOTION")[0] + "MOTION\nFrames: 0\nFrame Time: 0.04\n"
     data = parse_bvh("rig.bvh", text)
     assert data.motion.shape == (0, 9)
     asset = to_asset(data)
     assert asset.skeleton.joint_count == 2 and asset.animations == ()
+    for name in ("rig.glb", "rig.gltf"):  # no data: no buffer (a buffer of byteLength 0 is invalid glTF)
+        io.write(asset, tmp_path / name)
+        io.read(tmp_path / name)
+    assert not (tmp_path / "rig.bin").exists()
+    doc = json.loads((tmp_path / "rig.gltf").read_text())
+    assert "buffers" not in doc and [n["name"] for n in doc["nodes"]][:2] == ["Hips", "Knee"]

@@ -490,7 +490,8 @@ def _document(asset: Asset, options: GltfWriteOptions, base_dir: Path | None, gl
     gltf.scenes.append(gl.Scene(name=str(asset.metadata.get("name", "scene")), nodes=scene_nodes))
     gltf.scene = 0
     blob = buffers.blob()
-    gltf.buffers.append(gl.Buffer(byteLength=len(blob)))
+    if blob:  # a rig without clips (a BVH with 'Frames: 0') has no data: a buffer needs byteLength >= 1
+        gltf.buffers.append(gl.Buffer(byteLength=len(blob)))
     return gltf, blob
 
 
@@ -631,6 +632,8 @@ def to_files(asset: Asset, path: str | Path, options: GltfWriteOptions = GltfWri
     gltf, blob = _document(asset, options, base_dir, _gltf_elements)
     if path.suffix.lower() == ".glb":
         return {path: glb_bytes(_json_bytes(gltf), blob)}
+    if not blob:
+        return {path: _json_bytes(gltf)}
     if options.embed:
         import base64
 
