@@ -397,3 +397,21 @@ def test_a_joint_on_the_midline_is_not_the_hip_joint():
     found = map_skeleton(_makehuman_like_rig())
     for s in "LR":
         assert (found.mapping[f"pelvis{s}"], found.mapping[f"hip{s}"]) == (f"{s.lower()}Buttock", f"{s.lower()}Thigh")
+
+
+def test_a_rig_lying_at_rest_whose_motion_stands_is_not_turned():
+    """A rest pose lying along +Z whose every frame's root rotation stands the body up +Y (what a
+    Biped/3ds Max export can hold): the motion already stands, so turning it would lay it down."""
+    from toolkit.ops.retarget import retarget_motion
+
+    rig, labels = human_rig("cmu", "T")
+    clip = walk_clip(rig, labels, seconds=1.0)
+    root = int(np.flatnonzero(rig.parents < 0)[0])
+    rest = rig.rest_local.copy()
+    rest[root, :3] = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]) @ rest[root, :3]
+    lying = Skeleton(names=rig.names, parents=rig.parents, rest_local=rest)
+    target = canonical_skeleton()
+    out, report, _ = retarget_motion(Asset(skeleton=lying, animations=(clip,)), target, fps=25)
+    mapping = report["retarget"]["mapping"]
+    assert report["mapping"]["up_axis"] == "+Y" and report["mapping"]["structural"] and len(mapping) >= 25
+    assert direction_errors(lying, clip, target, out, mapping).max() < 0.5  # the limbs point where the source's do

@@ -262,8 +262,10 @@ def stand_up(skeleton: Skeleton, clip: Animation, overrides: dict[str, str | Non
              ) -> tuple[Skeleton, Animation, JointMapping, str | None]:
     """The rig standing +Y up, and its joint mapping: a rig the mapping does not see as a standing
     human (a Z-up file read as it is, as Blender's importer does by default) is tried turned from
-    each other axis, and kept turned when it then stands as one. Returns the up axis turned from
-    (``None`` when the rig already stood +Y up or stands along no axis).
+    each other axis, and kept turned when it then stands as one, unless its motion already stands
+    +Y up (a rest pose lying down that every frame's root rotation stands up: the rig is kept as
+    it is, with the turned rig's mapping). Returns the up axis turned from (``None`` when the rig
+    is not turned).
     """
     found = map_skeleton(skeleton, overrides)
     if found.structural:
@@ -271,8 +273,17 @@ def stand_up(skeleton: Skeleton, clip: Animation, overrides: dict[str, str | Non
     for axis, turn in UPRIGHT_TURNS.items():
         turned, moved = turn_rig(skeleton, clip, turn)
         upright = map_skeleton(turned, overrides)
-        if upright.structural:
-            return turned, moved, upright, axis
+        if not upright.structural:
+            continue
+        index = {t: skeleton.names.index(s) for s, t in upright.mapping.items()}
+        feet = [index[f] for f in ("lFoot", "rFoot") if f in index]
+        if "head" in index and feet:
+            world = forward_kinematics(skeleton, clip)[:, :, :3, 3]
+            rise = world[:, index["head"]] - world[:, feet].mean(axis=1)  # feet to head, every frame
+            standing = rise[:, 1] > 0.7 * np.linalg.norm(rise, axis=1)
+            if np.mean(standing) > 0.5:
+                return skeleton, clip, upright, None
+        return turned, moved, upright, axis
     return skeleton, clip, found, None
 
 
