@@ -415,3 +415,36 @@ def test_a_rig_lying_at_rest_whose_motion_stands_is_not_turned():
     mapping = report["retarget"]["mapping"]
     assert report["mapping"]["up_axis"] == "+Y" and report["mapping"]["structural"] and len(mapping) >= 25
     assert direction_errors(lying, clip, target, out, mapping).max() < 0.5  # the limbs point where the source's do
+
+
+def test_spine_subdivisions_named_as_the_chest_are_not_contradictions():
+    """HumanIK lists Spine2 and Spine1 as the chest; a rig whose arms branch at Spine3 (pybvh's
+    example) has both left on the spine below it: extra spine joints, not a contradiction that
+    makes --strict refuse the file."""
+    from toolkit.io.bvh import parse_bvh, to_asset
+
+    ch = "CHANNELS 3 Zrotation Yrotation Xrotation"
+
+    def chain(names, offsets, end):
+        out = "".join(f"JOINT {n} {{ OFFSET {o} {ch} " for n, o in zip(names, offsets))
+        return out + f"End Site {{ OFFSET {end} }} " + "} " * len(names)
+
+    def arm(s, x):
+        return chain([f"{s}Shoulder", f"{s}Arm", f"{s}ForeArm", f"{s}Hand"],
+                     [f"{2 * x} 4 0", f"{5 * x} 0 0", f"{11 * x} 0 0", f"{9 * x} 0 0"], f"{4 * x} 0 0")
+
+    def leg(s, x):
+        return chain([f"{s}UpLeg", f"{s}Leg", f"{s}Foot", f"{s}ToeBase"],
+                     [f"{4 * x} 0 0", "0 -17 0", "0 -16 0", "0 -3 4"], "0 0 3")
+
+    spine = ("JOINT Spine { OFFSET 0 4 0 " + ch + " JOINT Spine1 { OFFSET 0 4 0 " + ch + " JOINT Spine2 { OFFSET 0 4 0 "
+             + ch + " JOINT Spine3 { OFFSET 0 4 0 " + ch + " " + chain(["Neck", "Head"], ["0 5 0", "0 3 0"], "0 4 0")
+             + arm("Left", 1) + arm("Right", -1) + "} } } } ")
+    text = ("HIERARCHY\nROOT Hips { OFFSET 0 0 0 CHANNELS 6 Xposition Yposition Zposition " + ch[11:] + " "
+            + leg("Left", 1) + leg("Right", -1) + spine + "}\nMOTION\nFrames: 1\nFrame Time: 0.04\n")
+    data = parse_bvh("humanik.bvh", text + " ".join(["0"] * (6 + 3 * text.count(ch))) + "\n")
+    found = map_skeleton(with_source_names(to_asset(data).skeleton))
+    assert found.scheme == "humanik" and found.structural
+    assert found.mapping["Spine3"] == "chest" and "Spine1" not in found.mapping and "Spine2" not in found.mapping
+    assert found.warnings == []
+    check_mapping(found, strict=True)

@@ -580,6 +580,14 @@ def map_skeleton(skeleton: Skeleton, overrides: Mapping[str, str | None] | None 
             continue  # the scheme lists both as candidates (Spine2 before Spine1): the skeleton chose
         if label is None and holder is None:
             continue  # e.g. a finger name under a joint geometry did not reach: left as an extra joint
+        if label is None and holder is not None and said in ("abdomen", "chest") and (
+                holder in tree.path_to_root(j) or j in tree.path_to_root(holder)):
+            # A spine subdivision the scheme's name puts at the chest (HumanIK's Spine1 and Spine2
+            # when the arms branch at Spine3): the skeleton's chest is above or below it on the spine.
+            issues.append(MappingIssue("info", "ambiguous name",
+                                       f"{name!r} is named as {said} ({scheme}); the skeleton's {said} is "
+                                       f"{names[holder]}, so it is kept as an extra spine joint"))
+            continue
         what = f"is {label}" if label else "is left unmapped"
         by = f" ({names[holder]} is {said})" if holder is not None else ""
         issues.append(MappingIssue("warning", "contradiction",
