@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -9,6 +11,7 @@ from toolkit.canonical import match_joint_names
 from toolkit.conventions import EULER_ORDERS
 from toolkit.errors import ReadError
 from toolkit.io.bvh import BvhData, BvhJoint, bvh_text, from_asset, parse_bvh, to_asset
+from toolkit.ops.fk import forward_kinematics
 from toolkit.transforms import euler_to_matrix, quat_to_matrix
 
 
@@ -119,3 +122,65 @@ def test_motion_columns_follow_the_written_hierarchy(tmp_path):
     ours = forward_kinematics(skel, clip)[..., :3, :]
     theirs = forward_kinematics(back.skeleton, back.animations[0])[:, order][..., :3, :]
     assert np.max(np.abs(ours - theirs)) < 1e-7
+
+
+def test_a_joint_with_two_rotation_channels_turns_in_their_order():
+    """``CHANNELS 2 Xrotation Yrotation`` is R = Rx @ Ry (as three channels would be); the order used to
+    fall back to ZYX for any joint without all three, giving Ry @ Rx."""
+    text = ("HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+            "Yrotation\n JOINT Knee\n {\n  OFFSET 0 -10 0\n  CHANNELS 2 Xrotation Yrotation\n  JOINT Foot\n  {\n"
+            "   OFFSET 0 -10 2\n   CHANNELS 1 Zrotation\n   End Site\n   {\n    OFFSET 0 -1 5\n   }\n  }\n }\n}\n"
+            "MOTION\nFrames: 1\nFrame Time: 0.04\n0 0 0 0 0 0 40 50 60\n")
+    asset = to_asset(parse_bvh("two.bvh", text))
+    world = forward_kinematics(asset.skeleton, asset.animations[0])[0]
+
+    def rot(axis, degrees):
+        c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
+        i, j = [(1, 2), (2, 0), (0, 1)]["XYZ".index(axis)]
+        m = np.eye(3)
+        m[i, i] = m[j, j] = c
+        m[i, j], m[j, i] = -s, s
+        return m
+
+    knee = rot("X", 40) @ rot("Y", 50)
+    foot = np.array([0, -10, 0]) + knee @ np.array([0, -10, 2])
+    np.testing.assert_allclose(world[2, :3, 3], foot, atol=1e-9)
+    np.testing.assert_allclose(world[2, :3, :3], knee @ rot("Z", 60), atol=1e-9)
+
+
+SMALL_BVH = ("HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+             "Yrotation\n JOINT Knee\n {\n  OFFSET 0 -10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n"
+             "  End Site\n  {\n   OFFSET 0 -10 2\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.04\n"
+             "0 0 0 0 0 0 0 0 0\n1 2 3 10 20 30 40 50 60\n")
+
+
+def test_a_file_with_a_byte_order_mark_reads(tmp_path):
+    """Windows tools write UTF-8 with a BOM; it used to make the first word not HIERARCHY."""
+    path = tmp_path / "bom.bvh"
+    path.write_bytes(b"\xef\xbb\xbf" + SMALL_BVH.replace("\n", "\r\n").encode())
+    data = parse_bvh(path)
+    assert [j.name for j in data.joints] == ["Hips", "Knee"]
+    np.testing.assert_array_equal(data.motion, parse_bvh("plain.bvh", SMALL_BVH).motion)
+
+
+def test_channel_names_are_read_in_any_case():
+    """Some writers spell channels "XRotation" or "xposition"; Blender's importer reads them alike."""
+    odd = SMALL_BVH.replace("Xposition", "XPOSITION").replace("Zrotation", "ZRotation").replace("Yrotation", "yrotation")
+    data, plain = parse_bvh("odd.bvh", odd), parse_bvh("plain.bvh", SMALL_BVH)
+    assert [j.channels for j in data.joints] == [j.channels for j in plain.joints]
+    assert data.rotation_order(1) == "ZXY"
+
+
+def test_frames_zero_is_a_rig_without_a_clip(tmp_path):
+    """'Frames: 0' (a hierarchy alone) used to fail as 'motion rows must have 9 values'."""
+    text = SMALL_BVH.split("MOTION")[0] + "MOTION\nFrames: 0\nFrame Time: 0.04\n"
+    data = parse_bvh("rig.bvh", text)
+    assert data.motion.shape == (0, 9)
+    asset = to_asset(data)
+    assert asset.skeleton.joint_count == 2 and asset.animations == ()
+    for name in ("rig.glb", "rig.gltf"):  # no data: no buffer (a buffer of byteLength 0 is invalid glTF)
+        io.write(asset, tmp_path / name)
+        io.read(tmp_path / name)
+    assert not (tmp_path / "rig.bin").exists()
+    doc = json.loads((tmp_path / "rig.gltf").read_text())
+    assert "buffers" not in doc and [n["name"] for n in doc["nodes"]][:2] == ["Hips", "Knee"]

@@ -276,3 +276,175 @@ def test_mapping_ignores_where_the_rig_stands_faces_and_its_units(naming, pose, 
     found = map_skeleton(Skeleton(names=rig.names, parents=rig.parents, rest_local=local))
     assert found.mapping == {k: v for k, v in expected.items() if v is not None} and found.warnings == []
     assert len(set(found.mapping.values())) == len(found.mapping)
+
+
+def _limb(side: str, sign: int) -> str:
+    """One arm hanging down beside the chest (Biovision example proportions, file units)."""
+    return (f"JOINT collar{side} {{ OFFSET {sign * 1.2} 16.0 1.8 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT upper{side} {{ OFFSET {sign * 5.6} 0 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT lower{side} {{ OFFSET 0 -12.0 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT wrist{side} {{ OFFSET 0 -10.0 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            "End Site { OFFSET 0 -7 0 } } } } }\n")
+
+
+def _leg(side: str, sign: int) -> str:
+    return (f"JOINT thigh{side} {{ OFFSET {sign * 3.9} 0 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT knee{side} {{ OFFSET 0 -18.3 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT ankle{side} {{ OFFSET 0 -17.4 0 CHANNELS 3 Zrotation Xrotation Yrotation "
+            f"JOINT toe{side} {{ OFFSET 0 -2.8 4.5 CHANNELS 3 Zrotation Xrotation Yrotation "
+            "End Site { OFFSET 0 0 2 } } } } }\n")
+
+
+ARMS_DOWN_BVH = ("HIERARCHY\nROOT pelvis\n{ OFFSET 0 0 0 CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+                 "Yrotation\nJOINT ribs { OFFSET 0 5.2 0 CHANNELS 3 Zrotation Xrotation Yrotation\n"
+                 "JOINT throat { OFFSET 0 18.7 0 CHANNELS 3 Zrotation Xrotation Yrotation JOINT skull { OFFSET 0 5.4 0 "
+                 "CHANNELS 3 Zrotation Xrotation Yrotation End Site { OFFSET 0 3.9 0 } } }\n"
+                 + _limb("L", 1) + _limb("R", -1) + "}\n" + _leg("L", 1) + _leg("R", -1) + "}\nMOTION\n")
+
+
+def test_a_rig_with_its_arms_hanging_down_is_mapped_by_its_skeleton():
+    """The Biovision example's rest pose (arms down beside a chest joint low in the body, names in no
+    alias table): the two arms are the spine's two longest subtrees, and each arm ends at its wrist
+    (farthest along the bones; its shoulder is farther from the chest joint in a straight line)."""
+    from toolkit.io.bvh import parse_bvh, to_asset
+
+    count = 3 * ARMS_DOWN_BVH.count("CHANNELS 3") + 6
+    rng = np.random.default_rng(7)
+    rows = np.hstack([np.zeros((4, 3)), rng.uniform(-40, 40, (4, count - 3))])
+    text = ARMS_DOWN_BVH + "Frames: 4\nFrame Time: 0.04\n" + "\n".join(" ".join(f"{v:.4f}" for v in r) for r in rows)
+    asset = to_asset(parse_bvh("arms-down.bvh", text))
+    rig = with_source_names(asset.skeleton)
+    found = map_skeleton(rig)
+    assert found.structural and found.unmapped_chains == ()
+    for side in "LR":
+        s = side.lower()
+        assert {k: found.mapping[k] for k in (f"upper{side}", f"lower{side}", f"wrist{side}", f"knee{side}")} == {
+            f"upper{side}": f"{s}Shldr", f"lower{side}": f"{s}ForeArm", f"wrist{side}": f"{s}Hand",
+            f"knee{side}": f"{s}Shin"}
+    target = canonical_skeleton()
+    out, _ = retarget(rig, asset.animations[0], target, mapping=found.mapping)
+    assert direction_errors(rig, asset.animations[0], target, out, found.mapping).max() < 0.5
+
+
+def test_a_z_up_motion_is_stood_up_before_it_drives_a_figure():
+    """A Z-up rig (a file read as it is, as Blender's importer does by default) drives the figure as
+    the same rig +Y up does, instead of lying on the floor, and the report says it was turned."""
+    from dataclasses import replace
+
+    from toolkit.ops.retarget import retarget_motion
+    from toolkit.transforms import matrix_to_quat, quat_multiply
+
+    rig, labels = human_rig("cmu", "T")
+    clip = walk_clip(rig, labels, seconds=1.0)
+    target = canonical_skeleton()
+    upright, report, _ = retarget_motion(Asset(skeleton=rig, animations=(clip,)), target, fps=25)
+    assert report["mapping"].get("up_axis", "+Y") == "+Y"
+    root = int(np.flatnonzero(rig.parents < 0)[0])
+    for axis, lay in (("+Z", [[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), ("-X", [[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])):
+        lay = np.array(lay)  # +Y up becomes `axis` up: turn the root's rest and every frame
+        rest = rig.rest_local.copy()
+        rest[root, :3] = lay @ rest[root, :3]
+        lying = Skeleton(names=rig.names, parents=rig.parents, rest_local=rest)
+        rotations, translations = clip.rotations.copy(), clip.translations.copy()
+        rotations[:, root] = quat_multiply(matrix_to_quat(lay), rotations[:, root])
+        translations[:, root] = translations[:, root] @ lay.T
+        lying_clip = replace(clip, rotations=rotations, translations=translations)
+        out, report, own_height = retarget_motion(Asset(skeleton=lying, animations=(lying_clip,)), target, fps=25)
+        world, expected = forward_kinematics(target, out), forward_kinematics(target, upright)
+        assert world[:, target.index("head"), 1, 3].min() > 1.4
+        np.testing.assert_allclose(world[..., :3, 3], expected[..., :3, 3], atol=1e-6)
+        assert report["mapping"]["up_axis"] == axis and report["mapping"]["structural"] and own_height
+
+
+def _makehuman_like_rig() -> Skeleton:
+    """MakeHuman's BVH rig in miniature (anonymous names, T-pose, file units): a face rig above the head
+    whose highest leaf is an eye muscle three joints up, and legs that start with a bone from the
+    pelvis centre (forward of the root, on the midline) out to the hip joint."""
+    from toolkit.io.bvh import parse_bvh, to_asset
+
+    ch = "CHANNELS 3 Xrotation Yrotation Zrotation"
+
+    def j(name, offset, *kids, end=None):
+        inner = "".join(kids) + (f"End Site {{ OFFSET {end} }} " if end else "")
+        return f"JOINT {name} {{ OFFSET {offset} {ch} {inner}}} "
+
+    def leg(s, x):
+        return j(f"pelvis{s}", "0 3 10", j(f"hip{s}", f"{x} -1 0", j(f"knee{s}", "0 -44 0", j(
+            f"ankle{s}", "0 -45 2", j(f"toe{s}", "0 -6 12", end="0 0 5")))))
+
+    def arm(s, x):
+        return j(f"collar{s}", f"{3 * x} 15 0", j(f"upper{s}", f"{15 * x} 0 0", j(f"lower{s}", f"{28 * x} 0 0", j(
+            f"wrist{s}", f"{25 * x} 0 0", j(f"fa{s}", f"{8 * x} 0 2", end=f"{4 * x} 0 0"),
+            j(f"fb{s}", f"{8 * x} 0 -2", end=f"{4 * x} 0 0")))))
+
+    face = (j("jaw", "0 -3 8", end="0 -2 4") + j("eyeL", "3 6 8", end="0 0 2") + j("eyeR", "-3 6 8", end="0 0 2")
+            + j("temple", "6 8 4", j("brow", "-2 3 2", j("lid", "-2 2 2", end="-1 0 1"))))
+    spine = j("waist", "0 3 10", j("ribs", "0 20 0", arm("L", 1), arm("R", -1),
+                                   j("throat", "0 20 0", j("skull", "0 10 0", face))))
+    text = (f"HIERARCHY\nROOT root {{ OFFSET 0 95 -10 CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation "
+            f"Zrotation {leg('L', 10)}{leg('R', -10)}{spine}}}\nMOTION\nFrames: 1\nFrame Time: 0.04\n")
+    data = parse_bvh("mh.bvh", text + " ".join(["0"] * (6 + 3 * text.count(ch))) + "\n")
+    return with_source_names(to_asset(data).skeleton)
+
+
+def test_the_head_is_where_the_spine_first_branches_above_the_neck():
+    found = map_skeleton(_makehuman_like_rig())
+    assert found.structural and found.mapping["skull"] == "head" and found.mapping["throat"] == "neck"
+    assert "brow" not in found.mapping and not found.warnings
+
+
+def test_a_joint_on_the_midline_is_not_the_hip_joint():
+    found = map_skeleton(_makehuman_like_rig())
+    for s in "LR":
+        assert (found.mapping[f"pelvis{s}"], found.mapping[f"hip{s}"]) == (f"{s.lower()}Buttock", f"{s.lower()}Thigh")
+
+
+def test_a_rig_lying_at_rest_whose_motion_stands_is_not_turned():
+    """A rest pose lying along +Z whose every frame's root rotation stands the body up +Y (what a
+    Biped/3ds Max export can hold): the motion already stands, so turning it would lay it down."""
+    from toolkit.ops.retarget import retarget_motion
+
+    rig, labels = human_rig("cmu", "T")
+    clip = walk_clip(rig, labels, seconds=1.0)
+    root = int(np.flatnonzero(rig.parents < 0)[0])
+    rest = rig.rest_local.copy()
+    rest[root, :3] = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]) @ rest[root, :3]
+    lying = Skeleton(names=rig.names, parents=rig.parents, rest_local=rest)
+    target = canonical_skeleton()
+    out, report, _ = retarget_motion(Asset(skeleton=lying, animations=(clip,)), target, fps=25)
+    mapping = report["retarget"]["mapping"]
+    assert report["mapping"]["up_axis"] == "+Y" and report["mapping"]["structural"] and len(mapping) >= 25
+    assert direction_errors(lying, clip, target, out, mapping).max() < 0.5  # the limbs point where the source's do
+
+
+def test_spine_subdivisions_named_as_the_chest_are_not_contradictions():
+    """HumanIK lists Spine2 and Spine1 as the chest; a rig whose arms branch at Spine3 (pybvh's
+    example) has both left on the spine below it: extra spine joints, not a contradiction that
+    makes --strict refuse the file."""
+    from toolkit.io.bvh import parse_bvh, to_asset
+
+    ch = "CHANNELS 3 Zrotation Yrotation Xrotation"
+
+    def chain(names, offsets, end):
+        out = "".join(f"JOINT {n} {{ OFFSET {o} {ch} " for n, o in zip(names, offsets))
+        return out + f"End Site {{ OFFSET {end} }} " + "} " * len(names)
+
+    def arm(s, x):
+        return chain([f"{s}Shoulder", f"{s}Arm", f"{s}ForeArm", f"{s}Hand"],
+                     [f"{2 * x} 4 0", f"{5 * x} 0 0", f"{11 * x} 0 0", f"{9 * x} 0 0"], f"{4 * x} 0 0")
+
+    def leg(s, x):
+        return chain([f"{s}UpLeg", f"{s}Leg", f"{s}Foot", f"{s}ToeBase"],
+                     [f"{4 * x} 0 0", "0 -17 0", "0 -16 0", "0 -3 4"], "0 0 3")
+
+    spine = ("JOINT Spine { OFFSET 0 4 0 " + ch + " JOINT Spine1 { OFFSET 0 4 0 " + ch + " JOINT Spine2 { OFFSET 0 4 0 "
+             + ch + " JOINT Spine3 { OFFSET 0 4 0 " + ch + " " + chain(["Neck", "Head"], ["0 5 0", "0 3 0"], "0 4 0")
+             + arm("Left", 1) + arm("Right", -1) + "} } } } ")
+    text = ("HIERARCHY\nROOT Hips { OFFSET 0 0 0 CHANNELS 6 Xposition Yposition Zposition " + ch[11:] + " "
+            + leg("Left", 1) + leg("Right", -1) + spine + "}\nMOTION\nFrames: 1\nFrame Time: 0.04\n")
+    data = parse_bvh("humanik.bvh", text + " ".join(["0"] * (6 + 3 * text.count(ch))) + "\n")
+    found = map_skeleton(with_source_names(to_asset(data).skeleton))
+    assert found.scheme == "humanik" and found.structural
+    assert found.mapping["Spine3"] == "chest" and "Spine1" not in found.mapping and "Spine2" not in found.mapping
+    assert found.warnings == []
+    check_mapping(found, strict=True)

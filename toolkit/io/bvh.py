@@ -27,6 +27,7 @@ from ._atomic import write_files_atomically
 
 _POSITIONS = ("Xposition", "Yposition", "Zposition")
 _ROTATIONS = ("Xrotation", "Yrotation", "Zrotation")
+_CHANNEL_SPELLING = {c.lower(): c for c in _POSITIONS + _ROTATIONS}
 
 
 @dataclass
@@ -48,8 +49,10 @@ class BvhData:
     metadata: dict[str, Any] = field(default_factory=dict)
 
     def rotation_order(self, joint: int) -> str:
+        """The joint's rotation channels in file order, axes it has no channel for after them (their
+        angle is 0, so where they go does not matter; ``"ZYX"`` for a joint without rotations)."""
         rot = [c[0] for c in self.joints[joint].channels if c in _ROTATIONS]
-        return "".join(rot) if len(rot) == 3 else "ZYX"
+        return "".join(rot) + "".join(axis for axis in "ZYX" if axis not in rot)
 
 
 def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
@@ -60,6 +63,7 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
             text = path.read_text(encoding="utf-8", errors="replace")
         except OSError as exc:
             raise ReadError(f"cannot read: {exc.strerror}", path=path) from exc
+    text = text.removeprefix("\ufeff")  # a byte-order mark, as Windows tools write one
     tokens: list[tuple[str, int]] = []
     lines = text.splitlines()
     motion_line = None
@@ -131,7 +135,8 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
             count = int(value)
             if pos + count > len(tokens):
                 raise ReadError(f"CHANNELS {count} but the file ends", path=path, where=f"line {line}")
-            names = [tokens[pos + k][0] for k in range(count)]
+            # Channel names in any case ("XRotation", "xposition"), as Blender's importer reads them.
+            names = [_CHANNEL_SPELLING.get(tokens[pos + k][0].lower(), tokens[pos + k][0]) for k in range(count)]
             bad = [n for n in names if n not in _POSITIONS + _ROTATIONS]
             if bad:
                 raise ReadError(f"unknown channel {bad[0]!r}", path=path, where=f"line {line}")
@@ -177,7 +182,9 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhData:
     if len(rows) < frames:
         raise ReadError(f"'Frames: {frames}' but only {len(rows)} motion rows", path=path)
     try:
-        motion = np.array([row.split() for row in rows[:frames]], dtype=np.float64)
+        # "Frames: 0" (a hierarchy without motion) is an empty table, not a row of the wrong width.
+        motion = np.array([row.split() for row in rows[:frames]], dtype=np.float64).reshape(frames, -1) \
+            if frames else np.zeros((0, width))
     except ValueError:
         for k, row in enumerate(rows[:frames]):
             if len(row.split()) != width:
@@ -293,8 +300,9 @@ def to_asset(data: BvhData, *, scale: float = 1.0, name: str = "bvh") -> Asset:
     if abs(fps - round(fps)) < 0.01 * fps / 100:  # "Frame Time: .0333333" means 30 fps
         fps = float(round(fps))
     times = np.arange(frames) / fps
-    clip = Animation(name=name, fps=fps, times=times, rotations=rotations, translations=translations)
-    return Asset(skeleton=skeleton, animations=(clip,),
+    clips = (Animation(name=name, fps=fps, times=times, rotations=rotations, translations=translations),) \
+        if frames else ()  # "Frames: 0": the rig alone
+    return Asset(skeleton=skeleton, animations=clips,
                  metadata={"source_format": "bvh", "units": "file units" if scale == 1.0 else "m", "up_axis": "Y",
                            "report": [mapped] if mapped else []})
 

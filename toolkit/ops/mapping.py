@@ -6,8 +6,9 @@ one rig and the abdomen in another. So the mapping is decided in three steps:
 
 1. **Topology**: the two legs end at the two lowest leaves whose branch point
    is high in the body; the head at the highest remaining leaf; the pelvis is
-   where legs and spine meet; the arms are the two widest subtrees hanging
-   from the spine; the hand is where the fingers branch.
+   where legs and spine meet; the arms are the two longest subtrees hanging
+   from the spine (out or hanging down), each ending at the joint farthest
+   along its bones; the hand is where the fingers branch.
 2. **Geometry** (rest pose): left and right by side of the body (the facing
    is taken from the toes, else from the names, else +Z); along each chain
    the joints are labeled by position: the elbow lies about halfway between
@@ -201,6 +202,7 @@ class _Structure:
     floor: float
     facing: str
     notes: list[str]
+    left: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # unit, horizontal
 
 
 def _horizontal(v: np.ndarray) -> np.ndarray:
@@ -239,7 +241,9 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
             if c in on_spine:
                 continue
             joints = tree.subtree(c)
-            reach = float(np.max(np.linalg.norm(_horizontal(pos[joints] - pos[s]), axis=1)))
+            # How far the subtree reaches from the spine, in 3D: arms hanging down (the Biovision example,
+            # Bandai-Namco, MakeHuman's BVH rigs) reach little sideways but are still the two longest.
+            reach = float(np.max(np.linalg.norm(pos[joints] - pos[s], axis=1)))
             hanging.append((reach, s, c, joints))
     hanging.sort(key=lambda h: -h[0])
     leg_length = float(pos[pelvis, 1] - min(pos[foot_a, 1], pos[foot_b, 1]))
@@ -288,7 +292,12 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
     for reach, s, c, joints in arms_found:
         centroid = pos[joints].mean(axis=0)
         side = "left" if np.dot(centroid - pos[s], left) > 0 else "right"
-        far = max(joints, key=lambda j: np.linalg.norm(pos[j] - pos[s]))
+        # The arm's end: the joint farthest along the bones (not in a straight line: an arm hanging
+        # down beside the chest has its shoulder farther from the spine joint than its hand).
+        along = {c: float(np.linalg.norm(pos[c] - pos[s]))}
+        for j in joints[1:]:  # parents first
+            along[j] = along[int(tree.parents[j])] + float(np.linalg.norm(pos[j] - pos[tree.parents[j]]))
+        far = max(joints, key=lambda j: along[j])
         main = [c] + tree.path(c, far)
         branching = [j for j in main[1:] if len(tree.children[j]) >= 2]
         if branching:
@@ -308,7 +317,8 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
     root_path = list(reversed(tree.path_to_root(pelvis)))
     notes.append(f"facing from {facing}")
     return _Structure(pelvis=pelvis, root_path=root_path, spine=spine, arm_branch=arm_branch, arms=arms,
-                      hands=hands, legs=legs, leg_length=leg_length, floor=floor, facing=facing, notes=notes)
+                      hands=hands, legs=legs, leg_length=leg_length, floor=floor, facing=facing, notes=notes,
+                      left=left)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -379,6 +389,9 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
         bone = pos[spine[top]] - pos[spine[top - 1]]
         if top - 1 > b and (bone[1] >= 0.12 * L or np.linalg.norm(_horizontal(bone)) > 0.5 * abs(bone[1])):
             top -= 1
+        # A face rig above the head (MakeHuman's: the highest leaf is an eye muscle, three joints up):
+        # the head is where the spine first branches above the neck (jaw, eyes, face bones).
+        top = next((i for i in range(b + 2, top) if len(tree.children[spine[i]]) >= 2), top)
 
         def spine_cost(a):
             ch, ne, he = a["chest"], a["neck"], a["head"]
@@ -442,6 +455,10 @@ def _label_structure(tree: _Tree, st: _Structure, proposals) -> dict[int, tuple[
             c += np.linalg.norm(_horizontal(pos[chain[ft]] - pos[chain[sh]])) / max(yk - yf, 1e-9)
             c += 2.0 * abs((yf - st.floor) / L - 0.05)
             c += abs(drop / L - 0.88)
+            # The hip joint sits off the midline; a joint on it is the pelvis's (MakeHuman's pelvis.L/R,
+            # a bone from the pelvis centre out to the hip joint): a buttock at most.
+            if abs(float(np.dot(pos[chain[th]] - pos[st.pelvis], st.left))) < 0.03 * L:
+                c += 0.3
             c += _lead_in_cost(a.get(f"{s}Buttock"), th)
             toe = a.get(f"{s}Toe")
             if toe is not None:
@@ -515,7 +532,7 @@ def map_skeleton(skeleton: Skeleton, overrides: Mapping[str, str | None] | None 
         # mapped by its names, but not silently.
         issues.append(MappingIssue("warning" if human else "info", "structure",
                                    "the skeleton's topology and rest pose are not a standing human's (+Y up, "
-                                   "legs below, arms out): mapped by names only"))
+                                   "legs below, two arms): mapped by names only"))
         for name, lab in by_name.items():
             labels[names.index(name)] = lab
             evidence[name] = [f"name: {scheme}"]
@@ -563,6 +580,14 @@ def map_skeleton(skeleton: Skeleton, overrides: Mapping[str, str | None] | None 
             continue  # the scheme lists both as candidates (Spine2 before Spine1): the skeleton chose
         if label is None and holder is None:
             continue  # e.g. a finger name under a joint geometry did not reach: left as an extra joint
+        if label is None and holder is not None and said in ("abdomen", "chest") and (
+                holder in tree.path_to_root(j) or j in tree.path_to_root(holder)):
+            # A spine subdivision the scheme's name puts at the chest (HumanIK's Spine1 and Spine2
+            # when the arms branch at Spine3): the skeleton's chest is above or below it on the spine.
+            issues.append(MappingIssue("info", "ambiguous name",
+                                       f"{name!r} is named as {said} ({scheme}); the skeleton's {said} is "
+                                       f"{names[holder]}, so it is kept as an extra spine joint"))
+            continue
         what = f"is {label}" if label else "is left unmapped"
         by = f" ({names[holder]} is {said})" if holder is not None else ""
         issues.append(MappingIssue("warning", "contradiction",
