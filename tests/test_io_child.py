@@ -77,16 +77,6 @@ def test_the_child_reads_the_same_asset_with_read_only_arrays(source: Path, tmp_
     assert "pxr.UsdSkel" in sys.modules   # loaded beside the read
 
 
-def test_the_usd_writers_warm_up_leaves_its_output_as_it_was(tmp_path: Path) -> None:
-    from toolkit.io import usd
-
-    asset = io.read(WAVE_GLB)
-    io.write(asset, tmp_path / "before.usda")
-    usd._warm_up()
-    io.write(asset, tmp_path / "after.usda")
-    assert (tmp_path / "after.usda").read_text() == (tmp_path / "before.usda").read_text()
-
-
 @pytest.fixture
 def test_formats(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     """A ``.forktest`` reader (what it does is set per test) and a ``.forkout`` writer whose library is a
@@ -110,8 +100,7 @@ def test_formats(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
 
     for ext, fmt in ((".forktest", io.Format("forktest", (".forktest",), reader, None)),
                      (".forkout", io.Format("forkout", (".forkout",), None, lambda asset, path, **_: None,
-                                            writer_libraries=(library,),
-                                            writer_warm_up=lambda: behaviour.setdefault("warmed", os.getpid())))):
+                                            writer_libraries=(library,)))):
         monkeypatch.setitem(io._FORMATS, ext, fmt)
     source = tmp_path / "figure.forktest"
     source.write_text("x")
@@ -121,13 +110,12 @@ def test_formats(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
 @needs_fork
 def test_logs_and_session_of_the_child_are_replayed_here(test_formats, caplog: pytest.LogCaptureFixture,
                                                         one_thread) -> None:
-    source, output, library, behaviour = test_formats
+    source, output, library, _ = test_formats
     with caplog.at_level(logging.WARNING, logger="toolkit.io.forktest"), safety.session() as session:
         asset = io.read_while_loading(source, [output])
     child = asset.metadata["read_in"]
     assert child != os.getpid()
     assert sys.modules[library].LOADED_IN == os.getpid()   # the writer's library was imported here
-    assert behaviour["warmed"] == os.getpid()               # and its warm-up ran here
     assert [r.getMessage() for r in caplog.records if r.name == "toolkit.io.forktest"] == \
         [f"read figure.forktest in {child}"]
     assert source.with_suffix(".sidecar").resolve() in session.read

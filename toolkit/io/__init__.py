@@ -50,9 +50,6 @@ class Format:
     #: Modules its writer imports on first use that take a noticeable time to load (OpenUSD's):
     #: :func:`read_while_loading` imports them while the input is read.
     writer_libraries: tuple[str, ...] = ()
-    #: Called (after those imports) while the input is read: sets up what the writer's first call
-    #: would otherwise set up itself (OpenUSD's schema and file-format registries).
-    writer_warm_up: Callable[[], None] | None = None
 
 
 _FORMATS: dict[str, Format] = {}
@@ -61,15 +58,14 @@ _loaded = False
 
 def register_format(name: str, extensions: tuple[str, ...], *,
                     reader: Callable[..., Asset] | None = None,
-                    writer: Callable[..., None] | None = None, writer_libraries: tuple[str, ...] = (),
-                    writer_warm_up: Callable[[], None] | None = None) -> None:
+                    writer: Callable[..., None] | None = None, writer_libraries: tuple[str, ...] = ()) -> None:
     """Register a format for ``extensions`` (lower case, with the dot).
 
-    ``writer_libraries``: modules the writer imports lazily and that are slow to load;
-    ``writer_warm_up``: what its first write would set up (see :func:`read_while_loading`).
+    ``writer_libraries``: modules the writer imports lazily and that are slow to load (see
+    :func:`read_while_loading`).
     """
     fmt = Format(name=name, extensions=tuple(extensions), reader=reader, writer=writer,
-                 writer_libraries=tuple(writer_libraries), writer_warm_up=writer_warm_up)
+                 writer_libraries=tuple(writer_libraries))
     for ext in fmt.extensions:
         _FORMATS[ext] = fmt
 
@@ -157,8 +153,7 @@ def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.
     A fresh process that reads, say, a Poser figure and writes USD spends 0.17-0.2 s importing
     OpenUSD before it can write. Where a child process can be forked (Linux, no other thread
     running), the file is read in the child, on the other core, while this process imports the
-    writers' :attr:`Format.writer_libraries` (and runs their :attr:`Format.writer_warm_up`); the asset
-    comes back pickled, the child's log
+    writers' :attr:`Format.writer_libraries`; the asset comes back pickled, the child's log
     records and :mod:`toolkit.safety` records are replayed here, and its errors are raised here.
     If the child dies without a result, the file is read again here. Otherwise (nothing to load,
     no fork, ``TOOLKIT_READ_IN_PROCESS=1``) this is :func:`read`.
@@ -170,28 +165,22 @@ def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.
     from . import _child
 
     to_load = [m for m in dict.fromkeys(libraries) if m not in sys.modules]
-    warm_ups: list[Callable[[], None]] = []
     for output in outputs:
         try:
             writer = format_for(output, for_writing=True)
         except ToolkitError:
             continue   # the write reports it, after the read as before
-        missing = [m for m in writer.writer_libraries if m not in sys.modules and m not in to_load]
-        if writer is not fmt and missing:
-            to_load += missing
-            if writer.writer_warm_up is not None and writer.writer_warm_up not in warm_ups:
-                warm_ups.append(writer.writer_warm_up)
+        if writer is not fmt:
+            to_load += [m for m in writer.writer_libraries if m not in sys.modules and m not in to_load]
     if not to_load or not _child.can_fork() or path.stat().st_size > CHILD_READ_MAX_BYTES:
         return _read(fmt, path, options)
 
     def load() -> None:
-        try:
-            for module in to_load:
+        for module in to_load:
+            try:
                 importlib.import_module(module)
-            for warm_up in warm_ups:
-                warm_up()
-        except Exception:   # noqa: BLE001 - the writer reports it (MissingDependencyError) when it runs
-            return
+            except Exception:   # noqa: BLE001 - the writer reports it (MissingDependencyError) when it runs
+                return
 
     result = _child.run(_read, fmt, path, options, beside=load)
     if isinstance(result, _child.ChildDied):

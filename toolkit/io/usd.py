@@ -1947,24 +1947,6 @@ def _bake_points(layers: "_StageLayers", path: str | Path, time_codes: list[floa
     return {k: np.stack(v) for k, v in out.items()}
 
 
-def _warm_up() -> None:
-    """What the first :func:`write` of a process sets up: OpenUSD's schema registry (on the first stage
-    and the first prim of each schema type) and its crate and text file formats."""
-    Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt = _pxr()
-    stage = Usd.Stage.CreateInMemory()
-    root = UsdSkel.Root.Define(stage, "/Root")
-    UsdSkel.Skeleton.Define(stage, "/Root/Skeleton")
-    UsdSkel.Animation.Define(stage, "/Root/Animation")
-    mesh = UsdGeom.Mesh.Define(stage, "/Root/Mesh")
-    UsdSkel.BindingAPI.Apply(mesh.GetPrim())
-    UsdSkel.BlendShape.Define(stage, "/Root/Mesh/Shape")
-    UsdShade.Material.Define(stage, "/Root/Material")
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    root.GetPrim().SetMetadata("kind", "component")
-    for extension in ("usdc", "usda"):
-        Sdf.FileFormat.FindByExtension(extension)
-
-
 register_format("usd", (".usd", ".usda", ".usdc", ".usdz"), reader=read, writer=write,
                 writer_libraries=tuple(f"pxr.{name}" for name in ("Gf", "Sdf", "Usd", "UsdGeom", "UsdShade", "UsdSkel",
-                                                                    "Vt")), writer_warm_up=_warm_up)
+                                                                    "Vt")))
