@@ -676,30 +676,23 @@ def test_triangle_strips_and_fans_are_read_as_triangles(tmp_path):
     assert_valid(out)
 
 
-def test_an_animated_joint_with_a_negative_scale_keeps_its_mirror(tmp_path):
-    """A joint node with a negative scale (a mirrored limb) and an animated rotation: the clip's unanimated
-    scale came from decomposing the node's matrix, which puts the reflection on another axis (scale
-    (-1, 1, 1) with the rotation turned 180 degrees, the same matrix); the file's own rotation keys then met
-    that scale and mirrored the joint the wrong way (57 m off on a Fox with one mirrored leg). The node's
-    own scale is kept now. Reference: the glTF spec's skinning by hand for a point bound to the joint."""
-    half = np.sqrt(0.5)
-    points = np.array([[1, 2, 0], [0.5, 1.5, 0.2], [0, 0, 0]], np.float32)
+def _two_joint_clip(path: Path, points: np.ndarray, bind1: np.ndarray, j1: dict, channel: str,
+                    values: np.ndarray) -> Path:
+    """A .glb of three points, the first two bound to joint j1 (bind matrix ``bind1``, node properties ``j1``),
+    the third to its parent j0 at the origin, and one clip animating j1's ``channel`` with ``values`` at 0 and 1 s."""
     joints = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], np.uint16)
     weights = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.float32)
-    rest1 = np.diag([1.0, -1.0, 1.0, 1.0])
-    rest1[1, 3] = 1.0                                        # T(0, 1, 0) S(1, -1, 1)
-    ibm = np.stack([np.eye(4), np.linalg.inv(rest1)]).astype(np.float32)
+    ibm = np.stack([np.eye(4), np.linalg.inv(bind1)]).astype(np.float32)
     times = np.array([0, 1], np.float32)
-    rotations = np.array([[0, 0, 0, 1], [0, 0, half, half]], np.float32)
-    parts = [points, joints, weights, ibm.transpose(0, 2, 1), times, rotations]   # matrices column-major
+    values = np.asarray(values, np.float32)
+    parts = [points, joints, weights, ibm.transpose(0, 2, 1), times, values]   # matrices column-major
     blob, views = b"", []
     for part in parts:
         views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=part.nbytes))
         blob += np.ascontiguousarray(part).tobytes()
     doc = pygltflib.GLTF2(
         asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0, 2])],
-        nodes=[pygltflib.Node(name="j0", children=[1]),
-               pygltflib.Node(name="j1", translation=[0, 1, 0], scale=[1, -1, 1]),
+        nodes=[pygltflib.Node(name="j0", children=[1]), pygltflib.Node(name="j1", **j1),
                pygltflib.Node(name="mesh", mesh=0, skin=0)],
         skins=[pygltflib.Skin(joints=[0, 1], inverseBindMatrices=3)],
         meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(
@@ -712,15 +705,32 @@ def test_an_animated_joint_with_a_negative_scale_keeps_its_mirror(tmp_path):
                    pygltflib.Accessor(bufferView=3, componentType=pygltflib.FLOAT, count=2, type="MAT4"),
                    pygltflib.Accessor(bufferView=4, componentType=pygltflib.FLOAT, count=2, type="SCALAR",
                                       min=[0.0], max=[1.0]),
-                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=2, type="VEC4")],
-        animations=[pygltflib.Animation(name="turn", samplers=[pygltflib.AnimationSampler(input=4, output=5)],
+                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=2,
+                                      type=f"VEC{values.shape[1]}")],
+        animations=[pygltflib.Animation(name="clip", samplers=[pygltflib.AnimationSampler(input=4, output=5)],
                                         channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
-                                                  AnimationChannelTarget(node=1, path="rotation"))])])
-    source = tmp_path / "mirrored.glb"
-    source.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+                                                  AnimationChannelTarget(node=1, path=channel))])])
+    path.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    return path
+
+
+def test_an_animated_joint_with_a_negative_scale_keeps_its_mirror(tmp_path):
+    """A joint node with a negative scale (a mirrored limb) and an animated rotation: the clip's unanimated
+    scale came from decomposing the node's matrix, which puts the reflection on another axis (scale
+    (-1, 1, 1) with the rotation turned 180 degrees, the same matrix); the file's own rotation keys then met
+    that scale and mirrored the joint the wrong way (57 m off on a Fox with one mirrored leg). The node's
+    own scale is kept now. Reference: the glTF spec's skinning by hand for a point bound to the joint."""
+    half = np.sqrt(0.5)
+    points = np.array([[1, 2, 0], [0.5, 1.5, 0.2], [0, 0, 0]], np.float32)
+    rest1 = np.diag([1.0, -1.0, 1.0, 1.0])
+    rest1[1, 3] = 1.0                                        # T(0, 1, 0) S(1, -1, 1)
+    rotations = np.array([[0, 0, 0, 1], [0, 0, half, half]], np.float32)
+    source = _two_joint_clip(tmp_path / "mirrored.glb", points, rest1,
+                             {"translation": [0, 1, 0], "scale": [1, -1, 1]}, "rotation", rotations)
     turned = np.array([[0, -1, 0, 0], [1, 0, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1.0]]) @ np.diag([1.0, -1.0, 1.0, 1.0])
     h = np.c_[points, np.ones(3)]
-    expected = np.stack([h @ (rest1 @ ibm[1]).T, h @ (turned @ ibm[1]).T])[:, :2, :3]   # the two bound points
+    ibm1 = np.linalg.inv(rest1).astype(np.float32)
+    expected = np.stack([h @ (rest1 @ ibm1).T, h @ (turned @ ibm1).T])[:, :2, :3]   # the two bound points
     assert np.allclose(expected[1, 0], [-1, 2, 0])
     asset = io.read(source)
     clip = asset.animations[0]
@@ -760,39 +770,11 @@ def test_a_joint_growing_from_zero_scale_keeps_its_rest_rotation(tmp_path):
     loses it, so the grown part came back turned (4.7 m off on a Fox foot). The node's own rotation is kept."""
     half = np.sqrt(0.5)
     points = np.array([[0.5, 1.5, 0.0], [0.0, 2.0, 0.3], [0.0, 0.0, 0.0]], np.float32)
-    joints = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], np.uint16)
-    weights = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.float32)
     bind1 = np.array([[0, -1, 0, 0], [1, 0, 0, 1], [0, 0, 1, 0], [0, 0, 0, 1.0]])   # T(0, 1, 0) Rz(90)
-    ibm = np.stack([np.eye(4), np.linalg.inv(bind1)]).astype(np.float32)
-    times = np.array([0, 1], np.float32)
     scales = np.array([[0, 0, 0], [1, 1, 1]], np.float32)
-    parts = [points, joints, weights, ibm.transpose(0, 2, 1), times, scales]
-    blob, views = b"", []
-    for part in parts:
-        views.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=part.nbytes))
-        blob += np.ascontiguousarray(part).tobytes()
-    doc = pygltflib.GLTF2(
-        asset=pygltflib.Asset(version="2.0"), scene=0, scenes=[pygltflib.Scene(nodes=[0, 2])],
-        nodes=[pygltflib.Node(name="j0", children=[1]),
-               pygltflib.Node(name="j1", translation=[0, 1, 0], rotation=[0, 0, half, half], scale=[0, 0, 0]),
-               pygltflib.Node(name="mesh", mesh=0, skin=0)],
-        skins=[pygltflib.Skin(joints=[0, 1], inverseBindMatrices=3)],
-        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(
-            attributes=pygltflib.Attributes(POSITION=0, JOINTS_0=1, WEIGHTS_0=2))])],
-        buffers=[pygltflib.Buffer(byteLength=len(blob))], bufferViews=views,
-        accessors=[pygltflib.Accessor(bufferView=0, componentType=pygltflib.FLOAT, count=3, type="VEC3",
-                                      min=points.min(0).tolist(), max=points.max(0).tolist()),
-                   pygltflib.Accessor(bufferView=1, componentType=pygltflib.UNSIGNED_SHORT, count=3, type="VEC4"),
-                   pygltflib.Accessor(bufferView=2, componentType=pygltflib.FLOAT, count=3, type="VEC4"),
-                   pygltflib.Accessor(bufferView=3, componentType=pygltflib.FLOAT, count=2, type="MAT4"),
-                   pygltflib.Accessor(bufferView=4, componentType=pygltflib.FLOAT, count=2, type="SCALAR",
-                                      min=[0.0], max=[1.0]),
-                   pygltflib.Accessor(bufferView=5, componentType=pygltflib.FLOAT, count=2, type="VEC3")],
-        animations=[pygltflib.Animation(name="grow", samplers=[pygltflib.AnimationSampler(input=4, output=5)],
-                                        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.
-                                                  AnimationChannelTarget(node=1, path="scale"))])])
-    source = tmp_path / "grow.glb"
-    source.write_bytes(gltf.glb_bytes(gltf._json_bytes(doc), blob))
+    source = _two_joint_clip(tmp_path / "grow.glb", points, bind1,
+                             {"translation": [0, 1, 0], "rotation": [0, 0, half, half], "scale": [0, 0, 0]},
+                             "scale", scales)
     asset = io.read(source)
     clip = asset.animations[0]
     at = [int(np.argmin(np.abs(clip.times - t))) for t in (0.0, 1.0)]
