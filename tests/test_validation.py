@@ -63,6 +63,12 @@ def _broken_gltf(asset, defect: str, path: Path) -> Path:
         times[2] = times[1]
     elif defect == "ibm-not-affine":
         _accessor_array(doc, blob, doc.skins[0].inverseBindMatrices)[3, 3] = 0.5
+    elif defect == "animation-stride":   # Fox's layout: the data is as packed, the stride only declared
+        sampler = next(s for c, s in zip(doc.animations[0].channels, doc.animations[0].samplers)
+                       if c.target.path == "rotation")
+        doc.bufferViews[doc.accessors[sampler.output].bufferView].byteStride = 16
+    elif defect == "ibm-stride":
+        doc.bufferViews[doc.accessors[doc.skins[0].inverseBindMatrices].bufferView].byteStride = 64
     elif defect == "mesh-node-transform":
         node = next(n for n in doc.nodes if n.mesh is not None)
         node.translation = [0.0, 1.0, 0.0]
@@ -73,7 +79,8 @@ def _broken_gltf(asset, defect: str, path: Path) -> Path:
 
 
 GLTF_DEFECTS = ["weights-sum", "weight-negative", "weight-nan", "joint-out-of-range", "joint-duplicate",
-                "rotation-not-unit", "times-not-increasing", "ibm-not-affine", "mesh-node-transform"]
+                "rotation-not-unit", "times-not-increasing", "ibm-not-affine", "animation-stride", "ibm-stride",
+                "mesh-node-transform"]
 
 
 def test_gltf_corpus_every_khronos_skin_error_is_ours_too(small, tmp_path):
@@ -86,6 +93,9 @@ def test_gltf_corpus_every_khronos_skin_error_is_ours_too(small, tmp_path):
         our_errors = [f.code for f in ours.findings if f.severity == "error"]
         if theirs:
             assert ours.error is None and our_errors, (defect, theirs, [str(f) for f in ours.findings])
+        if defect.endswith("-stride"):
+            assert theirs and our_errors == ["GLTF_ACCESSOR_STRIDE"], (defect, theirs, our_errors)
+            io.read(path)   # the data itself is fine: it still reads
         assert ours.error is None, (defect, ours.error)
     # And ours is not only as strict: defects Khronos has as warnings are warnings here too.
     node = validate_file(tmp_path / "mesh-node-transform.glb")

@@ -709,11 +709,11 @@ class _Reader:
         self.doc = doc
         self.path = path
         self.options = options
+        self.report: list[str] = []
+        self.findings: list[Finding] = []
         self._check_structure()
         self.external_bytes = len(glb_blob) if glb_blob else 0  # the GLB chunk counts toward the total too
         self.buffers = [self._buffer(i, b, glb_blob) for i, b in enumerate(doc.buffers)]
-        self.report: list[str] = []
-        self.findings: list[Finding] = []
         #: Values of the accessors of the Draco-compressed primitive being read, by accessor index.
         self.decoded: dict[int, np.ndarray] = {}
 
@@ -764,6 +764,35 @@ class _Reader:
             if a.sparse is not None:
                 if not _is_int(a.sparse.count) or not 1 <= a.sparse.count <= a.count:
                     raise self.error(f"sparse count must be 1..{a.count}, got {a.sparse.count!r}", where)
+        self._check_packed_views(doc)
+
+    def _check_packed_views(self, doc: Any) -> None:
+        """Findings for animation sampler and inverse-bind-matrix accessors in a bufferView with a byteStride,
+        which the spec forbids (the Khronos validator's ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE and
+        SKIN_IBM_ACCESSOR_WITH_BYTESTRIDE errors); such data still reads, the stride is honoured."""
+        views, accessors = doc.bufferViews or [], doc.accessors or []
+
+        def stride_of(index: Any) -> int | None:
+            if not _is_int(index) or not 0 <= index < len(accessors):
+                return None
+            view = accessors[index].bufferView
+            return views[view].byteStride if _is_int(view) and 0 <= view < len(views) else None
+
+        for a, animation in enumerate(doc.animations or []):
+            for k, sampler in enumerate(animation.samplers or []):
+                for role in ("input", "output"):
+                    stride = stride_of(getattr(sampler, role))
+                    if stride is not None:
+                        self.find("GLTF_ACCESSOR_STRIDE", "error",
+                                  f"{role} accessor {getattr(sampler, role)} lies in a bufferView with byteStride "
+                                  f"{stride}; animation sampler accessors must be tightly packed",
+                                  f"animations[{a}].samplers[{k}]")
+        for k, skin in enumerate(doc.skins or []):
+            stride = stride_of(skin.inverseBindMatrices)
+            if stride is not None:
+                self.find("GLTF_ACCESSOR_STRIDE", "error",
+                          f"inverseBindMatrices accessor {skin.inverseBindMatrices} lies in a bufferView with "
+                          f"byteStride {stride}; inverse bind matrices must be tightly packed", f"skins[{k}]")
 
     def _buffer(self, i: int, buffer: pygltflib.Buffer, glb_blob: bytes | None) -> bytes:
         where = f"buffers[{i}]"
