@@ -134,10 +134,7 @@ def read(path: str | os.PathLike[str], **options: Any) -> Asset:
     >>> asset.skeleton.joint_count, len(asset.animations)
     (56, 1)
     """
-    path = Path(path)
-    fmt = format_for(path)
-    if not path.is_file():
-        raise ReadError("no such file", path=path)
+    path, fmt = _readable(path)
     return _read(fmt, path, options)
 
 
@@ -158,10 +155,7 @@ def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.
     If the child dies without a result, the file is read again here. Otherwise (nothing to load,
     no fork, ``TOOLKIT_READ_IN_PROCESS=1``) this is :func:`read`.
     """
-    path = Path(path)
-    fmt = format_for(path)
-    if not path.is_file():
-        raise ReadError("no such file", path=path)
+    path, fmt = _readable(path)
     from . import _child
 
     to_load = [m for m in dict.fromkeys(libraries) if m not in sys.modules]
@@ -186,6 +180,15 @@ def read_while_loading(path: str | os.PathLike[str], outputs: Sequence[str | os.
     if isinstance(result, _child.ChildDied):
         return _read(fmt, path, options)
     return result
+
+
+def _readable(path: str | os.PathLike[str]) -> tuple[Path, Format]:
+    """``path`` and its reading format, or the error :func:`read` raises for an unknown or missing file."""
+    path = Path(path)
+    fmt = format_for(path)
+    if not path.is_file():
+        raise ReadError("no such file", path=path)
+    return path, fmt
 
 
 def _read(fmt: Format, path: Path, options: dict[str, Any]) -> Asset:

@@ -74,9 +74,7 @@ class _Collector(logging.Handler):
 
 
 def _read_only_array(data: bytes, dtype: str, shape: tuple[int, ...]) -> np.ndarray:
-    array = np.frombuffer(data, dtype=dtype).reshape(shape).copy()
-    array.setflags(write=False)
-    return array
+    return np.frombuffer(data, dtype=dtype).reshape(shape)   # read-only: a view of the unpickled bytes
 
 
 class _Pickler(pickle.Pickler):
@@ -122,8 +120,9 @@ def run(function: Callable[..., Any], *args: Any, beside: Callable[[], None] | N
 
     Returns
     -------
-    The child's return value (its read-only arrays still read-only), or a :class:`ChildDied` when the child ended without a result (killed by a
-    signal, an exception other than a :class:`ToolkitError`, a result that cannot be pickled).
+    The child's return value (its read-only arrays still read-only), or a :class:`ChildDied` when the
+    child ended without a result (killed by a signal, an exception other than a :class:`ToolkitError`,
+    a result that cannot be pickled).
     """
     session = safety.current()
     outside_before = len(session.outside) if session is not None else 0

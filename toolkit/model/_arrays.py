@@ -9,4 +9,3 @@ def frozen_array(values: object, dtype: type | np.dtype = np.float64) -> np.ndar
     array = np.array(values, dtype=dtype, copy=True, order="C")
     array.setflags(write=False)
     return array
-
