@@ -6,7 +6,8 @@ Two uses:
   caller turns that into a :class:`~toolkit.errors.ReadError` (``toolkit.io.fbx``);
 - overlap: the caller does other work while the child reads, on the other core; the CLI's
   ``convert`` loads OpenUSD (0.17-0.2 s) while a Poser figure or a glTF file is being parsed
-  (:func:`toolkit.io.read_while_loading`).
+  (:func:`toolkit.io.read_while_loading`), and the Poser reader parses a large figure's statements
+  while a child reads its OBJ and morph deltas (``toolkit.io.poser``).
 
 What the child logs, and what it records in the :mod:`toolkit.safety` session (files read,
 references left out), is handed back and replayed in the caller, in order, through the caller's
@@ -52,6 +53,7 @@ def can_fork() -> bool:
     """Whether a child may be forked here: Linux, not disabled, and no other Python thread running.
 
     Forking a process that runs other threads can leave locks they hold locked forever in the child.
+    A child forks no child of its own: both cores are busy already.
     """
     return (sys.platform.startswith("linux") and hasattr(os, "fork") and os.environ.get(IN_PROCESS_ENV) != "1"
             and threading.active_count() == 1 and not _IN_CHILD)
@@ -124,6 +126,86 @@ def run(function: Callable[..., Any], *args: Any, beside: Callable[[], None] | N
     child ended without a result (killed by a signal, an exception other than a :class:`ToolkitError`,
     a result that cannot be pickled).
     """
+    with start(function, *args, disable_gc=disable_gc) as child:
+        if beside is not None:
+            beside()
+        return child.result()
+
+
+class Running:
+    """A child started by :func:`start`: take its :meth:`result`, or :meth:`cancel` it.
+
+    Used as a context manager, a child whose result was not taken is cancelled on the way out (the
+    caller raised, or decided it does not need the child's work).
+    """
+
+    def __init__(self, pid: int, read_end: int) -> None:
+        self._pid = pid
+        self._read_end: int | None = read_end
+
+    def result(self) -> Any:
+        """The child's return value, its ToolkitError raised here, or a :class:`ChildDied`.
+
+        The child's log records and :mod:`toolkit.safety` records are replayed here first.
+        """
+        if self._read_end is None:
+            raise RuntimeError("the child's result was already taken, or it was cancelled")
+        read_end, self._read_end = self._read_end, None
+        try:
+            data = _receive(read_end)
+            _, status = os.waitpid(self._pid, 0)
+        except BaseException:
+            self._kill()   # the caller was interrupted: the child's work is not wanted any more
+            raise
+        if data is None:
+            return ChildDied(f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
+                             else f"exit status {os.WEXITSTATUS(status)}")
+        try:
+            kind, value, records, files_read, outside = pickle.loads(data)
+        except Exception as exc:  # noqa: BLE001 - a message that does not unpickle
+            return ChildDied(f"an unreadable result ({type(exc).__name__})")
+        del data
+        session = safety.current()
+        if session is not None:
+            session.read.update(files_read)
+            session.outside.extend(outside)
+        for record in records:
+            logger = logging.getLogger(record.name)
+            if logger.isEnabledFor(record.levelno):
+                logger.handle(record)
+        if kind == "error":
+            raise value
+        if kind == "died":
+            return ChildDied(value)
+        return value
+
+    def cancel(self) -> None:
+        """Stop the child and drop whatever it did: no result, no log records, no safety records."""
+        if self._read_end is None:
+            return
+        os.close(self._read_end)
+        self._read_end = None
+        self._kill()
+
+    def _kill(self) -> None:
+        try:
+            os.kill(self._pid, signal.SIGKILL)
+            os.waitpid(self._pid, 0)
+        except OSError:
+            pass
+
+    def __enter__(self) -> "Running":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.cancel()
+
+
+def start(function: Callable[..., Any], *args: Any, disable_gc: bool = False) -> Running:
+    """Fork a child that calls ``function(*args)``; the caller goes on and later takes :meth:`Running.result`.
+
+    The child's ``safety`` records count from this call: what the session held before is the caller's.
+    """
     session = safety.current()
     outside_before = len(session.outside) if session is not None else 0
     sys.stdout.flush()
@@ -133,40 +215,7 @@ def run(function: Callable[..., Any], *args: Any, beside: Callable[[], None] | N
     if pid == 0:  # pragma: no cover - runs in the child, which never returns
         _child_main(function, args, read_end, write_end, disable_gc, outside_before)
     os.close(write_end)
-    reaped = False
-    try:
-        if beside is not None:
-            beside()
-        data = _receive(read_end)
-        _, status = os.waitpid(pid, 0)
-        reaped = True
-    finally:
-        if not reaped:   # the caller was interrupted: the child's work is not wanted any more
-            try:
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-            except OSError:
-                pass
-    if data is None:
-        return ChildDied(f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
-                         else f"exit status {os.WEXITSTATUS(status)}")
-    try:
-        kind, value, records, files_read, outside = pickle.loads(data)
-    except Exception as exc:  # noqa: BLE001 - a message that does not unpickle
-        return ChildDied(f"an unreadable result ({type(exc).__name__})")
-    del data
-    if session is not None:
-        session.read.update(files_read)
-        session.outside.extend(outside)
-    for record in records:
-        logger = logging.getLogger(record.name)
-        if logger.isEnabledFor(record.levelno):
-            logger.handle(record)
-    if kind == "error":
-        raise value
-    if kind == "died":
-        return ChildDied(value)
-    return value
+    return Running(pid, read_end)
 
 
 def _receive(read_end: int) -> bytearray | None:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import logging
 import re
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -49,7 +50,7 @@ from ..ops.rig import RigJoint, auto_rig, synthesize_weights  # noqa: F401 (auto
 from ..safety import OutsideRootError
 from ..ops.arrays import sorted_unique
 from ..ops.weights import compact_influences
-from . import register_format
+from . import _child, register_format
 from .obj import parse_obj, to_mesh
 from ._gc import paused_gc
 from .poser_grammar import Node, numbers, parse, read_text
@@ -308,12 +309,12 @@ def morph_deltas(text: str) -> dict[tuple[str, str], np.ndarray]:
     The grammar drops ``d`` lines to read a rig fast (they are most of a CR2); this pass
     finds each morph's ``deltas { ... }`` block and converts it in one go. Poser units.
     """
-    import warnings
+    return _convert_deltas(text, _delta_blocks(text))
 
-    from ..limits import check_limit
 
-    out: dict[tuple[str, str], np.ndarray] = {}
-    total = 0
+def _delta_blocks(text: str) -> list[tuple[str, str, int, int]]:
+    """Each morph's ``deltas`` block, in file order: ``(actor, morph, index of its "{", index of its "}")``."""
+    blocks = []
     heads = _morph_heads(text)
     actor = None
     for k, (_, head_end, kind, line_rest) in enumerate(heads):
@@ -327,9 +328,22 @@ def morph_deltas(text: str) -> dict[tuple[str, str], np.ndarray]:
         start = text.find("deltas", head_end, stop)
         opened = text.find("{", start, stop) if start >= 0 else -1
         closed = text.find("}", opened, stop) if opened >= 0 else -1
-        if closed < 0:
-            continue
-        where = f"actor {actor!r} targetGeom {rest[0]!r}"
+        if closed >= 0:
+            blocks.append((actor, rest[0], opened, closed))
+    return blocks
+
+
+def _convert_deltas(text: str, blocks: list[tuple[str, str, int, int]],
+                    lines_before: int = 0) -> dict[tuple[str, str], np.ndarray]:
+    """:func:`morph_deltas` of ``blocks``; ``lines_before``: the delta lines of the blocks before them (the limit)."""
+    import warnings
+
+    from ..limits import check_limit
+
+    out: dict[tuple[str, str], np.ndarray] = {}
+    total = lines_before
+    for actor, morph, opened, closed in blocks:
+        where = f"actor {actor!r} targetGeom {morph!r}"
         # Counted before they are converted (numbers parsed without a Python string per token).
         total += text.count("\n", opened, closed)
         check_limit("morph_deltas", total, "morph delta lines", where=where)
@@ -344,7 +358,7 @@ def morph_deltas(text: str) -> dict[tuple[str, str], np.ndarray]:
             raise ReadError("a morph delta is not 'd INDEX DX DY DZ'", where=where) from None
         if values.size % 4 or not np.all(np.isfinite(values)):
             raise ReadError("morph deltas must be 'd INDEX DX DY DZ' of finite numbers", where=where)
-        out[(actor, rest[0])] = values.reshape(-1, 4)
+        out[(actor, morph)] = values.reshape(-1, 4)
     return out
 
 
@@ -896,17 +910,43 @@ def read(path: str | Path, *, geometry: str | Path | None = None, scale: float =
     return asset
 
 
+#: Figure files at least this large (characters) are read on two cores: a forked child reads the OBJ and
+#: most of the morph deltas while this process parses the statements and converts the first of them
+#: (PHF, 4 MB: about 0.35 s of reading -> 0.25 s).
+SPLIT_READ_MIN_CHARACTERS = 1 << 20
+
+#: The share of the delta text converted here: the statements take longer than the OBJ.
+SPLIT_DELTAS_HERE = 0.15
+
+#: The first ``figureResFile`` line: which OBJ the child reads before the statements say it.
+_RES_FILE_LINE = re.compile(r"^[ \t]*figureResFile[ \t]+([^\r\n{}]*)", re.M)
+
+
 def _read(path: Path, *, geometry: str | Path | None, scale: float, max_influences: int, canonical_only: bool,
           require_canonical: bool, angles: bool, morphs: str) -> Asset:
     """:func:`read` up to the rest pose."""
     text = read_text(path)
-    figure = parse_figure(path, text)
-    obj_path = resolve_geometry(path, figure.geometry, geometry)
-    mesh = to_mesh(parse_obj(obj_path), scale=scale, name="body",
-                   root=None if geometry is not None and obj_path == Path(geometry) else runtime_root(path))
+    split = _start_split_read(path, text, geometry, scale, morphs)
+    mesh: Mesh | None = None
+    deltas: dict[tuple[str, str], np.ndarray] | None = None
+    with split.child if split is not None else nullcontext():
+        figure = parse_figure(path, text)
+        if split is not None and split.guess == figure.geometry:
+            try:
+                first = _convert_deltas(text, split.blocks[:split.middle])
+            except ReadError:
+                first = None   # raised below, after the OBJ's own errors, as reading in order would
+            read = split.child.result()
+            if isinstance(read, tuple):
+                mesh, second = read
+                if first is not None and second is not None:
+                    deltas = {**first, **second}
+    if mesh is None:   # read here: small file, no fork, another figureResFile than guessed, the child died
+        mesh = _geometry(path, figure.geometry, geometry, scale)
     try:
-        shapes, shape_report = morph_shapes(figure, mesh, morph_deltas(text) if morphs != "none" else {},
-                                            scale=scale, wanted=morphs)
+        if deltas is None:
+            deltas = morph_deltas(text) if morphs != "none" else {}
+        shapes, shape_report = morph_shapes(figure, mesh, deltas, scale=scale, wanted=morphs)
     except ReadError as exc:
         raise ReadError(exc.message, path=path, where=exc.where) from None
     if shapes:
@@ -915,6 +955,59 @@ def _read(path: Path, *, geometry: str | Path | None, scale: float, max_influenc
                         require_canonical=require_canonical, angles=angles)
     asset.metadata["report"].extend(shape_report)
     return asset
+
+
+def _geometry(path: Path, res: str | None, geometry: str | Path | None, scale: float) -> Mesh:
+    """The figure's body mesh: its OBJ found (:func:`resolve_geometry`) and read."""
+    obj_path = resolve_geometry(path, res, geometry)
+    return to_mesh(parse_obj(obj_path), scale=scale, name="body",
+                   root=None if geometry is not None and obj_path == Path(geometry) else runtime_root(path))
+
+
+@dataclass
+class _SplitRead:
+    """A child reading the OBJ named by ``guess`` and the delta ``blocks`` from ``middle`` on."""
+
+    guess: str | None
+    blocks: list[tuple[str, str, int, int]]
+    middle: int
+    child: _child.Running
+
+
+def _start_split_read(path: Path, text: str, geometry: str | Path | None, scale: float,
+                      morphs: str) -> _SplitRead | None:
+    """Start the child of a large figure's read, or None (a small file, or no fork here).
+
+    The caller takes the child's result only when the parsed figure names the ``figureResFile`` guessed
+    from the text; the child's errors are then the ones reading here would raise at that point, and its
+    log and safety records come after the statements' own, as they would.
+    """
+    if len(text) < SPLIT_READ_MIN_CHARACTERS or not _child.can_fork():
+        return None
+    found = _RES_FILE_LINE.search(text)
+    guess = " ".join(found.group(1).split()) if found is not None else ""
+    blocks = _delta_blocks(text) if morphs != "none" else []
+    middle = _split_point(blocks)
+    child = _child.start(_geometry_and_deltas, path, guess or None, geometry, scale, text, blocks, middle)
+    return _SplitRead(guess or None, blocks, middle, child)
+
+
+def _split_point(blocks: list[tuple[str, str, int, int]]) -> int:
+    """How many of the delta ``blocks`` are converted here: :data:`SPLIT_DELTAS_HERE` of their text."""
+    sizes = np.cumsum([closed - opened for _, _, opened, closed in blocks])
+    return int(np.searchsorted(sizes, sizes[-1] * SPLIT_DELTAS_HERE)) if len(blocks) else 0
+
+
+def _geometry_and_deltas(path: Path, res: str | None, geometry: str | Path | None, scale: float, text: str,
+                         blocks: list[tuple[str, str, int, int]],
+                         middle: int) -> tuple[Mesh, dict[tuple[str, str], np.ndarray] | None]:
+    """In the child: the mesh, then the deltas of ``blocks[middle:]`` (None when they fail: read again here)."""
+    mesh = _geometry(path, res, geometry, scale)
+    try:
+        lines_before = sum(text.count("\n", opened, closed) for _, _, opened, closed in blocks[:middle])
+        return mesh, _convert_deltas(text, blocks[middle:], lines_before)
+    except ReadError:
+        return mesh, None
 
 
 # --- pose files ---------------------------------------------------------------------------
