@@ -539,3 +539,58 @@ def test_phf_angles_conventions_put_each_side_of_its_joints_where_the_zones_say(
                 total += len(pts)
     print(f"{1 - wrong / total:.1%} of {total} vertices near PHF's angles joints on their side")
     assert total > 30000 and wrong / total < 0.06
+
+
+# --- a pose turns each joint as the target figure does: its channel order, its orientation --------------
+
+SPINE = {"c0": "hip", "c1": "abdomen", "c2": "chest"}
+
+
+def spine_figure(root: Path, *, abdomen_orientation: str = "0 0 0") -> Path:
+    """The chain figure with canonical names (hip -> abdomen -> chest along +X, channels XZY) and the
+    abdomen's joint axes turned by ``abdomen_orientation`` (degrees)."""
+    text = chain_cr2().replace("\tendPoint 2 0 0\n\torigin 1 0 0\n\torientation 0 0 0",
+                               f"\tendPoint 2 0 0\n\torigin 1 0 0\n\torientation {abdomen_orientation}")
+    obj = tube_obj()
+    for old, new in SPINE.items():
+        text, obj = text.replace(old, new), obj.replace(f"g {old}", f"g {new}")
+    cr2 = write_figure(root, text.replace("tube.obj", "spine.obj"), name="spine.cr2")
+    (cr2.parents[2] / "Geometries" / "chain" / "spine.obj").write_text(obj)
+    return cr2
+
+
+def posed_points(cr2: Path, pose: dict[str, dict[str, float]], tmp_path: Path) -> tuple[np.ndarray, np.ndarray]:
+    from dataclasses import replace
+
+    from toolkit.ops.bake import bake_motion
+
+    path = tmp_path / "pose.pz2"
+    path.write_text(real_style_pose(pose), newline="")
+    figure = io.read(cr2, scale=1.0)
+    tracks, _ = pose_onto(figure.skeleton, read_pose(path))
+    clip, _ = bake_motion(figure.skeleton, tracks, name="pose", relative_to="figure")
+    return figure.meshes[0].points, skin_asset(replace(figure, animations=(clip,)))[0][0]
+
+
+def test_a_pose_turns_a_joint_about_its_oriented_axes(tmp_path):
+    # orientation 0 90 0 turns the abdomen's z axis onto world +x, the chain's direction: Poser's zrot 90 of the
+    # abdomen then twists the chest about the chain instead of swinging it round world z.
+    rest, posed = posed_points(spine_figure(tmp_path, abdomen_orientation="0 90 0"), {"abdomen": {"rotateZ": 90}},
+                               tmp_path)
+    tip = np.isclose(rest[:, 0], 3.0)
+    assert tip.sum() == 4
+    assert np.allclose(posed[tip, 0], 3.0, atol=1e-6)
+    # a twist of 90 degrees about +x: (y, z) -> (-z, y)
+    assert np.allclose(posed[tip, 1:], np.stack([-rest[tip, 2], rest[tip, 1]], axis=1), atol=1e-6)
+
+
+def test_a_pose_applies_in_the_figure_channel_order_whatever_the_pose_file_lists(tmp_path):
+    # The figure's channels are rotateX, rotateZ, rotateY (R = Ry Rz Rx); the pose lists zrot, then yrot only.
+    rest, posed = posed_points(spine_figure(tmp_path), {"abdomen": {"rotateZ": 40, "rotateY": 30}}, tmp_path)
+    c, s = np.cos(np.radians(40)), np.sin(np.radians(40))
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    ry = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    tip = np.isclose(rest[:, 0], 3.0)
+    pivot = np.array([1.0, 0.0, 0.0])
+    assert np.allclose(posed[tip], (rest[tip] - pivot) @ (ry @ rz).T + pivot, atol=1e-6)

@@ -1139,9 +1139,56 @@ def pose_onto(skeleton: Skeleton, tracks: "EulerTracks") -> tuple["EulerTracks",
     cut = EulerTracks(times=tracks.times, columns=columns, values=np.asarray(tracks.values)[:, keep], fps=tracks.fps,
                       order=tracks.order, joint_orders={j: o for j, o in tracks.joint_orders.items() if j in present},
                       metadata=dict(tracks.metadata))
+    orders, orientations = skeleton.metadata.get("rotation_orders"), skeleton.metadata.get("orientations")
+    if orders is not None and orientations is not None:
+        cut = _in_joint_frames(cut, skeleton.names, orders, orientations)
     driven = set(applied.values())
     missing = [n for n in skeleton.names if n in MOVABLE_JOINT_NAMES and n not in driven]
     return cut, {"applied": applied, "not_applied": not_applied, "missing": missing}
+
+
+def _in_joint_frames(tracks: "EulerTracks", names: tuple[str, ...], orders: list[str],
+                     orientations: list[list[float]]) -> "EulerTracks":
+    """A Poser pose's rotations as the target figure turns its joints: in its channel order, about its axes.
+
+    Poser applies a pose's ``rotateX/Y/Z`` values in the figure's own channel order (``orders[j]``,
+    whatever order the pose file lists them in), about the joint's axes turned by its ``orientation``
+    (degrees, the matrix ``O`` = the orientation in that order, local axes as columns). Our rest frames
+    are the world's, so joint ``j`` turns by ``O @ R(values) @ O.T``: each rotated joint gets all three
+    ``rx ry rz`` columns (degrees, in the figure's order), computed at the keys. Other columns are kept.
+    """
+    from ..model.tracks import EulerTracks
+    from ..transforms import euler_to_matrix, matrix_to_euler
+
+    index = {n: i for i, n in enumerate(names)}
+    values = np.asarray(tracks.values)
+    position = {c: i for i, c in enumerate(tracks.columns)}
+    columns: list[str] = []
+    out: list[np.ndarray] = []
+    joint_orders = dict(tracks.joint_orders)
+    done: set[str] = set()
+    for k, column in enumerate(tracks.columns):
+        joint, _, channel = column.rpartition(".")
+        if channel not in ("rx", "ry", "rz") or joint not in index:
+            columns.append(column)
+            out.append(values[:, k])
+            continue
+        if joint in done:
+            continue
+        done.add(joint)
+        angles = np.zeros((values.shape[0], 3))
+        for axis, name in enumerate(("rx", "ry", "rz")):
+            if f"{joint}.{name}" in position:
+                angles[:, axis] = values[:, position[f"{joint}.{name}"]]
+        order = orders[index[joint]]
+        frame = euler_to_matrix(np.radians(np.asarray(orientations[index[joint]], dtype=np.float64)), order)
+        turned = frame @ euler_to_matrix(np.radians(angles), order) @ frame.T
+        degrees = np.degrees(np.unwrap(matrix_to_euler(turned, order), axis=0))
+        columns += [f"{joint}.rx", f"{joint}.ry", f"{joint}.rz"]
+        out += [degrees[:, 0], degrees[:, 1], degrees[:, 2]]
+        joint_orders[joint] = order
+    return EulerTracks(times=tracks.times, columns=tuple(columns), values=np.stack(out, axis=1), fps=tracks.fps,
+                       order=tracks.order, joint_orders=joint_orders, metadata=dict(tracks.metadata))
 
 
 # --- writing (the bundled fixture figure) ----------------------------------------------
