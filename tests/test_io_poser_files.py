@@ -594,3 +594,22 @@ def test_a_pose_applies_in_the_figure_channel_order_whatever_the_pose_file_lists
     tip = np.isclose(rest[:, 0], 3.0)
     pivot = np.array([1.0, 0.0, 0.0])
     assert np.allclose(posed[tip], (rest[tip] - pivot) @ (ry @ rz).T + pivot, atol=1e-6)
+
+
+def test_pose_saved_on_a_generic_figure_saved_at_rest_keeps_its_rest(tmp_path, capsys):
+    # MappingCubes' trait: a figure whose actors are not canonical joints, saved with its BODY's translate
+    # channels at 0; the generic rig has no BODY joint for those channels to drive.
+    body = "\tchannels\n\t\t{\n" + "".join(channel(f"translate{a}", f"{a.lower()}tran") for a in "XYZ") + "\t\t}\n"
+    text = chain_cr2().replace("\tparent UNIVERSE\n\torigin 0 0 0\n", "\tparent UNIVERSE\n" + body + "\torigin 0 0 0\n")
+    cr2 = write_figure(tmp_path, text)
+    out = tmp_path / "saved.glb"
+    assert main(["convert", str(cr2), "--pose", "saved", "-o", str(out)]) == 0
+    assert io.read(out).skeleton.names == ("c0", "c1", "c2")
+    assert "pose: the figure was saved in its rest pose" in capsys.readouterr().out
+
+
+def test_pose_saved_on_a_figure_without_rotate_channels_says_so(tmp_path, capsys):
+    cr2 = write_figure(tmp_path, chain_cr2().replace(rotations(), ""))
+    out = tmp_path / "saved.glb"
+    assert main(["convert", str(cr2), "--pose", "saved", "-o", str(out)]) == 0
+    assert "pose: the figure was saved in its rest pose" in capsys.readouterr().out

@@ -124,7 +124,14 @@ def apply_saved_pose(asset: Asset, figure: Path) -> tuple[Asset, dict]:
         if "no rotate/translate channels" not in exc.message:
             raise
         return asset, {"pose": {"applied": [], "note": "the figure was saved in its rest pose"}}
-    tracks, report = pose_onto(asset.skeleton, tracks)
+    try:
+        tracks, report = pose_onto(asset.skeleton, tracks)
+    except ValidationError:
+        # Only channels of items that are no joint of this skeleton (a generic rig's BODY); at their rest values
+        # (every key 0) the figure was saved in its rest pose.
+        if tracks.values.any():
+            raise
+        return asset, {"pose": {"applied": [], "note": "the figure was saved in its rest pose"}}
     clip, _ = bake_motion(asset.skeleton, tracks, name="saved pose", relative_to="figure")
     return replace(asset, animations=(clip,)), {"pose": report}
 

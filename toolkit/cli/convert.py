@@ -141,7 +141,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.output} ({summary['bytes']} bytes) in {seconds:.2f} s: "
               f"{summary['joints']} joints; meshes: {meshes or 'none'}; clips: {clips or 'none'}")
         pose = (drift or {}).get("pose")
-        if pose is not None:
+        if pose is not None and "note" in pose:
+            print(f"pose: {pose['note']}")
+        elif pose is not None:
             print(f"pose: {len(pose['applied'])} actors applied; not applied: "
                   f"{', '.join(pose['not_applied']) or 'none'}")
         up = (drift or {}).get("mapping", {}).get("up_axis", "+Y")
