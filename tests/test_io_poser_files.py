@@ -613,3 +613,19 @@ def test_pose_saved_on_a_figure_without_rotate_channels_says_so(tmp_path, capsys
     out = tmp_path / "saved.glb"
     assert main(["convert", str(cr2), "--pose", "saved", "-o", str(out)]) == 0
     assert "pose: the figure was saved in its rest pose" in capsys.readouterr().out
+
+
+def test_a_hand_pose_file_drives_the_fingers(tmp_path, capsys):
+    # Poser's hand library holds pose files named .hd2 (gzipped .hdz): the same grammar, hand actors only.
+    import gzip
+
+    text = real_style_pose({f"lIndex{i}": {"rotateX": 0, "rotateY": 0, "rotateZ": -30} for i in (1, 2, 3)})
+    (tmp_path / "fist.hd2").write_text(text, newline="")
+    (tmp_path / "fist.hdz").write_bytes(gzip.compress(text.encode("latin-1")))
+    for name in ("fist.hd2", "fist.hdz"):
+        out = tmp_path / f"{name}.glb"
+        assert main(["convert", str(FIGURE), "--motion", str(tmp_path / name), "-o", str(out)]) == 0
+        assert "pose: 3 actors applied" in capsys.readouterr().out
+        back = io.read(out)
+        turned = np.abs(back.animations[0].rotations[0, :, 3]) < 0.99   # about 30 degrees
+        assert [back.skeleton.names[j] for j in np.nonzero(turned)[0]] == ["lIndex1", "lIndex2", "lIndex3"]

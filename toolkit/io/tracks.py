@@ -40,7 +40,8 @@ from ._atomic import write_files_atomically
 ANGLE_UNITS = {"deg": 1.0, "degrees": 1.0, "rad": 180.0 / math.pi, "radians": 180.0 / math.pi}
 LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 TRACK_EXTENSIONS = (".csv", ".json")
-POSE_EXTENSIONS = (".pz2", ".p2z")
+#: Poser pose files: poses (.pz2), hand poses (.hd2), face poses (.fc2), and their gzipped forms.
+POSE_EXTENSIONS = (".pz2", ".p2z", ".hd2", ".hdz", ".fc2", ".fcz")
 
 
 def _read_utf8(path: Path) -> str:
@@ -267,7 +268,8 @@ def json_text(tracks: EulerTracks) -> str:
 
 
 def read_tracks(path: str | Path) -> EulerTracks:
-    """Read a ``.csv`` or ``.json`` track file, or a Poser ``.pz2``/``.p2z`` pose."""
+    """Read a ``.csv`` or ``.json`` track file, or a Poser pose (``.pz2``, hand ``.hd2``, face ``.fc2``; gzipped
+    ``.p2z``, ``.hdz``, ``.fcz``)."""
     path = Path(path)
     if path.suffix.lower() not in TRACK_EXTENSIONS + POSE_EXTENSIONS:
         raise ReadError(f"unknown track format {path.suffix!r}; expected "
