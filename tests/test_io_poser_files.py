@@ -629,3 +629,17 @@ def test_a_hand_pose_file_drives_the_fingers(tmp_path, capsys):
         back = io.read(out)
         turned = np.abs(back.animations[0].rotations[0, :, 3]) < 0.99   # about 30 degrees
         assert [back.skeleton.names[j] for j in np.nonzero(turned)[0]] == ["lIndex1", "lIndex2", "lIndex3"]
+
+
+def test_quoted_geometry_paths_with_spaces(tmp_path):
+    # Poser writes a path with spaces in double quotes: figureResFile ":Runtime:Geometries:My Chain:tube.obj".
+    quoted = '":Runtime:Geometries:My Chain:tube.obj"'
+    top = 'prop hat:1\n\t{\n\tobjFileGeom 0 0 ":Runtime:Geometries:My Chain:hat.obj"\n\t}\n'
+    cr2 = write_figure(tmp_path, chain_cr2(geometry=quoted, extra_top=top))
+    folder = tmp_path / "Runtime" / "Geometries" / "My Chain"
+    folder.mkdir()
+    (tmp_path / "Runtime" / "Geometries" / "chain" / "tube.obj").rename(folder / "tube.obj")
+    (folder / "hat.obj").write_text(HAT_OBJ)
+    asset = io.read(cr2, scale=1.0)
+    assert [m.name for m in asset.meshes] == ["body", "hat"]
+    assert asset.meshes[0].vertex_count == len(RINGS) * 4

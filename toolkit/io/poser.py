@@ -570,7 +570,8 @@ def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = N
                      what: str = "figureResFile") -> Path:
     """Where the figure's OBJ is: Runtime-relative, beside the CR2, or ``explicit``; errors list every try.
 
-    A ``figureResFile`` must name a file inside the figure's :func:`runtime_root` (or a folder the
+    ``res`` may be in double quotes (as Poser writes a path with spaces). A ``figureResFile`` must name
+    a file inside the figure's :func:`runtime_root` (or a folder the
     :mod:`toolkit.safety` session allows); ``explicit`` (``--geometry``) is the user's own choice.
     """
     from .. import safety
@@ -588,6 +589,8 @@ def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = N
         outside.append(candidate)
         return False
 
+    if res and len(res) >= 2 and res[0] == res[-1] == '"':
+        res = res[1:-1]   # Poser writes a path with spaces in quotes: ":Runtime:Geometries:My Figure:x.obj"
     if res:
         parts = [p for p in res.replace("\\", ":").replace("/", ":").split(":") if p]
         if parts and parts[0] == "Runtime":
