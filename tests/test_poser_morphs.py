@@ -164,3 +164,24 @@ def test_morph_heads_found_by_string_search_as_by_the_regex(parts):
     text = "".join(parts)
     assert poser._morph_heads(text) == [(m.start(), m.end(), m.group(1), m.group(2))
                                         for m in poser._MORPH_HEADS.finditer(text)]
+
+
+def test_a_face_pose_file_sets_the_figures_morph_dials(tmp_path, capsys):
+    """A face pose (.fc2) is a pose file of morph dials: ``targetGeom NAME { keys { k 0 VALUE } }`` under an actor;
+    each becomes the weight of the figure's blend shape actor.NAME (with any joint rotations beside it)."""
+    from toolkit.cli import main
+
+    path = morphed_figure(tmp_path, _morph("Nose", 0.0, [(0, 0.0, 0.0, 0.01)]) + _morph("Ears", 0.0, [(3, 0.02, 0, 0)]))
+    geometry = FIXTURES / "poser" / "Runtime" / "Geometries" / "toolkit" / "humanoid.obj"
+    pose = tmp_path / "smile.fc2"
+    dial = "\t\ttargetGeom {0}\n\t\t\t{{\n\t\t\tkeys\n\t\t\t\t{{\n\t\t\t\tstatic 0\n\t\t\t\tk 0 {1}\n\t\t\t\t}}\n\t\t\t}}\n"
+    pose.write_text("{\nversion\n\t{\n\tnumber 4.01\n\t}\nactor head:1\n\t{\n\tchannels\n\t\t{\n" + dial.format("Nose", 0.8)
+                    + dial.format("Ears", 0.3) + dial.format("Frown", 1) + "\t\trotateY yrot\n\t\t\t{\n\t\t\tkeys\n"
+                    "\t\t\t\t{\n\t\t\t\tk 0 10\n\t\t\t\t}\n\t\t\t}\n\t\t}\n\t}\n}\n")
+    out = tmp_path / "smile.glb"
+    assert main(["convert", str(path), "--geometry", str(geometry), "--motion", str(pose), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "pose: 1 actors applied" in printed and "pose: 2 morph dials applied; the figure lacks head.Frown" in printed
+    clip = io.read(out).animations[0]
+    weights = dict(zip(clip.blend_shape_names, clip.blend_shape_weights[0]))
+    assert weights == pytest.approx({"head.Nose": 0.8, "head.Ears": 0.3})

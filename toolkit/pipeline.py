@@ -17,6 +17,7 @@ from .errors import ReadError, UsageError, ValidationError
 from .io.joint_map import read_mapping_file
 from .io.poser import pose_onto
 from .io.tracks import POSE_EXTENSIONS, TRACK_EXTENSIONS, read_tracks
+from .model.tracks import SHAPE_PREFIX, EulerTracks
 from .model import Asset
 from .ops.bake import bake_motion
 from .ops.compensate import compensate, tracks_have_root_height
@@ -88,6 +89,7 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
         tracks = read_tracks(motion)
         if motion.suffix.lower() in POSE_EXTENSIONS:
             tracks, report["pose"] = pose_onto(asset.skeleton, tracks)
+            tracks = _pose_morphs(asset, tracks, report["pose"], motion)
         rate = fps or tracks.fps
         _check_rate(rate)
         # Track files are rotations from the canonical T-pose (retargeted onto other rest poses by bone
@@ -124,6 +126,11 @@ def apply_saved_pose(asset: Asset, figure: Path) -> tuple[Asset, dict]:
         if "no rotate/translate channels" not in exc.message:
             raise
         return asset, {"pose": {"applied": [], "note": "the figure was saved in its rest pose"}}
+    # The CR2's morph dials are its blend shapes' default weights already: only the joints are posed.
+    dials = [c for c in tracks.columns if c.startswith(SHAPE_PREFIX)]
+    if len(dials) == len(tracks.columns):
+        return asset, {"pose": {"applied": [], "note": "the figure was saved in its rest pose"}}
+    tracks = _without_columns(tracks, dials)
     try:
         tracks, report = pose_onto(asset.skeleton, tracks)
     except ValidationError:
@@ -134,6 +141,27 @@ def apply_saved_pose(asset: Asset, figure: Path) -> tuple[Asset, dict]:
         return asset, {"pose": {"applied": [], "note": "the figure was saved in its rest pose"}}
     clip, _ = bake_motion(asset.skeleton, tracks, name="saved pose", relative_to="figure")
     return replace(asset, animations=(clip,)), {"pose": report}
+
+
+def _without_columns(tracks: EulerTracks, drop: list[str]) -> EulerTracks:
+    """``tracks`` without the columns ``drop``; a ValidationError when none would be left."""
+    if not drop:
+        return tracks
+    keep = [k for k, c in enumerate(tracks.columns) if c not in drop]
+    if not keep:
+        raise ValidationError("the pose drives none of the figure's joints or blend shapes",
+                              path=tracks.metadata.get("source"))
+    return replace(tracks, columns=tuple(tracks.columns[k] for k in keep), values=tracks.values[:, keep])
+
+
+def _pose_morphs(asset: Asset, tracks: EulerTracks, report: dict, motion: Path) -> EulerTracks:
+    """A pose's morph dials (``shape:actor.morph``) kept for the blend shapes the figure has; the rest reported."""
+    have = {shape.name for mesh in asset.meshes for shape in mesh.blend_shapes}
+    dials = [c for c in tracks.columns if c.startswith(SHAPE_PREFIX)]
+    lacking = [c for c in dials if c[len(SHAPE_PREFIX):] not in have]
+    report["morphs"] = [c[len(SHAPE_PREFIX):] for c in dials if c not in lacking]
+    report["morphs_not_applied"] = [c[len(SHAPE_PREFIX):] for c in lacking]
+    return _without_columns(tracks, lacking)
 
 
 def clip_first(asset: Asset, clip: str, *, path: Path | None = None) -> Asset:

@@ -146,6 +146,11 @@ def run(args: argparse.Namespace) -> int:
         elif pose is not None:
             print(f"pose: {len(pose['applied'])} actors applied; not applied: "
                   f"{', '.join(pose['not_applied']) or 'none'}")
+            if pose.get("morphs") or pose.get("morphs_not_applied"):
+                lacking = pose.get("morphs_not_applied", [])
+                print(f"pose: {len(pose.get('morphs', []))} morph dials applied" +
+                      (f"; the figure lacks {', '.join(lacking[:8])}{' ...' if len(lacking) > 8 else ''}"
+                       if lacking else ""))
         up = (drift or {}).get("mapping", {}).get("up_axis", "+Y")
         if up != "+Y":
             print(f"  note: the motion's rig stands {up} up: turned +Y up to drive the figure")

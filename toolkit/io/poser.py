@@ -46,6 +46,7 @@ from ..conventions import POSER_UNIT_METERS
 from ..errors import ReadError, UsageError
 from ..limits import limit
 from ..model import Asset, BlendShape, Mesh, Skeleton, Skin
+from ..model.tracks import SHAPE_PREFIX
 from ..ops.rig import RigJoint, auto_rig, synthesize_weights  # noqa: F401 (auto_rig: re-exported)
 from ..safety import OutsideRootError
 from ..ops.arrays import sorted_unique
@@ -1057,18 +1058,30 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
         kinds = merged.setdefault(name, {})
         for channel in block:
             if channel.children is not None:
-                kinds.pop(channel.key, None)   # keep the file order of the latest definition
-                kinds[channel.key] = channel
+                # a morph dial by its name (an actor has many targetGeom channels), other channels by kind
+                key = f"targetGeom {channel.args[0]}" if channel.key == "targetGeom" and channel.args else channel.key
+                kinds.pop(key, None)   # keep the file order of the latest definition
+                kinds[key] = channel
     match = match_joint_names(list(merged))
     channels: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     orders: dict[str, str] = {}
     skipped: list[str] = []
     applied: dict[str, str] = {}
+    morphs: list[str] = []
     for source, kinds in merged.items():
         joint = match.mapping.get(source)
         order = []
         for channel in kinds.values():
             kind = channel.key
+            if kind == "targetGeom" and channel.args and channel.first("keys") is not None:
+                # a morph dial (a face pose's expressions): the weight of the figure's blend shape actor.morph
+                frames, values = _pose_keys(channel, path)
+                if frames:
+                    order_idx = np.argsort(frames, kind="stable")
+                    channels[f"{SHAPE_PREFIX}{source}.{channel.args[0]}"] = (np.asarray(frames)[order_idx],
+                                                                             np.asarray(values)[order_idx])
+                    morphs.append(f"{source}.{channel.args[0]}")
+                continue
             if kind not in ("rotateX", "rotateY", "rotateZ", "translateX", "translateY", "translateZ"):
                 continue
             axis = kind[-1]
@@ -1079,16 +1092,7 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
             if joint is None or joint not in allowed:
                 skipped.append(f"{source}.{kind}")
                 continue
-            keys = channel.first("keys")
-            frames, values = [], []
-            for k in (keys.all("k") if keys is not None else []):
-                if len(k.args) >= 2:
-                    try:
-                        frames.append(float(k.args[0]))
-                        values.append(float(k.args[1]))
-                    except ValueError:
-                        raise ReadError(f"key {' '.join(k.args)!r} is not 'k FRAME VALUE'", path=path,
-                                        where=f"line {k.line}") from None
+            frames, values = _pose_keys(channel, path)
             if not frames:
                 init = channel.first("initValue")
                 frames, values = [0.0], [float(init.args[0]) if init is not None and init.args else 0.0]
@@ -1100,14 +1104,31 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
         if joint is not None and len(order) == 3:
             orders[joint] = "".join(reversed(order))
     if not channels:
-        raise ReadError("no rotate/translate channels of canonical joints in the pose file", path=path)
+        raise ReadError("no rotate/translate channels of canonical joints (nor morph dials) in the pose file",
+                        path=path)
     frames = np.unique(np.concatenate([f for f, _ in channels.values()]))
     columns = tuple(channels)
     values = np.stack([np.interp(frames, f, v) for f, v in channels.values()], axis=1)
     return EulerTracks(times=frames / fps, columns=columns, values=values, fps=fps, order="ZYX",
                        joint_orders={j: o for j, o in orders.items() if any(c.startswith(j + ".r") for c in columns)},
-                       metadata={"source": str(path), "skipped": skipped, "actors": applied,
-                                 "not_applied": [n for n in dict.fromkeys(everything) if n not in applied]})
+                       metadata={"source": str(path), "skipped": skipped, "actors": applied, "morphs": morphs,
+                                 "not_applied": [n for n in dict.fromkeys(everything) if n not in applied
+                                                 and not any(m.startswith(n + ".") for m in morphs)]})
+
+
+def _pose_keys(channel: Node, path: Path) -> tuple[list[float], list[float]]:
+    """A channel's ``k FRAME VALUE`` keys, in file order."""
+    keys = channel.first("keys")
+    frames, values = [], []
+    for k in (keys.all("k") if keys is not None else []):
+        if len(k.args) >= 2:
+            try:
+                frames.append(float(k.args[0]))
+                values.append(float(k.args[1]))
+            except ValueError:
+                raise ReadError(f"key {' '.join(k.args)!r} is not 'k FRAME VALUE'", path=path,
+                                where=f"line {k.line}") from None
+    return frames, values
 
 
 def pose_onto(skeleton: Skeleton, tracks: "EulerTracks") -> tuple["EulerTracks", dict[str, Any]]:
@@ -1129,7 +1150,7 @@ def pose_onto(skeleton: Skeleton, tracks: "EulerTracks") -> tuple["EulerTracks",
     from ..model.tracks import EulerTracks
 
     present = set(skeleton.names)
-    keep = [i for i, c in enumerate(tracks.columns) if c.rpartition(".")[0] in present]
+    keep = [i for i, c in enumerate(tracks.columns) if c.rpartition(".")[0] in present or c.startswith(SHAPE_PREFIX)]
     actors = dict(tracks.metadata.get("actors", {}))
     not_applied = list(tracks.metadata.get("not_applied", []))
     not_applied += [a for a, j in actors.items() if j not in present]
