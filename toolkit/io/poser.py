@@ -46,6 +46,7 @@ from ..conventions import POSER_UNIT_METERS
 from ..errors import ReadError, UsageError
 from ..limits import limit
 from ..model import Asset, BlendShape, Mesh, Skeleton, Skin
+from ..model.tracks import SHAPE_PREFIX
 from ..ops.rig import RigJoint, auto_rig, synthesize_weights  # noqa: F401 (auto_rig: re-exported)
 from ..safety import OutsideRootError
 from ..ops.arrays import sorted_unique
@@ -570,7 +571,8 @@ def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = N
                      what: str = "figureResFile") -> Path:
     """Where the figure's OBJ is: Runtime-relative, beside the CR2, or ``explicit``; errors list every try.
 
-    A ``figureResFile`` must name a file inside the figure's :func:`runtime_root` (or a folder the
+    ``res`` may be in double quotes (as Poser writes a path with spaces). A ``figureResFile`` must name
+    a file inside the figure's :func:`runtime_root` (or a folder the
     :mod:`toolkit.safety` session allows); ``explicit`` (``--geometry``) is the user's own choice.
     """
     from .. import safety
@@ -588,6 +590,8 @@ def resolve_geometry(cr2: Path, res: str | None, explicit: str | Path | None = N
         outside.append(candidate)
         return False
 
+    if res and len(res) >= 2 and res[0] == res[-1] == '"':
+        res = res[1:-1]   # Poser writes a path with spaces in quotes: ":Runtime:Geometries:My Figure:x.obj"
     if res:
         parts = [p for p in res.replace("\\", ":").replace("/", ":").split(":") if p]
         if parts and parts[0] == "Runtime":
@@ -1054,18 +1058,30 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
         kinds = merged.setdefault(name, {})
         for channel in block:
             if channel.children is not None:
-                kinds.pop(channel.key, None)   # keep the file order of the latest definition
-                kinds[channel.key] = channel
+                # a morph dial by its name (an actor has many targetGeom channels), other channels by kind
+                key = f"targetGeom {channel.args[0]}" if channel.key == "targetGeom" and channel.args else channel.key
+                kinds.pop(key, None)   # keep the file order of the latest definition
+                kinds[key] = channel
     match = match_joint_names(list(merged))
     channels: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     orders: dict[str, str] = {}
     skipped: list[str] = []
     applied: dict[str, str] = {}
+    morphs: list[str] = []
     for source, kinds in merged.items():
         joint = match.mapping.get(source)
         order = []
         for channel in kinds.values():
             kind = channel.key
+            if kind == "targetGeom" and channel.args and channel.first("keys") is not None:
+                # a morph dial (a face pose's expressions): the weight of the figure's blend shape actor.morph
+                frames, values = _pose_keys(channel, path)
+                if frames:
+                    order_idx = np.argsort(frames, kind="stable")
+                    channels[f"{SHAPE_PREFIX}{source}.{channel.args[0]}"] = (np.asarray(frames)[order_idx],
+                                                                             np.asarray(values)[order_idx])
+                    morphs.append(f"{source}.{channel.args[0]}")
+                continue
             if kind not in ("rotateX", "rotateY", "rotateZ", "translateX", "translateY", "translateZ"):
                 continue
             axis = kind[-1]
@@ -1076,16 +1092,7 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
             if joint is None or joint not in allowed:
                 skipped.append(f"{source}.{kind}")
                 continue
-            keys = channel.first("keys")
-            frames, values = [], []
-            for k in (keys.all("k") if keys is not None else []):
-                if len(k.args) >= 2:
-                    try:
-                        frames.append(float(k.args[0]))
-                        values.append(float(k.args[1]))
-                    except ValueError:
-                        raise ReadError(f"key {' '.join(k.args)!r} is not 'k FRAME VALUE'", path=path,
-                                        where=f"line {k.line}") from None
+            frames, values = _pose_keys(channel, path)
             if not frames:
                 init = channel.first("initValue")
                 frames, values = [0.0], [float(init.args[0]) if init is not None and init.args else 0.0]
@@ -1097,14 +1104,31 @@ def read_pose(path: str | Path, *, fps: float = POSER_FPS, scale: float = POSER_
         if joint is not None and len(order) == 3:
             orders[joint] = "".join(reversed(order))
     if not channels:
-        raise ReadError("no rotate/translate channels of canonical joints in the pose file", path=path)
+        raise ReadError("no rotate/translate channels of canonical joints (nor morph dials) in the pose file",
+                        path=path)
     frames = np.unique(np.concatenate([f for f, _ in channels.values()]))
     columns = tuple(channels)
     values = np.stack([np.interp(frames, f, v) for f, v in channels.values()], axis=1)
     return EulerTracks(times=frames / fps, columns=columns, values=values, fps=fps, order="ZYX",
                        joint_orders={j: o for j, o in orders.items() if any(c.startswith(j + ".r") for c in columns)},
-                       metadata={"source": str(path), "skipped": skipped, "actors": applied,
-                                 "not_applied": [n for n in dict.fromkeys(everything) if n not in applied]})
+                       metadata={"source": str(path), "skipped": skipped, "actors": applied, "morphs": morphs,
+                                 "not_applied": [n for n in dict.fromkeys(everything) if n not in applied
+                                                 and not any(m.startswith(n + ".") for m in morphs)]})
+
+
+def _pose_keys(channel: Node, path: Path) -> tuple[list[float], list[float]]:
+    """A channel's ``k FRAME VALUE`` keys, in file order."""
+    keys = channel.first("keys")
+    frames, values = [], []
+    for k in (keys.all("k") if keys is not None else []):
+        if len(k.args) >= 2:
+            try:
+                frames.append(float(k.args[0]))
+                values.append(float(k.args[1]))
+            except ValueError:
+                raise ReadError(f"key {' '.join(k.args)!r} is not 'k FRAME VALUE'", path=path,
+                                where=f"line {k.line}") from None
+    return frames, values
 
 
 def pose_onto(skeleton: Skeleton, tracks: "EulerTracks") -> tuple["EulerTracks", dict[str, Any]]:
@@ -1126,7 +1150,7 @@ def pose_onto(skeleton: Skeleton, tracks: "EulerTracks") -> tuple["EulerTracks",
     from ..model.tracks import EulerTracks
 
     present = set(skeleton.names)
-    keep = [i for i, c in enumerate(tracks.columns) if c.rpartition(".")[0] in present]
+    keep = [i for i, c in enumerate(tracks.columns) if c.rpartition(".")[0] in present or c.startswith(SHAPE_PREFIX)]
     actors = dict(tracks.metadata.get("actors", {}))
     not_applied = list(tracks.metadata.get("not_applied", []))
     not_applied += [a for a, j in actors.items() if j not in present]
@@ -1139,9 +1163,56 @@ def pose_onto(skeleton: Skeleton, tracks: "EulerTracks") -> tuple["EulerTracks",
     cut = EulerTracks(times=tracks.times, columns=columns, values=np.asarray(tracks.values)[:, keep], fps=tracks.fps,
                       order=tracks.order, joint_orders={j: o for j, o in tracks.joint_orders.items() if j in present},
                       metadata=dict(tracks.metadata))
+    orders, orientations = skeleton.metadata.get("rotation_orders"), skeleton.metadata.get("orientations")
+    if orders is not None and orientations is not None:
+        cut = _in_joint_frames(cut, skeleton.names, orders, orientations)
     driven = set(applied.values())
     missing = [n for n in skeleton.names if n in MOVABLE_JOINT_NAMES and n not in driven]
     return cut, {"applied": applied, "not_applied": not_applied, "missing": missing}
+
+
+def _in_joint_frames(tracks: "EulerTracks", names: tuple[str, ...], orders: list[str],
+                     orientations: list[list[float]]) -> "EulerTracks":
+    """A Poser pose's rotations as the target figure turns its joints: in its channel order, about its axes.
+
+    Poser applies a pose's ``rotateX/Y/Z`` values in the figure's own channel order (``orders[j]``,
+    whatever order the pose file lists them in), about the joint's axes turned by its ``orientation``
+    (degrees, the matrix ``O`` = the orientation in that order, local axes as columns). Our rest frames
+    are the world's, so joint ``j`` turns by ``O @ R(values) @ O.T``: each rotated joint gets all three
+    ``rx ry rz`` columns (degrees, in the figure's order), computed at the keys. Other columns are kept.
+    """
+    from ..model.tracks import EulerTracks
+    from ..transforms import euler_to_matrix, matrix_to_euler
+
+    index = {n: i for i, n in enumerate(names)}
+    values = np.asarray(tracks.values)
+    position = {c: i for i, c in enumerate(tracks.columns)}
+    columns: list[str] = []
+    out: list[np.ndarray] = []
+    joint_orders = dict(tracks.joint_orders)
+    done: set[str] = set()
+    for k, column in enumerate(tracks.columns):
+        joint, _, channel = column.rpartition(".")
+        if channel not in ("rx", "ry", "rz") or joint not in index:
+            columns.append(column)
+            out.append(values[:, k])
+            continue
+        if joint in done:
+            continue
+        done.add(joint)
+        angles = np.zeros((values.shape[0], 3))
+        for axis, name in enumerate(("rx", "ry", "rz")):
+            if f"{joint}.{name}" in position:
+                angles[:, axis] = values[:, position[f"{joint}.{name}"]]
+        order = orders[index[joint]]
+        frame = euler_to_matrix(np.radians(np.asarray(orientations[index[joint]], dtype=np.float64)), order)
+        turned = frame @ euler_to_matrix(np.radians(angles), order) @ frame.T
+        degrees = np.degrees(np.unwrap(matrix_to_euler(turned, order), axis=0))
+        columns += [f"{joint}.rx", f"{joint}.ry", f"{joint}.rz"]
+        out += [degrees[:, 0], degrees[:, 1], degrees[:, 2]]
+        joint_orders[joint] = order
+    return EulerTracks(times=tracks.times, columns=tuple(columns), values=np.stack(out, axis=1), fps=tracks.fps,
+                       order=tracks.order, joint_orders=joint_orders, metadata=dict(tracks.metadata))
 
 
 # --- writing (the bundled fixture figure) ----------------------------------------------
