@@ -138,3 +138,38 @@ def test_a_motion_onto_a_file_of_several_figures_needs_figure(figure, tmp_path, 
     assert len(moved.skeleton.roots()) == 1 and moved.skeleton.joint_count == figure.skeleton.joint_count
     assert moved.meshes[0].points[:, 0].mean() > 0.5  # the copy standing 1 m to the side
     assert main(["convert", str(source), "--figure", "7", "-o", str(tmp_path / "y.glb")]) == 2
+
+
+def _without_lower_legs(tmp_path):
+    """The bundled figure's skeleton without shins, feet and toes (an upper body), written as a BVH."""
+    from dataclasses import replace
+
+    from toolkit.model import Asset, Skeleton
+
+    skeleton = io.read(FIGURE).skeleton
+    keep = [j for j, n in enumerate(skeleton.names) if not n[1:] in ("Shin", "Foot", "Toe")]
+    new_index = {old: k for k, old in enumerate(keep)}
+    upper = Skeleton(names=tuple(skeleton.names[j] for j in keep),
+                     parents=np.array([new_index.get(int(skeleton.parents[j]), -1) for j in keep]),
+                     rest_local=skeleton.rest_local[keep])
+    assert "lThigh" in upper.names and "lFoot" not in upper.names and "hip" in upper.names
+    path = tmp_path / "upper.bvh"
+    io.write(replace(Asset(skeleton=upper), metadata={"name": "upper"}), path)
+    return path
+
+
+def test_a_figure_without_feet_takes_a_motion_uncompensated(tmp_path, capsys):
+    """Compensation and the drift report need the canonical hip and feet; without feet the motion still goes on."""
+    upper, out = _without_lower_legs(tmp_path), tmp_path / "waving.glb"
+    assert main(["convert", str(upper), "--motion", str(WAVE), "-o", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["drift"]["compensation"] == "none"
+    assert summary["drift"]["drift"] == "not measured: the figure has no lFoot, rFoot"
+    assert io.read(out).animations[0].frame_count == 201
+    assert_valid(out)
+    assert main(["convert", str(upper), "--motion", str(WAVE), "--compensation", "none", "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["convert", str(upper), "--motion", str(WAVE), "--compensation", "foot-lock", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--compensation foot-lock needs the canonical joints lFoot, rFoot" in err and "--compensation none" in err
+    assert main(["bake-points", str(upper), "--motion", str(WAVE), "-o", str(tmp_path / "p.npz")]) == 0

@@ -20,7 +20,7 @@ from .io.tracks import POSE_EXTENSIONS, TRACK_EXTENSIONS, read_tracks
 from .model.tracks import SHAPE_PREFIX, EulerTracks
 from .model import Asset
 from .ops.bake import bake_motion
-from .ops.compensate import compensate, tracks_have_root_height
+from .ops.compensate import compensate, missing_drift_joints, tracks_have_root_height
 from .ops.retarget import retarget_motion
 from .ops.scene import figure_roots, pick_figure
 
@@ -58,9 +58,14 @@ class ConversionReport:
         return sum(r.errors + (r.error is not None) for r in self.validation)
 
 
-def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str, clip: str | None = None,
-                 joint_map: Path | None = None, strict: bool = False) -> tuple[Asset, dict]:
+def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation: str | None,
+                 clip: str | None = None, joint_map: Path | None = None,
+                 strict: bool = False) -> tuple[Asset, dict]:
     """Put a motion (track file, pose, or a clip of any rig) on ``asset``'s skeleton, compensate the pelvis.
+
+    ``compensation``: ``"none"``, ``"paper"`` or ``"foot-lock"`` (see :func:`toolkit.ops.compensate.compensate`);
+    None is foot-lock on a figure with the canonical ``hip``, ``lFoot`` and ``rFoot``, and none on one
+    without them (an upper body, a hand), which is reported. Drift is measured only where those joints are.
 
     Returns the asset with that one clip, and a report (the joint mapping and
     its warnings, the retarget, the drift before and after).
@@ -107,6 +112,14 @@ def apply_motion(asset: Asset, motion: Path, *, fps: float | None, compensation:
                                                         overrides=overrides, strict=strict, path=motion)
         baked = baked if clip is not None else replace(baked, name=motion.stem)
         report.update(retargeted)
+    missing = missing_drift_joints(asset.skeleton)
+    if missing:
+        if compensation not in (None, "none"):
+            raise UsageError(f"--compensation {compensation} needs the canonical joints {', '.join(missing)}, which "
+                             f"the figure does not have; use --compensation none", path=motion)
+        report.update({"compensation": "none", "drift": f"not measured: the figure has no {', '.join(missing)}"})
+        return replace(asset, animations=(baked,)), report
+    compensation = compensation or "foot-lock"
     baked, before, after = compensate(asset.skeleton, baked, compensation, root_height=own_height)
     report.update({"compensation": compensation, "root_height": "motion's own" if own_height else "foot-lock",
                    "before": before.as_dict(), "after": after.as_dict()})
@@ -216,7 +229,8 @@ def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequ
     fps : float, optional
         Output frame rate (24-30 with a motion; default the tracks' own, else 25).
     compensation : {"foot-lock", "paper", "none"}, optional
-        Pelvis compensation of the motion (default foot-lock); only with ``motion``.
+        Pelvis compensation of the motion (default foot-lock, or none on a figure without the
+        canonical hip and feet); only with ``motion``.
     clip : str, optional
         Which clip (name or 0-based index): with ``motion``, of the motion file; else the
         input's clip to bind first (:func:`clip_first`; all clips are kept).
@@ -275,7 +289,7 @@ def convert(input: str | os.PathLike[str], output: str | os.PathLike[str] | Sequ
             raise UsageError("--pose saved and --motion both pose the figure; give one of them")
         asset, drift = apply_saved_pose(asset, input)
     if motion is not None:
-        asset, drift = apply_motion(asset, Path(motion), fps=fps, compensation=compensation or "foot-lock",
+        asset, drift = apply_motion(asset, Path(motion), fps=fps, compensation=compensation,
                                     clip=clip, joint_map=None if joint_map is None else Path(joint_map),
                                     strict=strict)
     else:

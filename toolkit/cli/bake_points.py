@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     if args.motion is not None:
         from ..pipeline import apply_motion
 
-        asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation="foot-lock")
+        asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation=None)
     index = asset.clip_index(args.clip, path=args.input) if args.clip is not None and args.motion is None else 0
     clip, skinning = bake_skinning(asset, clip=index, frames=_frames(args.frames))
     times = clip.times

@@ -47,7 +47,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float,
                    help="output frame rate; with --motion 24 to 30 (default: the tracks' own, else 25)")
     p.add_argument("--compensation", choices=("none", "paper", "foot-lock"),
-                   help="pelvis translation compensation for --motion (default foot-lock)")
+                   help="pelvis translation compensation for --motion (default foot-lock; none on a figure "
+                        "without the canonical hip and feet)")
     p.add_argument("--max-influences", type=int, choices=(4, 8),
                    help="influences per vertex written to glTF (default 4); a USD output keeps them all "
                         "unless this is given")

@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     if args.motion is not None:
         from ..pipeline import apply_motion
 
-        asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation or "foot-lock")
+        asset, _ = apply_motion(asset, args.motion, fps=args.fps, compensation=args.compensation)
     ins = Inspector(asset, clip=asset.clip_index(args.clip, path=args.input) if args.clip is not None and
                     args.motion is None else 0)
     size = _size(args.window_size)

@@ -85,8 +85,14 @@ class DriftReport:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
 
 
+def missing_drift_joints(skeleton: Skeleton) -> list[str]:
+    """The canonical joints that drift reports and compensation need (``hip``, ``lFoot``, ``rFoot``) and
+    ``skeleton`` lacks; empty when it has them all."""
+    return [n for n in (PELVIS_JOINT,) + FEET if n not in skeleton.names]
+
+
 def _indices(skeleton: Skeleton) -> tuple[int, list[int]]:
-    missing = [n for n in (PELVIS_JOINT,) + FEET if n not in skeleton.names]
+    missing = missing_drift_joints(skeleton)
     if missing:
         raise ValidationError(f"compensation needs the canonical joints {', '.join(missing)}")
     return skeleton.index(PELVIS_JOINT), [skeleton.index(f) for f in FEET]
