@@ -202,3 +202,100 @@ def test_blend_channel_with_an_inbetween_and_a_texture_outside_the_folder(tmp_pa
     assert between.weight == pytest.approx(0.5) and np.allclose(between.offsets, [[0, 0.3, 0], [0, 0, 0]])
     # Piecewise linear through (0, 0), the in-between at 0.5 and the full shape at 1.
     assert np.allclose(shape.offsets_at([0.25, 0.75])[:, 0], [[0, 0.15, 0], [0, 0.65, 0]])
+
+
+def _skinned_quad_fbx(bone_translation: tuple[float, float, float], link: np.ndarray, transform: np.ndarray) -> str:
+    """An ASCII FBX (Y up, meters) of a 1 m quad bound with weight 1 to one bone: the bone now at
+    ``bone_translation``, its cluster's ``TransformLink`` (the bone at bind time) and ``Transform`` (the mesh
+    relative to the bone at bind time, as Maya and Blender write it) given as 4x4 column-vector matrices."""
+    def flat(m: np.ndarray) -> str:
+        return ",".join(f"{v:.17g}" for v in np.asarray(m, dtype=np.float64).T.reshape(-1))  # FBX: column-major
+
+    x, y, z = bone_translation
+    return f"""; FBX 7.4.0 project file
+FBXHeaderExtension:  {{
+	FBXHeaderVersion: 1003
+	FBXVersion: 7400
+}}
+GlobalSettings:  {{
+	Version: 1000
+	Properties70:  {{
+		P: "UpAxis", "int", "Integer", "",1
+		P: "UpAxisSign", "int", "Integer", "",1
+		P: "FrontAxis", "int", "Integer", "",2
+		P: "FrontAxisSign", "int", "Integer", "",1
+		P: "CoordAxis", "int", "Integer", "",0
+		P: "CoordAxisSign", "int", "Integer", "",1
+		P: "UnitScaleFactor", "double", "Number", "",100
+	}}
+}}
+Objects:  {{
+	Geometry: 100, "Geometry::quad", "Mesh" {{
+		Vertices: *12 {{
+			a: 0,0,0,1,0,0,1,1,0,0,1,0
+		}}
+		PolygonVertexIndex: *4 {{
+			a: 0,1,2,-4
+		}}
+		GeometryVersion: 124
+	}}
+	Model: 200, "Model::quad", "Mesh" {{
+		Version: 232
+	}}
+	NodeAttribute: 300, "NodeAttribute::bone", "LimbNode" {{
+		TypeFlags: "Skeleton"
+	}}
+	Model: 400, "Model::bone", "LimbNode" {{
+		Version: 232
+		Properties70:  {{
+			P: "Lcl Translation", "Lcl Translation", "", "A",{x},{y},{z}
+		}}
+	}}
+	Deformer: 500, "Deformer::skin", "Skin" {{
+		Version: 101
+	}}
+	Deformer: 600, "SubDeformer::bone", "Cluster" {{
+		Version: 100
+		Indexes: *4 {{
+			a: 0,1,2,3
+		}}
+		Weights: *4 {{
+			a: 1,1,1,1
+		}}
+		Transform: *16 {{
+			a: {flat(transform)}
+		}}
+		TransformLink: *16 {{
+			a: {flat(link)}
+		}}
+	}}
+}}
+Connections:  {{
+	C: "OO",200,0
+	C: "OO",100,200
+	C: "OO",400,0
+	C: "OO",300,400
+	C: "OO",500,100
+	C: "OO",600,500
+	C: "OO",400,600
+}}
+"""
+
+
+def test_a_bone_moved_after_binding_moves_its_mesh_once(tmp_path):
+    # Maya's maya_skinned_pivot / maya_transformed_skin files (ufbx's test data): the joints' current pose is
+    # not their bind pose. The mesh sat at the origin at bind time with the bone at (0, 1, 0); the bone now
+    # stands at (2, 1, 0), so the quad is 2 m along +x. ufbx's cluster.geometry_to_world is the bone's current
+    # matrix times geometry-to-bone; read as the bind-time geometry matrix, it put the quad 4 m along +x.
+    link = np.eye(4)
+    link[1, 3] = 1.0
+    path = tmp_path / "moved.fbx"
+    path.write_text(_skinned_quad_fbx((2.0, 1.0, 0.0), link, np.linalg.inv(link)))
+    asset = io.read(path)
+    (skin,) = asset.skins
+    assert np.allclose(skin.geom_bind, np.eye(4), atol=1e-12)
+    assert np.allclose(asset.skeleton.bind_world[0], link, atol=1e-12)
+    (posed,) = skin_asset(asset, clip=None)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    mesh = asset.meshes[0]
+    assert np.allclose(posed[0], quad[mesh.source_vertex] + [2.0, 0.0, 0.0], atol=1e-9)

@@ -380,7 +380,7 @@ class _Reader:
                              "vertices": _array(cluster.vertices, np.int64),
                              "weights": _array(cluster.weights, np.float64),
                              "bind_to_world": _matrix(cluster.bind_to_world),
-                             "geometry_to_world": _matrix(cluster.geometry_to_world)})
+                             "geometry_to_bone": _matrix(cluster.geometry_to_bone)})
         return {"clusters": clusters}
 
     # -- animation ---------------------------------------------------------------------------------
@@ -585,7 +585,18 @@ def _skin(rd: _Reader, d: dict, node_to_joint: dict[int, int]) -> Skin | None:
             raise ReadError(message, path=rd.path, where=d["where"])
         rd.warn(f"{d['where']}: {message}; normalized")
     skin = compact_influences(Skin(joint_indices=joint_idx, weights=weights), normalize=True)
-    return Skin(joint_indices=skin.joint_indices, weights=skin.weights, geom_bind=clusters[0]["geometry_to_world"])
+    return Skin(joint_indices=skin.joint_indices, weights=skin.weights, geom_bind=_geom_bind(clusters[0]))
+
+
+def _geom_bind(cluster: dict) -> np.ndarray:
+    """The skinned geometry's world matrix at bind time, 4x4: the cluster's link matrix at bind time
+    (``TransformLink``) times its geometry-to-bone matrix (``Transform`` with the geometric transform).
+
+    Not ufbx's ``cluster.geometry_to_world``: that is the bone's *current* world matrix times
+    geometry-to-bone, which equals the bind-time matrix only when the file's rest pose is its bind pose
+    (a Maya joint moved after binding put the mesh off by that move twice).
+    """
+    return cluster["bind_to_world"] @ cluster["geometry_to_bone"]
 
 
 def _rigid_skin(rd: _Reader, node: int, node_to_joint: dict[int, int], skeleton: Skeleton | None,
