@@ -204,14 +204,17 @@ def test_blend_channel_with_an_inbetween_and_a_texture_outside_the_folder(tmp_pa
     assert np.allclose(shape.offsets_at([0.25, 0.75])[:, 0], [[0, 0.15, 0], [0, 0.65, 0]])
 
 
-def _skinned_quad_fbx(bone_translation: tuple[float, float, float], link: np.ndarray, transform: np.ndarray) -> str:
+def _skinned_quad_fbx(bone_translation: tuple[float, float, float], link: np.ndarray, transform: np.ndarray,
+                      mesh_translation: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> str:
     """An ASCII FBX (Y up, meters) of a 1 m quad bound with weight 1 to one bone: the bone now at
     ``bone_translation``, its cluster's ``TransformLink`` (the bone at bind time) and ``Transform`` (the mesh
-    relative to the bone at bind time, as Maya and Blender write it) given as 4x4 column-vector matrices."""
+    relative to the bone at bind time, as Maya and Blender write it) given as 4x4 column-vector matrices; the
+    quad's own node now at ``mesh_translation``."""
     def flat(m: np.ndarray) -> str:
         return ",".join(f"{v:.17g}" for v in np.asarray(m, dtype=np.float64).T.reshape(-1))  # FBX: column-major
 
     x, y, z = bone_translation
+    mx, my, mz = mesh_translation
     return f"""; FBX 7.4.0 project file
 FBXHeaderExtension:  {{
 	FBXHeaderVersion: 1003
@@ -241,6 +244,9 @@ Objects:  {{
 	}}
 	Model: 200, "Model::quad", "Mesh" {{
 		Version: 232
+		Properties70:  {{
+			P: "Lcl Translation", "Lcl Translation", "", "A",{mx},{my},{mz}
+		}}
 	}}
 	NodeAttribute: 300, "NodeAttribute::bone", "LimbNode" {{
 		TypeFlags: "Skeleton"
@@ -299,3 +305,18 @@ def test_a_bone_moved_after_binding_moves_its_mesh_once(tmp_path):
     quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
     mesh = asset.meshes[0]
     assert np.allclose(posed[0], quad[mesh.source_vertex] + [2.0, 0.0, 0.0], atol=1e-9)
+    assert asset.metadata["report"] == []
+
+
+def test_a_skinned_mesh_whose_own_node_moved_after_binding_is_reported(tmp_path):
+    # Maya's maya_transformed_skin: the skinned mesh's node is moved (and animated) after binding. Maya draws
+    # that move on top of the skinning; the FBX SDK, glTF and UsdSkel skin the mesh by its joints only, as the
+    # toolkit does, so the difference (here 0.5 m) is reported instead of passing silently.
+    path = tmp_path / "moved-mesh.fbx"
+    path.write_text(_skinned_quad_fbx((0.0, 0.0, 0.0), np.eye(4), np.eye(4), mesh_translation=(0.0, 0.0, 0.5)))
+    asset = io.read(path)
+    (posed,) = skin_asset(asset, clip=None)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    assert np.allclose(posed[0], quad[asset.meshes[0].source_vertex], atol=1e-9)
+    (line,) = asset.metadata["report"]
+    assert "mesh 'quad'" in line and "bind pose at rest" in line and "0.5 m" in line

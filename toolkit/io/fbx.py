@@ -462,12 +462,15 @@ def _build(rd: _Reader, ufbx) -> Asset:
         if mapped:
             rd.report.append(mapped)
     meshes, skins = [], []
+    deformed: list[tuple[dict, np.ndarray]] = []  # skinned meshes with their bind-time geometry matrix
     for d in mesh_data:
         skin = None
         points, normals = d["points"], d["normals"]
         linear = np.eye(3)
         if d["skin"] is not None and skeleton is not None:
             skin = _skin(rd, d, node_to_joint)
+            if skin is not None:
+                deformed.append((d, skin.geom_bind))
         if skin is None:
             m = rd.geometry_to_world[d["node"]]
             linear = m[:3, :3]
@@ -500,8 +503,19 @@ def _build(rd: _Reader, ufbx) -> Asset:
                     chain.append(p)
                     p = int(rd.parent[p])
                 ancestors[k] = chain[::-1]  # top first
-        extra = sorted({p for chain in ancestors.values() for p in chain})
+        # And each skinned mesh's node with its ancestors, to report a node that leaves its bind pose.
+        mesh_chains = {}
+        for d, _ in deformed:
+            chain, p = [], d["node"]
+            while p >= 0:
+                chain.append(p)
+                p = int(rd.parent[p])
+            mesh_chains[d["node"]] = chain[::-1]
+        extra = sorted({p for chain in ancestors.values() for p in chain}
+                       | {p for chain in mesh_chains.values() for p in chain} - set(joints))
         evaluated = list(joints) + extra
+        moved = {d["node"]: _bind_offset(d, geom, rd.geometry_to_world[d["node"]][None]) for d, geom in deformed}
+        moved_in = {d["node"]: "at rest" for d, _ in deformed}
         channels: dict[str, Any] = {}
         for d in mesh_data:
             for b in d["blend_shapes"]:
@@ -516,12 +530,27 @@ def _build(rd: _Reader, ufbx) -> Asset:
                 for p in chain:
                     world = world @ local[:, column[p]]
                 mats[:, k] = world @ mats[:, k]
+            for d, geom in deformed:
+                node = d["node"]
+                world = np.broadcast_to(np.eye(4), (times.size, 4, 4))
+                for p in mesh_chains[node]:
+                    world = world @ local[:, column[p]]
+                # The node's geometry transform (baked into the vertices, so usually the identity) after it.
+                to_node = invert_affine(rd.node_to_world[node]) @ rd.geometry_to_world[node]
+                offset = _bind_offset(d, geom, world @ to_node)
+                if offset > moved[node]:
+                    moved[node], moved_in[node] = offset, f"in clip {name!r}"
             t, r, s = decompose_trs(mats)
             shape_names, shape_weights = _blend_weights(ufbx, anim, channels, times)
             animations.append(Animation(name=name, fps=fps, times=times - times[0],
                                         rotations=make_sign_continuous(r, axis=0), translations=t, scales=s,
                                         blend_shape_names=shape_names, blend_shape_weights=shape_weights,
                                         metadata={"start": float(times[0])}))
+        for d, _ in deformed:
+            if moved[d["node"]] > 1e-6:
+                rd.warn(f"{d['where']}: its node leaves its bind pose {moved_in[d['node']]} (up to "
+                        f"{moved[d['node']]:.3g} m at a corner of the mesh); the skinned mesh follows its joints "
+                        f"only, as the FBX SDK, glTF and UsdSkel skin it (Maya draws the node's move on top)")
     elif stacks:
         rd.warn(f"{len(stacks)} animation stacks, but no skeleton to carry them; dropped")
     if len(animations) > 1:
@@ -586,6 +615,17 @@ def _skin(rd: _Reader, d: dict, node_to_joint: dict[int, int]) -> Skin | None:
         rd.warn(f"{d['where']}: {message}; normalized")
     skin = compact_influences(Skin(joint_indices=joint_idx, weights=weights), normalize=True)
     return Skin(joint_indices=skin.joint_indices, weights=skin.weights, geom_bind=_geom_bind(clusters[0]))
+
+
+def _bind_offset(d: dict, geom_bind: np.ndarray, geometry_to_world: np.ndarray) -> float:
+    """How far (meters) the corners of a mesh's box move between its bind-time geometry matrix ``geom_bind``
+    (4x4) and ``geometry_to_world`` (shape (F, 4, 4), the node's matrices at rest or at a clip's frames)."""
+    points = d["points"]
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    corners = np.stack(np.meshgrid(*zip(lo, hi), indexing="ij"), axis=-1).reshape(-1, 3)
+    corners = np.concatenate([corners, np.ones((8, 1))], axis=1)
+    moved = np.einsum("fij,cj->fci", geometry_to_world - geom_bind, corners)[..., :3]
+    return float(np.linalg.norm(moved, axis=-1).max(initial=0.0))
 
 
 def _geom_bind(cluster: dict) -> np.ndarray:
