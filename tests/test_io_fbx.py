@@ -210,11 +210,50 @@ def _skinned_quad_fbx(bone_translation: tuple[float, float, float], link: np.nda
     ``bone_translation``, its cluster's ``TransformLink`` (the bone at bind time) and ``Transform`` (the mesh
     relative to the bone at bind time, as Maya and Blender write it) given as 4x4 column-vector matrices; the
     quad's own node now at ``mesh_translation``."""
+    return _quad_fbx([("bone", bone_translation, link, transform, [0, 1, 2, 3])], mesh_translation)
+
+
+def _quad_fbx(bones: list, mesh_translation: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> str:
+    """The quad of :func:`_skinned_quad_fbx` bound to root-level bones, each ``(name, translation now,
+    TransformLink, Transform, vertex indices)``, every listed vertex with weight 1."""
     def flat(m: np.ndarray) -> str:
         return ",".join(f"{v:.17g}" for v in np.asarray(m, dtype=np.float64).T.reshape(-1))  # FBX: column-major
 
-    x, y, z = bone_translation
     mx, my, mz = mesh_translation
+    objects, connections = [], []
+    for k, (name, (x, y, z), link, transform, indices) in enumerate(bones):
+        model, attribute, cluster = 400 + 10 * k, 300 + 10 * k, 600 + 10 * k
+        listed = ",".join(str(i) for i in indices)
+        objects.append(f"""	NodeAttribute: {attribute}, "NodeAttribute::{name}", "LimbNode" {{
+		TypeFlags: "Skeleton"
+	}}
+	Model: {model}, "Model::{name}", "LimbNode" {{
+		Version: 232
+		Properties70:  {{
+			P: "Lcl Translation", "Lcl Translation", "", "A",{x},{y},{z}
+		}}
+	}}
+	Deformer: {cluster}, "SubDeformer::{name}", "Cluster" {{
+		Version: 100
+		Indexes: *{len(indices)} {{
+			a: {listed}
+		}}
+		Weights: *{len(indices)} {{
+			a: {",".join("1" for _ in indices)}
+		}}
+		Transform: *16 {{
+			a: {flat(transform)}
+		}}
+		TransformLink: *16 {{
+			a: {flat(link)}
+		}}
+	}}
+""")
+        connections.append(f"""	C: "OO",{model},0
+	C: "OO",{attribute},{model}
+	C: "OO",{cluster},500
+	C: "OO",{model},{cluster}
+""")
     return f"""; FBX 7.4.0 project file
 FBXHeaderExtension:  {{
 	FBXHeaderVersion: 1003
@@ -248,43 +287,15 @@ Objects:  {{
 			P: "Lcl Translation", "Lcl Translation", "", "A",{mx},{my},{mz}
 		}}
 	}}
-	NodeAttribute: 300, "NodeAttribute::bone", "LimbNode" {{
-		TypeFlags: "Skeleton"
-	}}
-	Model: 400, "Model::bone", "LimbNode" {{
-		Version: 232
-		Properties70:  {{
-			P: "Lcl Translation", "Lcl Translation", "", "A",{x},{y},{z}
-		}}
-	}}
 	Deformer: 500, "Deformer::skin", "Skin" {{
 		Version: 101
 	}}
-	Deformer: 600, "SubDeformer::bone", "Cluster" {{
-		Version: 100
-		Indexes: *4 {{
-			a: 0,1,2,3
-		}}
-		Weights: *4 {{
-			a: 1,1,1,1
-		}}
-		Transform: *16 {{
-			a: {flat(transform)}
-		}}
-		TransformLink: *16 {{
-			a: {flat(link)}
-		}}
-	}}
-}}
+{"".join(objects)}}}
 Connections:  {{
 	C: "OO",200,0
 	C: "OO",100,200
-	C: "OO",400,0
-	C: "OO",300,400
 	C: "OO",500,100
-	C: "OO",600,500
-	C: "OO",400,600
-}}
+{"".join(connections)}}}
 """
 
 
@@ -320,3 +331,22 @@ def test_a_skinned_mesh_whose_own_node_moved_after_binding_is_reported(tmp_path)
     assert np.allclose(posed[0], quad[asset.meshes[0].source_vertex], atol=1e-9)
     (line,) = asset.metadata["report"]
     assert "mesh 'quad'" in line and "bind pose at rest" in line and "0.5 m" in line
+
+
+def test_a_joint_added_to_the_skin_after_the_rig_moved_skins_from_its_own_bind_pose(tmp_path):
+    # Two clusters that disagree on where the mesh was at bind time (TransformLink x Transform): "a" bound
+    # the quad at the origin; "b" was added later, its link then 1 m up but its Transform the identity, so
+    # ufbx (and the FBX SDK) skin b's vertices as b_world @ Transform. The model's single geom_bind per mesh
+    # is a's; b's bind matrix has to make up the difference (it was b's TransformLink: b's vertices 1 m low).
+    up = np.eye(4)
+    up[1, 3] = 1.0
+    path = tmp_path / "added.fbx"
+    path.write_text(_quad_fbx([("a", (0.0, 0.0, 0.0), np.eye(4), np.eye(4), [0, 1]),
+                               ("b", (0.0, 1.0, 0.0), up, np.eye(4), [2, 3])]))
+    asset = io.read(path)
+    assert np.allclose(asset.skins[0].geom_bind, np.eye(4), atol=1e-12)
+    (posed,) = skin_asset(asset, clip=None)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    expected = quad + np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0], [0, 1, 0]])  # b's vertices ride 1 m up
+    assert np.allclose(posed[0], expected[asset.meshes[0].source_vertex], atol=1e-9)
+    assert asset.metadata["report"] == []

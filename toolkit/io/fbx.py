@@ -451,10 +451,7 @@ def _build(rd: _Reader, ufbx) -> Asset:
         rest = np.array([rd.node_to_parent[n] if parents[k] >= 0 else rd.node_to_world[n]
                          for k, n in enumerate(joints)])
         bind = np.array([rd.node_to_world[n] for n in joints])
-        for c in clusters:
-            if c["bone"] is not None:
-                # The link's matrix at bind time (TransformLink), as the FBX SDK's linear skinning uses it.
-                bind[node_to_joint[c["bone"]]] = c["bind_to_world"]
+        _bind_matrices(rd, mesh_data, node_to_joint, bind)
         names = unique_names([rd.names[n] or f"joint_{n}" for n in joints])
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest, bind_world=bind,
                             source_names=[rd.names[n] or f"joint_{n}" for n in joints])
@@ -615,6 +612,36 @@ def _skin(rd: _Reader, d: dict, node_to_joint: dict[int, int]) -> Skin | None:
         rd.warn(f"{d['where']}: {message}; normalized")
     skin = compact_influences(Skin(joint_indices=joint_idx, weights=weights), normalize=True)
     return Skin(joint_indices=skin.joint_indices, weights=skin.weights, geom_bind=_geom_bind(clusters[0]))
+
+
+def _bind_matrices(rd: _Reader, mesh_data: list[dict], node_to_joint: dict[int, int], bind: np.ndarray) -> None:
+    """Each skin cluster's joint bind matrix into ``bind`` (J, 4, 4), in place.
+
+    ufbx (like the FBX SDK) skins a vertex with ``bone_world @ geometry_to_bone`` per cluster; the model
+    skins with ``joint_world @ inv(bind_world) @ geom_bind`` with one ``geom_bind`` per mesh (its first
+    cluster's, :func:`_geom_bind`). A cluster whose link matrix at bind time (``TransformLink``) and
+    ``Transform`` agree on where the mesh was (every cluster of a mesh bound in one go) gives its link
+    matrix; one that does not (a joint added to the skin after the rig moved) gets the bind matrix that
+    skins like ufbx, ``geom_bind @ inv(geometry_to_bone)``, instead of being skinned from the wrong place.
+    A joint that two meshes bind at different poses keeps the first mesh's, with a report line.
+    """
+    owner: dict[int, str] = {}
+    for d in mesh_data:
+        clusters = [c for c in (d["skin"] or {}).get("clusters", []) if c["bone"] is not None]
+        if not clusters:
+            continue
+        geom = _geom_bind(clusters[0])
+        for c in clusters:
+            matrix = c["bind_to_world"]
+            if not np.allclose(matrix @ c["geometry_to_bone"], geom, rtol=0.0, atol=1e-6):
+                matrix = geom @ invert_affine(c["geometry_to_bone"])
+            k = node_to_joint[c["bone"]]
+            if k in owner and not np.allclose(bind[k], matrix, rtol=0.0, atol=1e-5):
+                rd.warn(f"{d['where']}: joint {rd.names[c['bone']]!r} was bound to it at another pose than to "
+                        f"{owner[k]}; its skinning uses the pose of {owner[k]}")
+                continue
+            bind[k] = matrix
+            owner.setdefault(k, d["where"])
 
 
 def _bind_offset(d: dict, geom_bind: np.ndarray, geometry_to_world: np.ndarray) -> float:
