@@ -350,3 +350,58 @@ def test_a_joint_added_to_the_skin_after_the_rig_moved_skins_from_its_own_bind_p
     expected = quad + np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0], [0, 1, 0]])  # b's vertices ride 1 m up
     assert np.allclose(posed[0], expected[asset.meshes[0].source_vertex], atol=1e-9)
     assert asset.metadata["report"] == []
+
+
+def test_a_joint_two_meshes_bind_at_different_poses_is_reported_and_keeps_the_first(tmp_path):
+    # A second quad ("late") bound to the same bone later, after the bone had moved 1 m up: the model holds one
+    # bind matrix per joint, so the second mesh cannot follow both; the first keeps its pose and it is said.
+    up = np.eye(4)
+    up[1, 3] = 1.0
+    text = _quad_fbx([("a", (0.0, 0.0, 0.0), np.eye(4), np.eye(4), [0, 1, 2, 3])])
+    late = f"""	Geometry: 101, "Geometry::late", "Mesh" {{
+		Vertices: *12 {{
+			a: 0,0,0,1,0,0,1,1,0,0,1,0
+		}}
+		PolygonVertexIndex: *4 {{
+			a: 0,1,2,-4
+		}}
+		GeometryVersion: 124
+	}}
+	Model: 201, "Model::late", "Mesh" {{
+		Version: 232
+	}}
+	Deformer: 501, "Deformer::skin2", "Skin" {{
+		Version: 101
+	}}
+	Deformer: 601, "SubDeformer::late", "Cluster" {{
+		Version: 100
+		Indexes: *4 {{
+			a: 0,1,2,3
+		}}
+		Weights: *4 {{
+			a: 1,1,1,1
+		}}
+		Transform: *16 {{
+			a: {",".join(f"{v:.17g}" for v in np.linalg.inv(up).T.reshape(-1))}
+		}}
+		TransformLink: *16 {{
+			a: {",".join(f"{v:.17g}" for v in up.T.reshape(-1))}
+		}}
+	}}
+"""
+    text = text.replace("}\nConnections:  {\n", late + "}\nConnections:  {\n" + """	C: "OO",201,0
+	C: "OO",101,201
+	C: "OO",501,101
+	C: "OO",601,501
+	C: "OO",400,601
+""")
+    path = tmp_path / "two.fbx"
+    path.write_text(text)
+    asset = io.read(path)
+    assert [m.name for m in asset.meshes] == ["quad", "late"]
+    assert np.allclose(asset.skeleton.bind_world[0], np.eye(4), atol=1e-12)
+    first, _ = skin_asset(asset, clip=None)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    assert np.allclose(first[0], quad[asset.meshes[0].source_vertex], atol=1e-9)
+    (line,) = asset.metadata["report"]
+    assert "mesh 'late'" in line and "joint 'a'" in line and "mesh 'quad'" in line
