@@ -405,3 +405,19 @@ def test_a_joint_two_meshes_bind_at_different_poses_is_reported_and_keeps_the_fi
     assert np.allclose(first[0], quad[asset.meshes[0].source_vertex], atol=1e-9)
     (line,) = asset.metadata["report"]
     assert "mesh 'late'" in line and "joint 'a'" in line and "mesh 'quad'" in line
+
+
+def test_a_static_mesh_under_a_mirroring_node_keeps_its_faces_toward_its_normals(tmp_path):
+    # assimp's cubes_with_mirroring_and_pivot.fbx trait: a node scaled -1 on x. Its points are baked to world
+    # space; each triangle's winding has to be reversed with them, or every face turns its back to its normal
+    # (culled from the front in glTF, lit from behind).
+    text = (FBX / "quad-ascii.fbx").read_text()
+    translation = 'P: "Lcl Translation", "Lcl Translation", "", "A",0,0,50\n'
+    assert translation in text
+    path = tmp_path / "mirrored.fbx"
+    path.write_text(text.replace(translation, translation + '\t\t\tP: "Lcl Scaling", "Lcl Scaling", "", "A",-1,1,1\n'))
+    (mesh,) = io.read(path).meshes
+    assert np.allclose(mesh.points[:, 0].min(), -1.0) and np.allclose(mesh.points[:, 0].max(), 0.0)
+    p, f = mesh.points, mesh.faces
+    facing = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    assert np.allclose(mesh.normals, [0, 1, 0]) and np.all(facing[:, 1] > 0)

@@ -462,7 +462,7 @@ def _build(rd: _Reader, ufbx) -> Asset:
     deformed: list[tuple[dict, np.ndarray]] = []  # skinned meshes with their bind-time geometry matrix
     for d in mesh_data:
         skin = None
-        points, normals = d["points"], d["normals"]
+        points, normals, faces = d["points"], d["normals"], d["faces"]
         linear = np.eye(3)
         if d["skin"] is not None and skeleton is not None:
             skin = _skin(rd, d, node_to_joint)
@@ -474,13 +474,17 @@ def _build(rd: _Reader, ufbx) -> Asset:
             points = points @ m[:3, :3].T + m[:3, 3]
             if normals is not None:
                 normals = unit_normals(normals @ np.linalg.inv(m[:3, :3]))
+            if np.linalg.det(linear) < 0:
+                # A mirroring node (a negative scale): its baked points turn every triangle over, so the
+                # winding is reversed to keep the front faces where the normals point.
+                faces = faces[:, ::-1]
             skin = _rigid_skin(rd, d["node"], node_to_joint, skeleton, points.shape[0])
         if normals is None:
-            normals = vertex_normals(points, d["faces"])
+            normals = vertex_normals(points, faces)
         shapes = tuple(BlendShape(name=b["name"], indices=b["indices"], offsets=b["offsets"] @ linear.T,
                                   inbetweens=tuple(Inbetween(w, o @ linear.T) for w, o in b["inbetweens"]),
                                   default_weight=b["default_weight"]) for b in d["blend_shapes"])
-        meshes.append(Mesh(name=d["name"], points=points, faces=d["faces"], normals=normals, uvs=d["uvs"],
+        meshes.append(Mesh(name=d["name"], points=points, faces=faces, normals=normals, uvs=d["uvs"],
                            blend_shapes=shapes,
                            face_materials=d["face_materials"], materials=tuple(d["materials"]),
                            source_vertex=d["source_vertex"]))
