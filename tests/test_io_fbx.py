@@ -421,3 +421,25 @@ def test_a_static_mesh_under_a_mirroring_node_keeps_its_faces_toward_its_normals
     p, f = mesh.points, mesh.faces
     facing = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
     assert np.allclose(mesh.normals, [0, 1, 0]) and np.all(facing[:, 1] > 0)
+
+
+def test_a_mesh_bound_while_mirrored_keeps_its_skinned_faces_toward_its_normals(tmp_path):
+    # The skinned variant: the quad's node was scaled -1 on x when it was bound (Transform mirrors), so
+    # geom_bind has a negative determinant; the skinned (and glTF, UsdSkel) faces must still face +z with
+    # their normals. The node is at the identity now, which the report notes.
+    path = tmp_path / "bound-mirrored.fbx"
+    path.write_text(_skinned_quad_fbx((0.0, 0.0, 0.0), np.eye(4), np.diag([-1.0, 1.0, 1.0, 1.0])))
+    asset = io.read(path)
+    (mesh,), (skin,) = asset.meshes, asset.skins
+    assert np.linalg.det(skin.geom_bind[:3, :3]) < 0
+    (posed,) = skin_asset(asset, clip=None)
+    p, f = posed[0], mesh.faces
+    facing = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    normals = mesh.normals @ np.linalg.inv(skin.geom_bind[:3, :3])
+    assert np.all(normals[:, 2] > 0) and np.all(facing[:, 2] > 0)
+    assert np.allclose(p[:, 0].min(), -1.0)
+    glb = tmp_path / "bound-mirrored.glb"
+    io.write(asset, glb)
+    back = io.read(glb).meshes[0]
+    q, g = back.points, back.faces
+    assert np.all(np.cross(q[g[:, 1]] - q[g[:, 0]], q[g[:, 2]] - q[g[:, 0]])[:, 2] > 0) and np.all(back.normals[:, 2] > 0)

@@ -468,6 +468,11 @@ def _build(rd: _Reader, ufbx) -> Asset:
             skin = _skin(rd, d, node_to_joint)
             if skin is not None:
                 deformed.append((d, skin.geom_bind))
+                if np.linalg.det(skin.geom_bind[:3, :3]) < 0:
+                    # Bound while mirrored (a negative scale on the mesh's node at bind time): skinning takes
+                    # the points through geom_bind, which turns every triangle over; reverse the winding so
+                    # the skinned faces keep facing where their normals point.
+                    faces = faces[:, ::-1]
         if skin is None:
             m = rd.geometry_to_world[d["node"]]
             linear = m[:3, :3]
