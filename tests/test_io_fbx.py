@@ -202,3 +202,244 @@ def test_blend_channel_with_an_inbetween_and_a_texture_outside_the_folder(tmp_pa
     assert between.weight == pytest.approx(0.5) and np.allclose(between.offsets, [[0, 0.3, 0], [0, 0, 0]])
     # Piecewise linear through (0, 0), the in-between at 0.5 and the full shape at 1.
     assert np.allclose(shape.offsets_at([0.25, 0.75])[:, 0], [[0, 0.15, 0], [0, 0.65, 0]])
+
+
+def _skinned_quad_fbx(bone_translation: tuple[float, float, float], link: np.ndarray, transform: np.ndarray,
+                      mesh_translation: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> str:
+    """An ASCII FBX (Y up, meters) of a 1 m quad bound with weight 1 to one bone: the bone now at
+    ``bone_translation``, its cluster's ``TransformLink`` (the bone at bind time) and ``Transform`` (the mesh
+    relative to the bone at bind time, as Maya and Blender write it) given as 4x4 column-vector matrices; the
+    quad's own node now at ``mesh_translation``."""
+    return _quad_fbx([("bone", bone_translation, link, transform, [0, 1, 2, 3])], mesh_translation)
+
+
+def _quad_fbx(bones: list, mesh_translation: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> str:
+    """The quad of :func:`_skinned_quad_fbx` bound to root-level bones, each ``(name, translation now,
+    TransformLink, Transform, vertex indices)``, every listed vertex with weight 1."""
+    def flat(m: np.ndarray) -> str:
+        return ",".join(f"{v:.17g}" for v in np.asarray(m, dtype=np.float64).T.reshape(-1))  # FBX: column-major
+
+    mx, my, mz = mesh_translation
+    objects, connections = [], []
+    for k, (name, (x, y, z), link, transform, indices) in enumerate(bones):
+        model, attribute, cluster = 400 + 10 * k, 300 + 10 * k, 600 + 10 * k
+        listed = ",".join(str(i) for i in indices)
+        objects.append(f"""	NodeAttribute: {attribute}, "NodeAttribute::{name}", "LimbNode" {{
+		TypeFlags: "Skeleton"
+	}}
+	Model: {model}, "Model::{name}", "LimbNode" {{
+		Version: 232
+		Properties70:  {{
+			P: "Lcl Translation", "Lcl Translation", "", "A",{x},{y},{z}
+		}}
+	}}
+	Deformer: {cluster}, "SubDeformer::{name}", "Cluster" {{
+		Version: 100
+		Indexes: *{len(indices)} {{
+			a: {listed}
+		}}
+		Weights: *{len(indices)} {{
+			a: {",".join("1" for _ in indices)}
+		}}
+		Transform: *16 {{
+			a: {flat(transform)}
+		}}
+		TransformLink: *16 {{
+			a: {flat(link)}
+		}}
+	}}
+""")
+        connections.append(f"""	C: "OO",{model},0
+	C: "OO",{attribute},{model}
+	C: "OO",{cluster},500
+	C: "OO",{model},{cluster}
+""")
+    return f"""; FBX 7.4.0 project file
+FBXHeaderExtension:  {{
+	FBXHeaderVersion: 1003
+	FBXVersion: 7400
+}}
+GlobalSettings:  {{
+	Version: 1000
+	Properties70:  {{
+		P: "UpAxis", "int", "Integer", "",1
+		P: "UpAxisSign", "int", "Integer", "",1
+		P: "FrontAxis", "int", "Integer", "",2
+		P: "FrontAxisSign", "int", "Integer", "",1
+		P: "CoordAxis", "int", "Integer", "",0
+		P: "CoordAxisSign", "int", "Integer", "",1
+		P: "UnitScaleFactor", "double", "Number", "",100
+	}}
+}}
+Objects:  {{
+	Geometry: 100, "Geometry::quad", "Mesh" {{
+		Vertices: *12 {{
+			a: 0,0,0,1,0,0,1,1,0,0,1,0
+		}}
+		PolygonVertexIndex: *4 {{
+			a: 0,1,2,-4
+		}}
+		GeometryVersion: 124
+	}}
+	Model: 200, "Model::quad", "Mesh" {{
+		Version: 232
+		Properties70:  {{
+			P: "Lcl Translation", "Lcl Translation", "", "A",{mx},{my},{mz}
+		}}
+	}}
+	Deformer: 500, "Deformer::skin", "Skin" {{
+		Version: 101
+	}}
+{"".join(objects)}}}
+Connections:  {{
+	C: "OO",200,0
+	C: "OO",100,200
+	C: "OO",500,100
+{"".join(connections)}}}
+"""
+
+
+def test_a_bone_moved_after_binding_moves_its_mesh_once(tmp_path):
+    # Maya's maya_skinned_pivot / maya_transformed_skin files (ufbx's test data): the joints' current pose is
+    # not their bind pose. The mesh sat at the origin at bind time with the bone at (0, 1, 0); the bone now
+    # stands at (2, 1, 0), so the quad is 2 m along +x. ufbx's cluster.geometry_to_world is the bone's current
+    # matrix times geometry-to-bone; read as the bind-time geometry matrix, it put the quad 4 m along +x.
+    link = np.eye(4)
+    link[1, 3] = 1.0
+    path = tmp_path / "moved.fbx"
+    path.write_text(_skinned_quad_fbx((2.0, 1.0, 0.0), link, np.linalg.inv(link)))
+    asset = io.read(path)
+    (skin,) = asset.skins
+    assert np.allclose(skin.geom_bind, np.eye(4), atol=1e-12)
+    assert np.allclose(asset.skeleton.bind_world[0], link, atol=1e-12)
+    (posed,) = skin_asset(asset, clip=None)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    mesh = asset.meshes[0]
+    assert np.allclose(posed[0], quad[mesh.source_vertex] + [2.0, 0.0, 0.0], atol=1e-9)
+    assert asset.metadata["report"] == []
+
+
+def test_a_skinned_mesh_whose_own_node_moved_after_binding_is_reported(tmp_path):
+    # Maya's maya_transformed_skin: the skinned mesh's node is moved (and animated) after binding. Maya draws
+    # that move on top of the skinning; the FBX SDK, glTF and UsdSkel skin the mesh by its joints only, as the
+    # toolkit does, so the difference (here 0.5 m) is reported instead of passing silently.
+    path = tmp_path / "moved-mesh.fbx"
+    path.write_text(_skinned_quad_fbx((0.0, 0.0, 0.0), np.eye(4), np.eye(4), mesh_translation=(0.0, 0.0, 0.5)))
+    asset = io.read(path)
+    (posed,) = skin_asset(asset, clip=None)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    assert np.allclose(posed[0], quad[asset.meshes[0].source_vertex], atol=1e-9)
+    (line,) = asset.metadata["report"]
+    assert "mesh 'quad'" in line and "bind pose at rest" in line and "0.5 m" in line
+
+
+def test_a_joint_added_to_the_skin_after_the_rig_moved_skins_from_its_own_bind_pose(tmp_path):
+    # Two clusters that disagree on where the mesh was at bind time (TransformLink x Transform): "a" bound
+    # the quad at the origin; "b" was added later, its link then 1 m up but its Transform the identity, so
+    # ufbx (and the FBX SDK) skin b's vertices as b_world @ Transform. The model's single geom_bind per mesh
+    # is a's; b's bind matrix has to make up the difference (it was b's TransformLink: b's vertices 1 m low).
+    up = np.eye(4)
+    up[1, 3] = 1.0
+    path = tmp_path / "added.fbx"
+    path.write_text(_quad_fbx([("a", (0.0, 0.0, 0.0), np.eye(4), np.eye(4), [0, 1]),
+                               ("b", (0.0, 1.0, 0.0), up, np.eye(4), [2, 3])]))
+    asset = io.read(path)
+    assert np.allclose(asset.skins[0].geom_bind, np.eye(4), atol=1e-12)
+    (posed,) = skin_asset(asset, clip=None)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    expected = quad + np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0], [0, 1, 0]])  # b's vertices ride 1 m up
+    assert np.allclose(posed[0], expected[asset.meshes[0].source_vertex], atol=1e-9)
+    assert asset.metadata["report"] == []
+
+
+def test_a_joint_two_meshes_bind_at_different_poses_is_reported_and_keeps_the_first(tmp_path):
+    # A second quad ("late") bound to the same bone later, after the bone had moved 1 m up: the model holds one
+    # bind matrix per joint, so the second mesh cannot follow both; the first keeps its pose and it is said.
+    up = np.eye(4)
+    up[1, 3] = 1.0
+    text = _quad_fbx([("a", (0.0, 0.0, 0.0), np.eye(4), np.eye(4), [0, 1, 2, 3])])
+    late = f"""	Geometry: 101, "Geometry::late", "Mesh" {{
+		Vertices: *12 {{
+			a: 0,0,0,1,0,0,1,1,0,0,1,0
+		}}
+		PolygonVertexIndex: *4 {{
+			a: 0,1,2,-4
+		}}
+		GeometryVersion: 124
+	}}
+	Model: 201, "Model::late", "Mesh" {{
+		Version: 232
+	}}
+	Deformer: 501, "Deformer::skin2", "Skin" {{
+		Version: 101
+	}}
+	Deformer: 601, "SubDeformer::late", "Cluster" {{
+		Version: 100
+		Indexes: *4 {{
+			a: 0,1,2,3
+		}}
+		Weights: *4 {{
+			a: 1,1,1,1
+		}}
+		Transform: *16 {{
+			a: {",".join(f"{v:.17g}" for v in np.linalg.inv(up).T.reshape(-1))}
+		}}
+		TransformLink: *16 {{
+			a: {",".join(f"{v:.17g}" for v in up.T.reshape(-1))}
+		}}
+	}}
+"""
+    text = text.replace("}\nConnections:  {\n", late + "}\nConnections:  {\n" + """	C: "OO",201,0
+	C: "OO",101,201
+	C: "OO",501,101
+	C: "OO",601,501
+	C: "OO",400,601
+""")
+    path = tmp_path / "two.fbx"
+    path.write_text(text)
+    asset = io.read(path)
+    assert [m.name for m in asset.meshes] == ["quad", "late"]
+    assert np.allclose(asset.skeleton.bind_world[0], np.eye(4), atol=1e-12)
+    first, _ = skin_asset(asset, clip=None)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    assert np.allclose(first[0], quad[asset.meshes[0].source_vertex], atol=1e-9)
+    (line,) = asset.metadata["report"]
+    assert "mesh 'late'" in line and "joint 'a'" in line and "mesh 'quad'" in line
+
+
+def test_a_static_mesh_under_a_mirroring_node_keeps_its_faces_toward_its_normals(tmp_path):
+    # assimp's cubes_with_mirroring_and_pivot.fbx trait: a node scaled -1 on x. Its points are baked to world
+    # space; each triangle's winding has to be reversed with them, or every face turns its back to its normal
+    # (culled from the front in glTF, lit from behind).
+    text = (FBX / "quad-ascii.fbx").read_text()
+    translation = 'P: "Lcl Translation", "Lcl Translation", "", "A",0,0,50\n'
+    assert translation in text
+    path = tmp_path / "mirrored.fbx"
+    path.write_text(text.replace(translation, translation + '\t\t\tP: "Lcl Scaling", "Lcl Scaling", "", "A",-1,1,1\n'))
+    (mesh,) = io.read(path).meshes
+    assert np.allclose(mesh.points[:, 0].min(), -1.0) and np.allclose(mesh.points[:, 0].max(), 0.0)
+    p, f = mesh.points, mesh.faces
+    facing = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    assert np.allclose(mesh.normals, [0, 1, 0]) and np.all(facing[:, 1] > 0)
+
+
+def test_a_mesh_bound_while_mirrored_keeps_its_skinned_faces_toward_its_normals(tmp_path):
+    # The skinned variant: the quad's node was scaled -1 on x when it was bound (Transform mirrors), so
+    # geom_bind has a negative determinant; the skinned (and glTF, UsdSkel) faces must still face +z with
+    # their normals. The node is at the identity now, which the report notes.
+    path = tmp_path / "bound-mirrored.fbx"
+    path.write_text(_skinned_quad_fbx((0.0, 0.0, 0.0), np.eye(4), np.diag([-1.0, 1.0, 1.0, 1.0])))
+    asset = io.read(path)
+    (mesh,), (skin,) = asset.meshes, asset.skins
+    assert np.linalg.det(skin.geom_bind[:3, :3]) < 0
+    (posed,) = skin_asset(asset, clip=None)
+    p, f = posed[0], mesh.faces
+    facing = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    normals = mesh.normals @ np.linalg.inv(skin.geom_bind[:3, :3])
+    assert np.all(normals[:, 2] > 0) and np.all(facing[:, 2] > 0)
+    assert np.allclose(p[:, 0].min(), -1.0)
+    glb = tmp_path / "bound-mirrored.glb"
+    io.write(asset, glb)
+    back = io.read(glb).meshes[0]
+    q, g = back.points, back.faces
+    assert np.all(np.cross(q[g[:, 1]] - q[g[:, 0]], q[g[:, 2]] - q[g[:, 0]])[:, 2] > 0) and np.all(back.normals[:, 2] > 0)

@@ -380,7 +380,7 @@ class _Reader:
                              "vertices": _array(cluster.vertices, np.int64),
                              "weights": _array(cluster.weights, np.float64),
                              "bind_to_world": _matrix(cluster.bind_to_world),
-                             "geometry_to_world": _matrix(cluster.geometry_to_world)})
+                             "geometry_to_bone": _matrix(cluster.geometry_to_bone)})
         return {"clusters": clusters}
 
     # -- animation ---------------------------------------------------------------------------------
@@ -451,10 +451,7 @@ def _build(rd: _Reader, ufbx) -> Asset:
         rest = np.array([rd.node_to_parent[n] if parents[k] >= 0 else rd.node_to_world[n]
                          for k, n in enumerate(joints)])
         bind = np.array([rd.node_to_world[n] for n in joints])
-        for c in clusters:
-            if c["bone"] is not None:
-                # The link's matrix at bind time (TransformLink), as the FBX SDK's linear skinning uses it.
-                bind[node_to_joint[c["bone"]]] = c["bind_to_world"]
+        _bind_matrices(rd, mesh_data, node_to_joint, bind)
         names = unique_names([rd.names[n] or f"joint_{n}" for n in joints])
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest, bind_world=bind,
                             source_names=[rd.names[n] or f"joint_{n}" for n in joints])
@@ -462,25 +459,37 @@ def _build(rd: _Reader, ufbx) -> Asset:
         if mapped:
             rd.report.append(mapped)
     meshes, skins = [], []
+    deformed: list[tuple[dict, np.ndarray]] = []  # skinned meshes with their bind-time geometry matrix
     for d in mesh_data:
         skin = None
-        points, normals = d["points"], d["normals"]
+        points, normals, faces = d["points"], d["normals"], d["faces"]
         linear = np.eye(3)
         if d["skin"] is not None and skeleton is not None:
             skin = _skin(rd, d, node_to_joint)
+            if skin is not None:
+                deformed.append((d, skin.geom_bind))
+                if np.linalg.det(skin.geom_bind[:3, :3]) < 0:
+                    # Bound while mirrored (a negative scale on the mesh's node at bind time): skinning takes
+                    # the points through geom_bind, which turns every triangle over; reverse the winding so
+                    # the skinned faces keep facing where their normals point.
+                    faces = faces[:, ::-1]
         if skin is None:
             m = rd.geometry_to_world[d["node"]]
             linear = m[:3, :3]
             points = points @ m[:3, :3].T + m[:3, 3]
             if normals is not None:
                 normals = unit_normals(normals @ np.linalg.inv(m[:3, :3]))
+            if np.linalg.det(linear) < 0:
+                # A mirroring node (a negative scale): its baked points turn every triangle over, so the
+                # winding is reversed to keep the front faces where the normals point.
+                faces = faces[:, ::-1]
             skin = _rigid_skin(rd, d["node"], node_to_joint, skeleton, points.shape[0])
         if normals is None:
-            normals = vertex_normals(points, d["faces"])
+            normals = vertex_normals(points, faces)
         shapes = tuple(BlendShape(name=b["name"], indices=b["indices"], offsets=b["offsets"] @ linear.T,
                                   inbetweens=tuple(Inbetween(w, o @ linear.T) for w, o in b["inbetweens"]),
                                   default_weight=b["default_weight"]) for b in d["blend_shapes"])
-        meshes.append(Mesh(name=d["name"], points=points, faces=d["faces"], normals=normals, uvs=d["uvs"],
+        meshes.append(Mesh(name=d["name"], points=points, faces=faces, normals=normals, uvs=d["uvs"],
                            blend_shapes=shapes,
                            face_materials=d["face_materials"], materials=tuple(d["materials"]),
                            source_vertex=d["source_vertex"]))
@@ -500,8 +509,19 @@ def _build(rd: _Reader, ufbx) -> Asset:
                     chain.append(p)
                     p = int(rd.parent[p])
                 ancestors[k] = chain[::-1]  # top first
-        extra = sorted({p for chain in ancestors.values() for p in chain})
+        # And each skinned mesh's node with its ancestors, to report a node that leaves its bind pose.
+        mesh_chains = {}
+        for d, _ in deformed:
+            chain, p = [], d["node"]
+            while p >= 0:
+                chain.append(p)
+                p = int(rd.parent[p])
+            mesh_chains[d["node"]] = chain[::-1]
+        extra = sorted({p for chain in ancestors.values() for p in chain}
+                       | {p for chain in mesh_chains.values() for p in chain} - set(joints))
         evaluated = list(joints) + extra
+        moved = {d["node"]: _bind_offset(d, geom, rd.geometry_to_world[d["node"]][None]) for d, geom in deformed}
+        moved_in = {d["node"]: "at rest" for d, _ in deformed}
         channels: dict[str, Any] = {}
         for d in mesh_data:
             for b in d["blend_shapes"]:
@@ -516,12 +536,27 @@ def _build(rd: _Reader, ufbx) -> Asset:
                 for p in chain:
                     world = world @ local[:, column[p]]
                 mats[:, k] = world @ mats[:, k]
+            for d, geom in deformed:
+                node = d["node"]
+                world = np.broadcast_to(np.eye(4), (times.size, 4, 4))
+                for p in mesh_chains[node]:
+                    world = world @ local[:, column[p]]
+                # The node's geometry transform (baked into the vertices, so usually the identity) after it.
+                to_node = invert_affine(rd.node_to_world[node]) @ rd.geometry_to_world[node]
+                offset = _bind_offset(d, geom, world @ to_node)
+                if offset > moved[node]:
+                    moved[node], moved_in[node] = offset, f"in clip {name!r}"
             t, r, s = decompose_trs(mats)
             shape_names, shape_weights = _blend_weights(ufbx, anim, channels, times)
             animations.append(Animation(name=name, fps=fps, times=times - times[0],
                                         rotations=make_sign_continuous(r, axis=0), translations=t, scales=s,
                                         blend_shape_names=shape_names, blend_shape_weights=shape_weights,
                                         metadata={"start": float(times[0])}))
+        for d, _ in deformed:
+            if moved[d["node"]] > 1e-6:
+                rd.warn(f"{d['where']}: its node leaves its bind pose {moved_in[d['node']]} (up to "
+                        f"{moved[d['node']]:.3g} m at a corner of the mesh); the skinned mesh follows its joints "
+                        f"only, as the FBX SDK, glTF and UsdSkel skin it (Maya draws the node's move on top)")
     elif stacks:
         rd.warn(f"{len(stacks)} animation stacks, but no skeleton to carry them; dropped")
     if len(animations) > 1:
@@ -585,7 +620,59 @@ def _skin(rd: _Reader, d: dict, node_to_joint: dict[int, int]) -> Skin | None:
             raise ReadError(message, path=rd.path, where=d["where"])
         rd.warn(f"{d['where']}: {message}; normalized")
     skin = compact_influences(Skin(joint_indices=joint_idx, weights=weights), normalize=True)
-    return Skin(joint_indices=skin.joint_indices, weights=skin.weights, geom_bind=clusters[0]["geometry_to_world"])
+    return Skin(joint_indices=skin.joint_indices, weights=skin.weights, geom_bind=_geom_bind(clusters[0]))
+
+
+def _bind_matrices(rd: _Reader, mesh_data: list[dict], node_to_joint: dict[int, int], bind: np.ndarray) -> None:
+    """Each skin cluster's joint bind matrix into ``bind`` (J, 4, 4), in place.
+
+    ufbx (like the FBX SDK) skins a vertex with ``bone_world @ geometry_to_bone`` per cluster; the model
+    skins with ``joint_world @ inv(bind_world) @ geom_bind`` with one ``geom_bind`` per mesh (its first
+    cluster's, :func:`_geom_bind`). A cluster whose link matrix at bind time (``TransformLink``) and
+    ``Transform`` agree on where the mesh was (every cluster of a mesh bound in one go) gives its link
+    matrix; one that does not (a joint added to the skin after the rig moved) gets the bind matrix that
+    skins like ufbx, ``geom_bind @ inv(geometry_to_bone)``, instead of being skinned from the wrong place.
+    A joint that two meshes bind at different poses keeps the first mesh's, with a report line.
+    """
+    owner: dict[int, str] = {}
+    for d in mesh_data:
+        clusters = [c for c in (d["skin"] or {}).get("clusters", []) if c["bone"] is not None]
+        if not clusters:
+            continue
+        geom = _geom_bind(clusters[0])
+        for c in clusters:
+            matrix = c["bind_to_world"]
+            if not np.allclose(matrix @ c["geometry_to_bone"], geom, rtol=0.0, atol=1e-6):
+                matrix = geom @ invert_affine(c["geometry_to_bone"])
+            k = node_to_joint[c["bone"]]
+            if k in owner and not np.allclose(bind[k], matrix, rtol=0.0, atol=1e-5):
+                rd.warn(f"{d['where']}: joint {rd.names[c['bone']]!r} was bound to it at another pose than to "
+                        f"{owner[k]}; its skinning uses the pose of {owner[k]}")
+                continue
+            bind[k] = matrix
+            owner.setdefault(k, d["where"])
+
+
+def _bind_offset(d: dict, geom_bind: np.ndarray, geometry_to_world: np.ndarray) -> float:
+    """How far (meters) the corners of a mesh's box move between its bind-time geometry matrix ``geom_bind``
+    (4x4) and ``geometry_to_world`` (shape (F, 4, 4), the node's matrices at rest or at a clip's frames)."""
+    points = d["points"]
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    corners = np.stack(np.meshgrid(*zip(lo, hi), indexing="ij"), axis=-1).reshape(-1, 3)
+    corners = np.concatenate([corners, np.ones((8, 1))], axis=1)
+    moved = np.einsum("fij,cj->fci", geometry_to_world - geom_bind, corners)[..., :3]
+    return float(np.linalg.norm(moved, axis=-1).max(initial=0.0))
+
+
+def _geom_bind(cluster: dict) -> np.ndarray:
+    """The skinned geometry's world matrix at bind time, 4x4: the cluster's link matrix at bind time
+    (``TransformLink``) times its geometry-to-bone matrix (``Transform`` with the geometric transform).
+
+    Not ufbx's ``cluster.geometry_to_world``: that is the bone's *current* world matrix times
+    geometry-to-bone, which equals the bind-time matrix only when the file's rest pose is its bind pose
+    (a Maya joint moved after binding put the mesh off by that move twice).
+    """
+    return cluster["bind_to_world"] @ cluster["geometry_to_bone"]
 
 
 def _rigid_skin(rd: _Reader, node: int, node_to_joint: dict[int, int], skeleton: Skeleton | None,
