@@ -249,3 +249,38 @@ def test_cubicspline_tangents_are_not_taken_for_rotations(small, tmp_path):
     assert result.error is None and "ANIM_QUAT_NOT_UNIT" not in [f.code for f in result.findings]
     bad = validate_file(_cubic_rotations(small, tmp_path / "bad.glb", bad_value=True))
     assert "ANIM_QUAT_NOT_UNIT" in [f.code for f in bad.findings if f.severity == "error"]
+
+
+def test_a_leaf_joint_reaches_as_far_as_the_vertices_it_carries():
+    """A head joint with no child above a short neck (CesiumMan's: 0.05 m) carries a crown 0.34 m away:
+    a leaf's bone counts as long as its vertices' median reach, not only its parent's, so that is no
+    SKIN_FAR_JOINT; a vertex far from both is still one."""
+    from toolkit.model import Mesh, Skeleton, Skin
+    from toolkit.ops.validate import validate_asset
+
+    heights = [0.0, 1.0, 1.5, 1.55]   # hip, chest, neck, head (a leaf)
+    rest = np.tile(np.eye(4), (4, 1, 1))
+    rest[:, 1, 3] = np.diff(heights, prepend=0.0)
+    skeleton = Skeleton(names=("hip", "chest", "neck", "head"), parents=np.array([-1, 0, 1, 2]), rest_local=rest)
+    rng = np.random.default_rng(7)
+    ball = rng.normal(size=(400, 3))
+    ball = 0.17 * ball / np.linalg.norm(ball, axis=1, keepdims=True) + [0.0, 1.72, 0.0]   # crown at 1.89 m
+    body = np.column_stack([0.1 * rng.normal(size=200), rng.uniform(0.0, 1.4, 200), 0.1 * rng.normal(size=200)])
+    points = np.vstack([ball, body])
+    joints = np.zeros((600, 1), dtype=np.int64)
+    joints[:400] = 3
+    joints[400:, 0] = np.where(body[:, 1] > 0.5, 1, 0)
+    mesh = Mesh(name="figure", points=points, faces=np.array([[0, 1, 2]]))
+
+    def far(joint_indices: np.ndarray) -> set[int]:
+        asset = Asset(skeleton=skeleton, meshes=(mesh,), skins=(Skin(joint_indices=joint_indices,
+                                                                       weights=np.ones((600, 1))),))
+        found = {f.code: f for f in validate_asset(asset).findings}
+        return set(found["SKIN_FAR_JOINT"].indices) if "SKIN_FAR_JOINT" in found else set()
+
+    assert np.linalg.norm(ball - [0.0, 1.55, 0.0], axis=1).max() > 3 * 0.05 + 0.15   # beyond the parent's rule
+    assert far(joints) == set()
+    wrong = joints.copy()
+    low = 400 + int(np.argmin(body[:, 1]))   # a vertex near the floor, put on the head
+    wrong[low] = 3
+    assert far(wrong) == {low}

@@ -252,6 +252,29 @@ def bone_segments(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
     return heads, tails
 
 
+def _leaf_reach(skeleton: Skeleton, bound: np.ndarray, heads: np.ndarray, idx: np.ndarray, w: np.ndarray,
+                lengths: np.ndarray) -> dict[int, float]:
+    """Per joint without a bone (zero length), the median distance (m) from it of the vertices whose
+    largest weight, at least 0.5, is its own; joints that carry no vertex so are left out."""
+    from .arrays import median
+
+    if not len(w):
+        return {}
+    top = np.argmax(w, axis=1)
+    rows = np.arange(len(w))
+    carried = idx[rows, top]
+    mine = (w[rows, top] >= 0.5) & (lengths[carried] < 1e-9)
+    if not np.any(mine):
+        return {}
+    joints, vertices = carried[mine], np.nonzero(mine)[0]
+    reach = np.linalg.norm(bound[vertices] - heads[joints], axis=1)
+    order = np.argsort(joints, kind="stable")
+    ordered = joints[order]
+    starts = np.flatnonzero(np.diff(ordered)) + 1
+    found = ordered[np.concatenate([[0], starts])]
+    return {int(j): median(part) for j, part in zip(found, np.split(reach[order], starts))}
+
+
 def validate_spatial(skeleton: Skeleton, mesh: Mesh, skin: Skin, *, location: str = "") -> list[Finding]:
     """Vertices weighted to joints far from them, and left/right asymmetry on a symmetric figure."""
     from ..canonical import mirror_name
@@ -262,11 +285,14 @@ def validate_spatial(skeleton: Skeleton, mesh: Mesh, skin: Skin, *, location: st
     bound = mesh.points @ skin.geom_bind[:3, :3].T + skin.geom_bind[:3, 3]
     heads, tails = bone_segments(skeleton)
     lengths = np.linalg.norm(tails - heads, axis=1)
-    # A leaf with no known tail: its bone is as long as its parent's, in an unknown direction.
+    # A leaf with no known tail: its bone is as long as its parent's, in an unknown direction, or as the
+    # median reach of the vertices it carries most, where that is longer (a head above a short neck:
+    # CesiumMan's crown is 0.34 m from its head joint, on a 0.05 m neck).
+    leaf_reach = _leaf_reach(skeleton, bound, heads, idx, w, lengths)
     for j in range(skeleton.joint_count):
         p = skeleton.parents[j]
         if lengths[j] < 1e-9 and p >= 0:
-            lengths[j] = lengths[p]
+            lengths[j] = max(lengths[p], leaf_reach.get(j, 0.0))
     distance = _segment_distance(bound[:, None, :], heads[idx], tails[idx])
     # Joints with no measurable bone (zero length all the way up) are not judged.
     limit = np.where(lengths[idx] > 1e-9, FAR_BONE_LENGTHS * lengths[idx] + FAR_FLOOR, np.inf)
