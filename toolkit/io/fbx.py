@@ -657,6 +657,8 @@ def _bind_offset(d: dict, geom_bind: np.ndarray, geometry_to_world: np.ndarray) 
     """How far (meters) the corners of a mesh's box move between its bind-time geometry matrix ``geom_bind``
     (4x4) and ``geometry_to_world`` (shape (F, 4, 4), the node's matrices at rest or at a clip's frames)."""
     points = d["points"]
+    if not len(points):
+        return 0.0
     lo, hi = points.min(axis=0), points.max(axis=0)
     corners = np.stack(np.meshgrid(*zip(lo, hi), indexing="ij"), axis=-1).reshape(-1, 3)
     corners = np.concatenate([corners, np.ones((8, 1))], axis=1)
