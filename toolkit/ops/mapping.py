@@ -252,7 +252,15 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
     arms_found = hanging[:2]
     notes: list[str] = []
     # Facing: toes point forward; else the names' sides; else +Z.
+    # The body's side axis from the tops of the legs (the hip joints), not the feet: in a stride
+    # (a walk's or run's frame used as the rest) the feet lie apart along the facing, not across it.
     lateral = _horizontal(pos[foot_a] - pos[foot_b])
+    leg_a, leg_b = tree.path(legs_top, foot_a), tree.path(legs_top, foot_b)
+    for a, b in zip(leg_a[1:], leg_b[1:]):
+        across = _horizontal(pos[a] - pos[b])
+        if np.linalg.norm(across) > 0.05 * leg_length:
+            lateral = across
+            break
     if np.linalg.norm(lateral) < 1e-9:
         lateral = _horizontal(pos[arms_found[0][3]].mean(axis=0) - pos[arms_found[1][3]].mean(axis=0))
     if np.linalg.norm(lateral) < 1e-9:
@@ -260,12 +268,18 @@ def _find_structure(tree: _Tree, proposals: list[dict[str, list[str]]]) -> _Stru
     lateral /= np.linalg.norm(lateral)
     forward = np.cross(lateral, [0.0, 1.0, 0.0])  # a unit horizontal vector perpendicular to the legs
     toe_reach = 0.0
+    foot_reach = 0.0  # along each leg's last bone (ankle to toe): forward however the knee bends
     for foot in (foot_a, foot_b):
         chain = tree.path(legs_top, foot)
         knee_level = pos[chain[0], 1] - 0.5 * (pos[chain[0], 1] - pos[foot, 1])
         upper = [j for j in chain if pos[j, 1] >= knee_level] or chain[:1]
         toe_reach += float(np.dot(pos[foot] - pos[upper[-1]], forward))
-    if abs(toe_reach) > 0.06 * leg_length:
+        if len(chain) >= 4:  # thigh, knee, ankle, toe at least: the last bone is the foot's
+            foot_reach += float(np.dot(pos[chain[-1]] - pos[chain[-2]], forward))
+    if abs(foot_reach) > 0.02 * leg_length:
+        # A frame of a clip used as the rest (a stride, knees bent) can have its toes behind the knees.
+        facing_sign, facing = np.sign(foot_reach), "toes"
+    elif abs(toe_reach) > 0.06 * leg_length:
         facing_sign, facing = np.sign(toe_reach), "toes"
     else:
         vote = 0.0

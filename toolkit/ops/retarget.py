@@ -32,7 +32,7 @@ from ..transforms import (decompose_trs, rotation_between, matrix_to_quat, make_
                           quat_to_matrix)
 from .arrays import median, percentile
 from .compensate import clip_has_root_height
-from .fk import forward_kinematics
+from .fk import forward_kinematics, local_matrices
 from .mapping import JointMapping, check_mapping, map_skeleton, restrict, with_source_names
 from .resample import resample
 
@@ -61,6 +61,26 @@ def _leg_length(skeleton: Skeleton, names: dict[str, int]) -> float | None:
     if PELVIS_JOINT not in names or not feet:
         return None
     length = float(pos[names[PELVIS_JOINT], 1] - pos[feet, 1].mean())
+    return length if length > 1e-9 else None
+
+
+def _ancestors(skeleton: Skeleton, joint: int) -> set[int]:
+    """The joints above ``joint`` (its parent, the parent's parent, ... the root)."""
+    found, p = set(), int(skeleton.parents[joint])
+    while p >= 0:
+        found.add(p)
+        p = int(skeleton.parents[p])
+    return found
+
+
+def _leg_chain(skeleton: Skeleton, names: dict[str, int]) -> float | None:
+    """Mean thigh-to-ankle length along the bones (thigh to knee plus knee to ankle), of the legs mapped."""
+    pos = skeleton.rest_positions()
+    sides = [(names[f"{c}Thigh"], names[f"{c}Shin"], names[f"{c}Foot"]) for c in "lr"
+             if all(f"{c}{part}" in names for part in ("Thigh", "Shin", "Foot"))]
+    if not sides:
+        return None
+    length = float(np.mean([np.linalg.norm(pos[k] - pos[t]) + np.linalg.norm(pos[a] - pos[k]) for t, k, a in sides]))
     return length if length > 1e-9 else None
 
 
@@ -137,7 +157,11 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
             s = to_source[name]
             delta = src_world[:, s, :3, :3] @ np.swapaxes(src_rest_world[s, :3, :3], -1, -2)
             correction = np.eye(3)
-            child = next((k for k in target.children(j) if target.names[k] in to_source
+            # A joint above the pelvis (BODY) has no bone to aim: its "bone" to the pelvis is an
+            # offset that points up from a root on the floor and down from one at the chest
+            # (PHF's BODY), so aiming it would turn the whole figure over.
+            above_pelvis = PELVIS_JOINT in tgt_index and j in _ancestors(target, tgt_index[PELVIS_JOINT])
+            child = None if above_pelvis else next((k for k in target.children(j) if target.names[k] in to_source
                           and np.linalg.norm(tgt_rest_pos[k] - tgt_rest_pos[j]) > 1e-9
                           and np.linalg.norm(src_rest_pos[to_source[target.names[k]]] - src_rest_pos[s]) > 1e-9),
                          None)
@@ -145,7 +169,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
                 d_tgt = tgt_rest_pos[child] - tgt_rest_pos[j]
                 d_src = src_rest_pos[to_source[target.names[child]]] - src_rest_pos[s]
                 correction = rotation_between(d_tgt, d_src)
-            else:
+            elif not above_pelvis:
                 # No mapped child to aim by: a joint with one bone on both sides, neither end mapped
                 # (a foot whose toe the mapping left open) aims that bone; without this the foot
                 # turns by the source's rotation from ITS rest, toes up where the source's toes
@@ -179,6 +203,13 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
         tgt_legs = _leg_length(target, tgt_index)
         if src_legs and tgt_legs:
             scale = tgt_legs / src_legs
+        if source.metadata.get("rest_from_frame") is not None:
+            # A rest taken from the clip (stand_up) may bend its knees or lift a foot: the ratio of
+            # thigh-to-ankle bone lengths, which no pose changes.
+            src_chain = _leg_chain(source, {t: src_index[src_names[t]] for t in src_names})
+            tgt_chain = _leg_chain(target, tgt_index)
+            if src_chain and tgt_chain:
+                scale = tgt_chain / src_chain
         pelvis = tgt_index[PELVIS_JOINT]
         root = src_world[:, s, :3, 3]
         position = np.empty((frames, 3))
@@ -197,9 +228,16 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
             position[:, [0, 2]] = tgt_rest_pos[pelvis, [0, 2]] + scale * (root[:, [0, 2]] - root[0, [0, 2]])
             position[:, 1] = tgt_ankle + scale * (root[:, 1] - floor)
         parent = target.parents[pelvis]
-        if parent >= 0:  # world position into the pelvis parent's frame (the parent is not animated)
-            parent_world = tgt_rest_world[parent]
-            position = (position - parent_world[:3, 3]) @ parent_world[:3, :3]
+        if parent >= 0:
+            # World position into the pelvis parent's frame as it turns (a mapped root, BODY, turns
+            # with the source's root joint; its translations stay at rest).
+            chain = [parent]
+            while target.parents[chain[-1]] >= 0:
+                chain.append(target.parents[chain[-1]])
+            origin = np.broadcast_to(tgt_rest_pos[chain[-1]], (frames, 3))
+            for a, b in zip(chain[::-1], chain[-2::-1]):
+                origin = origin + np.einsum("fab,b->fa", world_rot[:, a], rest_t[b])
+            position = np.einsum("fba,fb->fa", world_rot[:, parent], position - origin)
         translations[:, pelvis] = position
     animation = Animation(name=clip.name, fps=clip.fps, times=clip.times, rotations=rotations,
                           translations=translations, scales=np.broadcast_to(rest_s, (frames, target.joint_count, 3)),
@@ -258,6 +296,30 @@ def turn_rig(skeleton: Skeleton, clip: Animation, turn: np.ndarray) -> tuple[Ske
     return turned, replace(clip, rotations=rotations, translations=translations)
 
 
+def pose_as_rest(skeleton: Skeleton, clip: Animation, frame: int) -> Skeleton:
+    """``skeleton`` with frame ``frame`` of ``clip`` as its rest pose (local transforms, file units).
+
+    Stored world bone ends (``metadata["tails"]``) and the bind pose move with their joints, and
+    ``metadata["rest_from_frame"]`` records the frame. The clip's own transforms are absolute, so
+    it plays the same on the re-rested skeleton.
+    """
+    local = local_matrices(clip)[frame]
+    posed = Skeleton(names=skeleton.names, parents=skeleton.parents, rest_local=local)
+    moves = posed.rest_world() @ np.linalg.inv(skeleton.rest_world())  # old rest world -> new, per joint
+    metadata = dict(skeleton.metadata)
+    if metadata.get("tails") is not None:  # world bone ends
+        tails = np.asarray(metadata["tails"], dtype=float)
+        metadata["tails"] = np.einsum("jab,jb->ja", moves[:, :3, :3], tails) + moves[:, :3, 3]
+    metadata["rest_from_frame"] = int(frame)
+    bind = None if skeleton.bind_world is None else moves @ skeleton.bind_world
+    return Skeleton(names=skeleton.names, parents=skeleton.parents, rest_local=local, bind_world=bind,
+                    source_names=skeleton.source_names, metadata=metadata)
+
+
+#: Where in a clip :func:`stand_up` looks for a pose standing as a human, as fractions of its length.
+POSE_SAMPLES = (0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
+
+
 def stand_up(skeleton: Skeleton, clip: Animation, overrides: dict[str, str | None] | None = None
              ) -> tuple[Skeleton, Animation, JointMapping, str | None]:
     """The rig standing +Y up, and its joint mapping: a rig the mapping does not see as a standing
@@ -266,10 +328,48 @@ def stand_up(skeleton: Skeleton, clip: Animation, overrides: dict[str, str | Non
     +Y up (a rest pose lying down that every frame's root rotation stands up: the rig is kept as
     it is, with the turned rig's mapping). Returns the up axis turned from (``None`` when the rig
     is not turned).
+
+    A rest pose that is no human shape at all, every bone along its joint's local X (LaFAN1's and
+    Bandai-Namco's files: at zero rotations the legs, spine and arms lie on one line), is replaced
+    by a frame of the clip (:data:`POSE_SAMPLES`) that stands +Y up as a human
+    (:func:`pose_as_rest`): the mapping then sees the body. Of the frames, the one whose mapping
+    has the fewest warnings, the straightest legs on ties; without a warning it is kept before any
+    turn is tried (such a line can pass for a human turned from another axis, with limbs swapped
+    for the spine). Otherwise a turn without warnings wins; else, when names alone map every limb
+    (a running stride, a foot behind its knee, turns the facing the mapping reads), the names map
+    the joints on the straightest pose; else the candidate with fewer warnings.
     """
     found = map_skeleton(skeleton, overrides)
     if found.structural:
         return skeleton, clip, found, None
+    frames = clip.rotations.shape[0]
+    poses = [pose_as_rest(skeleton, clip, f)
+             for f in dict.fromkeys(min(int(f * frames), frames - 1) for f in POSE_SAMPLES)]
+
+    def legs(posed: Skeleton, mapping: JointMapping) -> float:
+        """Pelvis height above the ankles in ``posed`` (the straighter the stance, the longer)."""
+        return _leg_length(posed, {t: posed.names.index(s) for s, t in mapping.mapping.items()}) or 0.0
+
+    tried = [(posed, map_skeleton(posed, overrides)) for posed in poses]
+    standing = [(len(m.warnings), -legs(p, m), k) for k, (p, m) in enumerate(tried) if m.structural]
+    best_posed = tried[min(standing)[2]] if standing else None
+    if best_posed is not None and not best_posed[1].warnings:
+        return best_posed[0], clip, best_posed[1], None
+    turned_up = _turned_upright(skeleton, clip, overrides)
+    if turned_up is not None and not turned_up[2].warnings:
+        return turned_up
+    if best_posed is not None and not found.unmapped_chains:
+        # A pose in motion (a running stride: a foot behind its knee turns the facing) can
+        # contradict names that map every limb: the names, on the straightest pose.
+        return max(poses, key=lambda p: legs(p, found)), clip, found, None
+    if best_posed is not None and (turned_up is None or len(best_posed[1].warnings) <= len(turned_up[2].warnings)):
+        return best_posed[0], clip, best_posed[1], None
+    return turned_up if turned_up is not None else (skeleton, clip, found, None)
+
+
+def _turned_upright(skeleton: Skeleton, clip: Animation, overrides: dict[str, str | None] | None
+                    ) -> tuple[Skeleton, Animation, JointMapping, str | None] | None:
+    """:func:`stand_up`'s turns: the first axis the rig stands along as a human, or ``None``."""
     for axis, turn in UPRIGHT_TURNS.items():
         turned, moved = turn_rig(skeleton, clip, turn)
         upright = map_skeleton(turned, overrides)
@@ -284,7 +384,7 @@ def stand_up(skeleton: Skeleton, clip: Animation, overrides: dict[str, str | Non
             if np.mean(standing) > 0.5:
                 return skeleton, clip, upright, None
         return turned, moved, upright, axis
-    return skeleton, clip, found, None
+    return None
 
 
 def retarget_motion(source: Asset, target: Skeleton, *, fps: float, clip: str | None = None,
@@ -301,9 +401,14 @@ def retarget_motion(source: Asset, target: Skeleton, *, fps: float, clip: str | 
     rig, chosen = motion_clip(source, clip, path=path)
     rig, chosen, found, turned_from = stand_up(rig, chosen, overrides)
     check_mapping(found, strict=strict, where=None if path is None else str(path))
-    baked, report = retarget(rig, chosen, target, mapping=restrict(found, target.names))
+    # A rest taken from the clip (stand_up) stands wherever that frame was: the pelvis height is
+    # measured above the clip's own ground instead.
+    posed = rig.metadata.get("rest_from_frame") is not None
+    baked, report = retarget(rig, chosen, target, mapping=restrict(found, target.names),
+                             root_from_rest=False if posed else None)
     baked = resample(baked, fps)
     summary = {"mapping": {"scheme": found.scheme, "structural": found.structural, "warnings": found.warnings,
-                           "unmapped_chains": list(found.unmapped_chains), "up_axis": turned_from or "+Y"},
+                           "unmapped_chains": list(found.unmapped_chains), "up_axis": turned_from or "+Y",
+                           "rest_from_frame": rig.metadata.get("rest_from_frame")},
                "retarget": {**report.as_dict(), "warnings": list(found.warnings)}}
     return replace(baked, name=chosen.name), summary, clip_has_root_height(rig, chosen)
