@@ -9,8 +9,9 @@ one rig and the abdomen in another. So the mapping is decided in three steps:
    where legs and spine meet; the arms are the two longest subtrees hanging
    from the spine (out or hanging down), each ending at the joint farthest
    along its bones; the hand is where the fingers branch.
-2. **Geometry** (rest pose): left and right by side of the body (the facing
-   is taken from the toes, else from the names, else +Z); along each chain
+2. **Geometry** (rest pose): left and right by side of the body (its side axis
+   between the hip joints; the facing taken from the toes, ankle to toe, else
+   from the names, else +Z); along each chain
    the joints are labeled by position: the elbow lies about halfway between
    shoulder and wrist (the forearm is 0.47 of the shoulder-wrist distance on
    the canonical skeleton), the knee halfway between hip and ankle, the
