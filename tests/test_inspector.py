@@ -146,3 +146,22 @@ def test_interactive_slider_and_joint_picker_callbacks(wave):
         assert len(plotter.widgets.slider_widgets) == 1
     finally:
         plotter.close()
+
+
+def test_without_a_time_the_clip_start_is_shown_not_the_rest_pose():
+    """``inspect --motion X --screenshot`` (no --time) rendered the figure's rest pose: a LaFAN1 or
+    Bandai-Namco clip on PHF looked like a T-pose. ``plot``'s documented default is the clip's start."""
+    from dataclasses import replace
+
+    rest = io.read(FIXTURES / "humanoid-wave.glb")
+    clip = rest.animations[0]
+    start = float(clip.times[60])  # a clip that starts with the arm raised
+    raised = replace(rest, animations=(replace(clip, times=clip.times[60:] - clip.times[60] + start,
+                                               rotations=clip.rotations[60:], translations=clip.translations[60:],
+                                               scales=clip.scales[60:],
+                                               blend_shape_weights=clip.blend_shape_weights[60:]),))
+    ins = Inspector(raised)
+    default = ins.image(window_size=SIZE)
+    assert np.array_equal(default, ins.image(start, window_size=SIZE))
+    shown_rest = Inspector(replace(raised, animations=())).image(window_size=SIZE)
+    assert not np.array_equal(default, shown_rest)

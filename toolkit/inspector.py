@@ -194,6 +194,8 @@ class Inspector:
         pv = _pyvista()
         if camera not in CAMERAS:
             raise UsageError(f"unknown camera {camera!r}; choose one of {', '.join(CAMERAS)}")
+        if time is None and self.clip is not None:
+            time = float(self.clip.times[0])  # the clip's start, as documented (it showed the rest pose)
         if off_screen is None:
             off_screen = bool(pv.OFF_SCREEN) or not has_display()
         p = plotter or pv.Plotter(off_screen=off_screen, window_size=list(window_size))
