@@ -1601,7 +1601,13 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     points = _static_value(points_attr)
     counts = _static_value(usd_mesh.GetFaceVertexCountsAttr())
     indices = _static_value(usd_mesh.GetFaceVertexIndicesAttr())
-    if points is None or counts is None or indices is None or len(points) == 0:
+    if points is None or counts is None or indices is None or _length(points) <= 0:
+        return None
+    vectors = _vec3_array(points)
+    if vectors is None:
+        # OpenUSD hands back whatever type was authored (int[] or one point3f, say); no renderer draws that.
+        log.warning("%s: mesh %s: points are %s, not an array of 3-vectors (point3f[]); the mesh is skipped",
+                    path, where, _authored_type(points_attr))
         return None
     if points_attr.GetNumTimeSamples() > 1:
         # A point cache (what UsdSkel.BakeSkinning leaves, Alembic-style exports): the model has no
@@ -1610,7 +1616,7 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
                     "(%s) and the point animation is not kept", path, prim.GetName(),
                     points_attr.GetNumTimeSamples(),
                     "the default value" if points_attr.Get() is not None else "the earliest sample")
-    points = np.array(points, dtype=np.float64)
+    points = vectors
     indices = np.array(indices, dtype=np.int64)
     if indices.size and (indices.min() < 0 or indices.max() >= points.shape[0]):
         raise ReadError("faceVertexIndices reach past the points", path=path, where=where)
@@ -1626,11 +1632,14 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     primvars = UsdGeom.PrimvarsAPI(usd_mesh)
     normals_pv = primvars.GetPrimvar("normals")
     if normals_pv and normals_pv.HasAuthoredValue():
-        values, interp = np.array(normals_pv.ComputeFlattened(), dtype=np.float64), normals_pv.GetInterpolation()
+        normals_attr, raw, interp = normals_pv.GetAttr(), normals_pv.ComputeFlattened(), normals_pv.GetInterpolation()
     else:
-        raw = usd_mesh.GetNormalsAttr().Get()
-        values = None if raw is None else np.array(raw, dtype=np.float64)
-        interp = usd_mesh.GetNormalsInterpolation()
+        normals_attr = usd_mesh.GetNormalsAttr()
+        raw, interp = normals_attr.Get(), usd_mesh.GetNormalsInterpolation()
+    values = None if raw is None else _vec3_array(raw)
+    if raw is not None and values is None and _length(raw) != 0:
+        log.warning("%s: mesh %s: normals are %s, not an array of 3-vectors (normal3f[]); they are not read "
+                    "(recomputed from the faces)", path, where, _authored_type(normals_attr))
     if values is not None and values.size:
         _assign(values, interp, "normals", vertex_attrs, corner_attrs, points.shape[0], indices.size, polygon,
                 corners)
@@ -1685,6 +1694,26 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     return Mesh(name=prim.GetName(), points=points, faces=faces, normals=normals, uvs=attrs_out.get("uvs"),
                 face_groups=face_groups, group_names=group_names, face_materials=face_materials,
                 materials=materials, source_vertex=source_vertex)
+
+
+def _vec3_array(value: Any) -> np.ndarray | None:
+    """An authored array of 3-vectors (any role or precision: point3f[], color3d[], ...) as float64, shape
+    (N, 3); ``None`` for anything else (a scalar, int[] or double[] values, a wrong-typed attribute)."""
+    try:
+        out = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    return out if out.ndim == 2 and out.shape[1] == 3 else None
+
+
+def _authored_type(attr) -> str:
+    """The type an attribute was authored with, as the layer spells it (``int[]``, ``point3f``)."""
+    if not attr:
+        return "unknown"
+    for spec in attr.GetPropertyStack():  # the composed type name is the schema's, whatever was authored
+        if getattr(spec, "typeName", None):
+            return str(spec.typeName)
+    return str(attr.GetTypeName())
 
 
 def _static_value(attr) -> Any:

@@ -1,0 +1,68 @@
+"""UsdGeom traits seen in the USD Working Group's test assets (usd-wg/assets ``test_assets``): attributes
+authored with the wrong type, ... Each stage is a small layer written here, checked against what OpenUSD
+itself computes for it."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from toolkit import io
+
+CUBE_TOPOLOGY = '''
+        int[] faceVertexCounts = [4, 4, 4, 4, 4, 4]
+        int[] faceVertexIndices = [0, 1, 3, 2, 2, 3, 5, 4, 4, 5, 7, 6, 6, 7, 1, 0, 1, 7, 5, 3, 6, 0, 2, 4]
+'''
+CUBE_POINTS = ('[(-0.5, -0.5, 0.5), (0.5, -0.5, 0.5), (-0.5, 0.5, 0.5), (0.5, 0.5, 0.5), (-0.5, 0.5, -0.5), '
+               '(0.5, 0.5, -0.5), (-0.5, -0.5, -0.5), (0.5, -0.5, -0.5)]')
+
+
+def _layer(tmp_path: Path, body: str, *, name: str = "stage.usda", header: str = 'metersPerUnit = 1\n    upAxis = "Y"') -> Path:
+    path = tmp_path / name
+    path.write_text(f'#usda 1.0\n(\n    {header}\n)\n\ndef Xform "World"\n{{\n{body}\n}}\n')
+    return path
+
+
+def _mesh(name: str, extra: str, *, points: str = f"point3f[] points = {CUBE_POINTS}", x: float = 0) -> str:
+    return f'''
+    def Mesh "{name}"
+    {{{CUBE_TOPOLOGY}        {points}
+        {extra}
+        double3 xformOp:translate = ({x}, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }}
+'''
+
+
+def test_points_of_a_wrong_type_skip_that_mesh_with_a_warning(tmp_path, caplog):
+    # pointsTypes.usda: int[], double[] and single point3f "points" used to fail the whole file with a
+    # numpy error ("malformed usd file (ValueError: matmul ...)"); point3d[]/color3f[] arrays are 3-vectors.
+    path = _layer(tmp_path, _mesh("good", "") + _mesh("ints", "", points="int[] points = [0, 1, 2, 3, 4, 5, 6, 7]", x=2)
+                  + _mesh("one", "", points="point3f points = (-0.5, -0.5, -0.5)", x=4)
+                  + _mesh("doubles", "", points=f"point3d[] points = {CUBE_POINTS}", x=6))
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    assert [m.name for m in asset.meshes] == ["good", "doubles"]
+    np.testing.assert_allclose(asset.meshes[1].points.min(axis=0), [5.5, -0.5, -0.5])
+    text = caplog.text
+    assert "/World/ints: points are int[], not an array of 3-vectors (point3f[]); the mesh is skipped" in text
+    assert "/World/one: points are point3f, not an array of 3-vectors" in text
+
+
+def test_normals_of_a_wrong_type_are_recomputed_with_a_warning(tmp_path, caplog):
+    # normalsTypes.usda: "int normals = 7", "double[] normals = [...]" used to fail the whole file with
+    # "malformed usd file (IndexError: tuple index out of range)".
+    fv = "[" + ", ".join(["(0, 0, 1)"] * 4 + ["(0, 1, 0)"] * 4 + ["(0, 0, -1)"] * 4 + ["(0, -1, 0)"] * 4
+                         + ["(1, 0, 0)"] * 4 + ["(-1, 0, 0)"] * 4) + "]"
+    path = _layer(tmp_path, _mesh("int", "int normals = 7")
+                  + _mesh("doubles", "double[] normals = [" + ", ".join(["0.1"] * 24) + "]", x=2)
+                  + _mesh("colors", f'color3f[] normals = {fv} (interpolation = "faceVarying")', x=4))
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    assert [m.name for m in asset.meshes] == ["int", "doubles", "colors"]
+    assert [m.vertex_count for m in asset.meshes] == [8, 8, 24]  # the face-varying 3-vectors split corners
+    assert "/World/int: normals are int, not an array of 3-vectors (normal3f[])" in caplog.text
+    assert "/World/doubles: normals are double[], not an array of 3-vectors" in caplog.text
+    assert "/World/colors" not in caplog.text
