@@ -66,3 +66,35 @@ def test_normals_of_a_wrong_type_are_recomputed_with_a_warning(tmp_path, caplog)
     assert "/World/int: normals are int, not an array of 3-vectors (normal3f[])" in caplog.text
     assert "/World/doubles: normals are double[], not an array of 3-vectors" in caplog.text
     assert "/World/colors" not in caplog.text
+
+
+def test_cube_prims_are_read_as_meshes_and_other_gprims_are_named(tmp_path, caplog):
+    # Every stage-configuration file of usd-wg/assets (metersPerUnit_*, upAxis_*, axis.usda) draws Cubes:
+    # they used to be dropped without a word, so those files read as empty.
+    from pxr import Gf, Usd, UsdGeom
+
+    path = _layer(tmp_path, '''
+    def Cube "box"
+    {
+        double size = 4
+        float3 xformOp:scale = (1, 0.1, 0.1)
+        double3 xformOp:translate = (1.1, 0, 3)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:scale"]
+    }
+    def Sphere "ball" {}
+''', header='metersPerUnit = 0.01\n    upAxis = "Z"')
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    (box,) = asset.meshes
+    assert box.name == "box" and box.vertex_count == 24 and len(box.faces) == 12
+    stage = Usd.Stage.Open(str(path))
+    world = UsdGeom.XformCache().GetLocalToWorldTransform(stage.GetPrimAtPath("/World/box"))
+    corners = np.array([world.Transform(Gf.Vec3d(x, y, z)) for x in (-2, 2) for y in (-2, 2) for z in (-2, 2)])
+    expected = corners[:, [0, 2, 1]] * [0.01, 0.01, -0.01]  # meters, +Y up
+    np.testing.assert_allclose(np.unique(np.round(box.points, 12), axis=0),
+                               np.unique(np.round(expected, 12), axis=0), atol=1e-12)
+    tri = box.points[box.faces]
+    outward = np.einsum("ij,ij->i", np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                        tri.mean(axis=1) - box.points.mean(axis=0))
+    assert (outward > 0).all()
+    assert "gprims other than Mesh and Cube are not read: /World/ball (Sphere)" in caplog.text

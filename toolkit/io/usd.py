@@ -1181,6 +1181,7 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             prim = skinning_query.GetPrim()
             if not prim.IsA(UsdGeom.Mesh):
                 report.append(f"{prim.GetPath()}: skinned prim is not a Mesh; skipped")
+                bound_paths.add(prim.GetPath())  # not static geometry either: UsdSkel moves it
                 continue
             method = str(skinning_query.GetSkinningMethod() or USD_LINEAR)
             if method not in (USD_LINEAR, USD_DUAL_QUATERNION):
@@ -1223,11 +1224,18 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     other_figures = {q.GetPrim().GetPath() for key, found in all_bindings.items()
                      if (skel_prim is None or key != str(skel_prim.GetPath())) and key not in placeholders
                      for binding in found for q in binding.GetSkinningTargets()}
+    unsupported: list[str] = []
     for prim in stage.Traverse():
-        if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
+        if prim.IsA(UsdGeom.Gprim) and not prim.IsA(UsdGeom.Mesh) and not prim.IsA(UsdGeom.Cube):
+            if prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
+                unsupported.append(f"{prim.GetPath()} ({prim.GetTypeName()})")
+            continue
+        if ((prim.IsA(UsdGeom.Mesh) or prim.IsA(UsdGeom.Cube)) and prim.GetPath() not in bound_paths
+                and prim.GetPath() not in other_figures):
             world = conv @ _to_numpy_matrices([xcache.GetLocalToWorldTransform(prim)])[0]
             follows = _follows_joint(prim, skeleton, animations[0], tcps, conv) if animations else None
-            mesh = _read_mesh_geometry(prim, world if follows is None else follows[1], path)
+            read_geometry = _read_mesh_geometry if prim.IsA(UsdGeom.Mesh) else _read_cube
+            mesh = read_geometry(prim, world if follows is None else follows[1], path)
             if mesh is not None:
                 meshes.append(mesh)
                 skins.append(None if follows is None else Skin(
@@ -1236,6 +1244,11 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                 if follows is not None:
                     report.append(f"{prim.GetPath()}: its animated transform follows joint "
                                   f"{skeleton.names[follows[0]]!r}; read as rigidly bound to it")
+    if unsupported:
+        # Only Mesh and Cube become geometry; the other gprims would need a tessellation of their own.
+        report.append(f"gprims other than Mesh and Cube are not read: {', '.join(unsupported[:8])}"
+                      + (f" and {len(unsupported) - 8} more" if len(unsupported) > 8 else ""))
+        log.warning("%s: %s", path, report[-1])
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(animations),
                  metadata={"source": str(path), "source_format": "usd", "units": "m", "up_axis": "Y",
                            "report": report, "findings": findings, "skeleton_count": len(skeletons)})
@@ -1714,6 +1727,31 @@ def _authored_type(attr) -> str:
         if getattr(spec, "typeName", None):
             return str(spec.typeName)
     return str(attr.GetTypeName())
+
+
+def _read_cube(prim, world: np.ndarray | None, path: Path) -> Mesh:
+    """A ``UsdGeom.Cube`` (``size`` wide, centred on its origin) as a mesh: 24 vertices (4 a face) with
+    flat unit normals and 12 outward triangles, transformed by ``world`` like a mesh's points."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    half = float(UsdGeom.Cube(prim).GetSizeAttr().Get() or 2.0) / 2.0
+    points, normals, faces = [], [], []
+    for axis in range(3):
+        u, v = (axis + 1) % 3, (axis + 2) % 3
+        for sign in (1.0, -1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            base = len(points)
+            for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                corner = np.zeros(3)
+                corner[axis], corner[u], corner[v] = sign * half, a * half, b * half * sign
+                points.append(corner)
+                normals.append(n)
+            faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    pts, nrm = np.array(points), np.array(normals)
+    if world is not None:
+        pts = pts @ world[:3, :3].T + world[:3, 3]
+        nrm = nrm @ np.linalg.inv(world[:3, :3])
+    return Mesh(name=prim.GetName(), points=pts, faces=np.array(faces, dtype=np.int64), normals=unit_normals(nrm))
 
 
 def _static_value(attr) -> Any:
