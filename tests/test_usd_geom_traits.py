@@ -98,3 +98,17 @@ def test_cube_prims_are_read_as_meshes_and_other_gprims_are_named(tmp_path, capl
                         tri.mean(axis=1) - box.points.mean(axis=0))
     assert (outward > 0).all()
     assert "gprims other than Mesh and Cube are not read: /World/ball (Sphere)" in caplog.text
+
+
+@pytest.mark.parametrize("axis", ["X", "invalid"])
+def test_an_up_axis_other_than_y_or_z_is_reported(tmp_path, caplog, axis):
+    # upAxis_X.usda / upAxis_invalid.usda: OpenUSD hands the token back as authored; it was read as Y silently.
+    from toolkit.validation import validate_file
+
+    path = _layer(tmp_path, _mesh("box", ""), header=f'metersPerUnit = 1\n    upAxis = "{axis}"')
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    np.testing.assert_allclose(asset.meshes[0].points.max(axis=0), [0.5, 0.5, 0.5])  # read as Y-up, as said
+    said = f"upAxis '{axis}' is neither 'Y' nor 'Z' (the only values UsdGeom allows); the stage is read as Y-up"
+    assert said in caplog.text and said in asset.metadata["report"]
+    assert [f.code for f in validate_file(path).findings if f.code == "USD_UP_AXIS"] == ["USD_UP_AXIS"]

@@ -747,6 +747,16 @@ def _conversion(stage) -> np.ndarray:
     return a
 
 
+def _unsupported_up_axis(stage) -> str | None:
+    """What to say of an authored ``upAxis`` other than Y or Z (the only values UsdGeom allows;
+    OpenUSD hands back "X" or "invalid" as authored), which is read as Y; ``None`` when it is fine."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    axis = UsdGeom.GetStageUpAxis(stage)
+    if axis in (UsdGeom.Tokens.y, UsdGeom.Tokens.z):
+        return None
+    return f"upAxis {str(axis)!r} is neither 'Y' nor 'Z' (the only values UsdGeom allows); the stage is read as Y-up"
+
+
 def read(path: str | Path, *, fps: float | None = None, strict: bool = False, raw: bool = False,
          figure: str | int | None = None, **_: Any) -> Asset:
     """Read a UsdSkel stage (see :func:`_read`); OpenUSD's own errors become :class:`ReadError`.
@@ -1042,6 +1052,10 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     tcps = stage.GetTimeCodesPerSecond() or 24.0
     cache = UsdSkel.Cache()
     report: list[str] = []
+    bad_axis = _unsupported_up_axis(stage)
+    if bad_axis:
+        report.append(bad_axis)
+        log.warning("%s: %s", path, bad_axis)
     skeletons, all_bindings = _stage_skeletons(stage, cache)
     placeholders: set[str] = set()
     if figure is None:  # a Skeleton prim with no joints (a placeholder) is not the figure: skip it
@@ -1573,6 +1587,9 @@ def _stage_findings(stage) -> list[Finding]:
                 # unkeyed channels), read at the union of the codes: worth knowing, not wrong.
                 out.append(Finding("USD_ANIM_SAMPLES_DIFFER", "warning", f"translations, rotations and scales are "
                                    f"not sampled at the same time codes ({counts}); read at all of them", where))
+    bad_axis = _unsupported_up_axis(stage)
+    if bad_axis:
+        out.append(Finding("USD_UP_AXIS", "warning", bad_axis, "stage"))
     tcps, fps = stage.GetTimeCodesPerSecond(), stage.GetFramesPerSecond()
     if stage.GetRootLayer().HasTimeCodesPerSecond() or stage.GetRootLayer().HasFramesPerSecond():
         if abs(tcps - fps) > 1e-9:
