@@ -112,3 +112,35 @@ def test_an_up_axis_other_than_y_or_z_is_reported(tmp_path, caplog, axis):
     said = f"upAxis '{axis}' is neither 'Y' nor 'Z' (the only values UsdGeom allows); the stage is read as Y-up"
     assert said in caplog.text and said in asset.metadata["report"]
     assert [f.code for f in validate_file(path).findings if f.code == "USD_UP_AXIS"] == ["USD_UP_AXIS"]
+
+
+def test_projective_and_singular_transforms_place_points_as_openusd_does(tmp_path, caplog):
+    # weird_matrix_transform.usda: a matrix whose last column is not 0 0 0 1; GfMatrix4d.Transform divides by
+    # w (renderers do too), the reader dropped that part: 0.15 m off on its 1 cm cube. A flattening scale
+    # (0 along y) on a mesh with normals failed the whole file (numpy LinAlgError inverting it).
+    from pxr import Gf, Usd, UsdGeom
+
+    fv = "[" + ", ".join(["(0, 0, 1)"] * 24) + "]"
+    weird = '''
+    def Mesh "weird"
+    {''' + CUBE_TOPOLOGY + f'''        point3f[] points = {CUBE_POINTS}
+        matrix4d xformOp:transform = ((1, 2, 3, 0.04), (5, 6, 7, 0.08), (9, 10, 11, 0.12), (13, 14, 15, 1))
+        uniform token[] xformOpOrder = ["xformOp:transform"]
+    }}
+'''
+    flat = _mesh("flat", f'normal3f[] normals = {fv} (interpolation = "faceVarying")\n'
+                         '        float3 xformOp:scale = (1, 0, 1)').replace(
+        '["xformOp:translate"]', '["xformOp:translate", "xformOp:scale"]')
+    path = _layer(tmp_path, weird + flat)
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    stage = Usd.Stage.Open(str(path))
+    for mesh in asset.meshes:
+        prim = stage.GetPrimAtPath(f"/World/{mesh.name}")
+        world = UsdGeom.XformCache().GetLocalToWorldTransform(prim)
+        points = UsdGeom.Mesh(prim).GetPointsAttr().Get()
+        expected = np.array([world.Transform(Gf.Vec3d(p)) for p in points])
+        np.testing.assert_allclose(mesh.points, expected[mesh.source_vertex if mesh.source_vertex is not None
+                                                         else slice(None)], atol=1e-9)
+    assert "/World/weird: its world transform is projective" in caplog.text
+    assert "/World/flat: normals cannot follow a singular world transform" in caplog.text

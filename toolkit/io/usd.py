@@ -1702,11 +1702,7 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
         points = new_points
     else:
         attrs_out = vertex_attrs
-    normals = attrs_out.get("normals")
-    if world is not None:
-        points = points @ world[:3, :3].T + world[:3, 3]
-        if normals is not None:
-            normals = normals @ np.linalg.inv(world[:3, :3])
+    points, normals = _placed(points, attrs_out.get("normals"), world, path, where)
     if normals is not None:
         normals = unit_normals(normals)
     face_groups, group_names = None, ()
@@ -1764,11 +1760,37 @@ def _read_cube(prim, world: np.ndarray | None, path: Path) -> Mesh:
                 points.append(corner)
                 normals.append(n)
             faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
-    pts, nrm = np.array(points), np.array(normals)
-    if world is not None:
-        pts = pts @ world[:3, :3].T + world[:3, 3]
-        nrm = nrm @ np.linalg.inv(world[:3, :3])
-    return Mesh(name=prim.GetName(), points=pts, faces=np.array(faces, dtype=np.int64), normals=unit_normals(nrm))
+    pts, nrm = _placed(np.array(points), np.array(normals), world, path, str(prim.GetPath()))
+    return Mesh(name=prim.GetName(), points=pts, faces=np.array(faces, dtype=np.int64),
+                normals=None if nrm is None else unit_normals(nrm))
+
+
+def _placed(points: np.ndarray, normals: np.ndarray | None, world: np.ndarray | None, path: Path,
+            where: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """Points (V, 3) and normals (V, 3) or ``None`` through a prim's world matrix (4x4, column vectors),
+    as ``GfMatrix4d.Transform`` and a renderer take it: a projective matrix (last row not 0 0 0 1, as
+    usd-wg's ``weird_matrix_transform.usda``) divides by w. Normals of a projective or singular matrix
+    have no transform; they are dropped with a warning (recomputed from the faces)."""
+    if world is None:
+        return points, normals
+    out = points @ world[:3, :3].T + world[:3, 3]
+    projective = not np.allclose(world[3], [0.0, 0.0, 0.0, 1.0], rtol=0.0, atol=1e-12)
+    if projective:
+        w = points @ world[3, :3] + world[3, 3]
+        if np.any(np.abs(w) < 1e-12):
+            raise ReadError("its world transform is projective and sends points to infinity (w = 0)",
+                            path=path, where=where)
+        out = out / w[:, None]
+        log.warning("%s: %s: its world transform is projective (the matrix's last column is not 0 0 0 1); the "
+                    "points are divided by w as OpenUSD and renderers do, and the model keeps them so", path, where)
+    if normals is None:
+        return out, None
+    linear = world[:3, :3]
+    if projective or abs(np.linalg.det(linear)) < 1e-12 * max(1.0, float(np.abs(linear).max()) ** 3):
+        log.warning("%s: %s: normals cannot follow a %s world transform; they are recomputed from the faces",
+                    path, where, "projective" if projective else "singular")
+        return out, None
+    return out, normals @ np.linalg.inv(linear)
 
 
 def _static_value(attr) -> Any:
