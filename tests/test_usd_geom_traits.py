@@ -144,3 +144,22 @@ def test_projective_and_singular_transforms_place_points_as_openusd_does(tmp_pat
                                                          else slice(None)], atol=1e-9)
     assert "/World/weird: its world transform is projective" in caplog.text
     assert "/World/flat: normals cannot follow a singular world transform" in caplog.text
+
+
+def test_an_animated_transform_without_a_skeleton_is_reported_as_not_kept(tmp_path, caplog):
+    # animated_cube_translation.usda (all of usd-wg's frame-rate tests): a Mesh translated 0 -> 100 units
+    # over 100 time codes, with no skeleton; the file read as a still cube and "clips: none" without a word.
+    path = _layer(tmp_path, '''
+    def Xform "mover"
+    {
+        double3 xformOp:translate.timeSamples = {0: (0, 0, 0), 100: (100, 0, 0)}
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+''' + _mesh("cube", "") + "    }\n" + _mesh("still", "", x=3))
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    assert [m.name for m in asset.meshes] == ["cube", "still"] and not asset.animations
+    np.testing.assert_allclose(asset.meshes[0].points.min(axis=0), [-0.5, -0.5, -0.5])  # the earliest sample
+    said = [r for r in asset.metadata["report"] if "animated" in r]
+    assert said == ["/World/mover/cube: its transform (or a parent's) is animated; it is read where it is at the "
+                    "earliest time code and that motion is not kept (only skeletons animate in the model)"]
+    assert said[0] in caplog.text

@@ -1250,6 +1250,12 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             follows = _follows_joint(prim, skeleton, animations[0], tcps, conv) if animations else None
             read_geometry = _read_mesh_geometry if prim.IsA(UsdGeom.Mesh) else _read_cube
             mesh = read_geometry(prim, world if follows is None else follows[1], path)
+            if mesh is not None and follows is None and _skeleton_world_samples(prim) is not None:
+                # usd-wg's animated_cube_translation.usda: a rigidly animated prop with no skeleton to ride on.
+                report.append(f"{prim.GetPath()}: its transform (or a parent's) is animated; it is read where it "
+                              f"is at the earliest time code and that motion is not kept (only skeletons "
+                              f"animate in the model)")
+                log.warning("%s: %s", path, report[-1])
             if mesh is not None:
                 meshes.append(mesh)
                 skins.append(None if follows is None else Skin(
