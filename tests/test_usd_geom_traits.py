@@ -163,3 +163,26 @@ def test_an_animated_transform_without_a_skeleton_is_reported_as_not_kept(tmp_pa
     assert said == ["/World/mover/cube: its transform (or a parent's) is animated; it is read where it is at the "
                     "earliest time code and that motion is not kept (only skeletons animate in the model)"]
     assert said[0] in caplog.text
+
+
+def test_guide_purpose_and_invisible_geometry_is_left_out(tmp_path, caplog):
+    # purpose.usda: a guide-purpose Cube, which no viewer draws by default, was converted as geometry like
+    # the rest; so was an invisible mesh (visibility inherited from its parent here).
+    path = _layer(tmp_path, '''
+    def Cube "guide"
+    {
+        token purpose = "guide"
+    }
+    def Cube "render"
+    {
+        token purpose = "render"
+    }
+    def Xform "hidden"
+    {
+        token visibility = "invisible"
+''' + _mesh("inside", "") + "    }\n" + _mesh("shown", "", x=3))
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    assert [m.name for m in asset.meshes] == ["render", "shown"]
+    said = "not read, as no viewer draws them: /World/guide (guide purpose), /World/hidden/inside (invisible)"
+    assert said in asset.metadata["report"] and said in caplog.text

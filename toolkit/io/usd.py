@@ -1239,7 +1239,12 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                      if (skel_prim is None or key != str(skel_prim.GetPath())) and key not in placeholders
                      for binding in found for q in binding.GetSkinningTargets()}
     unsupported: list[str] = []
+    hidden: list[str] = []
     for prim in stage.Traverse():
+        if (prim.IsA(UsdGeom.Gprim) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures
+                and _not_drawn(prim)):
+            hidden.append(f"{prim.GetPath()} ({_not_drawn(prim)})")
+            continue
         if prim.IsA(UsdGeom.Gprim) and not prim.IsA(UsdGeom.Mesh) and not prim.IsA(UsdGeom.Cube):
             if prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
                 unsupported.append(f"{prim.GetPath()} ({prim.GetTypeName()})")
@@ -1264,6 +1269,12 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                 if follows is not None:
                     report.append(f"{prim.GetPath()}: its animated transform follows joint "
                                   f"{skeleton.names[follows[0]]!r}; read as rigidly bound to it")
+    if hidden:
+        # What a viewer does not draw by default (Blender's importer leaves these out too): a guide-purpose
+        # prim (usd-wg's purpose.usda) or an invisible one is no part of the model.
+        report.append(f"not read, as no viewer draws them: {', '.join(hidden[:8])}"
+                      + (f" and {len(hidden) - 8} more" if len(hidden) > 8 else ""))
+        log.warning("%s: %s", path, report[-1])
     if unsupported:
         # Only Mesh and Cube become geometry; the other gprims would need a tessellation of their own.
         report.append(f"gprims other than Mesh and Cube are not read: {', '.join(unsupported[:8])}"
@@ -1746,6 +1757,19 @@ def _authored_type(attr) -> str:
         if getattr(spec, "typeName", None):
             return str(spec.typeName)
     return str(attr.GetTypeName())
+
+
+def _not_drawn(prim) -> str | None:
+    """Why a viewer would not draw ``prim`` by default ("guide purpose", "invisible"), or ``None``:
+    purpose and visibility as computed through its parents, visibility at the earliest time code."""
+    from pxr import Usd, UsdGeom
+
+    imageable = UsdGeom.Imageable(prim)
+    if imageable.ComputePurpose() == UsdGeom.Tokens.guide:
+        return "guide purpose"
+    if imageable.ComputeVisibility(Usd.TimeCode.EarliestTime()) == UsdGeom.Tokens.invisible:
+        return "invisible"
+    return None
 
 
 def _read_cube(prim, world: np.ndarray | None, path: Path) -> Mesh:
