@@ -186,3 +186,48 @@ def test_guide_purpose_and_invisible_geometry_is_left_out(tmp_path, caplog):
     assert [m.name for m in asset.meshes] == ["render", "shown"]
     said = "not read, as no viewer draws them: /World/guide (guide purpose), /World/hidden/inside (invisible)"
     assert said in asset.metadata["report"] and said in caplog.text
+
+
+@pytest.mark.parametrize("rate", ["-1", "0"])
+def test_a_time_code_rate_of_zero_or_below_reads_at_24(tmp_path, caplog, rate):
+    # timeCodesPerSecond_-1.usda / _0.usda: OpenUSD keeps the authored rate; a skeleton animation on such a
+    # stage failed ("times must increase strictly; sample 1 at -2.0 s follows -1.0 s"), 0 fell back silently.
+    from toolkit.validation import validate_file
+
+    path = tmp_path / "rate.usda"
+    path.write_text(f'''#usda 1.0
+(
+    timeCodesPerSecond = {rate}
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def SkelRoot "Root"
+{{
+''' + _mesh("body", '''int[] primvars:skel:jointIndices = [0, 0, 0, 0, 0, 0, 0, 0] (interpolation = "vertex")
+        float[] primvars:skel:jointWeights = [1, 1, 1, 1, 1, 1, 1, 1] (interpolation = "vertex")
+        rel skel:skeleton = </Root/Skel>
+    ''').replace('def Mesh "body"', 'def Mesh "body" (prepend apiSchemas = ["SkelBindingAPI"])') + '''
+    def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
+    {
+        uniform token[] joints = ["a"]
+        uniform matrix4d[] bindTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
+        uniform matrix4d[] restTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
+        rel skel:animationSource = <Anim>
+        def SkelAnimation "Anim"
+        {
+            uniform token[] joints = ["a"]
+            float3[] translations.timeSamples = {1: [(0, 0, 0)], 2: [(1, 0, 0)], 3: [(2, 0, 0)]}
+            quatf[] rotations = [(1, 0, 0, 0)]
+            half3[] scales = [(1, 1, 1)]
+        }
+    }
+}
+''')
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    (clip,) = asset.animations
+    np.testing.assert_allclose(clip.times, np.array([1, 2, 3]) / 24.0)
+    said = (f"timeCodesPerSecond {rate} is not positive; time codes are read at 24 per second "
+            f"(OpenUSD's fallback rate)")
+    assert said in asset.metadata["report"] and said in caplog.text
+    assert "USD_TIMECODES_RATE" in [f.code for f in validate_file(path).findings]

@@ -1049,9 +1049,16 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     conv = _conversion(stage)
     conv_inv = np.linalg.inv(conv)
     findings = _stage_findings(stage) if raw else []
-    tcps = stage.GetTimeCodesPerSecond() or 24.0
+    tcps = stage.GetTimeCodesPerSecond()
     cache = UsdSkel.Cache()
     report: list[str] = []
+    if tcps <= 0:
+        # usd-wg's timeCodesPerSecond_0/-1.usda: OpenUSD takes them as authored; times would divide by zero or
+        # run backwards (a clip failed with "times must increase strictly").
+        report.append(f"timeCodesPerSecond {tcps:g} is not positive; time codes are read at 24 per second "
+                      f"(OpenUSD's fallback rate)")
+        log.warning("%s: %s", path, report[-1])
+        tcps = 24.0
     bad_axis = _unsupported_up_axis(stage)
     if bad_axis:
         report.append(bad_axis)
@@ -1608,7 +1615,10 @@ def _stage_findings(stage) -> list[Finding]:
     if bad_axis:
         out.append(Finding("USD_UP_AXIS", "warning", bad_axis, "stage"))
     tcps, fps = stage.GetTimeCodesPerSecond(), stage.GetFramesPerSecond()
-    if stage.GetRootLayer().HasTimeCodesPerSecond() or stage.GetRootLayer().HasFramesPerSecond():
+    if tcps <= 0:
+        out.append(Finding("USD_TIMECODES_RATE", "warning", f"timeCodesPerSecond {tcps:g} is not positive; "
+                           f"time codes are read at 24 per second", "stage"))
+    elif stage.GetRootLayer().HasTimeCodesPerSecond() or stage.GetRootLayer().HasFramesPerSecond():
         if abs(tcps - fps) > 1e-9:
             out.append(Finding("USD_TIMECODES_FPS", "warning", f"timeCodesPerSecond {tcps:g} differs from "
                                f"framesPerSecond {fps:g}", "stage"))
