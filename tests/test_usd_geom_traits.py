@@ -231,3 +231,52 @@ def SkelRoot "Root"
             f"(OpenUSD's fallback rate)")
     assert said in asset.metadata["report"] and said in caplog.text
     assert "USD_TIMECODES_RATE" in [f.code for f in validate_file(path).findings]
+
+
+@pytest.mark.parametrize("ops, sheared", [
+    ('float3 xformOp:scale = (0.1, 0.2, 0.3)\n    uniform token[] xformOpOrder = ["xformOp:scale"]', True),
+    ('matrix4d xformOp:transform:shear = ((1, 0.5, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))\n'
+     '    uniform token[] xformOpOrder = ["xformOp:transform:shear"]', True),
+    ('float3 xformOp:rotateXYZ = (110, 120, 130)\n    float3 xformOp:scale = (2, 2, 2)\n'
+     '    uniform token[] xformOpOrder = ["xformOp:rotateXYZ", "xformOp:scale"]', False),
+])
+def test_a_skel_root_transform_joints_cannot_hold_is_reported(tmp_path, caplog, ops, sheared):
+    # complex_transform.usda's ops (shear, non-uniform scale) on a SkelRoot whose root joint rotates: the
+    # root joints were sheared and the shear dropped silently (0.06 m off BakeSkinning with the scale,
+    # 0.3 m with the shear, on a 1 m figure). A similarity (rotation, uniform scale) is exact: no report.
+    path = tmp_path / "sheared.usda"
+    path.write_text(f'''#usda 1.0
+(
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def SkelRoot "Root"
+{{
+    {ops}
+''' + _mesh("body", '''int[] primvars:skel:jointIndices = [0, 0, 0, 0, 0, 0, 0, 0] (interpolation = "vertex")
+        float[] primvars:skel:jointWeights = [1, 1, 1, 1, 1, 1, 1, 1] (interpolation = "vertex")
+        rel skel:skeleton = </Root/Skel>
+    ''').replace('def Mesh "body"', 'def Mesh "body" (prepend apiSchemas = ["SkelBindingAPI"])') + '''
+    def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
+    {
+        uniform token[] joints = ["a"]
+        uniform matrix4d[] bindTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
+        uniform matrix4d[] restTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
+        rel skel:animationSource = <Anim>
+        def SkelAnimation "Anim"
+        {
+            uniform token[] joints = ["a"]
+            float3[] translations = [(0, 0, 0)]
+            quatf[] rotations.timeSamples = {1: [(1, 0, 0, 0)], 2: [(0.9238795, 0, 0, 0.3826834)]}
+            half3[] scales = [(1, 1, 1)]
+        }
+    }
+}
+''')
+    with caplog.at_level(logging.WARNING):
+        asset = io.read(path)
+    said = [r for r in asset.metadata["report"] if "translation/rotation/scale joints cannot hold" in r]
+    assert len(said) == int(sheared)
+    if sheared:
+        assert said[0].startswith("/Root/Skel: the transform above the skeleton (a shear, or a non-uniform scale")
+        assert said[0] in caplog.text

@@ -1145,6 +1145,7 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             rest_local = conv @ rest_local @ conv_inv
             rest_local[roots_mask] = to_world @ (conv_inv @ rest_local[roots_mask] @ conv) @ conv_inv
             bind_world = None if bind is None else to_world @ bind @ conv_inv
+        sheared = [_shear_lost(rest_local[roots_mask])]
         source = skel_prim.GetPrim().GetCustomDataByKey("toolkit:sourceNames")
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest_local, bind_world=bind_world,
                             source_names=list(source) if source and len(source) == len(names) else None)
@@ -1160,6 +1161,7 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             # An animated transform above the Skeleton (an armature object's keys) moves the roots per frame.
             frame_world = (conv @ moving(samples))[:, None] if moving is not None else to_world
             locals_[:, roots_mask] = frame_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
+            sheared.append(_shear_lost(locals_[:, roots_mask]))
             tra, rot, scl = decompose_trs(locals_)
             name = anim_prim.GetCustomDataByKey("toolkit:name") if anim_prim else None
             custom_fps = anim_prim.GetCustomDataByKey("toolkit:fps") if anim_prim else None
@@ -1195,6 +1197,15 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                 animations.append(to_clip(prim, *clip, _blend_weights(
                     query, [Usd.TimeCode(s) for s in clip[0]] if query.GetJointTransformTimeSamples() or
                     query.GetBlendShapeWeightTimeSamples() else [Usd.TimeCode.Default()])))
+        if max(sheared) > 1e-6:
+            # usd-wg's complex_transform.usda ops (a shear, or a non-uniform scale under which a root joint
+            # rotates) on the SkelRoot or above: joints are translation/rotation/scale and hold no shear.
+            report.append(f"{skel_prim.GetPath()}: the transform above the skeleton (a shear, or a non-uniform "
+                          f"scale its root joints rotate under) makes sheared root joints, which translation/"
+                          f"rotation/scale joints cannot hold; the shear is dropped (up to {max(sheared):.2g} of "
+                          f"each axis), so the figure deforms differently from UsdSkel. Freeze that transform "
+                          f"into the geometry and skeleton, or keep it a similarity")
+            log.warning("%s: %s", path, report[-1])
     meshes, skins = [], []
     bound_paths = set()
     for binding in bindings:
@@ -1767,6 +1778,19 @@ def _authored_type(attr) -> str:
         if getattr(spec, "typeName", None):
             return str(spec.typeName)
     return str(attr.GetTypeName())
+
+
+def _shear_lost(matrices: np.ndarray) -> float:
+    """How far (..., 4, 4) matrices are from translation/rotation/scale: the largest change of a basis
+    vector, relative to its length, when recomposed from :func:`decompose_trs` (0 for TRS matrices)."""
+    if matrices.size == 0:
+        return 0.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        linear = matrices[..., :3, :3]
+        again = compose_trs(*decompose_trs(matrices))[..., :3, :3]
+        size = np.maximum(np.linalg.norm(linear, axis=-2), 1e-12)
+        lost = np.linalg.norm(linear - again, axis=-2) / size
+    return float(np.nanmax(lost, initial=0.0))
 
 
 def _not_drawn(prim) -> str | None:
