@@ -11,6 +11,12 @@ import pytest
 
 from toolkit import io
 
+@pytest.fixture(autouse=True)
+def _toolkit_log_reaches_caplog(monkeypatch):
+    """The CLI (run by earlier tests in the session) stops the ``toolkit`` logger propagating to the root."""
+    monkeypatch.setattr(logging.getLogger("toolkit"), "propagate", True)
+
+
 CUBE_TOPOLOGY = '''
         int[] faceVertexCounts = [4, 4, 4, 4, 4, 4]
         int[] faceVertexIndices = [0, 1, 3, 2, 2, 3, 5, 4, 4, 5, 7, 6, 6, 7, 1, 0, 1, 7, 5, 3, 6, 0, 2, 4]
