@@ -13,8 +13,11 @@ from toolkit import io
 
 @pytest.fixture(autouse=True)
 def _toolkit_log_reaches_caplog(monkeypatch):
-    """The CLI (run by earlier tests in the session) stops the ``toolkit`` logger propagating to the root."""
-    monkeypatch.setattr(logging.getLogger("toolkit"), "propagate", True)
+    """The CLI (run by earlier tests in the session) stops the ``toolkit`` logger propagating to the root,
+    and ``-q`` leaves it at ERROR: undo both for the test, so caplog sees the warnings."""
+    logger = logging.getLogger("toolkit")
+    monkeypatch.setattr(logger, "propagate", True)
+    monkeypatch.setattr(logger, "level", logging.NOTSET)
 
 
 CUBE_TOPOLOGY = '''
