@@ -747,6 +747,16 @@ def _conversion(stage) -> np.ndarray:
     return a
 
 
+def _unsupported_up_axis(stage) -> str | None:
+    """What to say of an authored ``upAxis`` other than Y or Z (the only values UsdGeom allows;
+    OpenUSD hands back "X" or "invalid" as authored), which is read as Y; ``None`` when it is fine."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    axis = UsdGeom.GetStageUpAxis(stage)
+    if axis in (UsdGeom.Tokens.y, UsdGeom.Tokens.z):
+        return None
+    return f"upAxis {str(axis)!r} is neither 'Y' nor 'Z' (the only values UsdGeom allows); the stage is read as Y-up"
+
+
 def read(path: str | Path, *, fps: float | None = None, strict: bool = False, raw: bool = False,
          figure: str | int | None = None, **_: Any) -> Asset:
     """Read a UsdSkel stage (see :func:`_read`); OpenUSD's own errors become :class:`ReadError`.
@@ -1039,9 +1049,20 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     conv = _conversion(stage)
     conv_inv = np.linalg.inv(conv)
     findings = _stage_findings(stage) if raw else []
-    tcps = stage.GetTimeCodesPerSecond() or 24.0
+    tcps = stage.GetTimeCodesPerSecond()
     cache = UsdSkel.Cache()
     report: list[str] = []
+    if tcps <= 0:
+        # usd-wg's timeCodesPerSecond_0/-1.usda: OpenUSD takes them as authored; times would divide by zero or
+        # run backwards (a clip failed with "times must increase strictly").
+        report.append(f"timeCodesPerSecond {tcps:g} is not positive; time codes are read at 24 per second "
+                      f"(OpenUSD's fallback rate)")
+        log.warning("%s: %s", path, report[-1])
+        tcps = 24.0
+    bad_axis = _unsupported_up_axis(stage)
+    if bad_axis:
+        report.append(bad_axis)
+        log.warning("%s: %s", path, bad_axis)
     skeletons, all_bindings = _stage_skeletons(stage, cache)
     placeholders: set[str] = set()
     if figure is None:  # a Skeleton prim with no joints (a placeholder) is not the figure: skip it
@@ -1124,6 +1145,7 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             rest_local = conv @ rest_local @ conv_inv
             rest_local[roots_mask] = to_world @ (conv_inv @ rest_local[roots_mask] @ conv) @ conv_inv
             bind_world = None if bind is None else to_world @ bind @ conv_inv
+        sheared = [_shear_lost(rest_local[roots_mask])]
         source = skel_prim.GetPrim().GetCustomDataByKey("toolkit:sourceNames")
         skeleton = Skeleton(names=names, parents=parents, rest_local=rest_local, bind_world=bind_world,
                             source_names=list(source) if source and len(source) == len(names) else None)
@@ -1139,6 +1161,7 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             # An animated transform above the Skeleton (an armature object's keys) moves the roots per frame.
             frame_world = (conv @ moving(samples))[:, None] if moving is not None else to_world
             locals_[:, roots_mask] = frame_world @ (conv_inv @ locals_[:, roots_mask] @ conv) @ conv_inv
+            sheared.append(_shear_lost(locals_[:, roots_mask]))
             tra, rot, scl = decompose_trs(locals_)
             name = anim_prim.GetCustomDataByKey("toolkit:name") if anim_prim else None
             custom_fps = anim_prim.GetCustomDataByKey("toolkit:fps") if anim_prim else None
@@ -1174,6 +1197,15 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                 animations.append(to_clip(prim, *clip, _blend_weights(
                     query, [Usd.TimeCode(s) for s in clip[0]] if query.GetJointTransformTimeSamples() or
                     query.GetBlendShapeWeightTimeSamples() else [Usd.TimeCode.Default()])))
+        if max(sheared) > 1e-6:
+            # usd-wg's complex_transform.usda ops (a shear, or a non-uniform scale under which a root joint
+            # rotates) on the SkelRoot or above: joints are translation/rotation/scale and hold no shear.
+            report.append(f"{skel_prim.GetPath()}: the transform above the skeleton (a shear, or a non-uniform "
+                          f"scale its root joints rotate under) makes sheared root joints, which translation/"
+                          f"rotation/scale joints cannot hold; the shear is dropped (up to {max(sheared):.2g} of "
+                          f"each axis), so the figure deforms differently from UsdSkel. Freeze that transform "
+                          f"into the geometry and skeleton, or keep it a similarity")
+            log.warning("%s: %s", path, report[-1])
     meshes, skins = [], []
     bound_paths = set()
     for binding in bindings:
@@ -1181,6 +1213,7 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
             prim = skinning_query.GetPrim()
             if not prim.IsA(UsdGeom.Mesh):
                 report.append(f"{prim.GetPath()}: skinned prim is not a Mesh; skipped")
+                bound_paths.add(prim.GetPath())  # not static geometry either: UsdSkel moves it
                 continue
             method = str(skinning_query.GetSkinningMethod() or USD_LINEAR)
             if method not in (USD_LINEAR, USD_DUAL_QUATERNION):
@@ -1223,11 +1256,29 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     other_figures = {q.GetPrim().GetPath() for key, found in all_bindings.items()
                      if (skel_prim is None or key != str(skel_prim.GetPath())) and key not in placeholders
                      for binding in found for q in binding.GetSkinningTargets()}
+    unsupported: list[str] = []
+    hidden: list[str] = []
     for prim in stage.Traverse():
-        if prim.IsA(UsdGeom.Mesh) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
+        if (prim.IsA(UsdGeom.Gprim) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures
+                and _not_drawn(prim)):
+            hidden.append(f"{prim.GetPath()} ({_not_drawn(prim)})")
+            continue
+        if prim.IsA(UsdGeom.Gprim) and not prim.IsA(UsdGeom.Mesh) and not prim.IsA(UsdGeom.Cube):
+            if prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
+                unsupported.append(f"{prim.GetPath()} ({prim.GetTypeName()})")
+            continue
+        if ((prim.IsA(UsdGeom.Mesh) or prim.IsA(UsdGeom.Cube)) and prim.GetPath() not in bound_paths
+                and prim.GetPath() not in other_figures):
             world = conv @ _to_numpy_matrices([xcache.GetLocalToWorldTransform(prim)])[0]
             follows = _follows_joint(prim, skeleton, animations[0], tcps, conv) if animations else None
-            mesh = _read_mesh_geometry(prim, world if follows is None else follows[1], path)
+            read_geometry = _read_mesh_geometry if prim.IsA(UsdGeom.Mesh) else _read_cube
+            mesh = read_geometry(prim, world if follows is None else follows[1], path)
+            if mesh is not None and follows is None and _skeleton_world_samples(prim) is not None:
+                # usd-wg's animated_cube_translation.usda: a rigidly animated prop with no skeleton to ride on.
+                report.append(f"{prim.GetPath()}: its transform (or a parent's) is animated; it is read where it "
+                              f"is at the earliest time code and that motion is not kept (only skeletons "
+                              f"animate in the model)")
+                log.warning("%s: %s", path, report[-1])
             if mesh is not None:
                 meshes.append(mesh)
                 skins.append(None if follows is None else Skin(
@@ -1236,6 +1287,17 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                 if follows is not None:
                     report.append(f"{prim.GetPath()}: its animated transform follows joint "
                                   f"{skeleton.names[follows[0]]!r}; read as rigidly bound to it")
+    if hidden:
+        # What a viewer does not draw by default (Blender's importer leaves these out too): a guide-purpose
+        # prim (usd-wg's purpose.usda) or an invisible one is no part of the model.
+        report.append(f"not read, as no viewer draws them: {', '.join(hidden[:8])}"
+                      + (f" and {len(hidden) - 8} more" if len(hidden) > 8 else ""))
+        log.warning("%s: %s", path, report[-1])
+    if unsupported:
+        # Only Mesh and Cube become geometry; the other gprims would need a tessellation of their own.
+        report.append(f"gprims other than Mesh and Cube are not read: {', '.join(unsupported[:8])}"
+                      + (f" and {len(unsupported) - 8} more" if len(unsupported) > 8 else ""))
+        log.warning("%s: %s", path, report[-1])
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(animations),
                  metadata={"source": str(path), "source_format": "usd", "units": "m", "up_axis": "Y",
                            "report": report, "findings": findings, "skeleton_count": len(skeletons)})
@@ -1560,8 +1622,14 @@ def _stage_findings(stage) -> list[Finding]:
                 # unkeyed channels), read at the union of the codes: worth knowing, not wrong.
                 out.append(Finding("USD_ANIM_SAMPLES_DIFFER", "warning", f"translations, rotations and scales are "
                                    f"not sampled at the same time codes ({counts}); read at all of them", where))
+    bad_axis = _unsupported_up_axis(stage)
+    if bad_axis:
+        out.append(Finding("USD_UP_AXIS", "warning", bad_axis, "stage"))
     tcps, fps = stage.GetTimeCodesPerSecond(), stage.GetFramesPerSecond()
-    if stage.GetRootLayer().HasTimeCodesPerSecond() or stage.GetRootLayer().HasFramesPerSecond():
+    if tcps <= 0:
+        out.append(Finding("USD_TIMECODES_RATE", "warning", f"timeCodesPerSecond {tcps:g} is not positive; "
+                           f"time codes are read at 24 per second", "stage"))
+    elif stage.GetRootLayer().HasTimeCodesPerSecond() or stage.GetRootLayer().HasFramesPerSecond():
         if abs(tcps - fps) > 1e-9:
             out.append(Finding("USD_TIMECODES_FPS", "warning", f"timeCodesPerSecond {tcps:g} differs from "
                                f"framesPerSecond {fps:g}", "stage"))
@@ -1601,7 +1669,13 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     points = _static_value(points_attr)
     counts = _static_value(usd_mesh.GetFaceVertexCountsAttr())
     indices = _static_value(usd_mesh.GetFaceVertexIndicesAttr())
-    if points is None or counts is None or indices is None or len(points) == 0:
+    if points is None or counts is None or indices is None or _length(points) <= 0:
+        return None
+    vectors = _vec3_array(points)
+    if vectors is None:
+        # OpenUSD hands back whatever type was authored (int[] or one point3f, say); no renderer draws that.
+        log.warning("%s: mesh %s: points are %s, not an array of 3-vectors (point3f[]); the mesh is skipped",
+                    path, where, _authored_type(points_attr))
         return None
     if points_attr.GetNumTimeSamples() > 1:
         # A point cache (what UsdSkel.BakeSkinning leaves, Alembic-style exports): the model has no
@@ -1610,7 +1684,7 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
                     "(%s) and the point animation is not kept", path, prim.GetName(),
                     points_attr.GetNumTimeSamples(),
                     "the default value" if points_attr.Get() is not None else "the earliest sample")
-    points = np.array(points, dtype=np.float64)
+    points = vectors
     indices = np.array(indices, dtype=np.int64)
     if indices.size and (indices.min() < 0 or indices.max() >= points.shape[0]):
         raise ReadError("faceVertexIndices reach past the points", path=path, where=where)
@@ -1626,11 +1700,14 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     primvars = UsdGeom.PrimvarsAPI(usd_mesh)
     normals_pv = primvars.GetPrimvar("normals")
     if normals_pv and normals_pv.HasAuthoredValue():
-        values, interp = np.array(normals_pv.ComputeFlattened(), dtype=np.float64), normals_pv.GetInterpolation()
+        normals_attr, raw, interp = normals_pv.GetAttr(), normals_pv.ComputeFlattened(), normals_pv.GetInterpolation()
     else:
-        raw = usd_mesh.GetNormalsAttr().Get()
-        values = None if raw is None else np.array(raw, dtype=np.float64)
-        interp = usd_mesh.GetNormalsInterpolation()
+        normals_attr = usd_mesh.GetNormalsAttr()
+        raw, interp = normals_attr.Get(), usd_mesh.GetNormalsInterpolation()
+    values = None if raw is None else _vec3_array(raw)
+    if raw is not None and values is None and _length(raw) != 0:
+        log.warning("%s: mesh %s: normals are %s, not an array of 3-vectors (normal3f[]); they are not read "
+                    "(recomputed from the faces)", path, where, _authored_type(normals_attr))
     if values is not None and values.size:
         _assign(values, interp, "normals", vertex_attrs, corner_attrs, points.shape[0], indices.size, polygon,
                 corners)
@@ -1663,11 +1740,7 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
         points = new_points
     else:
         attrs_out = vertex_attrs
-    normals = attrs_out.get("normals")
-    if world is not None:
-        points = points @ world[:3, :3].T + world[:3, 3]
-        if normals is not None:
-            normals = normals @ np.linalg.inv(world[:3, :3])
+    points, normals = _placed(points, attrs_out.get("normals"), world, path, where)
     if normals is not None:
         normals = unit_normals(normals)
     face_groups, group_names = None, ()
@@ -1685,6 +1758,103 @@ def _read_mesh_geometry(prim, world: np.ndarray | None, path: Path) -> Mesh | No
     return Mesh(name=prim.GetName(), points=points, faces=faces, normals=normals, uvs=attrs_out.get("uvs"),
                 face_groups=face_groups, group_names=group_names, face_materials=face_materials,
                 materials=materials, source_vertex=source_vertex)
+
+
+def _vec3_array(value: Any) -> np.ndarray | None:
+    """An authored array of 3-vectors (any role or precision: point3f[], color3d[], ...) as float64, shape
+    (N, 3); ``None`` for anything else (a scalar, int[] or double[] values, a wrong-typed attribute)."""
+    try:
+        out = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    return out if out.ndim == 2 and out.shape[1] == 3 else None
+
+
+def _authored_type(attr) -> str:
+    """The type an attribute was authored with, as the layer spells it (``int[]``, ``point3f``)."""
+    if not attr:
+        return "unknown"
+    for spec in attr.GetPropertyStack():  # the composed type name is the schema's, whatever was authored
+        if getattr(spec, "typeName", None):
+            return str(spec.typeName)
+    return str(attr.GetTypeName())
+
+
+def _shear_lost(matrices: np.ndarray) -> float:
+    """How far (..., 4, 4) matrices are from translation/rotation/scale: the largest change of a basis
+    vector, relative to its length, when recomposed from :func:`decompose_trs` (0 for TRS matrices)."""
+    if matrices.size == 0:
+        return 0.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        linear = matrices[..., :3, :3]
+        again = compose_trs(*decompose_trs(matrices))[..., :3, :3]
+        size = np.maximum(np.linalg.norm(linear, axis=-2), 1e-12)
+        lost = np.linalg.norm(linear - again, axis=-2) / size
+    return float(np.nanmax(lost, initial=0.0))
+
+
+def _not_drawn(prim) -> str | None:
+    """Why a viewer would not draw ``prim`` by default ("guide purpose", "invisible"), or ``None``:
+    purpose and visibility as computed through its parents, visibility at the earliest time code."""
+    from pxr import Usd, UsdGeom
+
+    imageable = UsdGeom.Imageable(prim)
+    if imageable.ComputePurpose() == UsdGeom.Tokens.guide:
+        return "guide purpose"
+    if imageable.ComputeVisibility(Usd.TimeCode.EarliestTime()) == UsdGeom.Tokens.invisible:
+        return "invisible"
+    return None
+
+
+def _read_cube(prim, world: np.ndarray | None, path: Path) -> Mesh:
+    """A ``UsdGeom.Cube`` (``size`` wide, centred on its origin) as a mesh: 24 vertices (4 a face) with
+    flat unit normals and 12 outward triangles, transformed by ``world`` like a mesh's points."""
+    _, _, _, UsdGeom, _, _, _ = _pxr()
+    half = float(UsdGeom.Cube(prim).GetSizeAttr().Get() or 2.0) / 2.0
+    points, normals, faces = [], [], []
+    for axis in range(3):
+        u, v = (axis + 1) % 3, (axis + 2) % 3
+        for sign in (1.0, -1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            base = len(points)
+            for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                corner = np.zeros(3)
+                corner[axis], corner[u], corner[v] = sign * half, a * half, b * half * sign
+                points.append(corner)
+                normals.append(n)
+            faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    pts, nrm = _placed(np.array(points), np.array(normals), world, path, str(prim.GetPath()))
+    return Mesh(name=prim.GetName(), points=pts, faces=np.array(faces, dtype=np.int64),
+                normals=None if nrm is None else unit_normals(nrm))
+
+
+def _placed(points: np.ndarray, normals: np.ndarray | None, world: np.ndarray | None, path: Path,
+            where: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """Points (V, 3) and normals (V, 3) or ``None`` through a prim's world matrix (4x4, column vectors),
+    as ``GfMatrix4d.Transform`` and a renderer take it: a projective matrix (last row not 0 0 0 1, as
+    usd-wg's ``weird_matrix_transform.usda``) divides by w. Normals of a projective or singular matrix
+    have no transform; they are dropped with a warning (recomputed from the faces)."""
+    if world is None:
+        return points, normals
+    out = points @ world[:3, :3].T + world[:3, 3]
+    projective = not np.allclose(world[3], [0.0, 0.0, 0.0, 1.0], rtol=0.0, atol=1e-12)
+    if projective:
+        w = points @ world[3, :3] + world[3, 3]
+        if np.any(np.abs(w) < 1e-12):
+            raise ReadError("its world transform is projective and sends points to infinity (w = 0)",
+                            path=path, where=where)
+        out = out / w[:, None]
+        log.warning("%s: %s: its world transform is projective (the matrix's last column is not 0 0 0 1); the "
+                    "points are divided by w as OpenUSD and renderers do, and the model keeps them so", path, where)
+    if normals is None:
+        return out, None
+    linear = world[:3, :3]
+    if projective or abs(np.linalg.det(linear)) < 1e-12 * max(1.0, float(np.abs(linear).max()) ** 3):
+        log.warning("%s: %s: normals cannot follow a %s world transform; they are recomputed from the faces",
+                    path, where, "projective" if projective else "singular")
+        return out, None
+    return out, normals @ np.linalg.inv(linear)
 
 
 def _static_value(attr) -> Any:
