@@ -213,17 +213,51 @@ def _skinned_quad_fbx(bone_translation: tuple[float, float, float], link: np.nda
     return _quad_fbx([("bone", bone_translation, link, transform, [0, 1, 2, 3])], mesh_translation)
 
 
+def _fbx_matrix(m: np.ndarray) -> str:
+    return ",".join(f"{v:.17g}" for v in np.asarray(m, dtype=np.float64).T.reshape(-1))  # FBX: column-major
+
+
+def _fbx_quad_geometry(geometry: int, name: str) -> str:
+    """The unit quad's Geometry object (ASCII FBX), id ``geometry``."""
+    return f"""	Geometry: {geometry}, "Geometry::{name}", "Mesh" {{
+		Vertices: *12 {{
+			a: 0,0,0,1,0,0,1,1,0,0,1,0
+		}}
+		PolygonVertexIndex: *4 {{
+			a: 0,1,2,-4
+		}}
+		GeometryVersion: 124
+	}}
+"""
+
+
+def _fbx_cluster(cluster: int, name: str, indices: list[int], link: np.ndarray, transform: np.ndarray) -> str:
+    """A skin cluster (ASCII FBX), id ``cluster``: ``indices`` with weight 1, its Transform and TransformLink."""
+    return f"""	Deformer: {cluster}, "SubDeformer::{name}", "Cluster" {{
+		Version: 100
+		Indexes: *{len(indices)} {{
+			a: {",".join(str(i) for i in indices)}
+		}}
+		Weights: *{len(indices)} {{
+			a: {",".join("1" for _ in indices)}
+		}}
+		Transform: *16 {{
+			a: {_fbx_matrix(transform)}
+		}}
+		TransformLink: *16 {{
+			a: {_fbx_matrix(link)}
+		}}
+	}}
+"""
+
+
 def _quad_fbx(bones: list, mesh_translation: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> str:
     """The quad of :func:`_skinned_quad_fbx` bound to root-level bones, each ``(name, translation now,
     TransformLink, Transform, vertex indices)``, every listed vertex with weight 1."""
-    def flat(m: np.ndarray) -> str:
-        return ",".join(f"{v:.17g}" for v in np.asarray(m, dtype=np.float64).T.reshape(-1))  # FBX: column-major
-
     mx, my, mz = mesh_translation
     objects, connections = [], []
     for k, (name, (x, y, z), link, transform, indices) in enumerate(bones):
         model, attribute, cluster = 400 + 10 * k, 300 + 10 * k, 600 + 10 * k
-        listed = ",".join(str(i) for i in indices)
         objects.append(f"""	NodeAttribute: {attribute}, "NodeAttribute::{name}", "LimbNode" {{
 		TypeFlags: "Skeleton"
 	}}
@@ -233,22 +267,7 @@ def _quad_fbx(bones: list, mesh_translation: tuple[float, float, float] = (0.0, 
 			P: "Lcl Translation", "Lcl Translation", "", "A",{x},{y},{z}
 		}}
 	}}
-	Deformer: {cluster}, "SubDeformer::{name}", "Cluster" {{
-		Version: 100
-		Indexes: *{len(indices)} {{
-			a: {listed}
-		}}
-		Weights: *{len(indices)} {{
-			a: {",".join("1" for _ in indices)}
-		}}
-		Transform: *16 {{
-			a: {flat(transform)}
-		}}
-		TransformLink: *16 {{
-			a: {flat(link)}
-		}}
-	}}
-""")
+""" + _fbx_cluster(cluster, name, indices, link, transform))
         connections.append(f"""	C: "OO",{model},0
 	C: "OO",{attribute},{model}
 	C: "OO",{cluster},500
@@ -272,16 +291,7 @@ GlobalSettings:  {{
 	}}
 }}
 Objects:  {{
-	Geometry: 100, "Geometry::quad", "Mesh" {{
-		Vertices: *12 {{
-			a: 0,0,0,1,0,0,1,1,0,0,1,0
-		}}
-		PolygonVertexIndex: *4 {{
-			a: 0,1,2,-4
-		}}
-		GeometryVersion: 124
-	}}
-	Model: 200, "Model::quad", "Mesh" {{
+{_fbx_quad_geometry(100, "quad")}	Model: 200, "Model::quad", "Mesh" {{
 		Version: 232
 		Properties70:  {{
 			P: "Lcl Translation", "Lcl Translation", "", "A",{mx},{my},{mz}
@@ -358,37 +368,13 @@ def test_a_joint_two_meshes_bind_at_different_poses_is_reported_and_keeps_the_fi
     up = np.eye(4)
     up[1, 3] = 1.0
     text = _quad_fbx([("a", (0.0, 0.0, 0.0), np.eye(4), np.eye(4), [0, 1, 2, 3])])
-    late = f"""	Geometry: 101, "Geometry::late", "Mesh" {{
-		Vertices: *12 {{
-			a: 0,0,0,1,0,0,1,1,0,0,1,0
-		}}
-		PolygonVertexIndex: *4 {{
-			a: 0,1,2,-4
-		}}
-		GeometryVersion: 124
-	}}
-	Model: 201, "Model::late", "Mesh" {{
+    late = _fbx_quad_geometry(101, "late") + """	Model: 201, "Model::late", "Mesh" {
 		Version: 232
-	}}
-	Deformer: 501, "Deformer::skin2", "Skin" {{
+	}
+	Deformer: 501, "Deformer::skin2", "Skin" {
 		Version: 101
-	}}
-	Deformer: 601, "SubDeformer::late", "Cluster" {{
-		Version: 100
-		Indexes: *4 {{
-			a: 0,1,2,3
-		}}
-		Weights: *4 {{
-			a: 1,1,1,1
-		}}
-		Transform: *16 {{
-			a: {",".join(f"{v:.17g}" for v in np.linalg.inv(up).T.reshape(-1))}
-		}}
-		TransformLink: *16 {{
-			a: {",".join(f"{v:.17g}" for v in up.T.reshape(-1))}
-		}}
-	}}
-"""
+	}
+""" + _fbx_cluster(601, "late", [0, 1, 2, 3], up, np.linalg.inv(up))
     text = text.replace("}\nConnections:  {\n", late + "}\nConnections:  {\n" + """	C: "OO",201,0
 	C: "OO",101,201
 	C: "OO",501,101

@@ -45,6 +45,42 @@ def _mesh(name: str, extra: str, *, points: str = f"point3f[] points = {CUBE_POI
 '''
 
 
+def _skinned_cube(path: Path, header: str = "", *, root_ops: str = "",
+                  translations: str = "float3[] translations = [(0, 0, 0)]",
+                  rotations: str = "quatf[] rotations = [(1, 0, 0, 0)]") -> Path:
+    """A SkelRoot with the cube bound to a one-joint skeleton: ``header`` before the stage metadata,
+    ``root_ops`` (xform ops) on the SkelRoot, the animation's ``translations`` and ``rotations``."""
+    path.write_text(f'''#usda 1.0
+(
+    {header}metersPerUnit = 1
+    upAxis = "Y"
+)
+def SkelRoot "Root"
+{{
+    {root_ops}
+''' + _mesh("body", '''int[] primvars:skel:jointIndices = [0, 0, 0, 0, 0, 0, 0, 0] (interpolation = "vertex")
+        float[] primvars:skel:jointWeights = [1, 1, 1, 1, 1, 1, 1, 1] (interpolation = "vertex")
+        rel skel:skeleton = </Root/Skel>
+    ''').replace('def Mesh "body"', 'def Mesh "body" (prepend apiSchemas = ["SkelBindingAPI"])') + f'''
+    def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
+    {{
+        uniform token[] joints = ["a"]
+        uniform matrix4d[] bindTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
+        uniform matrix4d[] restTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
+        rel skel:animationSource = <Anim>
+        def SkelAnimation "Anim"
+        {{
+            uniform token[] joints = ["a"]
+            {translations}
+            {rotations}
+            half3[] scales = [(1, 1, 1)]
+        }}
+    }}
+}}
+''')
+    return path
+
+
 def test_points_of_a_wrong_type_skip_that_mesh_with_a_warning(tmp_path, caplog):
     # pointsTypes.usda: int[], double[] and single point3f "points" used to fail the whole file with a
     # numpy error ("malformed usd file (ValueError: matmul ...)"); point3d[]/color3f[] arrays are 3-vectors.
@@ -203,35 +239,9 @@ def test_a_time_code_rate_of_zero_or_below_reads_at_24(tmp_path, caplog, rate):
     # stage failed ("times must increase strictly; sample 1 at -2.0 s follows -1.0 s"), 0 fell back silently.
     from toolkit.validation import validate_file
 
-    path = tmp_path / "rate.usda"
-    path.write_text(f'''#usda 1.0
-(
-    timeCodesPerSecond = {rate}
-    metersPerUnit = 1
-    upAxis = "Y"
-)
-def SkelRoot "Root"
-{{
-''' + _mesh("body", '''int[] primvars:skel:jointIndices = [0, 0, 0, 0, 0, 0, 0, 0] (interpolation = "vertex")
-        float[] primvars:skel:jointWeights = [1, 1, 1, 1, 1, 1, 1, 1] (interpolation = "vertex")
-        rel skel:skeleton = </Root/Skel>
-    ''').replace('def Mesh "body"', 'def Mesh "body" (prepend apiSchemas = ["SkelBindingAPI"])') + '''
-    def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
-    {
-        uniform token[] joints = ["a"]
-        uniform matrix4d[] bindTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
-        uniform matrix4d[] restTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
-        rel skel:animationSource = <Anim>
-        def SkelAnimation "Anim"
-        {
-            uniform token[] joints = ["a"]
-            float3[] translations.timeSamples = {1: [(0, 0, 0)], 2: [(1, 0, 0)], 3: [(2, 0, 0)]}
-            quatf[] rotations = [(1, 0, 0, 0)]
-            half3[] scales = [(1, 1, 1)]
-        }
-    }
-}
-''')
+    path = _skinned_cube(tmp_path / "rate.usda", f"timeCodesPerSecond = {rate}\n    ",
+                         translations="float3[] translations.timeSamples = {1: [(0, 0, 0)], 2: [(1, 0, 0)], "
+                                      "3: [(2, 0, 0)]}")
     with caplog.at_level(logging.WARNING):
         asset = io.read(path)
     (clip,) = asset.animations
@@ -253,35 +263,9 @@ def test_a_skel_root_transform_joints_cannot_hold_is_reported(tmp_path, caplog, 
     # complex_transform.usda's ops (shear, non-uniform scale) on a SkelRoot whose root joint rotates: the
     # root joints were sheared and the shear dropped silently (0.06 m off BakeSkinning with the scale,
     # 0.3 m with the shear, on a 1 m figure). A similarity (rotation, uniform scale) is exact: no report.
-    path = tmp_path / "sheared.usda"
-    path.write_text(f'''#usda 1.0
-(
-    metersPerUnit = 1
-    upAxis = "Y"
-)
-def SkelRoot "Root"
-{{
-    {ops}
-''' + _mesh("body", '''int[] primvars:skel:jointIndices = [0, 0, 0, 0, 0, 0, 0, 0] (interpolation = "vertex")
-        float[] primvars:skel:jointWeights = [1, 1, 1, 1, 1, 1, 1, 1] (interpolation = "vertex")
-        rel skel:skeleton = </Root/Skel>
-    ''').replace('def Mesh "body"', 'def Mesh "body" (prepend apiSchemas = ["SkelBindingAPI"])') + '''
-    def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"])
-    {
-        uniform token[] joints = ["a"]
-        uniform matrix4d[] bindTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
-        uniform matrix4d[] restTransforms = [((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))]
-        rel skel:animationSource = <Anim>
-        def SkelAnimation "Anim"
-        {
-            uniform token[] joints = ["a"]
-            float3[] translations = [(0, 0, 0)]
-            quatf[] rotations.timeSamples = {1: [(1, 0, 0, 0)], 2: [(0.9238795, 0, 0, 0.3826834)]}
-            half3[] scales = [(1, 1, 1)]
-        }
-    }
-}
-''')
+    path = _skinned_cube(tmp_path / "sheared.usda", root_ops=ops,
+                         rotations="quatf[] rotations.timeSamples = {1: [(1, 0, 0, 0)], "
+                                   "2: [(0.9238795, 0, 0, 0.3826834)]}")
     with caplog.at_level(logging.WARNING):
         asset = io.read(path)
     said = [r for r in asset.metadata["report"] if "translation/rotation/scale joints cannot hold" in r]
