@@ -102,7 +102,8 @@ def _reap_keepers(*, block: bool) -> None:
             _keepers.remove(pid)
 
 
-def _umask() -> int:
+def current_umask() -> int:
+    """The process's file mode creation mask (``os.umask`` read without changing it)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask
@@ -135,7 +136,7 @@ def write_files_atomically(files: Mapping[str, bytes] | Mapping[Path, bytes] | M
             staged.append((tmp, target))
             with os.fdopen(fd, "wb") as handle:
                 write_in_pieces(handle, data)
-            os.chmod(tmp, 0o666 & ~_umask())
+            os.chmod(tmp, 0o666 & ~current_umask())
         for tmp, target in reversed(staged):
             replace_file(tmp, target)
         staged.clear()

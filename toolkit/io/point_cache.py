@@ -14,7 +14,7 @@ from typing import Iterable
 import numpy as np
 
 from ..errors import WriteError
-from ._atomic import replace_file, write_in_pieces
+from ._atomic import current_umask, replace_file, write_in_pieces
 
 
 def write_npz_chunks(path: str | os.PathLike[str], times: np.ndarray,
@@ -61,16 +61,10 @@ def write_npz_chunks(path: str | os.PathLike[str], times: np.ndarray,
                         written += chunk.shape[0]
                     if written != frames:
                         raise WriteError(f"mesh {name!r}: {written} frames of points for {frames} times", path=path)
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, 0o666 & ~current_umask())
         replace_file(tmp, path)
     except OSError as exc:
         raise WriteError(f"cannot write: {exc.strerror or exc}", path=path) from exc
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

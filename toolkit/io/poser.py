@@ -989,11 +989,11 @@ def _start_split_read(path: Path, text: str, geometry: str | Path | None, scale:
     if len(text) < SPLIT_READ_MIN_CHARACTERS or not _child.can_fork():
         return None
     found = _RES_FILE_LINE.search(text)
-    guess = " ".join(found.group(1).split()) if found is not None else ""
+    guess = (" ".join(found.group(1).split()) if found is not None else "") or None
     blocks = _delta_blocks(text) if morphs != "none" else []
     middle = _split_point(blocks)
-    child = _child.start(_geometry_and_deltas, path, guess or None, geometry, scale, text, blocks, middle)
-    return _SplitRead(guess or None, blocks, middle, child)
+    child = _child.start(_geometry_and_deltas, path, guess, geometry, scale, text, blocks, middle)
+    return _SplitRead(guess, blocks, middle, child)
 
 
 def _split_point(blocks: list[tuple[str, str, int, int]]) -> int:

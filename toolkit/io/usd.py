@@ -1259,16 +1259,15 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
     unsupported: list[str] = []
     hidden: list[str] = []
     for prim in stage.Traverse():
-        if (prim.IsA(UsdGeom.Gprim) and prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures
-                and _not_drawn(prim)):
-            hidden.append(f"{prim.GetPath()} ({_not_drawn(prim)})")
+        # Static geometry: gprims that neither this skeleton nor another figure binds.
+        if not prim.IsA(UsdGeom.Gprim) or prim.GetPath() in bound_paths or prim.GetPath() in other_figures:
             continue
-        if prim.IsA(UsdGeom.Gprim) and not prim.IsA(UsdGeom.Mesh) and not prim.IsA(UsdGeom.Cube):
-            if prim.GetPath() not in bound_paths and prim.GetPath() not in other_figures:
-                unsupported.append(f"{prim.GetPath()} ({prim.GetTypeName()})")
-            continue
-        if ((prim.IsA(UsdGeom.Mesh) or prim.IsA(UsdGeom.Cube)) and prim.GetPath() not in bound_paths
-                and prim.GetPath() not in other_figures):
+        not_drawn = _not_drawn(prim)
+        if not_drawn:
+            hidden.append(f"{prim.GetPath()} ({not_drawn})")
+        elif not prim.IsA(UsdGeom.Mesh) and not prim.IsA(UsdGeom.Cube):
+            unsupported.append(f"{prim.GetPath()} ({prim.GetTypeName()})")
+        else:
             world = conv @ _to_numpy_matrices([xcache.GetLocalToWorldTransform(prim)])[0]
             follows = _follows_joint(prim, skeleton, animations[0], tcps, conv) if animations else None
             read_geometry = _read_mesh_geometry if prim.IsA(UsdGeom.Mesh) else _read_cube
@@ -1287,17 +1286,14 @@ def _read_stage(stage, path: Path, *, fps: float | None, strict: bool, raw: bool
                 if follows is not None:
                     report.append(f"{prim.GetPath()}: its animated transform follows joint "
                                   f"{skeleton.names[follows[0]]!r}; read as rigidly bound to it")
-    if hidden:
-        # What a viewer does not draw by default (Blender's importer leaves these out too): a guide-purpose
-        # prim (usd-wg's purpose.usda) or an invisible one is no part of the model.
-        report.append(f"not read, as no viewer draws them: {', '.join(hidden[:8])}"
-                      + (f" and {len(hidden) - 8} more" if len(hidden) > 8 else ""))
-        log.warning("%s: %s", path, report[-1])
-    if unsupported:
-        # Only Mesh and Cube become geometry; the other gprims would need a tessellation of their own.
-        report.append(f"gprims other than Mesh and Cube are not read: {', '.join(unsupported[:8])}"
-                      + (f" and {len(unsupported) - 8} more" if len(unsupported) > 8 else ""))
-        log.warning("%s: %s", path, report[-1])
+    # What a viewer does not draw by default (Blender's importer leaves these out too): a guide-purpose prim
+    # (usd-wg's purpose.usda) or an invisible one is no part of the model. Only Mesh and Cube become
+    # geometry; the other gprims would need a tessellation of their own.
+    for said, prims in (("not read, as no viewer draws them", hidden),
+                        ("gprims other than Mesh and Cube are not read", unsupported)):
+        if prims:
+            report.append(f"{said}: {', '.join(prims[:8])}" + (f" and {len(prims) - 8} more" if len(prims) > 8 else ""))
+            log.warning("%s: %s", path, report[-1])
     return Asset(skeleton=skeleton, meshes=tuple(meshes), skins=tuple(skins), animations=tuple(animations),
                  metadata={"source": str(path), "source_format": "usd", "units": "m", "up_axis": "Y",
                            "report": report, "findings": findings, "skeleton_count": len(skeletons)})

@@ -64,13 +64,12 @@ def _leg_length(skeleton: Skeleton, names: dict[str, int]) -> float | None:
     return length if length > 1e-9 else None
 
 
-def _ancestors(skeleton: Skeleton, joint: int) -> set[int]:
-    """The joints above ``joint`` (its parent, the parent's parent, ... the root)."""
-    found, p = set(), int(skeleton.parents[joint])
-    while p >= 0:
-        found.add(p)
-        p = int(skeleton.parents[p])
-    return found
+def _to_root(skeleton: Skeleton, joint: int) -> list[int]:
+    """``joint``, its parent, the parent's parent, ... up to the root."""
+    chain = [joint]
+    while skeleton.parents[chain[-1]] >= 0:
+        chain.append(int(skeleton.parents[chain[-1]]))
+    return chain
 
 
 def _leg_chain(skeleton: Skeleton, names: dict[str, int]) -> float | None:
@@ -151,17 +150,17 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
     _, rest_r, _ = decompose_trs(target.rest_local)
     rest_local_rot = quat_to_matrix(rest_r)
     synthesized = []
+    # A joint above the pelvis (BODY) has no bone to aim: its "bone" to the pelvis is an offset that
+    # points up from a root on the floor and down from one at the chest (PHF's BODY), so aiming it
+    # would turn the whole figure over.
+    above_pelvis = set(_to_root(target, tgt_index[PELVIS_JOINT])[1:]) if PELVIS_JOINT in tgt_index else set()
     for j, name in enumerate(target.names):
         p = target.parents[j]
         if name in to_source:
             s = to_source[name]
             delta = src_world[:, s, :3, :3] @ np.swapaxes(src_rest_world[s, :3, :3], -1, -2)
             correction = np.eye(3)
-            # A joint above the pelvis (BODY) has no bone to aim: its "bone" to the pelvis is an
-            # offset that points up from a root on the floor and down from one at the chest
-            # (PHF's BODY), so aiming it would turn the whole figure over.
-            above_pelvis = PELVIS_JOINT in tgt_index and j in _ancestors(target, tgt_index[PELVIS_JOINT])
-            child = None if above_pelvis else next((k for k in target.children(j) if target.names[k] in to_source
+            child = None if j in above_pelvis else next((k for k in target.children(j) if target.names[k] in to_source
                           and np.linalg.norm(tgt_rest_pos[k] - tgt_rest_pos[j]) > 1e-9
                           and np.linalg.norm(src_rest_pos[to_source[target.names[k]]] - src_rest_pos[s]) > 1e-9),
                          None)
@@ -169,7 +168,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
                 d_tgt = tgt_rest_pos[child] - tgt_rest_pos[j]
                 d_src = src_rest_pos[to_source[target.names[child]]] - src_rest_pos[s]
                 correction = rotation_between(d_tgt, d_src)
-            elif not above_pelvis:
+            elif j not in above_pelvis:
                 # No mapped child to aim by: a joint with one bone on both sides, neither end mapped
                 # (a foot whose toe the mapping left open) aims that bone; without this the foot
                 # turns by the source's rotation from ITS rest, toes up where the source's toes
@@ -231,9 +230,7 @@ def retarget(source: Skeleton, clip: Animation, target: Skeleton, *,
         if parent >= 0:
             # World position into the pelvis parent's frame as it turns (a mapped root, BODY, turns
             # with the source's root joint; its translations stay at rest).
-            chain = [parent]
-            while target.parents[chain[-1]] >= 0:
-                chain.append(target.parents[chain[-1]])
+            chain = _to_root(target, parent)
             origin = np.broadcast_to(tgt_rest_pos[chain[-1]], (frames, 3))
             for a, b in zip(chain[::-1], chain[-2::-1]):
                 origin = origin + np.einsum("fab,b->fa", world_rot[:, a], rest_t[b])

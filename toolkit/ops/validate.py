@@ -360,8 +360,7 @@ def validate_skeleton(skeleton: Skeleton) -> list[Finding]:
 
 def validate_animation(skeleton: Skeleton, clip: Animation, *, video_fps: bool = False) -> list[Finding]:
     """Sign continuity, frame rate, foot skate of one clip (its times and unit quaternions the model enforces)."""
-    from ..canonical import PELVIS_JOINT
-    from .compensate import FEET, drift_report
+    from .compensate import drift_report, missing_drift_joints
 
     where = f"animation {clip.name!r}"
     findings: list[Finding] = []
@@ -374,7 +373,7 @@ def validate_animation(skeleton: Skeleton, clip: Animation, *, video_fps: bool =
     if video_fps and not 24 <= clip.fps <= 30:
         findings.append(Finding("ANIM_FPS_RANGE", "warning", f"{clip.fps:g} fps is outside 24..30 for a "
                                 f"video-derived clip", where))
-    if all(n in skeleton.names for n in (PELVIS_JOINT,) + FEET) and clip.frame_count > 1:
+    if not missing_drift_joints(skeleton) and clip.frame_count > 1:
         drift = drift_report(skeleton, clip)
         if drift.foot_skate_m > FOOT_SKATE_WARNING:
             findings.append(Finding("ANIM_FOOT_SKATE", "warning", f"the supporting foot slides {drift.foot_skate_m:.3f} m "
